@@ -1,0 +1,330 @@
+"""Go2 variable-stiffness joystick env in MJX with the brax ``Env`` interface (SPEC §3-§8).
+
+``make_env(mode, config)`` returns an env whose ``reset(rng)`` / ``step(state, action)`` are pure,
+jit- and vmap-able functions of a single env (vmap them for a batch). Observations are a dict:
+``"state"`` = actor observation (SPEC §4.1), ``"privileged_state"`` = critic observation (§4.2).
+
+Auto-reset (default on): when an episode terminates (fall, joint limit, floor penetration, physics
+NaN) or times out (20 s), ``step`` returns ``done = 1`` with that step's reward and the *new* episode's
+first observation, like brax's ``AutoResetWrapper``. ``state.info["truncation"]`` marks time-outs.
+"""
+from __future__ import annotations
+
+import dataclasses
+import logging
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from vs_paper import control, go2, randomization, rewards, stiffness
+
+logging.getLogger("mujoco").setLevel(logging.ERROR)
+
+OBS_SCALES = {"lin_vel": 2.0, "ang_vel": 0.25, "joint_vel": 0.1, "command": 2.0}
+OBS_CLIP = 100.0
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Everything that defines the task. Change with ``dataclasses.replace``."""
+
+    reward_weights: Mapping[str, float] = field(default_factory=lambda: dict(rewards.DEFAULT_WEIGHTS))
+    reward_params: rewards.RewardParams = rewards.RewardParams()
+    clip_reward: bool = True  # clip the per-step total at 0 (authors' code; SPEC §6)
+    domain_rand: randomization.DomainRandConfig = randomization.DomainRandConfig()
+    push: randomization.PushConfig = randomization.PushConfig()
+    command_range: tuple[tuple[float, float], ...] = ((-1.0, 1.0), (-1.0, 1.0), (-1.0, 1.0))  # vx, vy [m/s], ω [rad/s]
+    command: tuple[float, float, float] | None = None  # fixed command (evaluation); None = sampled
+    command_interval: int = 250  # [steps] resample every 5 s (paper)
+    episode_length: int = 1000  # [steps] 20 s, then time-out
+    blind: bool = False  # zero the base linear velocity observation (hardware policies; SPEC §11)
+    contacts: str = "feet"  # "feet": only feet collide, other spheres are analytic distances; "all"
+    auto_reset: bool = True
+
+
+try:  # brax's State when brax is installed, so brax's wrappers accept our states unchanged
+    from brax.envs.base import State
+except ImportError:  # e.g. a GPU machine with jax only: the same fields, as a plain pytree
+
+    @jax.tree_util.register_dataclass
+    @dataclass
+    class State:
+        pipeline_state: object
+        obs: object
+        reward: jax.Array
+        done: jax.Array
+        metrics: dict = field(default_factory=dict)
+        info: dict = field(default_factory=dict)
+
+        def replace(self, **changes):
+            return dataclasses.replace(self, **changes)
+
+
+class Go2Env:
+    """Unitree Go2 velocity-tracking env with a stiffness mode. Use :func:`make_env`."""
+
+    def __init__(self, mode: str | stiffness.StiffnessMode, config: EnvConfig | None = None):
+        from mujoco import mjx
+
+        self.mode = stiffness.get_mode(mode)
+        self.config = config = config or EnvConfig()
+        rewards.check_weights(config.reward_weights)
+        self._weights = {k: float(v) for k, v in config.reward_weights.items()}
+        if len(config.command_range) != 3:
+            raise ValueError("command_range needs three (lo, hi) pairs: vx, vy, yaw rate")
+
+        self.mj_model = go2.load_model(contacts=config.contacts)
+        m = self.mj_model
+        self.sys = mjx.put_model(m)
+        self._trunk = int(go2.ids(m, "body", [go2.TRUNK_BODY])[0])
+        self._hips = jnp.asarray(go2.ids(m, "body", go2.HIP_BODIES))
+        self._foot_bodies = jnp.asarray(go2.ids(m, "body", go2.FOOT_BODIES))
+        self._foot_sites = jnp.asarray(go2.ids(m, "site", go2.FOOT_SITES))
+        self._term_geoms = jnp.asarray(go2.ids(m, "geom", go2.TERMINATION_GEOMS))
+        self._coll_geoms = jnp.asarray(go2.ids(m, "geom", go2.COLLISION_PENALTY_GEOMS))
+        self._geom_radius = jnp.asarray(m.geom_size[:, 0])
+        floor = int(go2.ids(m, "geom", ["floor"])[0])
+        self._nominal = {
+            "friction": float(m.geom_friction[floor, 0]),
+            "gravity_z": float(m.opt.gravity[2]),
+            "trunk_mass": float(m.body_mass[self._trunk]),
+            "hip_mass": np.asarray(m.body_mass[np.asarray(self._hips)], np.float32),
+        }
+        data = mjx.make_data(self.sys)
+        data = data.replace(qpos=jnp.asarray(go2.DEFAULT_QPOS), qvel=jnp.zeros(m.nv), ctrl=jnp.zeros(m.nu))
+        self._init_data = jax.jit(mjx.forward)(self.sys, data)  # eager forward takes ~1 min on CPU
+        self._mjx_step = mjx.step
+        self.dt = go2.CTRL_DT
+        self.obs_size = 33 + self.mode.action_size + 3
+        self.privileged_size = 5 + 4 + 2 + self.obs_size
+
+    # ---- brax Env interface -------------------------------------------------------------------
+    @property
+    def observation_size(self):
+        return {"state": (self.obs_size,), "privileged_state": (self.privileged_size,)}
+
+    @property
+    def action_size(self) -> int:
+        return self.mode.action_size
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    @property
+    def unwrapped(self):
+        return self
+
+    def reset(self, rng):
+        """Start an episode at the default pose (SPEC §7). ``rng``: a PRNG key."""
+        info = self._episode_info(rng)
+        data = self._init_data
+        obs = self._observe(data, info, jax.random.fold_in(rng, 7))
+        zero = jnp.zeros(())
+        metrics = {f"reward/{k}": zero for k, w in self._weights.items() if w != 0.0}
+        metrics.update({k: zero for k in ("terminated", "truncated", "nan", "vel_error")})
+        return State(pipeline_state=data, obs=obs, reward=zero, done=zero, metrics=metrics, info=info)
+
+    def step(self, state, action):
+        """Advance one control step (4 physics substeps, PD at 200 Hz). ``action``: ``[action_size]``."""
+        cfg = self.config
+        info = dict(state.info)
+        rng, k_delay, k_noise, k_push, k_kick, k_cmd, k_reset = jax.random.split(info["rng"], 7)
+        action = jnp.asarray(action, jnp.float32)
+        last_action = info["last_action"]
+        data0 = state.pipeline_state
+        step_idx = info["step"]
+
+        sys = randomization.apply_model_params(self.sys, info["dr"], cfg.domain_rand, self._trunk, self._hips)
+        push_vec, push_left, info = self._push_schedule(info, step_idx, k_push)
+        ctrl_push = jnp.where(push_left > 0, push_vec, jnp.zeros(2))
+
+        delay = randomization.sample_delay(k_delay, cfg.domain_rand)
+        new_cmd = self._control_terms(action, info["dr"])
+        old_cmd = self._control_terms(last_action, info["dr"])
+
+        def substep(k, data):
+            use_old = k < delay
+            q_t, kp, kd = [jnp.where(use_old, o, n) for o, n in zip(old_cmd, new_cmd)]
+            tau = control.pd_torque(q_t, data.qpos[7:], data.qvel[6:], kp, kd, info["dr"]["motor_strength"])
+            return self._mjx_step(sys, data.replace(ctrl=jnp.concatenate([tau, ctrl_push])))
+
+        data = jax.lax.fori_loop(0, go2.N_SUBSTEPS, substep, data0)
+
+        nan = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
+        data = jax.tree.map(lambda a, b: jnp.where(nan, a, b), self._init_data, data)
+
+        # velocity kicks (authors' code): after the step, so the next observation sees them
+        step_idx = step_idx + 1
+        if cfg.push.enabled and cfg.push.kick_interval > 0 and cfg.push.kick_vel > 0:
+            ang = jax.random.uniform(k_kick, (), maxval=2 * jnp.pi)
+            kick = (step_idx % cfg.push.kick_interval == 0) * cfg.push.kick_vel * jnp.stack([jnp.cos(ang), jnp.sin(ang)])
+            data = data.replace(qvel=data.qvel.at[0:2].add(kick))
+
+        k = self._kinematics(data)
+        contact = k["foot_dist"] < 1e-3
+        filt = contact | info["last_contact"]
+        first = (info["air_time"] > 0) & filt
+        moving = jnp.linalg.norm(info["command"]) > cfg.reward_params.move_gate
+        air = info["air_time"] + self.dt * moving
+        q = data.qpos[7:]
+        terminated = (
+            (k["up_z"] < 0)
+            | jnp.any(q < go2.SOFT_LIMITS[:, 0]) | jnp.any(q > go2.SOFT_LIMITS[:, 1])
+            | jnp.any(k["geom_dist"][self._term_geoms] < 0)
+            | nan
+        )
+        kp_raw = stiffness.raw_kp(self.mode, action)
+        p_gain = self.mode.p_gain if self.mode.variable else self.mode.fixed_kp
+        x = rewards.RewardInputs(
+            command=info["command"], lin_vel_body=k["v_body"], ang_vel_body=k["w_body"],
+            lin_vel_world=k["v_world"], ang_vel_world=k["w_world"], gravity_body=k["g_body"],
+            base_height=data.qpos[2], joint_pos=q, joint_vel=data.qvel[6:], last_joint_vel=info["last_qvel"],
+            torque=data.ctrl[:12], action=action, last_action=last_action,
+            target=new_cmd[0], target_unclipped=control.unclipped_targets(action),
+            soft_limits=jnp.asarray(go2.SOFT_LIMITS), kp_factor_raw=kp_raw / p_gain,
+            kp_factor_range=jnp.asarray(self.mode.kp_range) / p_gain if self.mode.variable else jnp.array([1.0, 1.0]),
+            default_joint_pos=jnp.asarray(go2.DEFAULT_JOINT_POS), foot_pos=k["foot_pos"], foot_vel=k["foot_vel"],
+            foot_contact=filt.astype(jnp.float32), first_contact=first.astype(jnp.float32), air_time=air,
+            com=k["com"], collision_dist=k["geom_dist"][self._coll_geoms], terminated=terminated.astype(jnp.float32),
+            dt=self.dt,
+        )
+        terms = rewards.weighted_terms(x, self._weights, cfg.reward_params)
+        terms = {n: jnp.where(nan, 0.0, v) for n, v in terms.items()}
+        reward = jnp.where(nan, 0.0, rewards.total_reward(terms, cfg.clip_reward))
+
+        truncated = (step_idx >= cfg.episode_length) & ~terminated
+        info.update(
+            rng=rng, step=step_idx, last_action=action, last_qvel=data.qvel[6:],
+            air_time=air * ~filt, last_contact=contact, push_applied=ctrl_push, contact=filt,
+            kp=new_cmd[1], torque=data.ctrl[:12],
+        )
+        resample = (step_idx % cfg.command_interval == 0) & (cfg.command is None)
+        info["command"] = jnp.where(resample, self._sample_command(k_cmd), info["command"])
+        done = terminated | truncated
+        info["truncation"] = truncated.astype(jnp.float32)
+
+        metrics = {f"reward/{n}": v for n, v in terms.items()}
+        metrics.update(
+            terminated=terminated.astype(jnp.float32), truncated=truncated.astype(jnp.float32),
+            nan=nan.astype(jnp.float32), vel_error=jnp.linalg.norm(info["command"][:2] - k["v_body"][:2]),
+        )
+        if cfg.auto_reset:
+            new = self._episode_info(k_reset)
+            # keep diagnostics of the step that just ended; everything else restarts
+            for n in ("push_applied", "contact", "kp", "torque", "truncation"):
+                new[n] = info[n]
+            info = jax.tree.map(lambda a, b: jnp.where(done, a, b), new, info)
+            data = jax.tree.map(lambda a, b: jnp.where(done, a, b), self._init_data, data)
+        obs = self._observe(data, info, k_noise)
+        return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done.astype(jnp.float32),
+                             metrics=metrics, info=info)
+
+    # ---- pieces ---------------------------------------------------------------------------------
+    def _sample_command(self, key):
+        if self.config.command is not None:
+            return jnp.asarray(self.config.command, jnp.float32)
+        lo = jnp.array([r[0] for r in self.config.command_range])
+        hi = jnp.array([r[1] for r in self.config.command_range])
+        return jax.random.uniform(key, (3,), minval=lo, maxval=hi)
+
+    def _episode_info(self, rng) -> dict:
+        k = jax.random.split(rng, 6)
+        pc = self.config.push
+        vec, length, mag, ang = randomization.sample_push(k[3], pc, self.dt)
+        a = self.mode.action_size
+        return {
+            "rng": k[0],
+            "command": self._sample_command(k[1]),
+            "dr": randomization.sample_model_params(k[2], self.config.domain_rand, self._nominal),
+            "step": jnp.int32(0),
+            "last_action": jnp.zeros(a),
+            "last_qvel": jnp.zeros(12),
+            "air_time": jnp.zeros(4),
+            "last_contact": jnp.zeros(4, bool),
+            "contact": jnp.zeros(4, bool),
+            "push_at": randomization.sample_first_push_step(k[4], pc) if pc.enabled else jnp.int32(-1),
+            "push_vec": vec, "push_len": length, "push_left": jnp.int32(0),
+            "push_mag": mag, "push_angle": ang, "push_applied": jnp.zeros(2),
+            "kp": jnp.zeros(12), "torque": jnp.zeros(12),
+            "truncation": jnp.zeros(()),
+        }
+
+    def _push_schedule(self, info, step_idx, key):
+        """Start a push at ``push_at``; in periodic mode draw the next one. Returns (vec, steps left, info)."""
+        pc = self.config.push
+        if not pc.enabled:
+            return jnp.zeros(2), jnp.int32(0), info
+        start = step_idx == info["push_at"]
+        info = dict(info)
+        if pc.interval > 0:
+            vec, length, mag, ang = randomization.sample_push(key, pc, self.dt)
+            info["push_vec"] = jnp.where(start, vec, info["push_vec"])
+            info["push_len"] = jnp.where(start, length, info["push_len"])
+            info["push_mag"] = jnp.where(start, mag, info["push_mag"])
+            info["push_angle"] = jnp.where(start, ang, info["push_angle"])
+            info["push_at"] = jnp.where(start, info["push_at"] + pc.interval, info["push_at"])
+        left = jnp.where(start, info["push_len"], info["push_left"])
+        info["push_left"] = jnp.maximum(left - 1, 0)
+        return info["push_vec"], left, info
+
+    def _control_terms(self, action, dr):
+        """(clipped target [12], Kp [12], Kd [12]) for an action, with DR gain factors."""
+        q_t = control.joint_targets(action)
+        kp, kd = stiffness.stiffness_from_action(self.mode, action)
+        dcfg = self.config.domain_rand
+        if dcfg.enabled and (self.mode.kind == "fixed" or not dcfg.gain_factors_fixed_only):
+            kp, kd = kp * dr["kp_factor"], kd * dr["kd_factor"]
+        return q_t, kp, kd
+
+    def _kinematics(self, data) -> dict:
+        rot = data.xmat[self._trunk]  # [3, 3] body -> world
+        v_world = data.qvel[0:3]  # free joint: world-frame velocity of the trunk origin
+        w_body = data.qvel[3:6]  # free joint: body-frame angular velocity
+        com = data.subtree_com[self._trunk]
+        cvel = data.cvel[self._foot_bodies]  # [4, 6] (angular, linear at the subtree CoM)
+        foot_vel = cvel[:, 3:] + jnp.cross(cvel[:, :3], data.xpos[self._foot_bodies] - com)
+        foot_pos = data.site_xpos[self._foot_sites]
+        geom_dist = data.geom_xpos[:, 2] - self._geom_radius  # plane z = 0: centre height − radius
+        return {
+            "v_world": v_world, "v_body": rot.T @ v_world, "w_body": w_body, "w_world": rot @ w_body,
+            "g_body": rot.T @ jnp.array([0.0, 0.0, -1.0]), "up_z": rot[2, 2], "com": com,
+            "foot_pos": foot_pos, "foot_vel": foot_vel, "foot_dist": foot_pos[:, 2] - go2.FOOT_RADIUS,
+            "geom_dist": geom_dist,
+        }
+
+    def _observe(self, data, info, key) -> dict:
+        k = self._kinematics(data)
+        v = k["v_body"] * OBS_SCALES["lin_vel"]
+        if self.config.blind:
+            v = jnp.zeros(3)
+        obs = jnp.concatenate([
+            v, k["w_body"] * OBS_SCALES["ang_vel"], k["g_body"], data.qpos[7:] - go2.DEFAULT_JOINT_POS,
+            data.qvel[6:] * OBS_SCALES["joint_vel"], info["last_action"], info["command"] * OBS_SCALES["command"],
+        ])
+        obs = jnp.clip(obs, -OBS_CLIP, OBS_CLIP)
+        dr = info["dr"]
+        priv = jnp.concatenate([
+            jnp.stack([dr["kp_factor"], dr["kd_factor"], dr["motor_strength"], dr["friction"], dr["trunk_mass"]]),
+            info["contact"].astype(jnp.float32), info["push_applied"] / 100.0, obs,
+        ])
+        noise = randomization.obs_noise(key, self.config.domain_rand, self.obs_size,
+                                        (OBS_SCALES["lin_vel"], OBS_SCALES["ang_vel"], OBS_SCALES["joint_vel"]))
+        if self.config.blind:
+            noise = noise.at[0:3].set(0.0)
+        return {"state": obs + noise, "privileged_state": priv}
+
+
+def make_env(mode: str | stiffness.StiffnessMode = "PLS", config: EnvConfig | None = None) -> Go2Env:
+    """Build the env for a stiffness mode (name from :data:`vs_paper.stiffness.MODES`)."""
+    return Go2Env(mode, config)
+
+
+def eval_config(config: EnvConfig | None = None, **changes) -> EnvConfig:
+    """``config`` with randomization and pushes off (SPEC §10: evaluation), then ``changes`` applied."""
+    c = config or EnvConfig()
+    c = dataclasses.replace(c, domain_rand=randomization.off(c.domain_rand), push=randomization.NO_PUSHES)
+    return dataclasses.replace(c, **changes)

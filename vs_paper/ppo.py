@@ -1,0 +1,166 @@
+"""PPO pieces as pure JAX functions (SPEC §9): networks, Gaussian policy, GAE, loss, adaptive lr.
+
+Shapes: T = unroll length, B = number of envs, A = action size, O / P = actor / critic obs size.
+Parameters are plain dicts of arrays (``{"actor": ..., "critic": ..., "std": [A]}``), so that they save
+to ``.npz`` and export to ONNX without a framework in between.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+
+# ---- residual MLP (SPEC §9.1) ---------------------------------------------------------------------
+def _linear_init(key, n_in: int, n_out: int, scale: float = 1.0):
+    # PyTorch nn.Linear default: U(±1/sqrt(fan_in)) for weight and bias
+    kw, kb = jax.random.split(key)
+    bound = 1.0 / np.sqrt(n_in)
+    return {
+        "w": scale * jax.random.uniform(kw, (n_in, n_out), minval=-bound, maxval=bound),
+        "b": scale * jax.random.uniform(kb, (n_out,), minval=-bound, maxval=bound),
+    }
+
+
+def init_mlp(key, n_in: int, n_out: int, hidden: int = 256, n_blocks: int = 2, out_scale: float = 1.0) -> dict:
+    """Residual MLP: Linear(in→h)+ELU, ``n_blocks`` × [Linear+ELU, Linear, +skip, ELU], Linear(h→out)."""
+    keys = jax.random.split(key, 2 + 2 * n_blocks)
+    return {
+        "inp": _linear_init(keys[0], n_in, hidden),
+        "blocks": [
+            {"l1": _linear_init(keys[1 + 2 * i], hidden, hidden), "l2": _linear_init(keys[2 + 2 * i], hidden, hidden)}
+            for i in range(n_blocks)
+        ],
+        "out": _linear_init(keys[-1], hidden, n_out, out_scale),
+    }
+
+
+def _dense(p, x):
+    return x @ p["w"] + p["b"]
+
+
+def apply_mlp(p: dict, x):
+    """``x``: ``[..., in]`` -> ``[..., out]`` (no output activation)."""
+    h = jax.nn.elu(_dense(p["inp"], x))
+    for blk in p["blocks"]:
+        y = _dense(blk["l2"], jax.nn.elu(_dense(blk["l1"], h)))
+        h = jax.nn.elu(h + y)
+    return _dense(p["out"], h)
+
+
+def init_params(key, obs_size: int, privileged_size: int, action_size: int, hidden: int = 256,
+                n_blocks: int = 2, init_std: float = 1.0, actor_out_scale: float = 0.01) -> dict:
+    """Actor (tanh mean), critic (linear value) and the state-independent std parameter σ (std = |σ|)."""
+    ka, kc = jax.random.split(key)
+    return {
+        "actor": init_mlp(ka, obs_size, action_size, hidden, n_blocks, out_scale=actor_out_scale),
+        "critic": init_mlp(kc, privileged_size, 1, hidden, n_blocks),
+        "std": jnp.full((action_size,), init_std, jnp.float32),
+    }
+
+
+def policy_mean(params: dict, obs):
+    """Deterministic action tanh(actor(obs)), ``[..., A]`` in [−1, 1] (evaluation and deployment)."""
+    return jnp.tanh(apply_mlp(params["actor"], obs))
+
+
+def value(params: dict, privileged_obs):
+    """State value ``[...]``."""
+    return apply_mlp(params["critic"], privileged_obs)[..., 0]
+
+
+def log_prob(mean, std, action):
+    """Diagonal Gaussian log-density summed over the last axis."""
+    return jnp.sum(-0.5 * jnp.square((action - mean) / std) - jnp.log(std) - 0.5 * jnp.log(2 * jnp.pi), axis=-1)
+
+
+def entropy(std):
+    return jnp.sum(0.5 + 0.5 * jnp.log(2 * jnp.pi) + jnp.log(std), axis=-1)
+
+
+def kl_gaussian(mean_old, std_old, mean_new, std_new):
+    """KL(old ‖ new) of diagonal Gaussians, summed over the last axis."""
+    return jnp.sum(
+        jnp.log(std_new / std_old) + (jnp.square(std_old) + jnp.square(mean_old - mean_new)) / (2 * jnp.square(std_new)) - 0.5,
+        axis=-1,
+    )
+
+
+def sample_action(params: dict, obs, key):
+    """(action, log_prob, mean) for a stochastic step; actions are not clipped (SPEC §9.2)."""
+    mean = policy_mean(params, obs)
+    std = jnp.abs(params["std"]) + 1e-6
+    action = mean + std * jax.random.normal(key, mean.shape)
+    return action, log_prob(mean, std, action), mean
+
+
+# ---- advantages (SPEC §9.3) -----------------------------------------------------------------------
+def compute_gae(rewards, values, dones, last_value, gamma: float = 0.99, lam: float = 0.95, truncation=None):
+    """Generalized advantage estimation.
+
+    Args:
+      rewards, values, dones: float ``[T, B]``; ``dones[t]`` = 1 if the episode ended at step t (its
+        next value belongs to a new episode and is not bootstrapped).
+      last_value: ``[B]`` value of the observation after the last step.
+      truncation: optional ``[T, B]`` time-out flags; those steps get zero advantage and their own value
+        as target, so a time-out is neither rewarded nor punished.
+    Returns:
+      ``(advantages, returns)``, each ``[T, B]``; returns = advantages + values.
+    """
+    next_values = jnp.concatenate([values[1:], last_value[None]], axis=0)
+    not_done = 1.0 - dones
+    deltas = rewards + gamma * next_values * not_done - values
+    if truncation is not None:
+        deltas = deltas * (1.0 - truncation)
+
+    def body(carry, x):
+        delta, nd = x
+        adv = delta + gamma * lam * nd * carry
+        return adv, adv
+
+    _, adv = jax.lax.scan(body, jnp.zeros_like(last_value), (deltas, not_done), reverse=True)
+    return adv, adv + values
+
+
+# ---- loss (SPEC §9.3) -----------------------------------------------------------------------------
+class Batch(NamedTuple):
+    obs: jax.Array  # [N, O]
+    privileged_obs: jax.Array  # [N, P]
+    action: jax.Array  # [N, A]
+    log_prob: jax.Array  # [N]
+    mean: jax.Array  # [N, A] rollout policy mean
+    std: jax.Array  # [A] rollout policy std
+    value: jax.Array  # [N] rollout value
+    advantage: jax.Array  # [N] (normalized)
+    ret: jax.Array  # [N] return target
+
+
+def ppo_loss(params: dict, batch: Batch, clip: float = 0.2, value_clip: float = 0.2, vf_coef: float = 1.0,
+             ent_coef: float = 0.01):
+    """Clipped surrogate + vf_coef·clipped value loss − ent_coef·entropy. Returns (loss, aux dict)."""
+    mean = policy_mean(params, batch.obs)
+    std = jnp.abs(params["std"]) + 1e-6
+    logp = log_prob(mean, std, batch.action)
+    ratio = jnp.exp(logp - batch.log_prob)
+    surr = -jnp.minimum(ratio * batch.advantage, jnp.clip(ratio, 1 - clip, 1 + clip) * batch.advantage)
+    policy_loss = jnp.mean(surr)
+    v = value(params, batch.privileged_obs)
+    v_clipped = batch.value + jnp.clip(v - batch.value, -value_clip, value_clip)
+    value_loss = jnp.mean(jnp.maximum(jnp.square(v - batch.ret), jnp.square(v_clipped - batch.ret)))
+    ent = jnp.mean(entropy(std))
+    loss = policy_loss + vf_coef * value_loss - ent_coef * ent
+    kl = jnp.mean(kl_gaussian(batch.mean, batch.std, mean, std))
+    return loss, {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": ent, "kl": kl,
+                  "clip_frac": jnp.mean(jnp.abs(ratio - 1) > clip)}
+
+
+def adapt_lr(lr, kl, desired_kl: float = 0.01, lr_min: float = 1e-5, lr_max: float = 1e-2):
+    """KL-adaptive learning rate: /1.5 when KL > 2·target, ×1.5 when 0 < KL < target/2."""
+    lr = jnp.where(kl > 2.0 * desired_kl, jnp.maximum(lr_min, lr / 1.5), lr)
+    return jnp.where((kl < 0.5 * desired_kl) & (kl > 0.0), jnp.minimum(lr_max, lr * 1.5), lr)
+
+
+def normalize(x, eps: float = 1e-8):
+    return (x - jnp.mean(x)) / (jnp.std(x) + eps)

@@ -1,0 +1,169 @@
+"""Stiffness modes: how the stiffness part of an action sets each joint's Kp and Kd (SPEC §3.2-3.4).
+
+An action is ``a ∈ R^(12 + k)``: 12 joint-target components (see :mod:`vs_paper.control`) followed by
+``k`` stiffness components. A mode lists, by joint name, which stiffness component sets which joint:
+
+* fixed (P20, P50): k = 0, Kp = const, Kd = 1.0 (the code's d_gain; SPEC §3.4).
+* grouped (PJS, PLS, IJS): every joint belongs to exactly one group g;
+  Kp_j = p_gain · (1 + 0.5·a[12 + g])                                            [N·m/rad]
+* outer product (HJLS): groups over legs (rows) and over joint types (columns), each joint in one
+  row and one column; l, c = 0.5·a + 0.5 ∈ [0, 1] and Kp_j = p_gain · (0.5 + l_row(j)·c_col(j)).
+
+Variable modes use p_gain = 40 so Kp spans [20, 60] (paper; SPEC §3.3), clipped to that range for
+the physics (an unclipped Gaussian sample could give Kp < 0 and NaN damping, SPEC §13.3);
+Kd = 0.2·√Kp (paper Eq. 4).
+
+Define a new grouping in a few lines::
+
+    my = grouped("FRONT_REAR", {"front": ["FR_hip", "FR_thigh", ...], "rear": [...]})
+    register(my)
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
+
+import jax.numpy as jnp
+import numpy as np
+
+from vs_paper.go2 import JOINT_GROUPS, JOINT_NAMES, LEGS, NUM_JOINTS
+
+P_GAIN_VIC = 40.0  # [N·m/rad] centre of the variable range
+KP_RANGE = (20.0, 60.0)  # [N·m/rad] = p_gain · [0.5, 1.5]
+KD_FACTOR = 0.2  # Kd = 0.2 · sqrt(Kp)
+D_GAIN_FIXED = 1.0  # [N·m·s/rad] fixed-gain baselines
+
+
+@dataclass(frozen=True, eq=False)
+class StiffnessMode:
+    """A stiffness grouping. Build with :func:`fixed`, :func:`grouped` or :func:`outer`."""
+
+    name: str
+    kind: str  # "fixed" | "grouped" | "outer"
+    group_names: tuple[str, ...] = ()
+    #: [k, 12] 0/1 matrix: stiffness component -> joints it sets (grouped), or rows then columns (outer)
+    membership: np.ndarray = field(default_factory=lambda: np.zeros((0, NUM_JOINTS), np.float32), repr=False)
+    n_rows: int = 0  # outer product: the first n_rows components are row groups
+    fixed_kp: float = 0.0
+    fixed_kd: float = 0.0
+    p_gain: float = P_GAIN_VIC
+    kp_range: tuple[float, float] = KP_RANGE
+
+    @property
+    def num_stiffness(self) -> int:
+        return int(self.membership.shape[0])
+
+    @property
+    def action_size(self) -> int:
+        return NUM_JOINTS + self.num_stiffness
+
+    @property
+    def variable(self) -> bool:
+        return self.kind != "fixed"
+
+
+def _membership(groups: Mapping[str, Sequence[str]], what: str) -> tuple[tuple[str, ...], np.ndarray]:
+    names = tuple(groups)
+    w = np.zeros((len(names), NUM_JOINTS), np.float32)
+    for gi, g in enumerate(names):
+        for j in groups[g]:
+            if j not in JOINT_NAMES:
+                raise ValueError(f"{what}: unknown joint {j!r} in group {g!r}; joints are {JOINT_NAMES}")
+            w[gi, JOINT_NAMES.index(j)] += 1
+    cover = w.sum(axis=0)
+    if not np.all(cover == 1):
+        missing = [JOINT_NAMES[i] for i in np.flatnonzero(cover == 0)]
+        twice = [JOINT_NAMES[i] for i in np.flatnonzero(cover > 1)]
+        raise ValueError(f"{what}: every joint must be in exactly one group; missing {missing}, repeated {twice}")
+    return names, w
+
+
+def fixed(name: str, kp: float, kd: float = D_GAIN_FIXED) -> StiffnessMode:
+    """A fixed-gain position mode (no stiffness actions)."""
+    return StiffnessMode(name=name, kind="fixed", fixed_kp=float(kp), fixed_kd=float(kd))
+
+
+def grouped(name: str, groups: Mapping[str, Sequence[str]], p_gain: float = P_GAIN_VIC) -> StiffnessMode:
+    """One stiffness action per group; ``groups`` maps group name -> joint names covering all 12 once."""
+    names, w = _membership(groups, name)
+    return StiffnessMode(name=name, kind="grouped", group_names=names, membership=w, p_gain=p_gain,
+                         kp_range=(0.5 * p_gain, 1.5 * p_gain))
+
+
+def outer(name: str, rows: Mapping[str, Sequence[str]], cols: Mapping[str, Sequence[str]],
+          p_gain: float = P_GAIN_VIC) -> StiffnessMode:
+    """Outer-product grouping: Kp_j = p_gain·(0.5 + l_row(j)·c_col(j)); rows and cols each cover all joints."""
+    rn, rw = _membership(rows, f"{name} rows")
+    cn, cw = _membership(cols, f"{name} columns")
+    return StiffnessMode(name=name, kind="outer", group_names=rn + cn, membership=np.concatenate([rw, cw]),
+                         n_rows=len(rn), p_gain=p_gain, kp_range=(0.5 * p_gain, 1.5 * p_gain))
+
+
+_BY_LEG = {leg: [f"{leg}_{g}" for g in JOINT_GROUPS] for leg in LEGS}
+_BY_TYPE = {g: [f"{leg}_{g}" for leg in LEGS] for g in JOINT_GROUPS}
+
+_REGISTRY: dict[str, StiffnessMode] = {}
+
+
+def register(mode: StiffnessMode) -> StiffnessMode:
+    """Add a mode to :data:`MODES` so that ``make_env(mode.name)`` finds it."""
+    _REGISTRY[mode.name] = mode
+    MODES[mode.name] = mode.action_size
+    return mode
+
+
+#: mode name -> policy action dimension
+MODES: dict[str, int] = {}
+for _m in (
+    fixed("P20", 20.0),
+    fixed("P50", 50.0),
+    grouped("PJS", _BY_TYPE),  # 15: hip, thigh, calf
+    grouped("PLS", _BY_LEG),  # 16: FR, FL, RR, RL
+    grouped("IJS", {j: [j] for j in JOINT_NAMES}),  # 24
+    outer("HJLS", _BY_LEG, _BY_TYPE),  # 19: legs (4) then joint types (3)
+):
+    register(_m)
+
+
+def get_mode(mode: str | StiffnessMode) -> StiffnessMode:
+    """Look a mode up by name (or pass a mode through); raises with the valid names otherwise."""
+    if isinstance(mode, StiffnessMode):
+        return mode
+    if mode not in _REGISTRY:
+        raise ValueError(f"unknown stiffness mode {mode!r}; valid modes: {sorted(_REGISTRY)}")
+    return _REGISTRY[mode]
+
+
+def raw_kp(mode: str | StiffnessMode, action):
+    """Kp before clipping to the mode's range, ``[..., 12]`` [N·m/rad]; used by the limit penalty."""
+    m = get_mode(mode)
+    action = jnp.asarray(action)
+    if action.shape[-1] != m.action_size:
+        raise ValueError(f"mode {m.name} takes actions of size {m.action_size} (12 targets + "
+                         f"{m.num_stiffness} stiffness), got shape {action.shape}")
+    if m.kind == "fixed":
+        return jnp.full(action.shape[:-1] + (NUM_JOINTS,), m.fixed_kp, action.dtype)
+    s = action[..., NUM_JOINTS:]
+    w = jnp.asarray(m.membership, action.dtype)
+    if m.kind == "grouped":
+        return m.p_gain * (1.0 + 0.5 * (s @ w))
+    rows = (0.5 * s[..., : m.n_rows] + 0.5) @ w[: m.n_rows]
+    cols = (0.5 * s[..., m.n_rows:] + 0.5) @ w[m.n_rows:]
+    return m.p_gain * (0.5 + rows * cols)
+
+
+def stiffness_from_action(mode: str | StiffnessMode, action):
+    """Joint gains from a raw policy action.
+
+    Args:
+      mode: mode name (see :data:`MODES`) or a :class:`StiffnessMode`.
+      action: ``[..., 12 + k]`` raw action (targets first, stiffness last).
+    Returns:
+      ``(kp, kd)``, each ``[..., 12]`` in joint order: Kp [N·m/rad], Kd [N·m·s/rad].
+    """
+    m = get_mode(mode)
+    kp = raw_kp(m, action)
+    if m.kind == "fixed":
+        return kp, jnp.full_like(kp, m.fixed_kd)
+    kp = jnp.clip(kp, *m.kp_range)
+    return kp, KD_FACTOR * jnp.sqrt(kp)

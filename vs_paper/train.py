@@ -1,0 +1,415 @@
+"""PPO training loop: rollouts, updates, checkpoints, resume, metrics CSV (SPEC §9).
+
+``train(mode, ...)`` trains one stiffness mode and writes into ``out_dir``::
+
+    params.npz          actor, critic and std of the latest iteration (what evaluation loads)
+    env_config.json     the EnvConfig, train_config.json the TrainConfig, meta.json (commit, steps, device)
+    metrics.csv         one row per iteration
+    checkpoints/        full state (params + optimizer + lr) every ``checkpoint_every`` iterations
+
+``resume=True`` continues from the newest checkpoint in ``out_dir`` (envs restart from a full reset,
+as the authors' loop does after every evaluation).
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import os
+import subprocess
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from vs_paper import ppo
+from vs_paper.env import EnvConfig, make_env
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """PPO settings (SPEC §9). Defaults are the paper's except where noted."""
+
+    num_envs: int = 4096
+    unroll_length: int = 48  # [steps] per env per iteration
+    num_iterations: int = 2000
+    num_epochs: int = 5
+    num_minibatches: int = 4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip: float = 0.2
+    value_clip: float = 0.2
+    vf_coef: float = 1.0
+    ent_coef: float = 0.01
+    learning_rate: float = 1e-4  # initial; then KL-adaptive
+    lr_min: float = 1e-5
+    lr_max: float = 1e-2
+    desired_kl: float = 0.01
+    max_grad_norm: float = 1.0
+    init_std: float = 1.0
+    hidden: int = 256
+    n_blocks: int = 2  # residual blocks: 2 -> 6 linear layers
+    actor_out_scale: float = 0.01  # ours: small last layer, so training starts at the default pose
+    seed: int = 0
+    checkpoint_every: int = 50  # [iterations]
+    full_reset_every: int = 50  # [iterations] reset all envs (authors' loop, SPEC §9.4)
+    time_budget_s: float | None = None  # stop (and checkpoint) after this much wall time
+    devices: int = 1  # local devices to shard the env batch over; 0 = all
+
+    @property
+    def steps_per_iteration(self) -> int:
+        return self.num_envs * self.unroll_length
+
+
+# ---- config (de)serialization -----------------------------------------------------------------------
+def config_to_dict(cfg) -> dict:
+    return json.loads(json.dumps(dataclasses.asdict(cfg)))
+
+
+def config_from_dict(cls, d: dict):
+    """Rebuild a (nested) frozen config dataclass from :func:`config_to_dict` output."""
+    kwargs = {}
+    names = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = set(d) - set(names)
+    if unknown:
+        raise ValueError(f"{cls.__name__}: unknown fields {sorted(unknown)} (saved by another vs_paper version?)")
+    proto = cls()
+    for k, v in d.items():
+        default = getattr(proto, k)
+        if dataclasses.is_dataclass(default) and isinstance(v, dict):
+            kwargs[k] = config_from_dict(type(default), v)
+        else:
+            kwargs[k] = _tuplify(v) if isinstance(v, list) else v
+    return cls(**kwargs)
+
+
+def _tuplify(v):
+    return tuple(_tuplify(x) if isinstance(x, list) else x for x in v)
+
+
+def git_commit() -> str:
+    try:
+        root = Path(__file__).resolve().parent.parent
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True, timeout=5)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+        return (out.stdout.strip() or "unknown") + ("+dirty" if dirty else "")
+    except Exception:  # noqa: BLE001 - not a git checkout
+        return "unknown"
+
+
+def device_name() -> str:
+    d = jax.devices()[0]
+    return f"{len(jax.devices())}x {getattr(d, 'device_kind', d.platform)}"
+
+
+# ---- pytree <-> npz ---------------------------------------------------------------------------------
+def tree_to_arrays(tree) -> dict[str, np.ndarray]:
+    leaves = jax.tree_util.tree_flatten_with_path(tree)[0]
+    return {jax.tree_util.keystr(p): np.asarray(v) for p, v in leaves}
+
+
+def arrays_to_tree(template, arrays: dict[str, np.ndarray], what: str = "checkpoint"):
+    """Fill ``template``'s structure with saved arrays; raises on missing names or shape mismatch."""
+    paths, treedef = jax.tree_util.tree_flatten_with_path(template)
+    out = []
+    for p, leaf in paths:
+        name = jax.tree_util.keystr(p)
+        if name not in arrays:
+            raise ValueError(f"{what} lacks {name}: it was written for a different network or env")
+        a = arrays[name]
+        if tuple(a.shape) != tuple(np.shape(leaf)):
+            raise ValueError(f"{what}: {name} has shape {a.shape}, the env/network expects {np.shape(leaf)}. "
+                             "The checkpoint belongs to another mode or architecture.")
+        out.append(jnp.asarray(a, dtype=jnp.asarray(leaf).dtype))
+    return jax.tree_util.tree_unflatten(treedef, out)
+
+
+# ---- the jitted iteration -----------------------------------------------------------------------------
+def make_iteration(env, cfg: TrainConfig, tx):
+    """Return ``iteration(params, opt_state, lr, env_state, ep, key) -> (..., metrics)`` (jit it)."""
+    step_fn = jax.vmap(env.step)
+    T, B = cfg.unroll_length, cfg.num_envs
+    n = T * B
+    if n % cfg.num_minibatches:
+        raise ValueError(f"num_envs·unroll_length = {n} is not divisible by num_minibatches={cfg.num_minibatches}")
+
+    def rollout(params, env_state, ep, key):
+        def one(carry, k):
+            state, ep_ret, ep_len = carry
+            obs, priv = state.obs["state"], state.obs["privileged_state"]
+            action, logp, mean = ppo.sample_action(params, obs, k)
+            v = ppo.value(params, priv)
+            nxt = step_fn(state, action)
+            ep_ret, ep_len = ep_ret + nxt.reward, ep_len + 1.0
+            d = nxt.done
+            fin = (jnp.sum(ep_ret * d), jnp.sum(ep_len * d), jnp.sum(d))
+            ep_ret, ep_len = ep_ret * (1 - d), ep_len * (1 - d)
+            out = dict(obs=obs, priv=priv, action=action, logp=logp, mean=mean, value=v, reward=nxt.reward,
+                       done=d, trunc=nxt.info["truncation"], fin=fin,
+                       metrics={k_: jnp.mean(v_) for k_, v_ in nxt.metrics.items()})
+            return (nxt, ep_ret, ep_len), out
+
+        (state, ep_ret, ep_len), traj = jax.lax.scan(one, (env_state, *ep), jax.random.split(key, T))
+        return state, (ep_ret, ep_len), traj
+
+    def iteration(params, opt_state, lr, env_state, ep, key):
+        k_roll, k_perm = jax.random.split(key)
+        env_state, ep, tr = rollout(params, env_state, ep, k_roll)
+        last_v = ppo.value(params, env_state.obs["privileged_state"])
+        adv, ret = ppo.compute_gae(tr["reward"], tr["value"], tr["done"], last_v, cfg.gamma, cfg.gae_lambda,
+                                   truncation=tr["trunc"])
+        flat = lambda x: x.reshape((n,) + x.shape[2:])  # noqa: E731
+        std_old = jnp.abs(params["std"]) + 1e-6
+        data = ppo.Batch(flat(tr["obs"]), flat(tr["priv"]), flat(tr["action"]), flat(tr["logp"]), flat(tr["mean"]),
+                         std_old, flat(tr["value"]), ppo.normalize(flat(adv)), flat(ret))
+        # one permutation for all epochs, as the authors' buffer does (SPEC §9.3)
+        perm = jax.random.permutation(k_perm, n).reshape(cfg.num_minibatches, -1)
+        order = jnp.tile(perm, (cfg.num_epochs, 1))
+
+        def mb_step(carry, idx):
+            params, opt_state, lr = carry
+            batch = data._replace(**{f: getattr(data, f)[idx] for f in data._fields if f != "std"})
+            (loss, aux), grads = jax.value_and_grad(ppo.ppo_loss, has_aux=True)(
+                params, batch, cfg.clip, cfg.value_clip, cfg.vf_coef, cfg.ent_coef)
+            lr = ppo.adapt_lr(lr, aux["kl"], cfg.desired_kl, cfg.lr_min, cfg.lr_max)
+            updates, opt_state = tx.update(grads, opt_state, params)
+            params = jax.tree.map(lambda p, u: p - lr * u, params, updates)
+            return (params, opt_state, lr), dict(aux, loss=loss)
+
+        (params, opt_state, lr), aux = jax.lax.scan(mb_step, (params, opt_state, lr), order)
+        fr, fl, fn = tr["fin"]
+        m = {k: jnp.mean(v) for k, v in tr["metrics"].items()}
+        m.update({k: jnp.mean(v) for k, v in aux.items()})
+        m.update(reward_per_step=jnp.mean(tr["reward"]), episodes=jnp.sum(fn),
+                 episode_return=jnp.sum(fr) / jnp.maximum(jnp.sum(fn), 1.0),
+                 episode_length=jnp.sum(fl) / jnp.maximum(jnp.sum(fn), 1.0),
+                 lr=lr, std=jnp.mean(jnp.abs(params["std"])), clipped_reward_frac=jnp.mean(tr["reward"] <= 0.0))
+        return params, opt_state, lr, env_state, ep, m
+
+    return iteration
+
+
+def make_optimizer(cfg: TrainConfig):
+    # lr is applied outside optax so the KL rule can change it per minibatch
+    return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.scale_by_adam())
+
+
+def _latest_checkpoint(out_dir: Path) -> Path | None:
+    ck = sorted((out_dir / "checkpoints").glob("ckpt_*.npz"))
+    return ck[-1] if ck else None
+
+
+def _shard(tree, n_dev: int):
+    if n_dev <= 1:
+        return tree
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    mesh = Mesh(np.array(jax.devices()[:n_dev]), ("envs",))
+    batch = NamedSharding(mesh, PartitionSpec("envs"))
+    return jax.device_put(tree, batch)
+
+
+@dataclass
+class TrainResult:
+    params: dict
+    metrics: list[dict]
+    out_dir: Path | None
+    iterations: int
+    env_steps: int
+    wall_s: float
+
+
+def train(mode: str, env_config: EnvConfig | None = None, train_config: TrainConfig | None = None,
+          out_dir: str | os.PathLike | None = None, resume: bool = False, progress: bool = True,
+          env: Any = None) -> TrainResult:
+    """Train ``mode`` with PPO. ``env`` may be any env with the same interface (tests use a toy env)."""
+    cfg = train_config or TrainConfig()
+    env_config = env_config or EnvConfig()
+    env = env or make_env(mode, env_config)
+    n_dev = len(jax.devices()) if cfg.devices == 0 else cfg.devices
+    if n_dev > len(jax.devices()):
+        raise ValueError(f"devices={cfg.devices} but only {len(jax.devices())} are visible")
+    if cfg.num_envs % n_dev:
+        raise ValueError(f"num_envs={cfg.num_envs} must divide evenly over {n_dev} devices")
+    out = Path(out_dir) if out_dir is not None else None
+    tx = make_optimizer(cfg)
+    key = jax.random.PRNGKey(cfg.seed)
+    key, k_init = jax.random.split(key)
+    obs_size = env.observation_size["state"][0]
+    priv_size = env.observation_size["privileged_state"][0]
+    params = ppo.init_params(k_init, obs_size, priv_size, env.action_size, cfg.hidden, cfg.n_blocks, cfg.init_std,
+                             cfg.actor_out_scale)
+    opt_state = tx.init(params)
+    lr = jnp.float32(cfg.learning_rate)
+    start_it, rows = 0, []
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        if resume and (ck := _latest_checkpoint(out)) is not None:
+            saved = dict(np.load(ck))
+            state = arrays_to_tree({"params": params, "opt": opt_state, "lr": lr, "key": key},
+                                   saved, f"checkpoint {ck}")
+            params, opt_state, lr, key = state["params"], state["opt"], state["lr"], state["key"]
+            start_it = int(saved["iteration"])
+            if (out / "metrics.csv").exists():
+                with open(out / "metrics.csv") as f:
+                    rows = [r for r in csv.DictReader(f) if int(float(r["iteration"])) <= start_it]
+                # drop rows written after the checkpoint (a run cut off between the two)
+                for i, r in enumerate(rows):
+                    _append_csv(out / "metrics.csv", r, first=(i == 0))
+        elif not resume and _latest_checkpoint(out) is not None:
+            raise FileExistsError(f"{out} already holds checkpoints; pass resume=True to continue or pick a new out_dir")
+        _write_json(out / "env_config.json", config_to_dict(env_config) if dataclasses.is_dataclass(env_config) else {})
+        _write_json(out / "train_config.json", config_to_dict(cfg))
+
+    iteration = jax.jit(make_iteration(env, cfg, tx), donate_argnums=(3,))
+    reset_fn = jax.jit(jax.vmap(env.reset))
+
+    def full_reset(k):
+        s = _shard(reset_fn(jax.random.split(k, cfg.num_envs)), n_dev)
+        return s, (jnp.zeros(cfg.num_envs), jnp.zeros(cfg.num_envs))
+
+    key, k_reset = jax.random.split(jax.random.fold_in(key, start_it))
+    env_state, ep = full_reset(k_reset)
+    t0 = time.time()
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=cfg.num_iterations, initial=start_it, desc=f"train {mode}", unit="it")
+    it = start_it
+    t_last = time.time()
+    while it < cfg.num_iterations:
+        if it > start_it and cfg.full_reset_every and it % cfg.full_reset_every == 0:
+            key, k_reset = jax.random.split(key)
+            env_state, ep = full_reset(k_reset)
+        key, k_it = jax.random.split(key)
+        params, opt_state, lr, env_state, ep, m = iteration(params, opt_state, lr, env_state, ep, k_it)
+        m = {k: float(v) for k, v in m.items()}
+        it += 1
+        now = time.time()
+        m.update(iteration=it, env_steps=it * cfg.steps_per_iteration, wall_s=now - t0,
+                 steps_per_s=cfg.steps_per_iteration / max(now - t_last, 1e-9))
+        t_last = now
+        if not all(math.isfinite(v) for v in (m["loss"], m["reward_per_step"])):
+            raise FloatingPointError(f"non-finite loss or reward at iteration {it}: {m}. Lower the learning rate "
+                                     "or check the env for NaNs (metric 'nan').")
+        rows.append(m)
+        if out is not None:
+            _append_csv(out / "metrics.csv", m, first=(len(rows) == 1))
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(steps=f"{m['env_steps']/1e6:.1f}M", sps=f"{m['steps_per_s']/1e3:.0f}k",
+                            ep_rew=f"{m['episode_return']:.2f}", ep_len=f"{m['episode_length']:.0f}",
+                            vel_err=f"{m['vel_error']:.2f}")
+        over_time = cfg.time_budget_s is not None and now - t0 > cfg.time_budget_s
+        if out is not None and (it % cfg.checkpoint_every == 0 or it == cfg.num_iterations or over_time):
+            save_checkpoint(out, it, params, opt_state, lr, key, cfg, mode, env)
+        if over_time:
+            break
+    if bar is not None:
+        bar.close()
+    return TrainResult(params=params, metrics=rows, out_dir=out, iterations=it,
+                       env_steps=it * cfg.steps_per_iteration, wall_s=time.time() - t0)
+
+
+def save_checkpoint(out: Path, it: int, params, opt_state, lr, key, cfg: TrainConfig, mode: str, env) -> None:
+    """Write the resumable checkpoint, the policy's ``params.npz`` and ``meta.json``."""
+    ck_dir = out / "checkpoints"
+    ck_dir.mkdir(exist_ok=True)
+    arrays = tree_to_arrays({"params": params, "opt": opt_state, "lr": lr, "key": key})
+    np.savez(ck_dir / f"ckpt_{it:06d}.npz", iteration=np.int64(it), **arrays)
+    for old in sorted(ck_dir.glob("ckpt_*.npz"))[:-2]:  # keep the two newest
+        old.unlink()
+    np.savez(out / "params.npz", **tree_to_arrays(params))
+    _write_json(out / "meta.json", {
+        "mode": mode, "iterations": it, "env_steps": it * cfg.steps_per_iteration, "seed": cfg.seed,
+        "commit": git_commit(), "device": device_name(), "obs_size": env.observation_size["state"][0],
+        "privileged_size": env.observation_size["privileged_state"][0], "action_size": env.action_size,
+        "saved_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    })
+
+
+def load_policy(policy_dir: str | os.PathLike, env=None):
+    """Load a trained policy directory. Returns ``(params, env_config, train_config, meta)``.
+
+    With ``env`` given, checks that the policy's mode and observation/action sizes match it.
+    """
+    from vs_paper.env import EnvConfig
+
+    d = Path(policy_dir)
+    need = ["params.npz", "env_config.json", "train_config.json", "meta.json"]
+    missing = [n for n in need if not (d / n).is_file()]
+    if missing:
+        raise FileNotFoundError(f"{d} is not a policy directory (missing {missing}); policies live in "
+                                "data/policies/<MODE>/seed<N>/ or are written by vs_paper.train.train")
+    meta = json.loads((d / "meta.json").read_text())
+    env_cfg = config_from_dict(EnvConfig, json.loads((d / "env_config.json").read_text()))
+    tcfg = config_from_dict(TrainConfig, json.loads((d / "train_config.json").read_text()))
+    if env is not None:
+        want = (env.mode.name, env.observation_size["state"][0], env.action_size)
+        have = (meta["mode"], meta["obs_size"], meta["action_size"])
+        if want != have:
+            raise ValueError(f"policy {d} is for (mode, obs, action) = {have} but the env is {want}; "
+                             "build the env with the policy's mode (make_env(meta['mode']))")
+    template = ppo.init_params(jax.random.PRNGKey(0), meta["obs_size"], meta["privileged_size"],
+                               meta["action_size"], tcfg.hidden, tcfg.n_blocks)
+    params = arrays_to_tree(template, dict(np.load(d / "params.npz")), f"policy {d}")
+    return params, env_cfg, tcfg, meta
+
+
+def _write_json(path: Path, obj) -> None:
+    path.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
+
+
+def _append_csv(path: Path, row: dict, first: bool) -> None:
+    keys = sorted(row)
+    new = first or not path.exists()
+    with open(path, "w" if first else "a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        if new:
+            w.writeheader()
+        w.writerow(row)
+
+
+def main(argv=None) -> None:
+    """``python -m vs_paper.train --mode PLS --out data/policies/PLS/seed0 [--resume] [--time-budget 300]``"""
+    import argparse
+
+    from vs_paper import randomization
+    from vs_paper.stiffness import MODES
+
+    p = argparse.ArgumentParser(description=main.__doc__)
+    p.add_argument("--mode", required=True, choices=sorted(MODES))
+    p.add_argument("--out", required=True)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--iterations", type=int, default=TrainConfig.num_iterations)
+    p.add_argument("--num-envs", type=int, default=TrainConfig.num_envs)
+    p.add_argument("--minibatches", type=int, default=TrainConfig.num_minibatches)
+    p.add_argument("--init-std", type=float, default=TrainConfig.init_std)
+    p.add_argument("--time-budget", type=float, default=None, help="[s] stop and checkpoint after this")
+    p.add_argument("--blind", action="store_true", help="zero the base linear velocity observation")
+    p.add_argument("--no-dr", action="store_true", help="train without domain randomization")
+    p.add_argument("--resume", action="store_true")
+    p.add_argument("--devices", type=int, default=1)
+    a = p.parse_args(argv)
+    env_cfg = EnvConfig(blind=a.blind)
+    if a.no_dr:
+        env_cfg = dataclasses.replace(env_cfg, domain_rand=randomization.off())
+    cfg = TrainConfig(seed=a.seed, num_iterations=a.iterations, num_envs=a.num_envs, num_minibatches=a.minibatches,
+                      init_std=a.init_std, time_budget_s=a.time_budget, devices=a.devices)
+    r = train(a.mode, env_cfg, cfg, out_dir=a.out, resume=a.resume, progress=True)
+    last = r.metrics[-1] if r.metrics else {}
+    print(f"done {a.mode}: {r.iterations} it, {r.env_steps/1e6:.1f} M steps, {r.wall_s:.0f} s, "
+          f"episode_return {float(last.get('episode_return', float('nan'))):.3f}, "
+          f"vel_error {float(last.get('vel_error', float('nan'))):.3f}")
+
+
+if __name__ == "__main__":
+    main()
