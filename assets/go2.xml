@@ -51,7 +51,7 @@
     <body name="trunk" pos="0 0 0.32">
       <inertial pos="0.021112 0 -0.005366" quat="-0.000543471 0.713435 -0.00173769 0.700719" mass="6.921"
                 diaginertia="0.107027 0.0980771 0.0244531"/>
-      <freejoint name="root"/>
+      <joint name="root" type="free" armature="0.01" limited="false"/>
       <geom name="base_0" class="collision" size="0.057" pos="0 0 0"/>
       <geom name="base_1" class="collision" size="0.05" pos="0.285 0 0.01"/>
       <geom name="base_2" class="collision" size="0.047" pos="0.293 0 -0.06"/>

@@ -263,8 +263,19 @@ def train(mode: str, env_config: EnvConfig | None = None, train_config: TrainCon
                 # drop rows written after the checkpoint (a run cut off between the two)
                 for i, r in enumerate(rows):
                     _append_csv(out / "metrics.csv", r, first=(i == 0))
-        elif not resume and _latest_checkpoint(out) is not None:
-            raise FileExistsError(f"{out} already holds checkpoints; pass resume=True to continue or pick a new out_dir")
+        elif resume and (out / "params.npz").is_file() and (out / "meta.json").is_file():
+            # a committed policy (params only, no optimizer state): continue with a fresh Adam state
+            params = arrays_to_tree(params, dict(np.load(out / "params.npz")), f"policy {out}")
+            start_it = int(json.loads((out / "meta.json").read_text())["iterations"])
+            if (out / "metrics.csv").exists():
+                with open(out / "metrics.csv") as f:
+                    rows = [r for r in csv.DictReader(f) if int(float(r["iteration"])) <= start_it]
+                if rows:
+                    lr = jnp.float32(float(rows[-1]["lr"]))
+                for i, r in enumerate(rows):
+                    _append_csv(out / "metrics.csv", r, first=(i == 0))
+        elif not resume and (_latest_checkpoint(out) is not None or (out / "params.npz").is_file()):
+            raise FileExistsError(f"{out} already holds a policy or checkpoints; pass resume=True to continue or pick a new out_dir")
         _write_json(out / "env_config.json", config_to_dict(env_config) if dataclasses.is_dataclass(env_config) else {})
         _write_json(out / "train_config.json", config_to_dict(cfg))
 

@@ -1,0 +1,81 @@
+import numpy as np
+import pytest
+
+from vs_paper import stiffness as S
+from vs_paper.go2 import JOINT_NAMES
+
+
+def act(mode, stiff):
+    return np.concatenate([np.zeros(12, np.float32), np.asarray(stiff, np.float32)])
+
+
+def test_mode_dims_match_spec():
+    assert S.MODES == {"P20": 12, "P50": 12, "PJS": 15, "PLS": 16, "IJS": 24, "HJLS": 19} | {
+        k: v for k, v in S.MODES.items() if k not in ("P20", "P50", "PJS", "PLS", "IJS", "HJLS")}
+    for name in ("P20", "P50", "PJS", "PLS", "IJS", "HJLS"):
+        assert S.get_mode(name).action_size == S.MODES[name]
+
+
+def test_fixed_modes():
+    kp, kd = S.stiffness_from_action("P20", np.zeros(12))
+    np.testing.assert_allclose(kp, 20.0)
+    np.testing.assert_allclose(kd, 1.0)
+    kp, _ = S.stiffness_from_action("P50", np.ones((3, 12)))
+    assert kp.shape == (3, 12) and np.allclose(kp, 50.0)
+
+
+def test_pjs_groups_by_joint_type():
+    kp, kd = S.stiffness_from_action("PJS", act("PJS", [1.0, 0.0, -1.0]))
+    np.testing.assert_allclose(kp, np.tile([60.0, 40.0, 20.0], 4), rtol=1e-6)
+    np.testing.assert_allclose(kd, 0.2 * np.sqrt(kp), rtol=1e-6)
+
+
+def test_pls_groups_by_leg():
+    kp, _ = S.stiffness_from_action("PLS", act("PLS", [1.0, 0.5, 0.0, -1.0]))
+    np.testing.assert_allclose(kp, np.repeat([60.0, 50.0, 40.0, 20.0], 3), rtol=1e-6)
+
+
+def test_ijs_is_per_joint():
+    s = np.linspace(-1, 1, 12)
+    kp, _ = S.stiffness_from_action("IJS", act("IJS", s))
+    np.testing.assert_allclose(kp, 40.0 * (1 + 0.5 * s), rtol=1e-6)
+
+
+def test_hjls_outer_product_post_fix_formula():
+    legs = np.array([1.0, -1.0, 0.0, 0.5])
+    grp = np.array([1.0, 0.0, -1.0])
+    kp, _ = S.stiffness_from_action("HJLS", act("HJLS", np.concatenate([legs, grp])))
+    l, g = 0.5 * legs + 0.5, 0.5 * grp + 0.5
+    expected = np.array([40.0 * (0.5 + l[j // 3] * g[j % 3]) for j in range(12)])
+    np.testing.assert_allclose(kp, expected, rtol=1e-6)
+    assert kp[0] == pytest.approx(60.0) and kp[3] == pytest.approx(20.0)
+
+
+def test_variable_kp_clipped_to_range_and_raw_kept():
+    a = act("PLS", [-3.0, 3.0, 0.0, 0.0])  # unclipped Gaussian samples can go past ±1
+    kp, kd = S.stiffness_from_action("PLS", a)
+    assert np.all(np.asarray(kp) >= 20.0) and np.all(np.asarray(kp) <= 60.0)
+    assert np.all(np.isfinite(kd))
+    assert np.asarray(S.raw_kp("PLS", a))[0] == pytest.approx(40.0 * (1 - 1.5))
+
+
+def test_errors_name_valid_choices():
+    with pytest.raises(ValueError, match="valid modes.*PLS"):
+        S.get_mode("PLX")
+    with pytest.raises(ValueError, match="size 16"):
+        S.stiffness_from_action("PLS", np.zeros(15))
+
+
+def test_custom_grouping_and_coverage_check():
+    front = [j for j in JOINT_NAMES if j[1] == "F" or j.startswith("F")]
+    rear = [j for j in JOINT_NAMES if j.startswith("R")]
+    m = S.grouped("FRONT_REAR", {"front": front, "rear": rear})
+    assert m.action_size == 14
+    kp, _ = S.stiffness_from_action(m, act(m, [1.0, -1.0]))
+    np.testing.assert_allclose(kp, [60.0] * 6 + [20.0] * 6, rtol=1e-6)
+    with pytest.raises(ValueError, match="missing \\['RR_hip'"):
+        S.grouped("BAD", {"front": front, "rear": rear[1:]})
+    with pytest.raises(ValueError, match="repeated"):
+        S.grouped("BAD", {"a": front, "b": rear + ["FR_hip"]})
+    with pytest.raises(ValueError, match="unknown joint"):
+        S.grouped("BAD", {"a": ["FR_knee"]})

@@ -1,0 +1,223 @@
+"""Evaluation protocols of the paper (SPEC §10), batched with vmap and deterministic for a seed.
+
+All protocols act with the deterministic policy (tanh mean) and run the same MJX env as training,
+on the CPU from the committed policies or unchanged on a GPU.
+
+* :func:`tracking` — 8 headings × 8 s at each speed, DR off; tracking error |c − mean‖v‖| averaged
+  over headings (SPEC §10.1) and cost of transport (mean of per-step |P/(M g ‖v‖)|).
+* :func:`push_trials` — walk at 0.3 m/s, one 0.1 s push of 50-300 N from a random direction at
+  t ∈ [2.5, 3.5] s, success = no termination within 5 s (SPEC §10.2); :func:`push_table` bins them.
+* :func:`push_boundary` — RBF-SVM on (force, direction) → success, 90 % contour (SPEC §10.3).
+* :func:`stiffness_trace` — commanded Kp over time for one push (SPEC §10.4).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from vs_paper import go2, ppo, randomization
+from vs_paper.env import EnvConfig, eval_config, make_env
+
+GRAVITY = 9.81
+FORCE_BINS = (100, 150, 200, 250, 300)  # [N] cumulative "< F" bins of the paper's table
+NO_SCHEDULE = 10**9  # command resampling / time-out disabled during protocols
+
+
+def _env_for(mode: str, base: EnvConfig | None, **changes):
+    cfg = eval_config(base, command_interval=NO_SCHEDULE, episode_length=NO_SCHEDULE)
+    return make_env(mode, dataclasses.replace(cfg, **changes))
+
+
+def rollout(env, params, states, steps: int, record=("v_body",)):
+    """Run the deterministic policy for ``steps`` control steps on a batch of env states.
+
+    Returns ``(final_states, records)`` where records hold ``[steps, B, ...]`` arrays: any of
+    ``v_body`` [m/s], ``power`` [W] (Σ|τ q̇|), ``kp`` [N·m/rad], ``done``, ``terminated``, ``qpos``.
+    """
+    step = jax.vmap(env.step)
+
+    def body(s, _):
+        s = step(s, ppo.policy_mean(params, s.obs["state"]))
+        out = {}
+        if "v_body" in record:
+            out["v_body"] = jax.vmap(lambda d: env._kinematics(d)["v_body"])(s.pipeline_state)
+        if "power" in record:
+            out["power"] = jnp.sum(jnp.abs(s.info["torque"] * s.pipeline_state.qvel[:, 6:]), axis=-1)
+        if "kp" in record:
+            out["kp"] = s.info["kp"]
+        if "qpos" in record:
+            out["qpos"] = s.pipeline_state.qpos
+        out["done"] = s.done
+        out["terminated"] = s.metrics["terminated"]
+        return s, out
+
+    return jax.lax.scan(body, states, None, length=steps)
+
+
+def _reset(env, n: int, seed: int):
+    return jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(seed), n))
+
+
+def tracking(mode: str, params, speeds: Sequence[float] = (0.5, 0.8, 1.0), n_headings: int = 8,
+             seconds: float = 8.0, base_config: EnvConfig | None = None, seed: int = 0) -> list[dict]:
+    """Heading test (SPEC §10.1). DR off, so one env per (speed, heading) is exact.
+
+    Returns one dict per speed: ``speed_mps``, ``tracking_error`` [m/s] (|c − mean‖v‖| over headings),
+    ``vector_error`` [m/s] (mean ‖cmd_xy − v_xy‖, ours), ``cot`` (mean over headings of the mean
+    per-step |P/(M g ‖v‖)|), ``falls`` (episodes that terminated), ``n_runs``.
+    """
+    env = _env_for(mode, base_config)
+    steps = int(round(seconds / env.dt))
+    speeds = np.asarray(speeds, np.float32)
+    ang = np.arange(n_headings) * 2 * np.pi / n_headings
+    c = np.repeat(speeds, n_headings)
+    a = np.tile(ang, len(speeds))
+    cmd = np.stack([c * np.cos(a), c * np.sin(a), np.zeros_like(c)], axis=1).astype(np.float32)
+    states = _reset(env, len(cmd), seed)
+    states = states.replace(info={**states.info, "command": jnp.asarray(cmd)})
+    states = _refresh_obs(env, states)
+    _, rec = jax.jit(lambda s: rollout(env, params, s, steps, ("v_body", "power")))(states)
+    v = np.linalg.norm(np.asarray(rec["v_body"]), axis=-1)  # [T, B] 3-D speed (SPEC §10.1)
+    p = np.asarray(rec["power"])
+    cot_step = np.abs(p / (go2.TOTAL_MASS * GRAVITY * np.maximum(v, 1e-6)))
+    vec_err = np.linalg.norm(cmd[None, :, :2] - np.asarray(rec["v_body"])[..., :2], axis=-1)
+    falls = np.asarray(rec["terminated"]).sum(axis=0)
+    out = []
+    for i, s in enumerate(speeds):
+        sl = slice(i * n_headings, (i + 1) * n_headings)
+        out.append({
+            "speed_mps": float(s),
+            "tracking_error": float(np.mean(np.abs(s - v[:, sl].mean(axis=0)))),
+            "vector_error": float(vec_err[:, sl].mean()),
+            "cot": float(cot_step[:, sl].mean(axis=0).mean()),
+            "falls": int(falls[sl].sum()),
+            "n_runs": n_headings,
+        })
+    return out
+
+
+def _refresh_obs(env, states):
+    """Recompute observations after editing ``info`` (e.g. the command) of freshly reset states."""
+    keys = jax.random.split(jax.random.PRNGKey(0), states.reward.shape[0])
+    obs = jax.vmap(env._observe)(states.pipeline_state, states.info, keys)
+    return states.replace(obs=obs)
+
+
+def push_trials(mode: str, params, n_trials: int = 2000, domain_rand: bool = True, seed: int = 0,
+                base_config: EnvConfig | None = None, batch: int = 1000, force_range=(50.0, 300.0)) -> dict:
+    """Push-recovery trials (SPEC §10.2). Returns arrays ``force`` [N], ``angle`` [rad], ``success``.
+
+    ``domain_rand=True`` uses the narrow push-test ranges with training noise and delay (the paper's
+    "with DR" table); False switches all randomization off.
+    """
+    dr = randomization.PUSH_TEST_DR if domain_rand else randomization.off()
+    push = dataclasses.replace(randomization.PUSH_TEST, force=tuple(force_range))
+    env = _env_for(mode, base_config, domain_rand=dr, push=push, command=(0.3, 0.0, 0.0))
+    steps = int(round(5.0 / env.dt))
+    run = jax.jit(lambda s: rollout(env, params, s, steps, ()))
+    force, angle, success = [], [], []
+    done_trials = 0
+    while done_trials < n_trials:
+        n = min(batch, n_trials - done_trials)
+        states = _reset(env, n, seed * 100_003 + done_trials)
+        force.append(np.asarray(states.info["push_mag"]))
+        angle.append(np.asarray(states.info["push_angle"]))
+        _, rec = run(states)
+        success.append(np.asarray(rec["terminated"]).sum(axis=0) == 0)
+        done_trials += n
+    return {"force": np.concatenate(force), "angle": np.concatenate(angle), "success": np.concatenate(success)}
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval for k successes in n trials, as fractions."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (mid - half, mid + half)
+
+
+def push_table(trials: dict, bins: Sequence[float] = FORCE_BINS) -> list[dict]:
+    """Success rate [%] over trials with force below each bin edge (cumulative, as in the paper)."""
+    rows = []
+    for b in bins:
+        sel = trials["force"] < b
+        n, k = int(sel.sum()), int(trials["success"][sel].sum())
+        lo, hi = wilson(k, n)
+        rows.append({"force_bin": f"<{b:g}", "ours": 100.0 * k / max(n, 1), "n_trials": n,
+                     "ci_low": 100 * lo, "ci_high": 100 * hi})
+    return rows
+
+
+def push_boundary(trials: dict, level: float = 0.9, n_grid: int = 100, seed: int = 0):
+    """RBF-SVM recovery boundary (SPEC §10.3).
+
+    Fits ``SVC(rbf, C=0.4, gamma=0.1, probability=True)`` on standardized [r, sin θ, cos θ] of trials
+    with r ≥ 50 N plus 100 synthetic successes with r < 50 N. Returns ``(theta [n_grid], radius
+    [n_grid])``: for each direction the largest force whose P(success) stays ≥ ``level`` (NaN if none).
+    """
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+    from sklearn.svm import SVC
+
+    rng = np.random.default_rng(seed)
+    keep = trials["force"] >= 50.0
+    r = np.concatenate([trials["force"][keep], rng.uniform(0, 50, 100)])
+    th = np.concatenate([trials["angle"][keep], rng.uniform(0, 2 * np.pi, 100)])
+    y = np.concatenate([trials["success"][keep], np.ones(100, bool)]).astype(int)
+    theta = np.linspace(0, 2 * np.pi, n_grid)
+    if y.min() == y.max():  # every trial succeeded (or failed): no boundary inside the tested range
+        return theta, np.full(n_grid, np.nan if y.min() == 0 else r.max())
+    clf = make_pipeline(StandardScaler(), SVC(kernel="rbf", C=0.4, gamma=0.1, probability=True, random_state=seed))
+    clf.fit(np.stack([r, np.sin(th), np.cos(th)], axis=1), y)
+    radii = np.linspace(0, r.max(), n_grid)
+    R, T = np.meshgrid(radii, theta)
+    p = clf.predict_proba(np.stack([R.ravel(), np.sin(T.ravel()), np.cos(T.ravel())], axis=1))[:, 1].reshape(R.shape)
+    boundary = np.full(n_grid, np.nan)
+    for i in range(n_grid):
+        ok = p[i] >= level
+        if ok[0]:
+            first_bad = np.argmin(ok) if not ok.all() else n_grid
+            boundary[i] = radii[first_bad - 1]
+    return theta, boundary
+
+
+def stiffness_trace(mode: str, params, force: float = 190.0, angle_deg: float = 225.0, push_step: int = 150,
+                    seconds: float = 5.0, base_config: EnvConfig | None = None) -> dict:
+    """Kp of every joint over time around one push (SPEC §10.4); DR off, 1 env.
+
+    Returns ``t`` [s] ``[T]``, ``kp`` ``[T, 12]`` [N·m/rad], ``fell`` (bool), ``fall_time`` [s] or NaN.
+    """
+    push = dataclasses.replace(randomization.PUSH_TEST, first_step=(push_step, push_step), force=(force, force),
+                               angle=math.radians(angle_deg))
+    env = _env_for(mode, base_config, push=push, command=(0.3, 0.0, 0.0), auto_reset=False)
+    steps = int(round(seconds / env.dt))
+    states = _reset(env, 1, 0)
+    _, rec = jax.jit(lambda s: rollout(env, params, s, steps, ("kp",)))(states)
+    term = np.asarray(rec["terminated"])[:, 0] > 0
+    t = (np.arange(steps) + 1) * env.dt
+    kp = np.asarray(rec["kp"])[:, 0]
+    fall = float(t[np.argmax(term)]) if term.any() else math.nan
+    if term.any():  # after a fall (no auto-reset) the trace is meaningless
+        kp[np.argmax(term) + 1:] = np.nan
+    return {"t": t, "kp": kp, "fell": bool(term.any()), "fall_time": fall}
+
+
+def walking_check(mode: str, params, speed: float = 0.5, seconds: float = 8.0,
+                  base_config: EnvConfig | None = None) -> dict:
+    """Issue check: 8 s at 0.5 m/s forward, DR off. Returns mean |v_x − c| [m/s] and whether it fell."""
+    env = _env_for(mode, base_config, command=(speed, 0.0, 0.0))
+    steps = int(round(seconds / env.dt))
+    states = _reset(env, 1, 0)
+    _, rec = jax.jit(lambda s: rollout(env, params, s, steps, ("v_body",)))(states)
+    v = np.asarray(rec["v_body"])[:, 0]
+    return {"mode": mode, "vx_mean": float(v[:, 0].mean()), "vel_error": float(np.abs(v[:, 0] - speed).mean()),
+            "speed_error": float(abs(np.linalg.norm(v, axis=-1).mean() - speed)),
+            "fell": bool(np.asarray(rec["terminated"]).any())}
