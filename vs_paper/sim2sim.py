@@ -71,11 +71,13 @@ def _obs_parts(m, d, command) -> dict:
 
 
 def run(deploy_dir: str | os.PathLike, scenario: str = "flat", command=(0.5, 0.0, 0.0), seconds: float = 8.0,
-        seed: int = 0, clip_targets: bool = True, record_frames: bool = False, renderer=None) -> dict:
+        seed: int = 0, clip_targets: bool = True, render: tuple[int, int] | None = None) -> dict:
     """One episode. Returns ``fell``, ``fall_time`` [s], ``tracking_error`` [m/s] (|c − mean‖v_xy‖|),
-    ``kp`` ``[T, 12]``, ``t`` ``[T]`` and, with a renderer, ``frames``."""
+    ``kp`` ``[T, 12]``, ``t`` ``[T]`` and, with ``render=(width, height)``, RGB ``frames`` at 25 Hz
+    (raises if no offscreen GL context can be created)."""
     pol = DeployedPolicy(deploy_dir)
     m = load_scenario_model(scenario, seed)
+    renderer = mujoco.Renderer(m, render[1], render[0]) if render else None
     d = mujoco.MjData(m)
     d.qpos[:] = go2.DEFAULT_QPOS
     mujoco.mj_forward(m, d)
@@ -122,12 +124,3 @@ def _tracking_camera(d):
     cam.lookat[:] = d.qpos[:3]
     cam.distance, cam.azimuth, cam.elevation = 1.6, 135.0, -20.0
     return cam
-
-
-def make_renderer(width: int = 480, height: int = 360):
-    """An offscreen MuJoCo renderer, or ``(None, reason)`` when no GL context can be made."""
-    try:
-        m = go2.load_model(contacts="all")
-        return mujoco.Renderer(m, height, width), ""
-    except Exception as e:  # noqa: BLE001 - any GL failure means: skip the video
-        return None, f"{type(e).__name__}: {e}"

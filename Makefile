@@ -1,0 +1,75 @@
+# vs_paper — `make paper` regenerates every figure and table from the committed policies (CPU is fine);
+# `make test` runs the unit tests and the whole notebook pipeline on its smoke parameters.
+# Both create .venv from environment.lock on first use. `make lab` opens JupyterLab in the same env.
+SHELL := /bin/bash
+PY := .venv/bin/python
+STAMP := .venv/.installed
+export PYTHONPATH := $(CURDIR)
+export JAX_PLATFORMS ?= cpu
+export JAX_COMPILATION_CACHE_DIR := $(CURDIR)/.cache/jax
+export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS := 1
+export MPLBACKEND := Agg
+PM := $(PY) -m papermill --cwd $(CURDIR) --progress-bar -k python3
+NB := notebooks
+EXEC := figures/notebooks
+LIB := $(wildcard vs_paper/*.py)
+POLICIES := $(wildcard data/policies/*/seed*/params.npz)
+MODES ?= P20 P50 PJS PLS IJS HJLS
+
+.PHONY: paper test unit smoke lab train clean-smoke venv
+venv: $(STAMP)
+$(STAMP): environment.lock
+	rm -rf .venv
+	python3 -m venv .venv
+	.venv/bin/python -m pip install -q --upgrade pip==25.3
+	.venv/bin/python -m pip install -q --require-hashes --no-deps -r environment.lock
+	touch $@
+
+# ---- the paper --------------------------------------------------------------------------------------
+paper: $(STAMP) $(if $(TRAIN),train) figures/learning_curves.png figures/tracking_error.png figures/cot.png \
+       figures/push_boundary_polar.png figures/payload_stiffness.png figures/vs_paper.md
+	@echo "paper regenerated: figures/vs_paper.md"
+
+train: $(STAMP)   # TRAIN=1 make paper (GPU): trains every mode, then everything below reruns
+	for m in $(MODES); do $(PM) $(NB)/01_train.py /tmp/01_train_$$m.ipynb -p mode $$m -p train True || exit 1; done
+
+$(EXEC)/%.ipynb: $(NB)/%.py
+	@mkdir -p $(EXEC)
+	$(PY) -m jupytext --to ipynb -o /tmp/$*.in.ipynb $< >/dev/null
+	$(PM) /tmp/$*.in.ipynb $@ $(ARGS)
+
+figures/learning_curves.png: $(NB)/01_train.py $(LIB) $(POLICIES) | $(STAMP)
+	$(MAKE) --no-print-directory $(EXEC)/01_train.ipynb ARGS="-p train False" -B
+figures/tracking_error.png figures/tables/cot.csv: $(NB)/02_tracking.py $(LIB) $(POLICIES) | $(STAMP)
+	$(MAKE) --no-print-directory $(EXEC)/02_tracking.ipynb -B
+figures/cot.png: $(NB)/04_cot.py figures/tables/cot.csv | $(STAMP)
+	$(MAKE) --no-print-directory $(EXEC)/04_cot.ipynb -B
+figures/push_boundary_polar.png: $(NB)/03_push.py $(LIB) $(POLICIES) | $(STAMP)
+	$(MAKE) --no-print-directory $(EXEC)/03_push.ipynb -B
+figures/payload_stiffness.png: $(NB)/05_sim2real_export.py $(LIB) $(POLICIES) | $(STAMP)
+	$(MAKE) --no-print-directory $(EXEC)/05_sim2real_export.ipynb -B
+figures/vs_paper.md: $(NB)/06_report.py $(wildcard figures/tables/*.csv) figures/tracking_error.png \
+                     figures/push_boundary_polar.png figures/payload_stiffness.png | $(STAMP)
+	$(MAKE) --no-print-directory $(EXEC)/06_report.ipynb -B
+
+# ---- tests ------------------------------------------------------------------------------------------
+test: unit smoke
+
+unit: $(STAMP)
+	$(PY) -m pytest -q tests || [ $$? -eq 5 ]
+
+# every notebook, in pipeline order, on tiny sizes; outputs go to out/smoke/ (never figures/)
+smoke: $(STAMP) clean-smoke
+	@mkdir -p out/smoke/notebooks
+	for nb in 01_train 02_tracking 03_push 04_cot 05_sim2real_export 06_report; do \
+	  $(PY) -m jupytext --to ipynb -o out/smoke/notebooks/$$nb.in.ipynb $(NB)/$$nb.py >/dev/null && \
+	  $(PM) out/smoke/notebooks/$$nb.in.ipynb out/smoke/notebooks/$$nb.ipynb -p smoke True || exit 1; \
+	done
+	test -s out/smoke/figures/vs_paper.md && test -s out/smoke/figures/tables/push_success.csv
+	@echo "smoke pipeline OK"
+
+clean-smoke:
+	rm -rf out/smoke
+
+lab: $(STAMP)
+	.venv/bin/jupyter lab --notebook-dir=$(CURDIR)

@@ -1,0 +1,174 @@
+"""The steps the notebooks run: each reads policies, runs a protocol and writes tables and figures.
+
+Kept here (not in the notebooks) so that the notebooks, ``make paper`` and the tests share one code
+path. Every function takes the policy root and output folder, so the smoke pipeline in ``make test``
+writes into ``out/smoke/`` and leaves the committed ``figures/`` alone.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from vs_paper import evaluate, go2, paper, plots, report
+from vs_paper.train import load_policy
+
+
+def _policies(policy_root, modes):
+    found = report.find_policies(policy_root, modes)
+    msg = report.missing_policies_message(found, modes, policy_root)
+    if msg:
+        print(msg)
+    return found
+
+
+def learning_curves(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MODES + ("PLS_blind",)):
+    """figures/learning_curves.{png,pdf} from every committed policy's metrics.csv."""
+    found = report.find_policies(policy_root, modes)
+    metrics = {f"{m}/{d.name}": pd.read_csv(d / "metrics.csv") for m, dirs in found.items() for d in dirs
+               if (d / "metrics.csv").is_file()}
+    if not metrics:
+        print(report.missing_policies_message(found, modes, policy_root))
+        return None
+    steps = {k: f"{v['env_steps'].iloc[-1] / 1e6:.0f}M" for k, v in metrics.items()}
+    dev = {json.loads((d / "meta.json").read_text())["device"] for dirs in found.values() for d in dirs}
+    note = report.provenance(len({k.split('/')[1] for k in metrics}), extra=f"trained on {', '.join(sorted(dev))}; "
+                             f"env steps {steps}")
+    return plots.learning_curves(metrics, Path(out_dir) / "learning_curves", note)
+
+
+def tracking_and_cot(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MODES, seconds=8.0):
+    """Heading test for every policy → tables tracking.csv, cot.csv (+ raw) and both figures."""
+    out_dir = Path(out_dir)
+    found = _policies(policy_root, modes)
+    raw = []
+    for mode, dirs in tqdm(list(found.items()), desc="tracking"):
+        for d in dirs:
+            params, env_cfg, _, meta = load_policy(d)
+            for r in evaluate.tracking(mode, params, paper.SPEEDS, seconds=seconds, base_config=env_cfg):
+                raw.append({"mode": mode, "seed": meta["seed"], **r})
+    if not raw:
+        return None
+    raw = pd.DataFrame(raw)
+    n_seeds = raw.groupby("mode")["seed"].nunique().to_dict()
+    note = report.provenance(n_seeds, "8 headings x 1 run (DR off, deterministic)", f"{seconds:g} s per heading")
+    tables = out_dir / "tables"
+    report.write_table(raw, "tracking_raw", note, tables)
+    tr = report.speed_table(raw, "tracking_error", paper.TRACKING_ERROR)
+    ct = report.speed_table(raw, "cot", paper.COT)
+    report.write_table(tr, "tracking", note, tables)
+    report.write_table(ct, "cot", note, tables)
+    plots.tracking_error(tr, out_dir / "tracking_error", note)
+    plots.cot(ct, out_dir / "cot", note)
+    return tr, ct
+
+
+def cot_from_tracking(out_dir=report.FIGURES):
+    """Redraw the CoT figure from the tables the tracking step wrote (no simulation)."""
+    tables = Path(out_dir) / "tables"
+    p = tables / "cot.csv"
+    if not p.is_file():
+        raise FileNotFoundError(f"{p} missing: run notebooks/02_tracking.py first (make paper does)")
+    ct = pd.read_csv(p)
+    note = json.loads((tables / "cot.meta.json").read_text())["provenance"]
+    plots.cot(ct, Path(out_dir) / "cot", note)
+    return ct
+
+
+def push(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MODES, n_trials=2000, batch=1000,
+         trace_modes=("P20", "P50", "PLS", "PJS", "IJS", "HJLS")):
+    """Push tables (narrow DR and DR off), the SVM boundary figure and the stiffness-over-time figure."""
+    out_dir = Path(out_dir)
+    tables = out_dir / "tables"
+    found = _policies(policy_root, modes)
+    if not found:
+        return None
+    trials = {True: {}, False: {}}
+    for dr in (True, False):
+        for mode, dirs in tqdm(list(found.items()), desc=f"push trials ({'narrow DR' if dr else 'DR off'})"):
+            trials[dr][mode] = []
+            for d in dirs:
+                params, env_cfg, _, meta = load_policy(d)
+                trials[dr][mode].append(evaluate.push_trials(mode, params, n_trials, domain_rand=dr,
+                                                             seed=meta["seed"], base_config=env_cfg, batch=batch))
+    n_seeds = {m: len(v) for m, v in trials[True].items()}
+    for dr, name in ((True, "push_success"), (False, "push_success_nodr")):
+        note = report.provenance(n_seeds, f"{n_trials} per mode and seed", "narrow DR (SPEC 10.2)" if dr else "DR off")
+        report.write_table(report.push_success_table(trials[dr]), name, note, tables)
+        raw = pd.concat([pd.DataFrame({"mode": m, "seed": i, **t}) for m, ts in trials[dr].items()
+                         for i, t in enumerate(ts)])
+        report.write_table(raw, name + "_trials", note, tables)
+    pooled = {m: {k: np.concatenate([t[k] for t in ts]) for k in ("force", "angle", "success")}
+              for m, ts in trials[True].items()}
+    bounds = {m: evaluate.push_boundary(t) for m, t in pooled.items()}
+    note = report.provenance(n_seeds, f"{n_trials} per mode and seed", "narrow DR; RBF-SVM C=0.4 gamma=0.1, 90 % contour")
+    plots.push_boundaries(pooled, bounds, out_dir / "push_boundary_polar", note)
+    traces = {}
+    for mode in trace_modes:
+        if mode in found:
+            params, env_cfg, _, _ = load_policy(found[mode][0])
+            traces[mode] = evaluate.stiffness_trace(mode, params, base_config=env_cfg)
+    if traces:
+        note = report.provenance(1, 1, "190 N at 225 deg for 0.1 s at t = 3 s, DR off, seed-0 policies")
+        plots.stiffness_push(traces, out_dir / "stiffness_push", note=note)
+    return trials, traces
+
+
+def sim2real(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, export_root=Path("data/export"),
+             modes=paper.MODES + ("PLS_blind",), seconds=8.0, scenarios=None, video=True):
+    """Export every seed-0 policy to ONNX + deploy.json, run sim2sim scenarios, payload figure, video."""
+    from vs_paper import export, sim2sim
+
+    out_dir, export_root = Path(out_dir), Path(export_root)
+    found = _policies(policy_root, modes)
+    scenarios = scenarios or sim2sim.SCENARIOS
+    rows, pay = [], []
+    for mode, dirs in tqdm(list(found.items()), desc="export + sim2sim"):
+        dest = export_root / mode
+        export.export_policy(dirs[0], dest)
+        for sc in scenarios:
+            r = sim2sim.run(dest, sc, seconds=seconds)
+            rows.append({"mode": mode, "scenario": sc, "falls": int(r["fell"]), "trials": 1,
+                         "fall_time_s": r["fall_time"], "tracking_error": r["tracking_error"]})
+        if mode.split("_")[0] in paper.VARIABLE_MODES:
+            r0 = sim2sim.run(dest, "flat", seconds=seconds)
+            r5 = sim2sim.run(dest, "payload", seconds=seconds)
+            k0, k5 = r0["kp"][50:].mean(axis=0), r5["kp"][50:].mean(axis=0)  # after the 1 s start transient
+            for g, name in enumerate(go2.JOINT_GROUPS):
+                pay.append({"mode": mode, "group": name, "kp_0kg": float(k0[g::3].mean()),
+                            "kp_5kg": float(k5[g::3].mean()), "fell_0kg": r0["fell"], "fell_5kg": r5["fell"]})
+    if not rows:
+        return None
+    tables = out_dir / "tables"
+    note = report.provenance(1, 1, "plain MuJoCo (C), ONNX via onnxruntime, 0.5 m/s forward command")
+    report.write_table(pd.DataFrame(rows), "sim2sim", note, tables)
+    if pay:
+        df = pd.DataFrame(pay)
+        report.write_table(df, "payload_stiffness", note, tables)
+        plots.payload_stiffness(df, out_dir / "payload_stiffness", note)
+    if video:
+        render_video(export_root / ("PLS_blind" if "PLS_blind" in found else next(iter(found))), out_dir / "rollout.gif")
+    return pd.DataFrame(rows)
+
+
+def render_video(deploy_dir, path, scenario: str = "rough", seconds: float = 4.0) -> Path | None:
+    """A short GIF of a sim2sim rollout, or a printed reason when no offscreen GL context exists."""
+    from vs_paper import sim2sim
+
+    try:
+        frames = sim2sim.run(deploy_dir, scenario, seconds=seconds, render=(320, 240))["frames"]
+    except Exception as e:  # noqa: BLE001 - no GL: say so and go on
+        print(f"No video: offscreen rendering is unavailable here ({type(e).__name__}: {e}). "
+              "Set MUJOCO_GL=egl (GPU) or MUJOCO_GL=osmesa (CPU, needs libosmesa) to enable it.")
+        return None
+    from PIL import Image
+
+    imgs = [Image.fromarray(f) for f in frames]
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    imgs[0].save(path, save_all=True, append_images=imgs[1:], duration=40, loop=0)
+    return path

@@ -1,0 +1,142 @@
+"""Figures: each function draws one of the paper's figures (ours beside the paper's numbers where it
+has them) and writes PNG + PDF with a provenance footnote."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from vs_paper import go2, paper  # noqa: E402
+
+COLORS = {"P20": "#7f7f7f", "P50": "#2b2b2b", "PJS": "#1f77b4", "PLS": "#d62728", "IJS": "#2ca02c",
+          "HJLS": "#9467bd", "PLS_blind": "#ff9896"}
+
+
+def save(fig, path: str | Path, note: str = "") -> list[Path]:
+    """Save ``fig`` as ``path``.png and .pdf with ``note`` as a footnote."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if note:
+        fig.text(0.01, 0.005, note, fontsize=6, color="0.35", ha="left", va="bottom")
+    out = []
+    for ext in (".png", ".pdf"):
+        p = path.with_suffix(ext)
+        fig.savefig(p, dpi=150, bbox_inches="tight")
+        out.append(p)
+    plt.close(fig)
+    return out
+
+
+def learning_curves(metrics: dict[str, pd.DataFrame], path, note: str = ""):
+    """Episode return, reward per step and velocity error against env steps, one line per policy."""
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    for name, df in metrics.items():
+        x = df["env_steps"] / 1e6
+        c = COLORS.get(name.split("/")[0])
+        sm = lambda s: s.rolling(10, min_periods=1).mean()  # noqa: E731
+        axes[0].plot(x, sm(df["episode_return"]), label=name, color=c)
+        axes[1].plot(x, sm(df["reward_per_step"]), color=c)
+        axes[2].plot(x, sm(df["vel_error"]), color=c)
+    for ax, t in zip(axes, ("episode return", "reward per step", "‖cmd_xy − v_xy‖ [m/s]")):
+        ax.set_xlabel("env steps [M]")
+        ax.set_title(t)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    return save(fig, path, note)
+
+
+def _bars(df: pd.DataFrame, ylabel: str, path, note: str):
+    modes = [m for m in paper.MODES if m in set(df["mode"])]
+    speeds = sorted(df["speed_mps"].unique())
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.4), sharey=True)
+    w = 0.8 / max(len(modes), 1)
+    for ax, col, title in ((axes[0], "paper", "paper"), (axes[1], "ours_mean", "ours")):
+        for i, m in enumerate(modes):
+            g = df[df["mode"] == m].set_index("speed_mps").reindex(speeds)
+            err = g["ours_sd"].fillna(0).values if col == "ours_mean" else None
+            ax.bar(np.arange(len(speeds)) + i * w, g[col].values, w, yerr=err, label=m, color=COLORS[m])
+        ax.set_xticks(np.arange(len(speeds)) + w * (len(modes) - 1) / 2, [f"{s:g} m/s" for s in speeds])
+        ax.set_title(title)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].set_ylabel(ylabel)
+    axes[1].legend(fontsize=7, ncol=2)
+    return save(fig, path, note)
+
+
+def tracking_error(df: pd.DataFrame, path, note: str = ""):
+    """Paper Fig. combined_speed_tracking: mean tracking error by speed, paper vs ours."""
+    return _bars(df, "mean tracking error [m/s]", path, note)
+
+
+def cot(df: pd.DataFrame, path, note: str = ""):
+    """Paper Fig. cot: cost of transport by speed, paper vs ours."""
+    return _bars(df, "cost of transport", path, note)
+
+
+def push_boundaries(trials: dict[str, dict], boundaries: dict[str, tuple], path, note: str = ""):
+    """Paper Fig. comparison_force_push: per-mode success scatter and the 90 % SVM boundary, polar."""
+    modes = list(trials)
+    n = len(modes)
+    cols = min(n, 3)
+    rows = math.ceil(n / cols)
+    fig = plt.figure(figsize=(4 * cols, 4 * rows + 0.6))
+    for i, m in enumerate(modes):
+        ax = fig.add_subplot(rows, cols, i + 1, projection="polar")
+        t = trials[m]
+        keep = t["force"] >= 50
+        ok = t["success"] & keep
+        bad = ~t["success"] & keep
+        ax.scatter(t["angle"][ok], t["force"][ok], s=3, c="tab:green", alpha=0.4, lw=0)
+        ax.scatter(t["angle"][bad], t["force"][bad], s=4, c="tab:red", alpha=0.7, lw=0)
+        th, r = boundaries[m]
+        ax.plot(th, r, color="k", lw=1.8, label="90 % recovery")
+        for other in ("P20", "P50"):
+            if other in boundaries and other != m:
+                ax.plot(*boundaries[other], color=COLORS[other], lw=1, ls="--", label=f"{other} 90 %")
+        ax.set_title(m, color=COLORS.get(m, "k"))
+        ax.set_rlim(0, 300)
+        ax.tick_params(labelsize=6)
+        if i == 0:
+            ax.legend(fontsize=6, loc="lower left", bbox_to_anchor=(-0.25, -0.2))
+    fig.suptitle("push recovery: force [N] by direction (0° = walking direction); green success, red fall")
+    return save(fig, path, note)
+
+
+def stiffness_push(traces: dict[str, dict], path, push_t: float = 3.0, note: str = ""):
+    """Paper Fig. push_test_stiff: commanded Kp per leg (joint j = 3·leg) around a 190 N push at 225°."""
+    fig, axes = plt.subplots(1, 4, figsize=(14, 3.2), sharey=True)
+    for leg, ax in enumerate(axes):
+        for m, tr in traces.items():
+            lab = m + (f" (fell at {tr['fall_time']:.2f} s)" if tr["fell"] else "")
+            ax.plot(tr["t"], tr["kp"][:, 3 * leg], label=lab, color=COLORS.get(m), lw=1.2)
+        ax.axvspan(push_t, push_t + 0.1, color="orange", alpha=0.3)
+        ax.set_title(f"{go2.LEGS[leg]} leg (hip joint)")
+        ax.set_xlabel("t [s]")
+        ax.set_xlim(push_t - 1.0, push_t + 1.5)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("Kp [N·m/rad]")
+    axes[0].legend(fontsize=6)
+    return save(fig, path, note)
+
+
+def payload_stiffness(df: pd.DataFrame, path, note: str = ""):
+    """Mean commanded Kp per joint group with 0 vs 5 kg payload, per variable-stiffness mode."""
+    modes = list(dict.fromkeys(df["mode"]))
+    fig, axes = plt.subplots(1, len(modes), figsize=(3.2 * len(modes), 3.2), sharey=True, squeeze=False)
+    for ax, m in zip(axes[0], modes):
+        g = df[df["mode"] == m]
+        x = np.arange(len(g))
+        ax.bar(x - 0.2, g["kp_0kg"], 0.4, label="0 kg", color="0.6")
+        ax.bar(x + 0.2, g["kp_5kg"], 0.4, label="+5 kg", color=COLORS.get(m.split("_")[0], "C0"))
+        ax.set_xticks(x, g["group"], rotation=45, fontsize=7)
+        ax.set_title(m)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0][0].set_ylabel("mean commanded Kp [N·m/rad]")
+    axes[0][0].legend(fontsize=7)
+    return save(fig, path, note)
