@@ -17,7 +17,7 @@
 # %% tags=["parameters"]
 policy_root: str = "data/policies"
 modes: list = ["P20", "P50", "PJS", "PLS", "IJS", "HJLS"]
-n_trials: int = 2000  # per mode, seed and DR setting: 95 % CI half-width <= 3 points in every bin
+n_trials: int = 2000  # per mode, seed and DR setting (95 pct interval half-width at most 3 points per bin)
 batch: int = 1000  # envs simulated at once
 figures_dir: str = "figures"
 smoke: bool = False

@@ -2,7 +2,7 @@
 # resuming from data/policies when they exist there. Env: BUDGET [s] per policy, MODES, SEED.
 source scripts/gpu_prelude.sh
 BUDGET=${BUDGET:-450}; SEED=${SEED:-0}
-MODES=${MODES:-"P20 P50 PJS PLS IJS HJLS PLS_blind"}
+MODES=${MODES:-"P20 P50 PJS PLS IJS HJLS PLS_blind"}  # run several at once: they share the card
 n=$(echo $MODES | wc -w)
 export XLA_PYTHON_CLIENT_MEM_FRACTION=$(python3 -c "print(round(0.9/$n, 3))")
 for m in $MODES; do

@@ -137,7 +137,8 @@ def sim2real(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, export_root
         if mode.split("_")[0] in paper.VARIABLE_MODES:
             r0 = sim2sim.run(dest, "flat", seconds=seconds)
             r5 = sim2sim.run(dest, "payload", seconds=seconds)
-            k0, k5 = r0["kp"][50:].mean(axis=0), r5["kp"][50:].mean(axis=0)  # after the 1 s start transient
+            skip = min(50, len(r0["kp"]) // 2, len(r5["kp"]) // 2)  # leave out the 1 s start transient
+            k0, k5 = r0["kp"][skip:].mean(axis=0), r5["kp"][skip:].mean(axis=0)
             for g, name in enumerate(go2.JOINT_GROUPS):
                 pay.append({"mode": mode, "group": name, "kp_0kg": float(k0[g::3].mean()),
                             "kp_5kg": float(k5[g::3].mean()), "fell_0kg": r0["fell"], "fell_5kg": r5["fell"]})
