@@ -226,13 +226,14 @@ class TrainResult:
     wall_s: float
 
 
-def train(mode: str, env_config: EnvConfig | None = None, train_config: TrainConfig | None = None,
+def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig | None = None,
           out_dir: str | os.PathLike | None = None, resume: bool = False, progress: bool = True,
           env: Any = None) -> TrainResult:
     """Train ``mode`` with PPO. ``env`` may be any env with the same interface (tests use a toy env)."""
     cfg = train_config or TrainConfig()
     env_config = env_config or EnvConfig()
-    env = env or make_env(mode, env_config)
+    mode_spec, mode = mode, getattr(mode, "name", mode)  # a StiffnessMode object or a registered name
+    env = env or make_env(mode_spec, env_config)
     n_dev = len(jax.devices()) if cfg.devices == 0 else cfg.devices
     if n_dev > len(jax.devices()):
         raise ValueError(f"devices={cfg.devices} but only {len(jax.devices())} are visible")
