@@ -93,9 +93,14 @@ class Go2Env:
             "trunk_mass": float(m.body_mass[self._trunk]),
             "hip_mass": np.asarray(m.body_mass[np.asarray(self._hips)], np.float32),
         }
-        data = mjx.make_data(self.sys)
-        data = data.replace(qpos=jnp.asarray(go2.DEFAULT_QPOS), qvel=jnp.zeros(m.nv), ctrl=jnp.zeros(m.nu))
-        self._init_data = jax.jit(mjx.forward)(self.sys, data)  # eager forward takes ~1 min on CPU
+        import mujoco
+
+        # the start state (default pose, at rest) from the C simulator: identical to mjx.forward and
+        # free, where compiling mjx.forward costs seconds on a CPU
+        d = mujoco.MjData(m)
+        d.qpos[:] = go2.DEFAULT_QPOS
+        mujoco.mj_forward(m, d)
+        self._init_data = mjx.put_data(m, d)
         self._mjx_step = mjx.step
         self.dt = go2.CTRL_DT
         self.obs_size = 33 + self.mode.action_size + 3
