@@ -258,23 +258,14 @@ def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig |
                                    saved, f"checkpoint {ck}")
             params, opt_state, lr, key = state["params"], state["opt"], state["lr"], state["key"]
             start_it = int(saved["iteration"])
-            if (out / "metrics.csv").exists():
-                with open(out / "metrics.csv") as f:
-                    rows = [r for r in csv.DictReader(f) if int(float(r["iteration"])) <= start_it]
-                # drop rows written after the checkpoint (a run cut off between the two)
-                for i, r in enumerate(rows):
-                    _append_csv(out / "metrics.csv", r, first=(i == 0))
+            rows = _metrics_until(out, start_it)
         elif resume and (out / "params.npz").is_file() and (out / "meta.json").is_file():
             # a committed policy (params only, no optimizer state): continue with a fresh Adam state
             params = arrays_to_tree(params, dict(np.load(out / "params.npz")), f"policy {out}")
             start_it = int(json.loads((out / "meta.json").read_text())["iterations"])
-            if (out / "metrics.csv").exists():
-                with open(out / "metrics.csv") as f:
-                    rows = [r for r in csv.DictReader(f) if int(float(r["iteration"])) <= start_it]
-                if rows:
-                    lr = jnp.float32(float(rows[-1]["lr"]))
-                for i, r in enumerate(rows):
-                    _append_csv(out / "metrics.csv", r, first=(i == 0))
+            rows = _metrics_until(out, start_it)
+            if rows:
+                lr = jnp.float32(float(rows[-1]["lr"]))
         elif not resume and (_latest_checkpoint(out) is not None or (out / "params.npz").is_file()):
             raise FileExistsError(f"{out} already holds a policy or checkpoints; pass resume=True to continue or pick a new out_dir")
         _write_json(out / "env_config.json", config_to_dict(env_config) if dataclasses.is_dataclass(env_config) else {})
@@ -374,6 +365,20 @@ def load_policy(policy_dir: str | os.PathLike, env=None):
                                meta["action_size"], tcfg.hidden, tcfg.n_blocks)
     params = arrays_to_tree(template, dict(np.load(d / "params.npz")), f"policy {d}")
     return params, env_cfg, tcfg, meta
+
+
+def _metrics_until(out: Path, iteration: int) -> list[dict]:
+    """Rows of ``out/metrics.csv`` up to ``iteration``; rewrites the file without later rows (a run cut
+    off between writing metrics and its next checkpoint)."""
+    path = out / "metrics.csv"
+    if not path.exists():
+        return []
+    with open(path) as f:
+        rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+    rows = [r for r in rows if r["iteration"] <= iteration]
+    for i, r in enumerate(rows):
+        _append_csv(path, r, first=(i == 0))
+    return rows
 
 
 def _write_json(path: Path, obj) -> None:
