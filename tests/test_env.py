@@ -134,3 +134,17 @@ def test_foot_velocity_matches_mujoco(get_env):
         mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, m.body(b).id, res, 0)
         np.testing.assert_allclose(np.asarray(k["foot_vel"][i]), res[3:], atol=1e-4)
     np.testing.assert_allclose(np.asarray(k["v_body"]), d.xmat[1].reshape(3, 3).T @ qvel[:3], atol=1e-5)
+
+
+def test_brax_training_wrappers_run_the_env():
+    from brax.envs.wrappers import training
+
+    env = make_env("PLS", dataclasses.replace(EnvConfig(), auto_reset=False))
+    wrapped = training.wrap(env, episode_length=20, action_repeat=1)
+    s = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(0), 4))
+    step = jax.jit(wrapped.step)
+    for _ in range(25):  # past the 20-step episode: brax's EpisodeWrapper truncates, AutoReset restarts
+        s = step(s, jnp.zeros((4, env.action_size)))
+    assert s.obs["state"].shape == (4, env.obs_size)
+    assert np.isfinite(np.asarray(s.obs["privileged_state"])).all()
+    assert int(s.info["steps"][0]) == 5
