@@ -30,8 +30,11 @@ paper: $(STAMP) $(if $(TRAIN),train) figures/learning_curves.png figures/trackin
        figures/push_boundary_polar.png figures/payload_stiffness.png figures/vs_paper.md
 	@echo "paper regenerated: figures/vs_paper.md"
 
-train: $(STAMP)   # TRAIN=1 make paper (GPU): trains every mode, then everything below reruns
-	for m in $(MODES); do $(PM) $(NB)/01_train.py /tmp/01_train_$$m.ipynb -p mode $$m -p train True || exit 1; done
+train: $(STAMP)   # TRAIN=1 make paper (GPU): trains every mode + the blind PLS, then everything below reruns
+	@mkdir -p $(EXEC)
+	$(PY) -m jupytext --to ipynb -o /tmp/01_train.in.ipynb $(NB)/01_train.py >/dev/null
+	for m in $(MODES); do $(PM) /tmp/01_train.in.ipynb $(EXEC)/01_train_$$m.ipynb -p mode $$m || exit 1; done
+	$(PM) /tmp/01_train.in.ipynb $(EXEC)/01_train_PLS_blind.ipynb -p mode PLS -p blind True
 
 $(EXEC)/%.ipynb: $(NB)/%.py
 	@mkdir -p $(EXEC)

@@ -28,36 +28,17 @@ smoke: bool = False  # tiny CPU run (CI): a few iterations, results under out/sm
 figures_dir: str = "figures"
 
 # %%
-import dataclasses
 from pathlib import Path
 
 import pandas as pd
 
-from vs_paper import pipeline, plots
-from vs_paper.env import EnvConfig
-from vs_paper.train import TrainConfig, train as run_training
+from vs_paper import pipeline
 
 if smoke:
-    num_envs, unroll, iters = 16, 8, 3
-    out = out or "out/smoke/policies/%s/seed%d" % (mode, seed)
     figures_dir = "out/smoke/figures"
-else:
-    unroll = TrainConfig.unroll_length
-    iters = max(1, num_timesteps // (num_envs * unroll))
-    out = out or "data/policies/%s/seed%d" % (mode + ("_blind" if blind else ""), seed)
-cfg = TrainConfig(num_envs=num_envs, unroll_length=unroll, num_iterations=iters, seed=seed, num_minibatches=16,
-                  init_std=0.5, checkpoint_every=max(1, min(50, iters)))
-env_cfg = EnvConfig(blind=blind)
-print(cfg)
-
-# %%
 if train:
-    result = run_training(mode, env_cfg, cfg, out_dir=out, resume=resume and Path(out, "params.npz").exists())
-    df = pd.read_csv(Path(out) / "metrics.csv")
-    plots.learning_curves({f"{mode}/seed{seed}": df}, Path(figures_dir) / f"learning_curve_{mode}",
-                          note=f"{result.env_steps:,} env steps, {result.wall_s:.0f} s")
-    print(df.tail(3)[["iteration", "env_steps", "episode_return", "episode_length", "vel_error"]])
+    result, out = pipeline.train_policy(mode, seed, num_timesteps, num_envs, out, resume, blind, smoke, figures_dir)
+    print(pd.read_csv(Path(out) / "metrics.csv").tail(3)[["iteration", "env_steps", "episode_return", "vel_error"]])
 
 # %%
-policy_root = Path(out).parent.parent if smoke else Path("data/policies")
-pipeline.learning_curves(policy_root, figures_dir)
+pipeline.learning_curves("out/smoke/policies" if smoke else "data/policies", figures_dir)

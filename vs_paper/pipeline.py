@@ -26,6 +26,33 @@ def _policies(policy_root, modes):
     return found
 
 
+def train_policy(mode: str, seed: int = 0, num_timesteps: int = 100_000_000, num_envs: int = 4096,
+                 out: str = "", resume: bool = True, blind: bool = False, smoke: bool = False,
+                 figures_dir=report.FIGURES):
+    """Train one mode into ``out`` (default ``data/policies/<mode>[_blind]/seed<seed>``) and plot its curve.
+
+    ``smoke`` = a few tiny iterations under ``out/smoke/`` (CI). Returns (TrainResult, policy_dir).
+    """
+    from vs_paper.env import EnvConfig
+    from vs_paper.train import TrainConfig, train
+
+    name = mode + ("_blind" if blind else "")
+    if smoke:
+        num_envs, unroll, iters = 16, 8, 3
+        out = out or f"out/smoke/policies/{name}/seed{seed}"
+    else:
+        unroll = TrainConfig.unroll_length
+        iters = max(1, num_timesteps // (num_envs * unroll))
+        out = out or f"data/policies/{name}/seed{seed}"
+    cfg = TrainConfig(num_envs=num_envs, unroll_length=unroll, num_iterations=iters, seed=seed, num_minibatches=16,
+                      init_std=0.5, checkpoint_every=max(1, min(50, iters)))
+    res = train(mode, EnvConfig(blind=blind), cfg, out_dir=out, resume=resume and Path(out, "params.npz").exists())
+    df = pd.read_csv(Path(out) / "metrics.csv")
+    plots.learning_curves({f"{name}/seed{seed}": df}, Path(figures_dir) / f"learning_curve_{name}",
+                          note=report.provenance(f"[{seed}]", extra=f"{res.env_steps:,} env steps, {res.wall_s:.0f} s"))
+    return res, Path(out)
+
+
 def learning_curves(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MODES + ("PLS_blind",)):
     """figures/learning_curves.{png,pdf} from every committed policy's metrics.csv."""
     found = report.find_policies(policy_root, modes)
