@@ -43,7 +43,7 @@ $(EXEC)/%.ipynb: $(NB)/%.py
 
 figures/learning_curves.png: $(NB)/01_train.py $(LIB) $(POLICIES) | $(STAMP)
 	$(MAKE) --no-print-directory $(EXEC)/01_train.ipynb ARGS="-p train False" -B
-figures/tracking_error.png figures/tables/cot.csv: $(NB)/02_tracking.py $(LIB) $(POLICIES) | $(STAMP)
+figures/tracking_error.png figures/tables/cot.csv &: $(NB)/02_tracking.py $(LIB) $(POLICIES) | $(STAMP)
 	$(MAKE) --no-print-directory $(EXEC)/02_tracking.ipynb -B
 figures/cot.png: $(NB)/04_cot.py figures/tables/cot.csv | $(STAMP)
 	$(MAKE) --no-print-directory $(EXEC)/04_cot.ipynb -B

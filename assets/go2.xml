@@ -26,6 +26,9 @@
     <default class="front_thigh"><joint axis="0 1 0"/></default>
     <default class="rear_thigh"><joint axis="0 1 0"/></default>
     <default class="calf"><joint axis="0 1 0"/></default>
+    <default class="visual">
+      <geom contype="0" conaffinity="0" group="1" mass="0" rgba="0.55 0.58 0.62 1"/>
+    </default>
     <default class="collision">
       <geom type="sphere" friction="0.6 0.005 0.0001" condim="3" group="3" rgba="0.25 0.25 0.3 1"/>
       <default class="foot">
@@ -55,20 +58,24 @@
       <geom name="base_0" class="collision" size="0.057" pos="0 0 0"/>
       <geom name="base_1" class="collision" size="0.05" pos="0.285 0 0.01"/>
       <geom name="base_2" class="collision" size="0.047" pos="0.293 0 -0.06"/>
+      <geom name="trunk_visual" class="visual" type="box" size="0.1881 0.04675 0.057" rgba="0.2 0.2 0.22 1"/>
       <site name="imu" pos="-0.02557 0 0.04232" size="0.01"/>
       <body name="FR_hip" pos="0.1934 -0.0465 0">
         <inertial pos="-0.0054 -0.00194 -0.000105" quat="0.498237 0.505462 0.499245 0.497014" mass="0.678" diaginertia="0.00088403 0.000596003 0.000479967"/>
         <joint name="FR_hip_joint" class="hip"/>
         <geom name="FR_hip" class="collision" size="0.046" pos="0 -0.08 0"/>
+        <geom name="FR_hip_visual" class="visual" type="cylinder" size="0.046 0.02" pos="0 -0.08 0" quat="1 1 0 0"/>
         <body name="FR_thigh" pos="0 -0.0955 0">
           <inertial pos="-0.00374 0.0223 -0.0327" quat="0.551623 -0.0200632 0.0847635 0.829533" mass="1.152" diaginertia="0.00594973 0.00584149 0.000878787"/>
           <joint name="FR_thigh_joint" class="front_thigh"/>
           <geom name="FR_thigh" class="collision" size="0.017" pos="-0.015 0 -0.1955"/>
+          <geom name="FR_thigh_visual" class="visual" type="capsule" size="0.022" fromto="0 0 0 0 0 -0.213"/>
           <body name="FR_calf" pos="0 0 -0.213">
             <inertial pos="0.00629595 0.000622121 -0.141417" quat="0.703508 -0.00450087 0.00154099 0.710672" mass="0.241352" diaginertia="0.0014901 0.00146356 5.31397e-05"/>
             <joint name="FR_calf_joint" class="calf"/>
             <geom name="FR_calf_0" class="collision" size="0.013" pos="0.01 0 -0.06"/>
             <geom name="FR_calf_1" class="collision" size="0.011" pos="0.02 0 -0.148"/>
+            <geom name="FR_calf_visual" class="visual" type="capsule" size="0.013" fromto="0 0 0 -0.002 0 -0.213"/>
             <body name="FR_foot" pos="-0.002 0 -0.213">
               <inertial pos="0 0 0" mass="0.0545" diaginertia="6.68e-06 6.68e-06 6.68e-06"/>
               <geom name="FR" class="foot"/>
@@ -81,15 +88,18 @@
         <inertial pos="-0.0054 0.00194 -0.000105" quat="0.497014 0.499245 0.505462 0.498237" mass="0.678" diaginertia="0.00088403 0.000596003 0.000479967"/>
         <joint name="FL_hip_joint" class="hip"/>
         <geom name="FL_hip" class="collision" size="0.046" pos="0 0.08 0"/>
+        <geom name="FL_hip_visual" class="visual" type="cylinder" size="0.046 0.02" pos="0 0.08 0" quat="1 1 0 0"/>
         <body name="FL_thigh" pos="0 0.0955 0">
           <inertial pos="-0.00374 -0.0223 -0.0327" quat="0.829533 0.0847635 -0.0200632 0.551623" mass="1.152" diaginertia="0.00594973 0.00584149 0.000878787"/>
           <joint name="FL_thigh_joint" class="front_thigh"/>
           <geom name="FL_thigh" class="collision" size="0.017" pos="-0.015 0 -0.1955"/>
+          <geom name="FL_thigh_visual" class="visual" type="capsule" size="0.022" fromto="0 0 0 0 0 -0.213"/>
           <body name="FL_calf" pos="0 0 -0.213">
             <inertial pos="0.00629595 -0.000622121 -0.141417" quat="0.710672 0.00154099 -0.00450087 0.703508" mass="0.241352" diaginertia="0.0014901 0.00146356 5.31397e-05"/>
             <joint name="FL_calf_joint" class="calf"/>
             <geom name="FL_calf_0" class="collision" size="0.013" pos="0.01 0 -0.06"/>
             <geom name="FL_calf_1" class="collision" size="0.011" pos="0.02 0 -0.148"/>
+            <geom name="FL_calf_visual" class="visual" type="capsule" size="0.013" fromto="0 0 0 -0.002 0 -0.213"/>
             <body name="FL_foot" pos="-0.002 0 -0.213">
               <inertial pos="0 0 0" mass="0.0545" diaginertia="6.68e-06 6.68e-06 6.68e-06"/>
               <geom name="FL" class="foot"/>
@@ -102,15 +112,18 @@
         <inertial pos="0.0054 -0.00194 -0.000105" quat="0.499245 0.497014 0.498237 0.505462" mass="0.678" diaginertia="0.00088403 0.000596003 0.000479967"/>
         <joint name="RR_hip_joint" class="hip"/>
         <geom name="RR_hip" class="collision" size="0.046" pos="0 -0.08 0"/>
+        <geom name="RR_hip_visual" class="visual" type="cylinder" size="0.046 0.02" pos="0 -0.08 0" quat="1 1 0 0"/>
         <body name="RR_thigh" pos="0 -0.0955 0">
           <inertial pos="-0.00374 0.0223 -0.0327" quat="0.551623 -0.0200632 0.0847635 0.829533" mass="1.152" diaginertia="0.00594973 0.00584149 0.000878787"/>
           <joint name="RR_thigh_joint" class="rear_thigh"/>
           <geom name="RR_thigh" class="collision" size="0.017" pos="-0.015 0 -0.1955"/>
+          <geom name="RR_thigh_visual" class="visual" type="capsule" size="0.022" fromto="0 0 0 0 0 -0.213"/>
           <body name="RR_calf" pos="0 0 -0.213">
             <inertial pos="0.00629595 0.000622121 -0.141417" quat="0.703508 -0.00450087 0.00154099 0.710672" mass="0.241352" diaginertia="0.0014901 0.00146356 5.31397e-05"/>
             <joint name="RR_calf_joint" class="calf"/>
             <geom name="RR_calf_0" class="collision" size="0.013" pos="0.01 0 -0.06"/>
             <geom name="RR_calf_1" class="collision" size="0.011" pos="0.02 0 -0.148"/>
+            <geom name="RR_calf_visual" class="visual" type="capsule" size="0.013" fromto="0 0 0 -0.002 0 -0.213"/>
             <body name="RR_foot" pos="-0.002 0 -0.213">
               <inertial pos="0 0 0" mass="0.0545" diaginertia="6.68e-06 6.68e-06 6.68e-06"/>
               <geom name="RR" class="foot"/>
@@ -123,15 +136,18 @@
         <inertial pos="0.0054 0.00194 -0.000105" quat="0.505462 0.498237 0.497014 0.499245" mass="0.678" diaginertia="0.00088403 0.000596003 0.000479967"/>
         <joint name="RL_hip_joint" class="hip"/>
         <geom name="RL_hip" class="collision" size="0.046" pos="0 0.08 0"/>
+        <geom name="RL_hip_visual" class="visual" type="cylinder" size="0.046 0.02" pos="0 0.08 0" quat="1 1 0 0"/>
         <body name="RL_thigh" pos="0 0.0955 0">
           <inertial pos="-0.00374 -0.0223 -0.0327" quat="0.829533 0.0847635 -0.0200632 0.551623" mass="1.152" diaginertia="0.00594973 0.00584149 0.000878787"/>
           <joint name="RL_thigh_joint" class="rear_thigh"/>
           <geom name="RL_thigh" class="collision" size="0.017" pos="-0.015 0 -0.1955"/>
+          <geom name="RL_thigh_visual" class="visual" type="capsule" size="0.022" fromto="0 0 0 0 0 -0.213"/>
           <body name="RL_calf" pos="0 0 -0.213">
             <inertial pos="0.00629595 -0.000622121 -0.141417" quat="0.710672 0.00154099 -0.00450087 0.703508" mass="0.241352" diaginertia="0.0014901 0.00146356 5.31397e-05"/>
             <joint name="RL_calf_joint" class="calf"/>
             <geom name="RL_calf_0" class="collision" size="0.013" pos="0.01 0 -0.06"/>
             <geom name="RL_calf_1" class="collision" size="0.011" pos="0.02 0 -0.148"/>
+            <geom name="RL_calf_visual" class="visual" type="capsule" size="0.013" fromto="0 0 0 -0.002 0 -0.213"/>
             <body name="RL_foot" pos="-0.002 0 -0.213">
               <inertial pos="0 0 0" mass="0.0545" diaginertia="6.68e-06 6.68e-06 6.68e-06"/>
               <geom name="RL" class="foot"/>

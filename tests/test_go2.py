@@ -41,13 +41,13 @@ def test_soft_limits_match_spec():
 
 def test_collision_geometry():
     m = go2.load_model(contacts="all")
-    robot = [g for g in range(m.ngeom) if m.geom_bodyid[g] != 0]
+    robot = [g for g in range(m.ngeom) if m.geom_bodyid[g] != 0 and m.geom_group[g] == 3]
     assert len(robot) == 23 and all(m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE for g in robot)
     assert m.geom("FR").size[0] == pytest.approx(0.0175)
     assert m.geom("base_0").size[0] == pytest.approx(0.057)
     np.testing.assert_allclose(m.geom("FR").friction, [0.8, 0.02, 0.01])
     feet_only = go2.load_model(contacts="feet")
-    colliding = [m.geom(g).name for g in range(m.ngeom) if feet_only.geom_contype[g] and m.geom_bodyid[g] != 0]
+    colliding = [m.geom(g).name for g in range(m.ngeom) if (feet_only.geom_contype[g] or feet_only.geom_conaffinity[g]) and m.geom_bodyid[g] != 0]
     assert sorted(colliding) == sorted(go2.FOOT_GEOMS)
 
 

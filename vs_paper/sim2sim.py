@@ -78,6 +78,9 @@ def run(deploy_dir: str | os.PathLike, scenario: str = "flat", command=(0.5, 0.0
     pol = DeployedPolicy(deploy_dir)
     m = load_scenario_model(scenario, seed)
     renderer = mujoco.Renderer(m, render[1], render[0]) if render else None
+    scene_opt = mujoco.MjvOption()
+    scene_opt.sitegroup[:] = 0  # hide sites; show visual (1) and collision (3) geoms
+    scene_opt.geomgroup[1] = scene_opt.geomgroup[3] = 1
     d = mujoco.MjData(m)
     d.qpos[:] = go2.DEFAULT_QPOS
     mujoco.mj_forward(m, d)
@@ -107,7 +110,7 @@ def run(deploy_dir: str | os.PathLike, scenario: str = "flat", command=(0.5, 0.0
             fell, fall_time = True, (k + 1) * pol.cfg["control_dt"]
             break
         if renderer is not None and k % 2 == 0:
-            renderer.update_scene(d, camera=_tracking_camera(d))
+            renderer.update_scene(d, camera=_tracking_camera(d), scene_option=scene_opt)
             frames.append(renderer.render())
     c = float(np.linalg.norm(command[:2]))
     res = {"scenario": scenario, "fell": fell, "fall_time": fall_time, "kp": np.asarray(kps),
@@ -115,6 +118,7 @@ def run(deploy_dir: str | os.PathLike, scenario: str = "flat", command=(0.5, 0.0
            "tracking_error": float(abs(c - np.mean(speeds))) if speeds else math.nan}
     if renderer is not None:
         res["frames"] = frames
+        renderer.close()
     return res
 
 
