@@ -9,6 +9,9 @@ export JAX_PLATFORMS ?= cpu
 export JAX_COMPILATION_CACHE_DIR := $(CURDIR)/.cache/jax
 export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS := 1
 export MPLBACKEND := Agg
+# offscreen rendering for the rollout GIF: OSMesa where installed (CPU), else EGL (GPU); skipped if neither
+export MUJOCO_GL ?= $(if $(wildcard /usr/lib/x86_64-linux-gnu/libOSMesa.so*),osmesa,egl)
+export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
 PM := $(PY) -m papermill --cwd $(CURDIR) --progress-bar -k python3
 NB := notebooks
 EXEC := figures/notebooks
