@@ -23,7 +23,7 @@ def save(fig, path: str | Path, note: str = "") -> list[Path]:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if note:
-        fig.text(0.01, 0.005, note, fontsize=6, color="0.35", ha="left", va="bottom")
+        fig.text(0.01, -0.03, note, fontsize=6, color="0.35", ha="left", va="top")
     out = []
     for ext in (".png", ".pdf"):
         p = path.with_suffix(ext)
@@ -51,32 +51,36 @@ def learning_curves(metrics: dict[str, pd.DataFrame], path, note: str = ""):
     return save(fig, path, note)
 
 
-def _bars(df: pd.DataFrame, ylabel: str, path, note: str):
-    modes = [m for m in paper.MODES if m in set(df["mode"])]
-    speeds = sorted(df["speed_mps"].unique())
+def _bars(df: pd.DataFrame, ylabel: str, path, note: str, paper_values: dict):
+    """Left: the paper's bars for all six modes; right: ours (mean ± sd over seeds) where we have them."""
+    speeds = list(paper.SPEEDS)
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.4), sharey=True)
-    w = 0.8 / max(len(modes), 1)
-    for ax, col, title in ((axes[0], "paper", "paper"), (axes[1], "ours_mean", "ours")):
-        for i, m in enumerate(modes):
-            g = df[df["mode"] == m].set_index("speed_mps").reindex(speeds)
-            err = g["ours_sd"].fillna(0).values if col == "ours_mean" else None
-            ax.bar(np.arange(len(speeds)) + i * w, g[col].values, w, yerr=err, label=m, color=COLORS[m])
-        ax.set_xticks(np.arange(len(speeds)) + w * (len(modes) - 1) / 2, [f"{s:g} m/s" for s in speeds])
-        ax.set_title(title)
+    w = 0.8 / len(paper.MODES)
+    for i, m in enumerate(paper.MODES):
+        axes[0].bar(np.arange(3) + i * w, paper_values[m], w, label=m, color=COLORS[m])
+        g = df[df["mode"] == m].set_index("speed_mps").reindex(speeds)
+        if g["ours_mean"].notna().any():
+            axes[1].bar(np.arange(3) + i * w, g["ours_mean"].values, w, yerr=g["ours_sd"].fillna(0).values,
+                        label=m, color=COLORS[m])
+    missing = [m for m in paper.MODES if m not in set(df["mode"])]
+    for ax, title in ((axes[0], "paper"), (axes[1], "ours" + (f" (no policy yet: {', '.join(missing)})" if missing else ""))):
+        ax.set_xticks(np.arange(3) + w * (len(paper.MODES) - 1) / 2, [f"{s:g} m/s" for s in speeds])
+        ax.set_title(title, fontsize=9)
         ax.grid(axis="y", alpha=0.3)
+    axes[1].set_xlim(axes[0].get_xlim())
     axes[0].set_ylabel(ylabel)
-    axes[1].legend(fontsize=7, ncol=2)
+    axes[0].legend(fontsize=7, ncol=3)
     return save(fig, path, note)
 
 
 def tracking_error(df: pd.DataFrame, path, note: str = ""):
     """Paper Fig. combined_speed_tracking: mean tracking error by speed, paper vs ours."""
-    return _bars(df, "mean tracking error [m/s]", path, note)
+    return _bars(df, "mean tracking error [m/s]", path, note, paper.TRACKING_ERROR)
 
 
 def cot(df: pd.DataFrame, path, note: str = ""):
     """Paper Fig. cot: cost of transport by speed, paper vs ours."""
-    return _bars(df, "cost of transport", path, note)
+    return _bars(df, "cost of transport", path, note, paper.COT)
 
 
 def push_boundaries(trials: dict[str, dict], boundaries: dict[str, tuple], path, note: str = ""):
