@@ -69,7 +69,7 @@ def learning_curves(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, mode
 
 
 def tracking_and_cot(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MODES, seconds=8.0):
-    """Heading test for every policy → tables tracking.csv, cot.csv (+ raw) and both figures."""
+    """Heading test for every policy → tables tracking.csv, cot.csv (+ raw) and the tracking figure."""
     out_dir = Path(out_dir)
     found = _policies(policy_root, modes)
     raw = []
@@ -90,8 +90,7 @@ def tracking_and_cot(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, mod
     report.write_table(tr, "tracking", note, tables)
     report.write_table(ct, "cot", note, tables)
     plots.tracking_error(tr, out_dir / "tracking_error", note)
-    plots.cot(ct, out_dir / "cot", note)
-    return tr, ct
+    return tr, ct  # the CoT figure is notebook 04's (cot_from_tracking)
 
 
 def cot_from_tracking(out_dir=report.FIGURES):
