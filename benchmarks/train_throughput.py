@@ -29,7 +29,7 @@ def main(argv=None):
     p.add_argument("--check-every", type=int, default=25)
     p.add_argument("--minibatches", type=int, default=16)
     a = p.parse_args(argv)
-    cfg = TrainConfig(num_envs=a.num_envs, num_minibatches=a.minibatches, init_std=0.5, checkpoint_every=10**9)
+    cfg = TrainConfig(num_envs=a.num_envs, num_minibatches=a.minibatches, checkpoint_every=10**9)
     env_cfg = EnvConfig()
     t0 = time.time()
     walked = None

@@ -9,7 +9,7 @@ for m in $MODES; do
   base=${m%_blind}; extra=""; [ "$m" != "$base" ] && extra="--blind"
   dir=data/policies/$m/seed$SEED
   res=""; [ -f $dir/params.npz ] && res="--resume"
-  python3 -m vs_paper.train --mode $base $extra --seed $SEED --out $dir $res --minibatches 16 --init-std 0.5 \
+  python3 -m vs_paper.train --mode $base $extra --seed $SEED --out $dir $res \
     --time-budget $BUDGET > log_$m.txt 2>&1 &
 done
 wait

@@ -207,6 +207,7 @@ class Go2Env:
             air_time=air * ~filt, last_contact=contact, push_applied=ctrl_push, contact=filt,
             kp=new_cmd[1], torque=data.ctrl[:12],
         )
+        vel_error = jnp.linalg.norm(info["command"][:2] - k["v_body"][:2])  # against this step's command
         resample = (step_idx % cfg.command_interval == 0) & (cfg.command is None)
         info["command"] = jnp.where(resample, self._sample_command(k_cmd), info["command"])
         done = terminated | truncated
@@ -215,7 +216,7 @@ class Go2Env:
         metrics = {f"reward/{n}": v for n, v in terms.items()}
         metrics.update(
             terminated=terminated.astype(jnp.float32), truncated=truncated.astype(jnp.float32),
-            nan=nan.astype(jnp.float32), vel_error=jnp.linalg.norm(info["command"][:2] - k["v_body"][:2]),
+            nan=nan.astype(jnp.float32), vel_error=vel_error,
         )
         if cfg.auto_reset:
             new = self._episode_info(k_reset)

@@ -44,8 +44,8 @@ def train_policy(mode: str, seed: int = 0, num_timesteps: int = 100_000_000, num
         unroll = TrainConfig.unroll_length
         iters = max(1, num_timesteps // (num_envs * unroll))
         out = out or f"data/policies/{name}/seed{seed}"
-    cfg = TrainConfig(num_envs=num_envs, unroll_length=unroll, num_iterations=iters, seed=seed, num_minibatches=16,
-                      init_std=0.5, checkpoint_every=max(1, min(50, iters)))
+    cfg = TrainConfig(num_envs=num_envs, unroll_length=unroll, num_iterations=iters, seed=seed,
+                      checkpoint_every=max(1, min(50, iters)))
     res = train(mode, EnvConfig(blind=blind), cfg, out_dir=out, resume=resume and Path(out, "params.npz").exists())
     df = pd.read_csv(Path(out) / "metrics.csv")
     plots.learning_curves({f"{name}/seed{seed}": df}, Path(figures_dir) / f"learning_curve_{name}",

@@ -40,7 +40,7 @@ class TrainConfig:
     unroll_length: int = 48  # [steps] per env per iteration
     num_iterations: int = 2000
     num_epochs: int = 5
-    num_minibatches: int = 4
+    num_minibatches: int = 16  # ours; paper 4 (more gradient steps per sample for short device budgets)
     gamma: float = 0.99
     gae_lambda: float = 0.95
     clip: float = 0.2
@@ -52,7 +52,7 @@ class TrainConfig:
     lr_max: float = 1e-2
     desired_kl: float = 0.01
     max_grad_norm: float = 1.0
-    init_std: float = 1.0
+    init_std: float = 0.5  # ours; paper 1.0
     hidden: int = 256
     n_blocks: int = 2  # residual blocks: 2 -> 6 linear layers
     actor_out_scale: float = 0.01  # ours: small last layer, so training starts at the default pose
