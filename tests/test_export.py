@@ -32,8 +32,6 @@ def exported(request, tmp_path_factory, get_env):
 
 def _recorded_obs(env, params, n_envs=100, steps=100):
     """10⁴ observations recorded from the env driven by the (noisy) policy itself."""
-    from vs_paper.env import EnvConfig  # noqa: F401
-
     s = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(5), n_envs))
 
     def body(s, k):

@@ -8,7 +8,7 @@ import pytest
 
 from vs_paper import ppo
 from vs_paper.env import State
-from vs_paper.train import TrainConfig, load_policy, train
+from vs_paper.train import TrainConfig, train
 
 
 def gae_loop(r, v, d, last, gamma, lam):

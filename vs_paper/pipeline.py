@@ -7,7 +7,6 @@ writes into ``out/smoke/`` and leaves the committed ``figures/`` alone.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
