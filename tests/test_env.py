@@ -148,3 +148,72 @@ def test_brax_training_wrappers_run_the_env():
     assert s.obs["state"].shape == (4, env.obs_size)
     assert np.isfinite(np.asarray(s.obs["privileged_state"])).all()
     assert int(s.info["steps"][0]) == 5
+
+
+def test_padded_env_and_tasks_match_each_mode_alone(get_env):
+    """One env padded to 24 actions steps P20, HJLS and a blind PLS side by side (vmap over tasks) exactly
+    as each mode's own env does; junk in the padded action dims changes nothing."""
+    big = make_env("PLS", EnvConfig(), action_size=24)
+    names = [("P20", False), ("HJLS", False), ("PLS", True)]
+    tasks = jax.tree.map(lambda *x: jnp.stack(x), *[big.task_for(m, b) for m, b in names])
+    keys = jax.random.split(jax.random.PRNGKey(4), 3)
+    acts = 0.8 * jax.random.normal(jax.random.PRNGKey(5), (6, 3, 24))
+    reset = jax.jit(jax.vmap(big.reset))
+    step = jax.jit(jax.vmap(big.step))
+    s = reset(keys, tasks)
+    for t in range(6):
+        s = step(s, acts[t], tasks)
+    for i, (m, blind) in enumerate(names):
+        own = get_env(m, "train") if not blind else make_env(m, EnvConfig(blind=True))
+        n = own.action_size
+        so = jax.jit(own.reset)(keys[i])
+        for t in range(6):
+            so = jax.jit(own.step)(so, acts[t, i, :n])
+        np.testing.assert_allclose(s.pipeline_state.qpos[i], so.pipeline_state.qpos, atol=1e-5)
+        np.testing.assert_allclose(s.reward[i], so.reward, rtol=1e-5, atol=1e-7)
+        obs = np.asarray(s.obs["state"][i])
+        np.testing.assert_allclose(np.concatenate([obs[:33 + n], obs[-3:]]), so.obs["state"], atol=1e-5)
+        assert np.all(obs[33 + n:-3] == 0.0)  # padded last-action dims stay 0
+        if blind:
+            assert np.all(obs[:3] == 0.0)
+
+
+def test_auto_reset_keeps_the_command(get_env):
+    env = get_env("PLS", "train")
+    s, step = _one(env)
+    flipped = s.pipeline_state.replace(qpos=s.pipeline_state.qpos.at[3:7].set(jnp.array([0.0, 1.0, 0.0, 0.0])))
+    out = step(s.replace(pipeline_state=flipped), jnp.zeros(env.action_size))
+    assert float(out.done) == 1.0 and int(out.info["step"]) == 0
+    np.testing.assert_array_equal(out.info["command"], s.info["command"])
+
+
+def test_velocity_kick_at_step_zero(get_env):
+    env = get_env("PLS", "train")
+    s, step = _one(env)
+    s1 = step(s, jnp.zeros(env.action_size))  # step 0: kicked by 0.2 m/s
+    s2 = step(s1, jnp.zeros(env.action_size))  # step 1: not kicked
+    v1 = float(jnp.linalg.norm(s1.pipeline_state.qvel[0:2]))
+    v2 = float(jnp.linalg.norm(s2.pipeline_state.qvel[0:2]))
+    assert 0.15 < v1 < 0.25
+    assert abs(v2 - v1) < 0.1
+
+
+@pytest.mark.parametrize("delay", [0, 3])
+def test_action_delay_holds_the_previous_push_force(delay):
+    """With a 15 ms delay the previous step's push force acts for 3 of the 4 substeps (SPEC §8.3)."""
+    from vs_paper import randomization as R
+
+    dr = dataclasses.replace(R.off(), enabled=True, delay_substeps_min=delay, delay_substeps_max=max(delay, 1),
+                             friction=(1.0, 1.0), gravity_offset=(0.0, 0.0), payload=(0.0, 0.0), hip_mass=(0.0, 0.0),
+                             kp_factor=(1.0, 1.0), kd_factor=(1.0, 1.0), motor_strength=(1.0, 1.0))
+    if delay == 0:
+        dr = dataclasses.replace(dr, delay_substeps_max=0)
+    env = make_env("PLS", EnvConfig(domain_rand=dr, push=R.NO_PUSHES))
+    s, step = _one(env)
+    a = jnp.zeros(env.action_size)
+    pushed = step(s.replace(info={**s.info, "last_push": jnp.array([150.0, 0.0])}), a)
+    calm = step(s, a)
+    dv = float(pushed.pipeline_state.qvel[0] - calm.pipeline_state.qvel[0])
+    mass = float(np.sum(env.mj_model.body_mass))
+    expect = 150.0 * delay * go2.PHYSICS_DT / mass if delay else 0.0
+    assert dv == pytest.approx(expect, rel=0.2, abs=2e-3)

@@ -18,6 +18,7 @@ def inputs(**kw):
         soft_limits=jnp.asarray(go2.SOFT_LIMITS), kp_factor_raw=jnp.ones(12), kp_factor_range=jnp.array([0.5, 1.5]),
         default_joint_pos=jnp.asarray(go2.DEFAULT_JOINT_POS),
         foot_pos=jnp.array([[0.2, -0.1, 0.0], [0.2, 0.1, 0.0], [-0.2, -0.1, 0.0], [-0.2, 0.1, 0.0]]),
+        foot_floor_dist=jnp.zeros(4),
         foot_vel=jnp.zeros((4, 3)), foot_contact=jnp.ones(4), first_contact=jnp.zeros(4), air_time=jnp.zeros(4),
         com=jnp.array([0.0, 0.0, 0.3]), collision_dist=jnp.full(11, 0.2), terminated=jnp.float32(0.0), dt=0.02,
     )
@@ -67,7 +68,11 @@ def test_foot_terms():
     vel[0, :2] = [0.3, 0.4]
     assert f("foot_slip", foot_vel=vel) == pytest.approx(0.25)
     airborne = np.array([[0.2, -0.1, 0.05]] * 4)
-    assert f("foot_slip", foot_vel=vel, foot_pos=airborne, foot_contact=np.zeros(4)) == 0.0
+    assert f("foot_slip", foot_vel=vel, foot_pos=airborne, foot_floor_dist=np.full(4, 0.0325),
+             foot_contact=np.zeros(4)) == 0.0
+    # a low-swinging foot, 8 mm above the floor (its centre 2.55 cm up), slips too
+    assert f("foot_slip", foot_vel=vel, foot_floor_dist=np.full(4, 0.008), foot_contact=np.zeros(4)) == pytest.approx(0.25)
+    assert f("foot_slip", foot_vel=vel, foot_floor_dist=np.full(4, 0.012), foot_contact=np.zeros(4)) == 0.0
     # clearance: feet on the floor moving at 0.5 m/s are 0.09 m below the target height
     assert f("foot_clearance", foot_vel=vel) == pytest.approx(0.09**2 * 0.5, rel=1e-5)
 
@@ -83,6 +88,9 @@ def test_hip_collision_termination_standstill_limits():
     q[0] += 0.5
     assert f("hip", command=[0.5, 0, 0], joint_pos=q) == pytest.approx(np.exp(-1.0), rel=1e-5)
     assert f("hip", joint_pos=q) == 0.0
+    # gate: any |cmd_i| > 0.05 (authors' code), not ‖cmd‖ > 0.1
+    assert f("hip", command=[0.06, 0, 0]) == pytest.approx(1.0)
+    assert f("hip", command=[0.04, 0.04, 0.04]) == 0.0
     dist = np.full(11, 0.2)
     dist[[0, 5]] = [0.04, -0.01]
     assert f("collision", collision_dist=dist) == 2.0

@@ -79,3 +79,23 @@ def test_custom_grouping_and_coverage_check():
         S.grouped("BAD", {"a": front, "b": rear + ["FR_hip"]})
     with pytest.raises(ValueError, match="unknown joint"):
         S.grouped("BAD", {"a": ["FR_knee"]})
+
+
+@pytest.mark.parametrize("name", ["P20", "P50", "PJS", "PLS", "IJS", "HJLS"])
+def test_mode_as_arrays_matches_mode_functions(name):
+    """The array form (one program, several modes) gives the same gains, also padded to 24 actions."""
+    m = S.get_mode(name)
+    rng = np.random.default_rng(3)
+    for size in (m.action_size, 24):
+        mp = S.mode_params(m, size)
+        for _ in range(5):
+            a = rng.normal(0, 1.5, m.action_size).astype(np.float32)  # past ±1 too: clipping path
+            padded = np.concatenate([a, rng.normal(0, 1, size - m.action_size).astype(np.float32)])
+            np.testing.assert_allclose(S.raw_kp_params(mp, padded), S.raw_kp(m, a), rtol=1e-6, atol=1e-5)
+            kp, kd = S.stiffness_from_params(mp, padded)
+            ekp, ekd = S.stiffness_from_action(m, a)
+            np.testing.assert_allclose(kp, ekp, rtol=1e-6, atol=1e-5)
+            np.testing.assert_allclose(kd, ekd, rtol=1e-6, atol=1e-6)
+        assert float(np.sum(np.asarray(mp.act_mask))) == m.action_size
+    with pytest.raises(ValueError, match="size >= 24"):
+        S.mode_params("IJS", 16)

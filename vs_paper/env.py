@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 from dataclasses import dataclass, field
-from typing import Mapping
+from typing import Mapping, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -43,6 +43,18 @@ class EnvConfig:
     blind: bool = False  # zero the base linear velocity observation (hardware policies; SPEC §11)
     contacts: str = "feet"  # "feet": only feet collide, other spheres are analytic distances; "all"
     auto_reset: bool = True
+    solver_iterations: int | None = None  # MJX Newton iterations; None = the MJCF's (6, authors' code)
+    ls_iterations: int | None = None  # MJX line-search iterations; None = the MJCF's (6)
+
+
+class Task(NamedTuple):
+    """What may differ between policies that one program steps side by side (vmap over tasks).
+
+    Built by :meth:`Go2Env.task_for`; ``env.step(state, action, task)`` with the env's own task by default.
+    """
+
+    mode: stiffness.ModeParams  # the stiffness mode as arrays, padded to the env's action size
+    blind: jax.Array  # [] 1.0: the base linear velocity observation is zeroed
 
 
 try:  # brax's State when brax is installed, so brax's wrappers accept our states unchanged
@@ -66,10 +78,14 @@ except ImportError:  # e.g. a GPU machine with jax only: the same fields, as a p
 class Go2Env:
     """Unitree Go2 velocity-tracking env with a stiffness mode. Use :func:`make_env`."""
 
-    def __init__(self, mode: str | stiffness.StiffnessMode, config: EnvConfig | None = None):
+    def __init__(self, mode: str | stiffness.StiffnessMode, config: EnvConfig | None = None,
+                 action_size: int | None = None):
+        """``action_size``: pad actions (and the last-action observation) to this size, so that tasks of
+        several modes (:meth:`task_for`) run in one program; default the mode's own size."""
         from mujoco import mjx
 
         self.mode = stiffness.get_mode(mode)
+        self._action_size = int(action_size or self.mode.action_size)
         self.config = config = config or EnvConfig()
         rewards.check_weights(config.reward_weights)
         self._weights = {k: float(v) for k, v in config.reward_weights.items()}
@@ -78,6 +94,10 @@ class Go2Env:
 
         self.mj_model = go2.load_model(contacts=config.contacts)
         m = self.mj_model
+        if config.solver_iterations is not None:
+            m.opt.iterations = int(config.solver_iterations)
+        if config.ls_iterations is not None:
+            m.opt.ls_iterations = int(config.ls_iterations)
         self.sys = mjx.put_model(m)
         self._trunk = int(go2.ids(m, "body", [go2.TRUNK_BODY])[0])
         self._hips = jnp.asarray(go2.ids(m, "body", go2.HIP_BODIES))
@@ -103,8 +123,21 @@ class Go2Env:
         self._init_data = mjx.put_data(m, d)
         self._mjx_step = mjx.step
         self.dt = go2.CTRL_DT
-        self.obs_size = 33 + self.mode.action_size + 3
+        self.obs_size = 33 + self._action_size + 3
         self.privileged_size = 5 + 4 + 2 + self.obs_size
+        self.task = self.task_for(self.mode, config.blind)
+
+    def observation_index(self, action_size: int) -> tuple[np.ndarray, np.ndarray]:
+        """Indices of a policy with ``action_size`` actions inside this env's (padded) observations:
+        ``(actor [obs], critic [privileged])``; the padded last-action dims are left out."""
+        pad = self._action_size
+        obs = np.r_[0:33 + action_size, 33 + pad:36 + pad]
+        return obs, np.r_[0:11, 11 + obs]
+
+    def task_for(self, mode: str | stiffness.StiffnessMode, blind: bool | None = None) -> Task:
+        """The :class:`Task` of ``mode`` (and ``blind``, default the config's) at this env's action size."""
+        blind = self.config.blind if blind is None else blind
+        return Task(mode=stiffness.mode_params(mode, self._action_size), blind=jnp.float32(bool(blind)))
 
     # ---- brax Env interface -------------------------------------------------------------------
     @property
@@ -113,7 +146,7 @@ class Go2Env:
 
     @property
     def action_size(self) -> int:
-        return self.mode.action_size
+        return self._action_size
 
     @property
     def backend(self) -> str:
@@ -123,22 +156,24 @@ class Go2Env:
     def unwrapped(self):
         return self
 
-    def reset(self, rng):
-        """Start an episode at the default pose (SPEC §7). ``rng``: a PRNG key."""
+    def reset(self, rng, task: Task | None = None):
+        """Start an episode at the default pose (SPEC §7). ``rng``: a PRNG key; ``task``: default the env's."""
         info = self._episode_info(rng)
         data = self._init_data
-        obs = self._observe(data, info, jax.random.fold_in(rng, 7))
+        obs = self._observe(data, info, jax.random.fold_in(rng, 7), task)
         zero = jnp.zeros(())
         metrics = {f"reward/{k}": zero for k, w in self._weights.items() if w != 0.0}
         metrics.update({k: zero for k in ("terminated", "truncated", "nan", "vel_error")})
         return State(pipeline_state=data, obs=obs, reward=zero, done=zero, metrics=metrics, info=info)
 
-    def step(self, state, action):
+    def step(self, state, action, task: Task | None = None):
         """Advance one control step (4 physics substeps, PD at 200 Hz). ``action``: ``[action_size]``."""
         cfg = self.config
+        task = self.task if task is None else task
+        mp = task.mode
         info = dict(state.info)
         rng, k_delay, k_noise, k_push, k_kick, k_cmd, k_reset = jax.random.split(info["rng"], 7)
-        action = jnp.asarray(action, jnp.float32)
+        action = jnp.asarray(action, jnp.float32) * mp.act_mask  # padded dims (several modes) are 0
         last_action = info["last_action"]
         data0 = state.pipeline_state
         step_idx = info["step"]
@@ -147,27 +182,29 @@ class Go2Env:
         push_vec, push_left, info = self._push_schedule(info, step_idx, k_push)
         ctrl_push = jnp.where(push_left > 0, push_vec, jnp.zeros(2))
 
+        # the delay holds the whole previous action for the first substeps: targets, gains and push force
         delay = randomization.sample_delay(k_delay, cfg.domain_rand)
-        new_cmd = self._control_terms(action, info["dr"])
-        old_cmd = self._control_terms(last_action, info["dr"])
+        new_cmd = (*self._control_terms(action, info["dr"], mp), ctrl_push)
+        old_cmd = (*self._control_terms(last_action, info["dr"], mp), info["last_push"])
 
         def substep(k, data):
             use_old = k < delay
-            q_t, kp, kd = [jnp.where(use_old, o, n) for o, n in zip(old_cmd, new_cmd)]
+            q_t, kp, kd, push = [jnp.where(use_old, o, n) for o, n in zip(old_cmd, new_cmd)]
             tau = control.pd_torque(q_t, data.qpos[7:], data.qvel[6:], kp, kd, info["dr"]["motor_strength"])
-            return self._mjx_step(sys, data.replace(ctrl=jnp.concatenate([tau, ctrl_push])))
+            return self._mjx_step(sys, data.replace(ctrl=jnp.concatenate([tau, push])))
 
         data = jax.lax.fori_loop(0, go2.N_SUBSTEPS, substep, data0)
 
         nan = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
         data = jax.tree.map(lambda a, b: jnp.where(nan, a, b), self._init_data, data)
 
-        # velocity kicks (authors' code): after the step, so the next observation sees them
-        step_idx = step_idx + 1
+        # velocity kicks (authors' code) at steps 0, 25, 50, ... of an episode; added after the physics
+        # step, so the next observation sees them
         if cfg.push.enabled and cfg.push.kick_interval > 0 and cfg.push.kick_vel > 0:
             ang = jax.random.uniform(k_kick, (), maxval=2 * jnp.pi)
             kick = (step_idx % cfg.push.kick_interval == 0) * cfg.push.kick_vel * jnp.stack([jnp.cos(ang), jnp.sin(ang)])
             data = data.replace(qvel=data.qvel.at[0:2].add(kick))
+        step_idx = step_idx + 1
 
         k = self._kinematics(data)
         contact = k["foot_dist"] < 1e-3
@@ -182,17 +219,17 @@ class Go2Env:
             | jnp.any(k["geom_dist"][self._term_geoms] < 0)
             | nan
         )
-        kp_raw = stiffness.raw_kp(self.mode, action)
-        p_gain = self.mode.p_gain if self.mode.variable else self.mode.fixed_kp
+        kp_raw = stiffness.raw_kp_params(mp, action)
         x = rewards.RewardInputs(
             command=info["command"], lin_vel_body=k["v_body"], ang_vel_body=k["w_body"],
             lin_vel_world=k["v_world"], ang_vel_world=k["w_world"], gravity_body=k["g_body"],
             base_height=data.qpos[2], joint_pos=q, joint_vel=data.qvel[6:], last_joint_vel=info["last_qvel"],
             torque=data.ctrl[:12], action=action, last_action=last_action,
             target=new_cmd[0], target_unclipped=control.unclipped_targets(action),
-            soft_limits=jnp.asarray(go2.SOFT_LIMITS), kp_factor_raw=kp_raw / p_gain,
-            kp_factor_range=jnp.asarray(self.mode.kp_range) / p_gain if self.mode.variable else jnp.array([1.0, 1.0]),
-            default_joint_pos=jnp.asarray(go2.DEFAULT_JOINT_POS), foot_pos=k["foot_pos"], foot_vel=k["foot_vel"],
+            soft_limits=jnp.asarray(go2.SOFT_LIMITS), kp_factor_raw=kp_raw / mp.p_gain,
+            kp_factor_range=mp.kp_range / mp.p_gain,
+            default_joint_pos=jnp.asarray(go2.DEFAULT_JOINT_POS), foot_pos=k["foot_pos"],
+            foot_floor_dist=k["foot_dist"], foot_vel=k["foot_vel"],
             foot_contact=filt.astype(jnp.float32), first_contact=first.astype(jnp.float32), air_time=air,
             com=k["com"], collision_dist=k["geom_dist"][self._coll_geoms], terminated=terminated.astype(jnp.float32),
             dt=self.dt,
@@ -203,7 +240,7 @@ class Go2Env:
 
         truncated = (step_idx >= cfg.episode_length) & ~terminated
         info.update(
-            rng=rng, step=step_idx, last_action=action, last_qvel=data.qvel[6:],
+            rng=rng, step=step_idx, last_action=action, last_qvel=data.qvel[6:], last_push=ctrl_push,
             air_time=air * ~filt, last_contact=contact, push_applied=ctrl_push, contact=filt,
             kp=new_cmd[1], torque=data.ctrl[:12],
         )
@@ -220,12 +257,13 @@ class Go2Env:
         )
         if cfg.auto_reset:
             new = self._episode_info(k_reset)
-            # keep diagnostics of the step that just ended; everything else restarts
-            for n in ("push_applied", "contact", "kp", "torque", "truncation"):
+            # keep diagnostics of the step that just ended, and the command (the authors' auto-reset
+            # does not resample it); everything else restarts
+            for n in ("push_applied", "contact", "kp", "torque", "truncation", "command"):
                 new[n] = info[n]
             info = jax.tree.map(lambda a, b: jnp.where(done, a, b), new, info)
             data = jax.tree.map(lambda a, b: jnp.where(done, a, b), self._init_data, data)
-        obs = self._observe(data, info, k_noise)
+        obs = self._observe(data, info, k_noise, task)
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done.astype(jnp.float32),
                              metrics=metrics, info=info)
 
@@ -241,13 +279,14 @@ class Go2Env:
         k = jax.random.split(rng, 6)
         pc = self.config.push
         vec, length, mag, ang = randomization.sample_push(k[3], pc, self.dt)
-        a = self.mode.action_size
+        a = self._action_size
         return {
             "rng": k[0],
             "command": self._sample_command(k[1]),
             "dr": randomization.sample_model_params(k[2], self.config.domain_rand, self._nominal),
             "step": jnp.int32(0),
             "last_action": jnp.zeros(a),
+            "last_push": jnp.zeros(2),  # [N] push force of the previous control step (action delay)
             "last_qvel": jnp.zeros(12),
             "air_time": jnp.zeros(4),
             "last_contact": jnp.zeros(4, bool),
@@ -277,17 +316,22 @@ class Go2Env:
         info["push_left"] = jnp.maximum(left - 1, 0)
         return info["push_vec"], left, info
 
-    def _control_terms(self, action, dr):
+    def _control_terms(self, action, dr, mp: stiffness.ModeParams):
         """(clipped target [12], Kp [12], Kd [12]) for an action, with DR gain factors."""
         q_t = control.joint_targets(action)
-        kp, kd = stiffness.stiffness_from_action(self.mode, action)
+        kp, kd = stiffness.stiffness_from_params(mp, action)
         dcfg = self.config.domain_rand
-        if dcfg.enabled and (self.mode.kind == "fixed" or not dcfg.gain_factors_fixed_only):
-            kp, kd = kp * dr["kp_factor"], kd * dr["kd_factor"]
+        if dcfg.enabled:
+            fixed = (mp.grouped + mp.outer) == 0
+            apply = fixed | (not dcfg.gain_factors_fixed_only)
+            kp = jnp.where(apply, kp * dr["kp_factor"], kp)
+            kd = jnp.where(apply, kd * dr["kd_factor"], kd)
         return q_t, kp, kd
 
     def _kinematics(self, data) -> dict:
-        rot = data.xmat[self._trunk]  # [3, 3] body -> world
+        # [3, 3] body -> world from the current quaternion: after mjx.step, xmat still holds the
+        # orientation before the last substep's integration (5 ms old), where an IMU reads the current one
+        rot = _quat_to_mat(data.qpos[3:7])
         v_world = data.qvel[0:3]  # free joint: world-frame velocity of the trunk origin
         w_body = data.qvel[3:6]  # free joint: body-frame angular velocity
         com = data.subtree_com[self._trunk]
@@ -302,11 +346,11 @@ class Go2Env:
             "geom_dist": geom_dist,
         }
 
-    def _observe(self, data, info, key) -> dict:
+    def _observe(self, data, info, key, task: Task | None = None) -> dict:
+        task = self.task if task is None else task
+        blind = task.blind > 0
         k = self._kinematics(data)
-        v = k["v_body"] * OBS_SCALES["lin_vel"]
-        if self.config.blind:
-            v = jnp.zeros(3)
+        v = jnp.where(blind, 0.0, k["v_body"] * OBS_SCALES["lin_vel"])
         obs = jnp.concatenate([
             v, k["w_body"] * OBS_SCALES["ang_vel"], k["g_body"], data.qpos[7:] - go2.DEFAULT_JOINT_POS,
             data.qvel[6:] * OBS_SCALES["joint_vel"], info["last_action"], info["command"] * OBS_SCALES["command"],
@@ -319,14 +363,25 @@ class Go2Env:
         ])
         noise = randomization.obs_noise(key, self.config.domain_rand, self.obs_size,
                                         (OBS_SCALES["lin_vel"], OBS_SCALES["ang_vel"], OBS_SCALES["joint_vel"]))
-        if self.config.blind:
-            noise = noise.at[0:3].set(0.0)
+        noise = noise.at[0:3].set(jnp.where(blind, 0.0, noise[0:3]))
         return {"state": obs + noise, "privileged_state": priv}
 
 
-def make_env(mode: str | stiffness.StiffnessMode = "PLS", config: EnvConfig | None = None) -> Go2Env:
-    """Build the env for a stiffness mode (name from :data:`vs_paper.stiffness.MODES`)."""
-    return Go2Env(mode, config)
+def _quat_to_mat(q):
+    """Rotation matrix ``[3, 3]`` of a unit quaternion ``[4]`` (w, x, y, z)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return jnp.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def make_env(mode: str | stiffness.StiffnessMode = "PLS", config: EnvConfig | None = None,
+             action_size: int | None = None) -> Go2Env:
+    """Build the env for a stiffness mode (name from :data:`vs_paper.stiffness.MODES`); ``action_size``
+    pads actions so that tasks of several modes run in one program (:meth:`Go2Env.task_for`)."""
+    return Go2Env(mode, config, action_size)
 
 
 def eval_config(config: EnvConfig | None = None, **changes) -> EnvConfig:

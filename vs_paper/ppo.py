@@ -71,29 +71,40 @@ def value(params: dict, privileged_obs):
     return apply_mlp(params["critic"], privileged_obs)[..., 0]
 
 
-def log_prob(mean, std, action):
-    """Diagonal Gaussian log-density summed over the last axis."""
-    return jnp.sum(-0.5 * jnp.square((action - mean) / std) - jnp.log(std) - 0.5 * jnp.log(2 * jnp.pi), axis=-1)
+# ``mask`` ([A] 0/1, optional): action dims that exist. Several stiffness modes trained in one program
+# share a padded action size; a padded dim is always 0 and counts in no density, entropy or KL.
+def _msum(x, mask):
+    return jnp.sum(x if mask is None else x * mask, axis=-1)
 
 
-def entropy(std):
-    return jnp.sum(0.5 + 0.5 * jnp.log(2 * jnp.pi) + jnp.log(std), axis=-1)
+def log_prob(mean, std, action, mask=None):
+    """Diagonal Gaussian log-density summed over the last axis (over ``mask``'s dims)."""
+    return _msum(-0.5 * jnp.square((action - mean) / std) - jnp.log(std) - 0.5 * jnp.log(2 * jnp.pi), mask)
 
 
-def kl_gaussian(mean_old, std_old, mean_new, std_new):
-    """KL(old ‖ new) of diagonal Gaussians, summed over the last axis."""
-    return jnp.sum(
+def entropy(std, mask=None):
+    return _msum(0.5 + 0.5 * jnp.log(2 * jnp.pi) + jnp.log(std), mask)
+
+
+def kl_gaussian(mean_old, std_old, mean_new, std_new, mask=None):
+    """KL(old ‖ new) of diagonal Gaussians, summed over the last axis (over ``mask``'s dims)."""
+    return _msum(
         jnp.log(std_new / std_old) + (jnp.square(std_old) + jnp.square(mean_old - mean_new)) / (2 * jnp.square(std_new)) - 0.5,
-        axis=-1,
+        mask,
     )
 
 
-def sample_action(params: dict, obs, key):
-    """(action, log_prob, mean) for a stochastic step; actions are not clipped (SPEC §9.2)."""
+def sample_action(params: dict, obs, key, mask=None):
+    """(action, log_prob, mean) for a stochastic step; actions are not clipped (SPEC §9.2).
+
+    With ``mask``, masked dims of the action are exactly 0.
+    """
     mean = policy_mean(params, obs)
     std = jnp.abs(params["std"]) + 1e-6
     action = mean + std * jax.random.normal(key, mean.shape)
-    return action, log_prob(mean, std, action), mean
+    if mask is not None:
+        action = action * mask
+    return action, log_prob(mean, std, action, mask), mean
 
 
 # ---- advantages (SPEC §9.3) -----------------------------------------------------------------------
@@ -138,20 +149,23 @@ class Batch(NamedTuple):
 
 
 def ppo_loss(params: dict, batch: Batch, clip: float = 0.2, value_clip: float = 0.2, vf_coef: float = 1.0,
-             ent_coef: float = 0.01):
-    """Clipped surrogate + vf_coef·clipped value loss − ent_coef·entropy. Returns (loss, aux dict)."""
+             ent_coef: float = 0.01, mask=None):
+    """Clipped surrogate + vf_coef·clipped value loss − ent_coef·entropy. Returns (loss, aux dict).
+
+    ``mask`` ([A], optional): the action dims that exist (see :func:`log_prob`).
+    """
     mean = policy_mean(params, batch.obs)
     std = jnp.abs(params["std"]) + 1e-6
-    logp = log_prob(mean, std, batch.action)
+    logp = log_prob(mean, std, batch.action, mask)
     ratio = jnp.exp(logp - batch.log_prob)
     surr = -jnp.minimum(ratio * batch.advantage, jnp.clip(ratio, 1 - clip, 1 + clip) * batch.advantage)
     policy_loss = jnp.mean(surr)
     v = value(params, batch.privileged_obs)
     v_clipped = batch.value + jnp.clip(v - batch.value, -value_clip, value_clip)
     value_loss = jnp.mean(jnp.maximum(jnp.square(v - batch.ret), jnp.square(v_clipped - batch.ret)))
-    ent = jnp.mean(entropy(std))
+    ent = jnp.mean(entropy(std, mask))
     loss = policy_loss + vf_coef * value_loss - ent_coef * ent
-    kl = jnp.mean(kl_gaussian(batch.mean, batch.std, mean, std))
+    kl = jnp.mean(kl_gaussian(batch.mean, batch.std, mean, std, mask))
     return loss, {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": ent, "kl": kl,
                   "clip_frac": jnp.mean(jnp.abs(ratio - 1) > clip)}
 

@@ -25,7 +25,8 @@ class DomainRandConfig:
     kd_factor: tuple[float, float] = (0.5, 1.5)  # multiplies Kd
     motor_strength: tuple[float, float] = (0.9, 1.1)  # multiplies the torque
     gain_factors_fixed_only: bool = False  # True = authors' code (Kp/Kd factors only in P modes)
-    delay_substeps_max: int = 3  # delay d ∈ {0..max} physics substeps (0-15 ms), drawn every control step
+    delay_substeps_min: int = 0  # action delay d ∈ {min..max} physics substeps of 5 ms, drawn every
+    delay_substeps_max: int = 3  # control step: 0-15 ms (paper); the authors' code drew {1, 2}
     # observation noise half-widths in physical units (U(−n, n)), SPEC §4.1
     noise_lin_vel: float = 0.1  # [m/s]
     noise_ang_vel: float = 0.2  # [rad/s]
@@ -106,10 +107,13 @@ def apply_model_params(sys, params: dict, cfg: DomainRandConfig, trunk_id: int, 
 
 
 def sample_delay(key, cfg: DomainRandConfig):
-    """Action delay in physics substeps, uniform on {0..delay_substeps_max} (0 when disabled)."""
+    """Action delay in physics substeps, uniform on {delay_substeps_min..max} (0 when disabled)."""
     if not cfg.enabled or cfg.delay_substeps_max <= 0:
         return jnp.int32(0)
-    return jax.random.randint(key, (), 0, cfg.delay_substeps_max + 1)
+    if not 0 <= cfg.delay_substeps_min <= cfg.delay_substeps_max:
+        raise ValueError(f"delay_substeps_min={cfg.delay_substeps_min} must lie in [0, delay_substeps_max="
+                         f"{cfg.delay_substeps_max}]")
+    return jax.random.randint(key, (), cfg.delay_substeps_min, cfg.delay_substeps_max + 1)
 
 
 def obs_noise(key, cfg: DomainRandConfig, size: int, scales) -> jax.Array:

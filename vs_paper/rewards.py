@@ -37,6 +37,7 @@ class RewardInputs(NamedTuple):
     kp_factor_range: jax.Array  # [2] allowed Kp / p_gain
     default_joint_pos: jax.Array  # [12] [rad]
     foot_pos: jax.Array  # [4, 3] world [m]
+    foot_floor_dist: jax.Array  # [4] foot sphere to floor distance (centre height − radius) [m]
     foot_vel: jax.Array  # [4, 3] world linear velocity of the foot centre [m/s]
     foot_contact: jax.Array  # [4] filtered contact (this or last step) as 0/1
     first_contact: jax.Array  # [4] 0/1, foot touched down this step
@@ -55,10 +56,11 @@ class RewardParams:
     base_height_target: float = 0.30  # [m] h_des (SPEC §12 #11)
     foot_clearance_target: float = 0.09  # [m] p_des,z (SPEC §12 #7)
     air_time_offset: float = 0.1  # [s]
-    move_gate: float = 0.1  # [m/s] ‖cmd‖ above which air time and hip terms count (paper)
+    move_gate: float = 0.1  # [m/s] ‖cmd‖ above which the air-time term counts (paper)
+    hip_gate: float = 0.05  # any |cmd_i| above this: the hip term counts (authors' code; the paper is silent)
     stand_gate: float = 0.05  # all |cmd_i| below this: standing (stand_still term)
     collision_distance: float = 0.05  # [m] proximity counted as a collision (SPEC §6 #17)
-    foot_slip_height: float = 0.01  # [m] foot counts as on the floor below this distance
+    foot_slip_height: float = 0.01  # [m] foot–floor distance below which a foot counts as on the floor
 
 
 def _moving(x: RewardInputs, p: RewardParams):
@@ -113,8 +115,8 @@ def power_distribution(x: RewardInputs, p: RewardParams):
 
 
 def foot_slip(x: RewardInputs, p: RewardParams):
-    """Penalize horizontal foot speed while the foot is on the floor."""
-    on_floor = jnp.maximum(x.foot_contact, (x.foot_pos[:, 2] < p.foot_slip_height).astype(jnp.float32))
+    """Penalize horizontal foot speed while the foot is on (or within 1 cm of) the floor, or was last step."""
+    on_floor = jnp.maximum(x.foot_contact, (x.foot_floor_dist < p.foot_slip_height).astype(jnp.float32))
     return jnp.sum(jnp.sum(jnp.square(x.foot_vel[:, :2]), axis=1) * on_floor)
 
 
@@ -145,9 +147,10 @@ def base_height(x: RewardInputs, p: RewardParams):
 
 
 def hip(x: RewardInputs, p: RewardParams):
-    """Reward hips near their default angle while moving: exp(−4·Σ(q_hip − q_hip,def)²)."""
+    """Reward hips near their default angle while commanded to move: exp(−4·Σ(q_hip − q_hip,def)²)."""
     d = (x.joint_pos - x.default_joint_pos)[0::3]
-    return jnp.exp(-4.0 * jnp.sum(jnp.square(d))) * _moving(x, p)
+    commanded = jnp.any(jnp.abs(x.command) > p.hip_gate).astype(jnp.float32)
+    return jnp.exp(-4.0 * jnp.sum(jnp.square(d))) * commanded
 
 
 def collision(x: RewardInputs, p: RewardParams):

@@ -21,8 +21,9 @@ Define a new grouping in a few lines::
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
+from typing import Mapping, NamedTuple, Sequence
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -167,3 +168,65 @@ def stiffness_from_action(mode: str | StiffnessMode, action):
         return kp, jnp.full_like(kp, m.fixed_kd)
     kp = jnp.clip(kp, *m.kp_range)
     return kp, KD_FACTOR * jnp.sqrt(kp)
+
+
+# ---- a mode as arrays: one program can step several modes side by side (vmap over modes) ----------
+class ModeParams(NamedTuple):
+    """A stiffness mode as arrays, padded to ``S`` stiffness components; see :func:`mode_params`.
+
+    Padded components set no joint and are masked out of the action (``act_mask`` 0), so a mode padded
+    to a larger action behaves exactly as the unpadded one.
+    """
+
+    membership: jax.Array  # [S, 12] 0/1: component -> joints it sets (outer: rows then columns)
+    row: jax.Array  # [S] 1 for the outer product's row components
+    act_mask: jax.Array  # [12 + S] 1 for the mode's own action components
+    grouped: jax.Array  # [] 1 for grouped modes
+    outer: jax.Array  # [] 1 for outer-product modes
+    fixed_kp: jax.Array  # [] [N·m/rad] (fixed modes)
+    fixed_kd: jax.Array  # [] [N·m·s/rad] (fixed modes)
+    p_gain: jax.Array  # [] [N·m/rad] (fixed modes: = fixed_kp, so Kp / p_gain = 1)
+    kp_range: jax.Array  # [2] [N·m/rad] allowed Kp (fixed modes: [fixed_kp, fixed_kp])
+
+
+def mode_params(mode: str | StiffnessMode, action_size: int | None = None) -> ModeParams:
+    """:class:`ModeParams` of ``mode`` for actions of ``action_size`` (default: the mode's own)."""
+    m = get_mode(mode)
+    a = m.action_size if action_size is None else int(action_size)
+    if a < m.action_size:
+        raise ValueError(f"mode {m.name} needs actions of size >= {m.action_size}, asked to pad to {a}")
+    s = a - NUM_JOINTS
+    w = np.zeros((s, NUM_JOINTS), np.float32)
+    w[: m.num_stiffness] = m.membership
+    row = np.zeros(s, np.float32)
+    row[: m.n_rows] = 1.0
+    mask = np.zeros(a, np.float32)
+    mask[: m.action_size] = 1.0
+    fixed = m.kind == "fixed"
+    p_gain = m.fixed_kp if fixed else m.p_gain
+    rng = (m.fixed_kp, m.fixed_kp) if fixed else m.kp_range
+    f = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
+    return ModeParams(membership=f(w), row=f(row), act_mask=f(mask), grouped=f(m.kind == "grouped"),
+                      outer=f(m.kind == "outer"), fixed_kp=f(m.fixed_kp), fixed_kd=f(m.fixed_kd), p_gain=f(p_gain),
+                      kp_range=f(rng))
+
+
+def raw_kp_params(mp: ModeParams, action):
+    """:func:`raw_kp` for a mode given as :class:`ModeParams`; ``action`` ``[12 + S]`` -> ``[12]`` [N·m/rad]."""
+    s = action[NUM_JOINTS:] * mp.act_mask[NUM_JOINTS:]
+    grouped = mp.p_gain * (1.0 + 0.5 * (s @ mp.membership))
+    u = 0.5 * s + 0.5
+    rows = (u * mp.row) @ mp.membership
+    cols = (u * (1.0 - mp.row) * mp.act_mask[NUM_JOINTS:]) @ mp.membership
+    outer_kp = mp.p_gain * (0.5 + rows * cols)
+    fixed = jnp.full((NUM_JOINTS,), mp.fixed_kp)
+    return jnp.where(mp.grouped > 0, grouped, jnp.where(mp.outer > 0, outer_kp, fixed))
+
+
+def stiffness_from_params(mp: ModeParams, action):
+    """:func:`stiffness_from_action` for a mode given as :class:`ModeParams`: ``(kp, kd)``, each ``[12]``."""
+    raw = raw_kp_params(mp, action)
+    variable = (mp.grouped + mp.outer) > 0
+    kp = jnp.where(variable, jnp.clip(raw, mp.kp_range[0], mp.kp_range[1]), raw)
+    kd = jnp.where(variable, KD_FACTOR * jnp.sqrt(kp), mp.fixed_kd)
+    return kp, kd

@@ -94,6 +94,10 @@ def _tuplify(v):
 
 
 def git_commit() -> str:
+    """Short commit of the code, ``+dirty`` if tracked code differs from it. ``VS_PAPER_COMMIT`` overrides
+    (a copy of the tree without ``.git``, e.g. on a GPU machine: pass the commit the copy was made from)."""
+    if os.environ.get("VS_PAPER_COMMIT"):
+        return os.environ["VS_PAPER_COMMIT"]
     try:
         root = Path(__file__).resolve().parent.parent
         out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True, timeout=5)
@@ -134,18 +138,26 @@ def arrays_to_tree(template, arrays: dict[str, np.ndarray], what: str = "checkpo
 
 # ---- the jitted iteration -----------------------------------------------------------------------------
 def make_iteration(env, cfg: TrainConfig, tx):
-    """Return ``iteration(params, opt_state, lr, env_state, ep, key) -> (..., metrics)`` (jit it)."""
-    step_fn = jax.vmap(env.step)
+    """Return ``iteration(params, opt_state, lr, env_state, ep, key, task) -> (..., metrics)`` (jit it).
+
+    ``task``: the env's :class:`~vs_paper.env.Task` (stiffness mode as arrays), or None for an env without
+    tasks. vmap ``iteration`` over stacked params, states and tasks to train several policies in one program.
+    """
     T, B = cfg.unroll_length, cfg.num_envs
     n = T * B
     if n % cfg.num_minibatches:
         raise ValueError(f"num_envs·unroll_length = {n} is not divisible by num_minibatches={cfg.num_minibatches}")
 
-    def rollout(params, env_state, ep, key):
+    def rollout(params, env_state, ep, key, task):
+        if task is None:
+            step_fn, mask = jax.vmap(env.step), None
+        else:
+            step_fn, mask = jax.vmap(lambda s, a: env.step(s, a, task)), task.mode.act_mask
+
         def one(carry, k):
             state, ep_ret, ep_len = carry
             obs, priv = state.obs["state"], state.obs["privileged_state"]
-            action, logp, mean = ppo.sample_action(params, obs, k)
+            action, logp, mean = ppo.sample_action(params, obs, k, mask)
             v = ppo.value(params, priv)
             nxt = step_fn(state, action)
             ep_ret, ep_len = ep_ret + nxt.reward, ep_len + 1.0
@@ -160,9 +172,10 @@ def make_iteration(env, cfg: TrainConfig, tx):
         (state, ep_ret, ep_len), traj = jax.lax.scan(one, (env_state, *ep), jax.random.split(key, T))
         return state, (ep_ret, ep_len), traj
 
-    def iteration(params, opt_state, lr, env_state, ep, key):
+    def iteration(params, opt_state, lr, env_state, ep, key, task=None):
+        mask = None if task is None else task.mode.act_mask
         k_roll, k_perm = jax.random.split(key)
-        env_state, ep, tr = rollout(params, env_state, ep, k_roll)
+        env_state, ep, tr = rollout(params, env_state, ep, k_roll, task)
         last_v = ppo.value(params, env_state.obs["privileged_state"])
         adv, ret = ppo.compute_gae(tr["reward"], tr["value"], tr["done"], last_v, cfg.gamma, cfg.gae_lambda,
                                    truncation=tr["trunc"])
@@ -178,7 +191,7 @@ def make_iteration(env, cfg: TrainConfig, tx):
             params, opt_state, lr = carry
             batch = data._replace(**{f: getattr(data, f)[idx] for f in data._fields if f != "std"})
             (loss, aux), grads = jax.value_and_grad(ppo.ppo_loss, has_aux=True)(
-                params, batch, cfg.clip, cfg.value_clip, cfg.vf_coef, cfg.ent_coef)
+                params, batch, cfg.clip, cfg.value_clip, cfg.vf_coef, cfg.ent_coef, mask)
             lr = ppo.adapt_lr(lr, aux["kl"], cfg.desired_kl, cfg.lr_min, cfg.lr_max)
             updates, opt_state = tx.update(grads, opt_state, params)
             params = jax.tree.map(lambda p, u: p - lr * u, params, updates)
@@ -248,32 +261,11 @@ def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig |
     priv_size = env.observation_size["privileged_state"][0]
     params = ppo.init_params(k_init, obs_size, priv_size, env.action_size, cfg.hidden, cfg.n_blocks, cfg.init_std,
                              cfg.actor_out_scale)
-    opt_state = tx.init(params)
-    lr = jnp.float32(cfg.learning_rate)
-    start_it, rows = 0, []
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        if resume and (ck := _latest_checkpoint(out)) is not None:
-            saved = dict(np.load(ck))
-            state = arrays_to_tree({"params": params, "opt": opt_state, "lr": lr, "key": key},
-                                   saved, f"checkpoint {ck}")
-            params, opt_state, lr, key = state["params"], state["opt"], state["lr"], state["key"]
-            start_it = int(saved["iteration"])
-            rows = _metrics_until(out, start_it)
-        elif resume and (out / "params.npz").is_file() and (out / "meta.json").is_file():
-            # a committed policy (params only, no optimizer state): continue with a fresh Adam state
-            params = arrays_to_tree(params, dict(np.load(out / "params.npz")), f"policy {out}")
-            start_it = int(json.loads((out / "meta.json").read_text())["iterations"])
-            rows = _metrics_until(out, start_it)
-            if rows:
-                lr = jnp.float32(float(rows[-1]["lr"]))
-        elif not resume and (_latest_checkpoint(out) is not None or (out / "params.npz").is_file()):
-            raise FileExistsError(f"{out} already holds a policy or checkpoints; pass resume=True to continue or pick a new out_dir")
-        _write_json(out / "env_config.json", config_to_dict(env_config) if dataclasses.is_dataclass(env_config) else {})
-        _write_json(out / "train_config.json", config_to_dict(cfg))
+    params, opt_state, lr, key, start_it, rows = _start_state(out, params, tx, cfg, key, resume, env_config)
+    task = getattr(env, "task", None)
 
     iteration = jax.jit(make_iteration(env, cfg, tx), donate_argnums=(3,))
-    reset_fn = jax.jit(jax.vmap(env.reset))
+    reset_fn = jax.jit(jax.vmap(env.reset) if task is None else jax.vmap(lambda k: env.reset(k, task)))
 
     def full_reset(k):
         s = _shard(reset_fn(jax.random.split(k, cfg.num_envs)), n_dev)
@@ -294,7 +286,7 @@ def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig |
             key, k_reset = jax.random.split(key)
             env_state, ep = full_reset(k_reset)
         key, k_it = jax.random.split(key)
-        params, opt_state, lr, env_state, ep, m = iteration(params, opt_state, lr, env_state, ep, k_it)
+        params, opt_state, lr, env_state, ep, m = iteration(params, opt_state, lr, env_state, ep, k_it, task)
         m = {k: float(v) for k, v in m.items()}
         it += 1
         now = time.time()
@@ -323,8 +315,225 @@ def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig |
                        env_steps=it * cfg.steps_per_iteration, wall_s=time.time() - t0)
 
 
-def save_checkpoint(out: Path, it: int, params, opt_state, lr, key, cfg: TrainConfig, mode: str, env) -> None:
-    """Write the resumable checkpoint, the policy's ``params.npz`` and ``meta.json``."""
+def _start_state(out: Path | None, params, tx, cfg: TrainConfig, key, resume: bool, env_config):
+    """(params, opt_state, lr, key, start iteration, metrics rows) for a run writing into ``out``: fresh,
+    from the newest checkpoint, or from a committed ``params.npz`` (fresh Adam state). Writes the configs."""
+    opt_state = tx.init(params)
+    lr = jnp.float32(cfg.learning_rate)
+    start_it, rows = 0, []
+    if out is None:
+        return params, opt_state, lr, key, start_it, rows
+    out.mkdir(parents=True, exist_ok=True)
+    if resume and (ck := _latest_checkpoint(out)) is not None:
+        saved = dict(np.load(ck))
+        state = arrays_to_tree({"params": params, "opt": opt_state, "lr": lr, "key": key}, saved, f"checkpoint {ck}")
+        params, opt_state, lr, key = state["params"], state["opt"], state["lr"], state["key"]
+        start_it = int(saved["iteration"])
+        rows = _metrics_until(out, start_it)
+    elif resume and (out / "params.npz").is_file() and (out / "meta.json").is_file():
+        # a committed policy (params only, no optimizer state): continue with a fresh Adam state
+        params = arrays_to_tree(params, dict(np.load(out / "params.npz")), f"policy {out}")
+        start_it = int(json.loads((out / "meta.json").read_text())["iterations"])
+        rows = _metrics_until(out, start_it)
+        if rows:
+            lr = jnp.float32(float(rows[-1]["lr"]))
+    elif not resume and (_latest_checkpoint(out) is not None or (out / "params.npz").is_file()):
+        raise FileExistsError(f"{out} already holds a policy or checkpoints; pass resume=True to continue or pick a new out_dir")
+    _write_json(out / "env_config.json", config_to_dict(env_config) if dataclasses.is_dataclass(env_config) else {})
+    _write_json(out / "train_config.json", config_to_dict(cfg))
+    return params, opt_state, lr, key, start_it, rows
+
+
+# ---- several policies in one program ---------------------------------------------------------------
+#: the paper's policies: six stiffness modes and the blind PLS for hardware (name -> (mode, blind))
+PAPER_POLICIES = ("P20", "P50", "PJS", "PLS", "IJS", "HJLS", "PLS_blind")
+
+
+def policy_spec(name: str) -> tuple[str, bool]:
+    """``"PLS_blind"`` -> ``("PLS", True)``; ``"HJLS"`` -> ``("HJLS", False)``. Raises for unknown modes."""
+    from vs_paper.stiffness import get_mode
+
+    mode, blind = (name[: -len("_blind")], True) if name.endswith("_blind") else (name, False)
+    get_mode(mode)
+    return mode, blind
+
+
+def _is_params(x) -> bool:
+    return isinstance(x, dict) and set(x) == {"actor", "critic", "std"}
+
+
+def _map_params(fn, tree):
+    """Apply ``fn`` to every parameter-shaped dict in ``tree`` (the params, Adam's moments)."""
+    return jax.tree.map(lambda x: fn(x) if _is_params(x) else x, tree, is_leaf=_is_params)
+
+
+def unpad_params(p: dict, obs_idx, priv_idx, action_size: int) -> dict:
+    """A policy trained at a padded action size, cut to its own sizes (see ``Go2Env.observation_index``)."""
+    p = jax.tree.map(lambda x: x, p)  # copy the containers
+    p["actor"]["inp"] = {"w": p["actor"]["inp"]["w"][obs_idx], "b": p["actor"]["inp"]["b"]}
+    p["critic"]["inp"] = {"w": p["critic"]["inp"]["w"][priv_idx], "b": p["critic"]["inp"]["b"]}
+    p["actor"]["out"] = {"w": p["actor"]["out"]["w"][:, :action_size], "b": p["actor"]["out"]["b"][:action_size]}
+    p["std"] = p["std"][:action_size]
+    return p
+
+
+def pad_params(p: dict, template: dict, obs_idx, priv_idx, action_size: int) -> dict:
+    """Inverse of :func:`unpad_params`: ``p``'s entries written into a padded ``template``."""
+    t = jax.tree.map(lambda x: x, template)
+    t["actor"]["inp"]["w"] = t["actor"]["inp"]["w"].at[obs_idx].set(p["actor"]["inp"]["w"])
+    t["critic"]["inp"]["w"] = t["critic"]["inp"]["w"].at[priv_idx].set(p["critic"]["inp"]["w"])
+    t["actor"]["out"]["w"] = t["actor"]["out"]["w"].at[:, :action_size].set(p["actor"]["out"]["w"])
+    t["actor"]["out"]["b"] = t["actor"]["out"]["b"].at[:action_size].set(p["actor"]["out"]["b"])
+    t["std"] = t["std"].at[:action_size].set(p["std"])
+    for k in ("blocks",):
+        t["actor"][k], t["critic"][k] = p["actor"][k], p["critic"][k]
+    t["actor"]["inp"]["b"], t["critic"]["inp"]["b"] = p["actor"]["inp"]["b"], p["critic"]["inp"]["b"]
+    t["critic"]["out"] = p["critic"]["out"]
+    return t
+
+
+def _stack(trees):
+    return jax.tree.map(lambda *x: jnp.stack(x), *trees)
+
+
+def _index(tree, i):
+    return jax.tree.map(lambda x: x[i], tree)
+
+
+@dataclass
+class _Member:
+    name: str
+    mode: str
+    out: Path
+    obs_idx: np.ndarray
+    priv_idx: np.ndarray
+    sizes: Any  # observation_size / action_size of the policy's own (unpadded) env
+    start_it: int
+    rows: list
+
+
+def train_many(policies=PAPER_POLICIES, env_config: EnvConfig | None = None,
+               train_config: TrainConfig | None = None, out_root: str | os.PathLike = "data/policies",
+               resume: bool = False, progress: bool = True) -> dict[str, TrainResult]:
+    """Train several policies (e.g. every stiffness mode) side by side in one jitted program.
+
+    Each policy gets ``train_config.num_envs`` envs; actions are padded to the largest mode's size and
+    the padded dims masked, so each policy learns exactly what it would alone, while the GPU steps all
+    envs in one batch (a bigger batch runs MJX far more efficiently than several processes sharing a
+    card). Each policy is written to ``out_root/<name>/seed<seed>/`` in the single-policy format of
+    :func:`train` (resumable by either function). ``policies``: names like ``"PLS"`` or ``"PLS_blind"``.
+    """
+    import types
+    import zlib
+
+    from vs_paper import stiffness
+
+    cfg = train_config or TrainConfig()
+    base_cfg = env_config or EnvConfig()
+    if cfg.devices != 1:
+        raise ValueError("train_many runs on one device (devices=1); several devices: one train_many per device")
+    if len(set(policies)) != len(policies) or not policies:
+        raise ValueError(f"policies must be distinct names, got {policies}")
+    specs = [policy_spec(n) for n in policies]
+    pad = max(stiffness.get_mode(m).action_size for m, _ in specs)
+    env = make_env(specs[0][0], dataclasses.replace(base_cfg, blind=False), action_size=pad)
+    tasks = _stack([env.task_for(m, b) for m, b in specs])
+    tx = make_optimizer(cfg)
+    obs_p, priv_p = env.observation_size["state"][0], env.observation_size["privileged_state"][0]
+    members, params_l, opt_l, lr_l, key_l = [], [], [], [], []
+    for name, (mode, blind) in zip(policies, specs):
+        a = stiffness.get_mode(mode).action_size
+        obs_idx, priv_idx = env.observation_index(a)
+        # a stream per policy: seed 0 of two modes must not share noise
+        key = jax.random.fold_in(jax.random.PRNGKey(cfg.seed), zlib.crc32(name.encode()) & 0x7FFFFFFF)
+        key, k_init = jax.random.split(key)
+        own = ppo.init_params(k_init, len(obs_idx), len(priv_idx), a, cfg.hidden, cfg.n_blocks, cfg.init_std,
+                              cfg.actor_out_scale)
+        out = Path(out_root) / name / f"seed{cfg.seed}"
+        own, opt, lr, key, start_it, rows = _start_state(out, own, tx, cfg, key, resume,
+                                                         dataclasses.replace(base_cfg, blind=blind))
+        template = ppo.init_params(k_init, obs_p, priv_p, pad, cfg.hidden, cfg.n_blocks, cfg.init_std,
+                                   cfg.actor_out_scale)
+        params_l.append(pad_params(own, template, obs_idx, priv_idx, a))
+        zeros = jax.tree.map(jnp.zeros_like, template)
+        opt_l.append(_map_params(lambda q: pad_params(q, zeros, obs_idx, priv_idx, a), opt))
+        lr_l.append(lr)
+        key_l.append(jax.random.fold_in(key, start_it))  # as train() does: a resumed run draws new noise
+        sizes = types.SimpleNamespace(observation_size={"state": (len(obs_idx),), "privileged_state": (len(priv_idx),)},
+                                      action_size=a)
+        members.append(_Member(name, mode, out, obs_idx, priv_idx, sizes, start_it, rows))
+    params, opt_state, lr, keys = _stack(params_l), _stack(opt_l), jnp.stack(lr_l), jnp.stack(key_l)
+
+    P = len(policies)
+    iteration = jax.jit(jax.vmap(make_iteration(env, cfg, tx)), donate_argnums=(3,))
+    reset_fn = jax.jit(jax.vmap(lambda ks, t: jax.vmap(lambda k: env.reset(k, t))(ks)))
+
+    def full_reset(keys):
+        ks = jax.vmap(lambda k: jax.random.split(k, cfg.num_envs + 1))(keys)  # [P, B+1, 2]
+        return ks[:, 0], reset_fn(ks[:, 1:], tasks), (jnp.zeros((P, cfg.num_envs)), jnp.zeros((P, cfg.num_envs)))
+
+    keys, env_state, ep = full_reset(keys)
+    start = min(m.start_it for m in members)
+    todo = cfg.num_iterations - start
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=cfg.num_iterations, initial=start, desc=f"train {P} policies", unit="it")
+    t0 = t_last = time.time()
+    done_it = 0
+    while done_it < todo:
+        if done_it > 0 and cfg.full_reset_every and done_it % cfg.full_reset_every == 0:
+            keys, env_state, ep = full_reset(keys)
+        ks = jax.vmap(jax.random.split)(keys)
+        keys, k_it = ks[:, 0], ks[:, 1]
+        params, opt_state, lr, env_state, ep, m = iteration(params, opt_state, lr, env_state, ep, k_it, tasks)
+        m = {k: np.asarray(v, np.float64) for k, v in m.items()}
+        done_it += 1
+        now = time.time()
+        dt = max(now - t_last, 1e-9)
+        t_last = now
+        for i, mem in enumerate(members):
+            it = mem.start_it + done_it
+            row = {k: float(v[i]) for k, v in m.items()}
+            row.update(iteration=it, env_steps=it * cfg.steps_per_iteration, wall_s=now - t0,
+                       steps_per_s=cfg.steps_per_iteration / dt)
+            if not all(math.isfinite(row[k]) for k in ("loss", "reward_per_step")):
+                raise FloatingPointError(f"{mem.name}: non-finite loss or reward at iteration {it}: {row}")
+            mem.rows.append(row)
+            _append_csv(mem.out / "metrics.csv", row, first=(len(mem.rows) == 1))
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(sps=f"{P * cfg.steps_per_iteration / dt / 1e3:.0f}k",
+                            vel_err="/".join(f"{float(x):.2f}" for x in m["vel_error"]))
+        over_time = cfg.time_budget_s is not None and now - t0 > cfg.time_budget_s
+        if done_it % cfg.checkpoint_every == 0 or done_it == todo or over_time:
+            for i, mem in enumerate(members):
+                cut = lambda q, mem=mem: unpad_params(q, mem.obs_idx, mem.priv_idx, mem.sizes.action_size)  # noqa: E731
+                save_checkpoint(mem.out, mem.start_it + done_it, cut(_index(params, i)),
+                                _map_params(cut, _index(opt_state, i)), lr[i], keys[i], cfg, mem.mode, mem.sizes,
+                                extra={"program": list(policies), "blind": policy_spec(mem.name)[1],
+                                       "started_at_iteration": mem.start_it})
+        if over_time:
+            break
+    if bar is not None:
+        bar.close()
+    wall = time.time() - t0
+    out = {}
+    for i, mem in enumerate(members):
+        it = mem.start_it + done_it
+        out[mem.name] = TrainResult(params=unpad_params(_index(params, i), mem.obs_idx, mem.priv_idx,
+                                                        mem.sizes.action_size),
+                                    metrics=mem.rows, out_dir=mem.out, iterations=it,
+                                    env_steps=it * cfg.steps_per_iteration, wall_s=wall)
+    return out
+
+
+def save_checkpoint(out: Path, it: int, params, opt_state, lr, key, cfg: TrainConfig, mode: str, env,
+                    extra: dict | None = None) -> None:
+    """Write the resumable checkpoint, the policy's ``params.npz`` and ``meta.json``.
+
+    ``env``: anything with the policy's ``observation_size`` and ``action_size``; ``extra``: more meta."""
     ck_dir = out / "checkpoints"
     ck_dir.mkdir(exist_ok=True)
     arrays = tree_to_arrays({"params": params, "opt": opt_state, "lr": lr, "key": key})
@@ -336,7 +545,7 @@ def save_checkpoint(out: Path, it: int, params, opt_state, lr, key, cfg: TrainCo
         "mode": mode, "iterations": it, "env_steps": it * cfg.steps_per_iteration, "seed": cfg.seed,
         "commit": git_commit(), "device": device_name(), "obs_size": env.observation_size["state"][0],
         "privileged_size": env.observation_size["privileged_state"][0], "action_size": env.action_size,
-        "saved_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "saved_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), **(extra or {}),
     })
 
 
@@ -397,15 +606,20 @@ def _append_csv(path: Path, row: dict, first: bool) -> None:
 
 
 def main(argv=None) -> None:
-    """``python -m vs_paper.train --mode PLS --out data/policies/PLS/seed0 [--resume] [--time-budget 300]``"""
+    """``python -m vs_paper.train --mode PLS --out data/policies/PLS/seed0 [--resume] [--time-budget 300]``
+    or, several policies in one program: ``--policies P20 PLS PLS_blind --out-root data/policies``."""
     import argparse
 
     from vs_paper import randomization
     from vs_paper.stiffness import MODES
 
     p = argparse.ArgumentParser(description=main.__doc__)
-    p.add_argument("--mode", required=True, choices=sorted(MODES))
-    p.add_argument("--out", required=True)
+    p.add_argument("--mode", choices=sorted(MODES))
+    p.add_argument("--out")
+    p.add_argument("--policies", nargs="+", help=f"train these side by side, e.g. {' '.join(PAPER_POLICIES)}")
+    p.add_argument("--out-root", default="data/policies", help="with --policies: <root>/<name>/seed<N>/")
+    p.add_argument("--unroll-length", type=int, default=TrainConfig.unroll_length)
+    p.add_argument("--checkpoint-every", type=int, default=TrainConfig.checkpoint_every)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--iterations", type=int, default=TrainConfig.num_iterations)
     p.add_argument("--num-envs", type=int, default=TrainConfig.num_envs)
@@ -417,11 +631,27 @@ def main(argv=None) -> None:
     p.add_argument("--resume", action="store_true")
     p.add_argument("--devices", type=int, default=1)
     a = p.parse_args(argv)
+    if (a.policies is None) == (a.mode is None) or (a.mode is not None and a.out is None):
+        p.error("give either --mode and --out (one policy) or --policies (several side by side)")
     env_cfg = EnvConfig(blind=a.blind)
     if a.no_dr:
         env_cfg = dataclasses.replace(env_cfg, domain_rand=randomization.off())
     cfg = TrainConfig(seed=a.seed, num_iterations=a.iterations, num_envs=a.num_envs, num_minibatches=a.minibatches,
-                      init_std=a.init_std, time_budget_s=a.time_budget, devices=a.devices)
+                      init_std=a.init_std, time_budget_s=a.time_budget, devices=a.devices,
+                      unroll_length=a.unroll_length, checkpoint_every=a.checkpoint_every)
+    if a.policies:
+        if a.blind:
+            p.error("with --policies, name blind policies <MODE>_blind instead of --blind")
+        for name in a.policies:
+            try:
+                policy_spec(name)
+            except ValueError as e:
+                p.error(f"--policies {name}: {e}")
+        for name, r in train_many(a.policies, env_cfg, cfg, a.out_root, resume=a.resume).items():
+            last = r.metrics[-1] if r.metrics else {}
+            print(f"done {name}: {r.iterations} it, {r.env_steps/1e6:.1f} M steps, {r.wall_s:.0f} s, "
+                  f"vel_error {float(last.get('vel_error', float('nan'))):.3f}")
+        return
     r = train(a.mode, env_cfg, cfg, out_dir=a.out, resume=a.resume, progress=True)
     last = r.metrics[-1] if r.metrics else {}
     print(f"done {a.mode}: {r.iterations} it, {r.env_steps/1e6:.1f} M steps, {r.wall_s:.0f} s, "

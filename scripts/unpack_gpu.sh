@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Unpack what `scripts/gpu.sh collect` brought back (policy tarballs) into data/policies/, print each
+# policy's iterations and last training metrics. Usage: bash scripts/unpack_gpu.sh <files_at folder>
+set -euo pipefail
+src=${1:?folder with <name>.tgz files}
+cd "$(dirname "$0")/.."
+for t in "$src"/*.tgz; do
+  [ -e "$t" ] || continue
+  top=$(tar tzf "$t" | head -1 | cut -d/ -f1-2)  # <name>/seed<N>: replace the old folder whole
+  rm -rf "data/policies/$top"
+  tar xzf "$t" -C data/policies
+done
+[ -f "$src/train.log" ] && mkdir -p out && cp "$src/train.log" out/gpu_train.log
+python3 - <<'P'
+import csv, json, pathlib
+for m in sorted(pathlib.Path("data/policies").glob("*/seed*/meta.json")):
+    meta = json.loads(m.read_text())
+    rows = list(csv.DictReader(open(m.parent / "metrics.csv")))
+    r = rows[-1] if rows else {}
+    print(f"{m.parent}: {meta['iterations']} it, {meta['env_steps']/1e6:.1f} M steps, {meta['device']}, "
+          f"commit {meta['commit']}, vel_error {float(r.get('vel_error', 'nan')):.3f}, "
+          f"ep_len {float(r.get('episode_length', 'nan')):.0f}, {float(r.get('steps_per_s', 'nan'))/1e3:.0f} k steps/s")
+P

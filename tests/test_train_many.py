@@ -1,0 +1,91 @@
+"""Several policies in one program: padding and masking are exact, and train_many writes, reloads and
+resumes each policy in the single-policy format."""
+import dataclasses
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from vs_paper import ppo
+from vs_paper.env import EnvConfig, make_env
+from vs_paper.train import (TrainConfig, load_policy, pad_params, policy_spec, train_many, unpad_params)
+
+
+def test_policy_spec():
+    assert policy_spec("PLS_blind") == ("PLS", True)
+    assert policy_spec("HJLS") == ("HJLS", False)
+    with pytest.raises(ValueError, match="valid modes"):
+        policy_spec("PLX_blind")
+
+
+def test_padded_loss_and_gradients_equal_the_unpadded_ones():
+    """A 16-action policy inside a 24-action program: same loss, KL, entropy and (cut) gradients."""
+    a, pad, o, pr = 16, 24, 52, 63
+    env = make_env("PLS", EnvConfig(), action_size=pad)
+    obs_idx, priv_idx = env.observation_index(a)
+    assert len(obs_idx) == o and len(priv_idx) == pr
+    k = jax.random.split(jax.random.PRNGKey(0), 8)
+    own = ppo.init_params(k[0], o, pr, a, hidden=32, n_blocks=1, init_std=0.7)
+    own["std"] = own["std"] * jnp.linspace(0.5, 1.5, a)
+    own["actor"]["out"]["w"] = jax.random.normal(k[6], own["actor"]["out"]["w"].shape) * 0.1
+    template = ppo.init_params(k[1], o + pad - a, pr + pad - a, pad, hidden=32, n_blocks=1, init_std=0.3)
+    big = pad_params(own, template, obs_idx, priv_idx, a)
+    back = unpad_params(big, obs_idx, priv_idx, a)
+    jax.tree.map(np.testing.assert_array_equal, back, own)
+
+    n = 64
+    obs = jax.random.normal(k[2], (n, o))
+    priv = jax.random.normal(k[3], (n, pr))
+    obs_p = jnp.zeros((n, o + pad - a)).at[:, obs_idx].set(obs)
+    priv_p = jnp.zeros((n, pr + pad - a)).at[:, priv_idx].set(priv)
+    mask = jnp.concatenate([jnp.ones(a), jnp.zeros(pad - a)])
+    act, logp, mean = ppo.sample_action(own, obs, k[4])
+    act_p = jnp.zeros((n, pad)).at[:, :a].set(act)
+    mean_p = ppo.policy_mean(big, obs_p)
+    np.testing.assert_allclose(mean_p[:, :a], mean, atol=1e-6)
+    np.testing.assert_allclose(ppo.log_prob(mean_p, jnp.abs(big["std"]), act_p, mask), logp, rtol=1e-5, atol=1e-5)
+    adv, ret, val = jax.random.normal(k[5], (3, n))
+    std = jnp.abs(own["std"]) + 1e-6
+    b = ppo.Batch(obs, priv, act + 0.1, logp - 0.05, mean, std, val, adv, ret)
+    bp = ppo.Batch(obs_p, priv_p, act_p.at[:, :a].add(0.1), logp - 0.05, mean_p,
+                   jnp.abs(big["std"]) + 1e-6, val, adv, ret)
+    (l1, x1), g1 = jax.value_and_grad(ppo.ppo_loss, has_aux=True)(own, b)
+    (l2, x2), g2 = jax.value_and_grad(ppo.ppo_loss, has_aux=True)(big, bp, mask=mask)
+    assert float(l2) == pytest.approx(float(l1), rel=1e-5, abs=1e-6)
+    for key in ("kl", "entropy", "policy_loss", "value_loss"):
+        assert float(x2[key]) == pytest.approx(float(x1[key]), rel=1e-4, abs=1e-6), key
+    jax.tree.map(lambda u, v: np.testing.assert_allclose(u, v, rtol=1e-4, atol=1e-6),
+                 unpad_params(g2, obs_idx, priv_idx, a), g1)
+    assert float(jnp.max(jnp.abs(g2["std"][a:]))) == 0.0  # padded dims learn nothing
+    # sampled actions are exactly 0 in padded dims
+    act2, _, _ = ppo.sample_action(big, obs_p, k[7], mask)
+    assert float(jnp.max(jnp.abs(act2[:, a:]))) == 0.0
+
+
+def test_train_many_writes_resumes_and_reloads(tmp_path):
+    cfg = TrainConfig(num_envs=4, unroll_length=4, num_iterations=2, num_epochs=1, num_minibatches=2, hidden=16,
+                      n_blocks=1, checkpoint_every=1, full_reset_every=0)
+    names = ["P20", "PLS_blind"]
+    res = train_many(names, EnvConfig(), cfg, tmp_path, progress=False)
+    assert set(res) == set(names)
+    for name, size in (("P20", 12), ("PLS_blind", 16)):
+        d = tmp_path / name / "seed0"
+        params, env_cfg, tcfg, meta = load_policy(d)
+        assert meta["iterations"] == 2 and meta["action_size"] == size and meta["program"] == names
+        assert env_cfg.blind == (name == "PLS_blind") and meta["mode"] == policy_spec(name)[0]
+        assert params["std"].shape == (size,)
+        env = make_env(meta["mode"], env_cfg)
+        load_policy(d, env)  # sizes match the policy's own env
+        assert len(res[name].metrics) == 2
+    more = train_many(names, EnvConfig(), dataclasses.replace(cfg, num_iterations=3), tmp_path, resume=True,
+                      progress=False)
+    for name in names:
+        assert more[name].iterations == 3
+        meta = json.loads((tmp_path / name / "seed0" / "meta.json").read_text())
+        assert meta["iterations"] == 3 and meta["started_at_iteration"] == 2
+        rows = (tmp_path / name / "seed0" / "metrics.csv").read_text().strip().splitlines()
+        assert len(rows) == 1 + 3  # header + iterations 1..3
+    with pytest.raises(FileExistsError):
+        train_many(names, EnvConfig(), cfg, tmp_path, progress=False)
