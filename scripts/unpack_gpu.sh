@@ -6,7 +6,7 @@ src=${1:?folder with <name>.tgz files}
 cd "$(dirname "$0")/.."
 for t in "$src"/*.tgz; do
   [ -e "$t" ] || continue
-  top=$(tar tzf "$t" | head -1 | cut -d/ -f1-2)  # <name>/seed<N>: replace the old folder whole
+  top=$(tar tzf "$t" | awk -F/ 'NR == 1 {print $1 "/" $2}')  # <name>/seed<N>: replaced whole
   rm -rf "data/policies/$top"
   tar xzf "$t" -C data/policies
 done
