@@ -1,16 +1,19 @@
-"""Export a trained policy for a robot: ``policy.onnx`` + ``deploy.json`` (SPEC §11).
+"""Export a trained policy for a robot: ``policy.onnx`` + ``deploy.json`` (docs/model.md §11).
 
 ``policy.onnx``: input ``obs`` float32 ``[N, obs_size]`` (built and scaled as ``deploy.json`` says),
 output ``action`` float32 ``[N, action_size]`` = tanh(actor(clip(obs, ±100))), the deterministic action.
 ``deploy.json`` holds everything a robot-side 50 Hz loop needs: observation layout and scales, action
 layout, how to turn the action into joint targets, Kp and Kd, the joint order and its Unitree SDK
-motor indices, default pose, torque limits and rates. :func:`DeployedPolicy` is such a loop's core,
-written against ``deploy.json`` alone (it imports nothing else from vs_paper).
+motor indices, the start state and a stand-up procedure, torque limits, rates, the model the policy
+was trained on (file, sha256, contact set) and the training delay and observation noise.
+:func:`DeployedPolicy` is such a loop's core, and ``examples/deploy_loop.py`` a whole loop with no
+vs_paper import; both are written against ``deploy.json`` alone.
 """
 from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 from pathlib import Path
 
@@ -19,7 +22,21 @@ import numpy as np
 from vs_paper import control, go2, stiffness
 from vs_paper.env import OBS_CLIP, OBS_SCALES
 
-SDK_MOTOR_INDEX = {name: i for i, name in enumerate(go2.JOINT_NAMES)}  # Unitree SDK order = ours (SPEC §11)
+FORMAT = "vs_paper.deploy/2"  # /2: distinct target_slice / stiffness_slice keys, start, model, training_randomization
+SDK_MOTOR_INDEX = {name: i for i, name in enumerate(go2.JOINT_NAMES)}  # Unitree SDK order = ours (docs/model.md §11)
+
+# Stand-up on the robot (new here, not from training): from wherever the joints are to the default pose
+# over STANDUP_S at the policy's nominal gains, hold, then hand over. The authors' 3 s blend used
+# kp 20 -> 50, kd 1 (docs/model.md §11); the centre of the policy's own Kp range is in that band.
+STANDUP_S = 2.0  # [s]
+STANDUP_HOLD_S = 1.0  # [s] at the default pose before the policy starts
+STANDUP_KP = stiffness.P_GAIN_VIC  # [N·m/rad]
+STANDUP_KD = stiffness.KD_FACTOR * math.sqrt(STANDUP_KP)  # [N·m·s/rad], Kd rule of the variable modes
+
+# observation block -> DomainRandConfig field with its training noise half-width (physical units)
+_NOISE_FIELDS = {"base_lin_vel": "noise_lin_vel", "base_ang_vel": "noise_ang_vel",
+                 "projected_gravity": "noise_gravity", "joint_pos_minus_default": "noise_joint_pos",
+                 "joint_vel": "noise_joint_vel"}
 
 
 def to_onnx(params: dict, path: str | os.PathLike, obs_size: int) -> Path:
@@ -64,8 +81,72 @@ def to_onnx(params: dict, path: str | os.PathLike, obs_size: int) -> Path:
     return path
 
 
-def deploy_config(mode: str, obs_size: int, blind: bool, meta: dict | None = None, onnx_sha256: str = "") -> dict:
-    """The ``deploy.json`` dictionary for a policy of ``mode``."""
+def _jsonable(cfg) -> dict:
+    import dataclasses
+
+    return json.loads(json.dumps(dataclasses.asdict(cfg)))
+
+
+def model_info(contacts: str) -> dict:
+    """What a robot-side engineer needs to know about the training model: file + sha256, the contact
+    set, which MJCF joints/actuators are the 12 motors and which exist only in simulation."""
+    import mujoco
+
+    m = go2.load_model(contacts=contacts)
+    obj = mujoco.mjtObj
+    free = {j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE}
+    motors, sim_only = [], []
+    for i in range(m.nu):
+        j = int(m.actuator_trnid[i, 0])
+        name = mujoco.mj_id2name(m, obj.mjOBJ_ACTUATOR, i)
+        if j in free:  # push motors on the free joint: a simulator device, no robot counterpart
+            sim_only.append({"actuator": name, "index": i, "gear": m.actuator_gear[i].tolist()})
+        else:
+            motors.append({"actuator": name, "index": i, "joint": mujoco.mj_id2name(m, obj.mjOBJ_JOINT, j),
+                           "qpos_index": int(m.jnt_qposadr[j]), "qvel_index": int(m.jnt_dofadr[j])})
+    colliding = [mujoco.mj_id2name(m, obj.mjOBJ_GEOM, g) for g in range(m.ngeom)
+                 if m.geom_bodyid[g] != 0 and (m.geom_contype[g] or m.geom_conaffinity[g])]
+    return {
+        "file": go2.MODEL_XML.relative_to(go2.ASSET_DIR.parent).as_posix(),
+        "sha256": hashlib.sha256(go2.MODEL_XML.read_bytes()).hexdigest(),
+        "training_contacts": contacts,
+        "contacts_note": {"feet": "only the 4 foot spheres collide with the floor in training; the other "
+                                  "robot spheres enter rewards/terminations as analytic floor distances",
+                          "all": "all robot collision spheres collide with the floor"}[contacts],
+        "training_colliding_geoms": colliding,
+        "free_joint": mujoco.mj_id2name(m, obj.mjOBJ_JOINT, min(free)),
+        "joint_motors": motors,
+        "sim_only_actuators": sim_only,
+        "sim_only_note": "push-force actuators on the free joint (world-frame force [N]); they exist only "
+                         "in simulation: set their ctrl to 0 (no robot counterpart)",
+        "nq": int(m.nq), "nv": int(m.nv), "nu": int(m.nu),
+    }
+
+
+def hardware_readiness(env_config, walking_check: dict | None = None) -> tuple[list[str], list[str]]:
+    """(reasons the policy is not fit for a robot, warnings). No reasons = hardware-ready."""
+    reasons, warnings = [], []
+    if not env_config.blind:
+        reasons.append("the observation includes the base linear velocity (obs[0:3]), which the Go2 does not "
+                       "measure with sport mode off (docs/model.md §11); train with EnvConfig(blind=True) and deploy "
+                       "that export (data/export/PLS_blind)")
+    if not env_config.domain_rand.enabled:
+        reasons.append("trained without domain randomization (no delay, observation noise or model ranges)")
+    if walking_check is not None and not walking_check.get("passes", True):
+        warnings.append(f"the policy failed the 0.5 m/s walking check (|mean v_x - 0.5| = "
+                        f"{walking_check.get('vel_error', float('nan')):.3f} m/s > 0.05; walking_check.json)")
+    warnings.append("tested in simulation only (MJX training, plain-MuJoCo sim2sim); first runs on a robot "
+                    "should be hung or on a gantry")
+    return reasons, warnings
+
+
+def deploy_config(mode: str, obs_size: int, env_config=None, meta: dict | None = None, onnx_sha256: str = "",
+                  walking_check: dict | None = None) -> dict:
+    """The ``deploy.json`` dictionary for a policy of ``mode`` trained with ``env_config`` (an EnvConfig)."""
+    from vs_paper.env import EnvConfig
+
+    env_config = env_config or EnvConfig()
+    blind, dr = env_config.blind, env_config.domain_rand
     m = stiffness.get_mode(mode)
     a = m.action_size
     blocks = [
@@ -80,60 +161,114 @@ def deploy_config(mode: str, obs_size: int, blind: bool, meta: dict | None = Non
     ]
     layout, i = [], 0
     for name, n, scale, units, note in blocks:
-        layout.append({"name": name, "start": i, "stop": i + n, "scale": scale, "units": units, "note": note})
+        noise = float(getattr(dr, _NOISE_FIELDS[name])) if name in _NOISE_FIELDS and dr.enabled else 0.0
+        if blind and name == "base_lin_vel":
+            noise = 0.0  # the env zeroes this block's noise too
+        layout.append({"name": name, "start": i, "stop": i + n, "scale": scale, "units": units, "note": note,
+                       "train_noise": noise})
         i += n
-    assert i == obs_size, (i, obs_size)
-    stiff = {"kind": m.kind, "kd_rule": "kd = 0.2 * sqrt(kp)" if m.variable else f"kd = {m.fixed_kd}"}
+    if i != obs_size:
+        raise ValueError(f"mode {mode}: observation layout has {i} entries but the policy takes {obs_size}; "
+                         "the checkpoint is from another vs_paper version (retrain or fix the layout)")
+    stiff = {"kind": m.kind, "kd_rule": f"kd = {stiffness.KD_FACTOR} * sqrt(kp)" if m.variable
+             else f"kd = {m.fixed_kd}"}
     if m.variable:
-        stiff.update(p_gain=m.p_gain, kp_range=list(m.kp_range), group_names=list(m.group_names),
-                     membership=m.membership.astype(int).tolist(), n_rows=m.n_rows,
-                     formula=("kp_j = p_gain * (1 + 0.5 * sum_g a[12+g] * membership[g][j]), clipped to kp_range"
-                              if m.kind == "grouped" else
-                              "l = 0.5*a_rows + 0.5, c = 0.5*a_cols + 0.5 (a_rows = a[12:12+n_rows]); "
+        stiff.update(p_gain=m.p_gain, kp_range=list(m.kp_range), kd_factor=stiffness.KD_FACTOR,
+                     group_names=list(m.group_names), membership=m.membership.astype(int).tolist(), n_rows=m.n_rows,
+                     formula=("s = a[stiffness_slice]; kp_j = p_gain * (1 + 0.5 * sum_g s[g] * membership[g][j]), "
+                              "clipped to kp_range" if m.kind == "grouped" else
+                              "s = a[stiffness_slice]; l = 0.5*s[:n_rows] + 0.5, c = 0.5*s[n_rows:] + 0.5; "
                               "kp_j = p_gain * (0.5 + (l @ rows)_j * (c @ cols)_j), clipped to kp_range"))
     else:
         stiff.update(kp=m.fixed_kp, kd=m.fixed_kd)
+    reasons, warnings = hardware_readiness(env_config, walking_check)
+    # as randomization.sample_delay draws it (0 when disabled)
+    on = dr.enabled and dr.delay_substeps_max > 0
+    delay = [int(getattr(dr, "delay_substeps_min", 0)) if on else 0, int(dr.delay_substeps_max) if on else 0]
+    cr = env_config.command_range
     return {
-        "format": "vs_paper.deploy/1",
+        "format": FORMAT,
         "mode": mode,
-        "hardware_ready": bool(blind and mode == "PLS"),
+        "hardware_ready": not reasons,
+        "hardware_not_ready_because": reasons,
+        "hardware_warnings": warnings,
         "hardware_note": ("blind policy (base linear velocity observation zeroed in training and deployment), "
-                          "as the authors' hardware policies" if blind else
-                          "needs the base linear velocity, which the Go2 does not measure with sport mode off; "
-                          "use the blind PLS export on hardware"),
+                          "as the authors' hardware policies; start it with start.standup" if not reasons else
+                          "not for a robot: " + "; ".join(reasons)),
         "policy": "policy.onnx", "policy_sha256": onnx_sha256,
         "onnx_input": "obs", "onnx_output": "action",
-        "control_dt": go2.CTRL_DT, "sim_physics_dt": go2.PHYSICS_DT,
-        "pd_note": "PD runs on the motor driver (hardware) or every physics step (sim): "
-                   "tau = kp*(q_target - q) - kd*dq, clipped to torque_limits",
+        "control_dt": go2.CTRL_DT, "control_hz": 1.0 / go2.CTRL_DT,
+        "sim_physics_dt": go2.PHYSICS_DT, "physics_substeps": go2.N_SUBSTEPS,
+        "pd_note": "PD runs on the motor driver (hardware; re-send the command every 1-2 ms) or every physics "
+                   "step (sim): tau = kp*(q_target - q) - kd*dq, clipped to torque_limits; dq_target = 0, tau_ff = 0",
         "joint_order": list(go2.JOINT_NAMES),
         "sdk_motor_index": SDK_MOTOR_INDEX,
         "default_joint_pos": go2.DEFAULT_JOINT_POS.tolist(),
         "soft_joint_limits": go2.SOFT_LIMITS.tolist(),
+        "hard_joint_limits": go2.HARD_LIMITS.tolist(),
         "torque_limits": go2.TORQUE_LIMITS.tolist(),
+        "start": {
+            "sim_qpos": go2.DEFAULT_QPOS.tolist(),
+            "sim_qvel": [0.0] * (6 + go2.NUM_JOINTS),
+            "qpos_layout": "base position xyz [m], base quaternion (w, x, y, z), 12 joint angles in joint_order [rad]",
+            "sim_note": "training episodes and sim2sim start here: default pose at rest, identity orientation; "
+                        "the robot drops the last few mm onto its feet",
+            "standup": {
+                "duration_s": STANDUP_S, "hold_s": STANDUP_HOLD_S, "kp": STANDUP_KP, "kd": STANDUP_KD,
+                "procedure": [
+                    "low-level mode (sport mode off), robot lying down or hung; read q0 = motor q in joint_order",
+                    "for 0 <= t <= duration_s: q_des = q0 + (t / duration_s) * (default_joint_pos - q0), "
+                    "dq_des = 0, tau_ff = 0, with the fixed kp, kd above",
+                    "hold q_des = default_joint_pos for hold_s with the same gains",
+                    "hand over: last_action = 0, command = 0, then the 50 Hz policy loop (q_target, kp, kd per tick)",
+                    "to stop at any time: kp = 0, kd = this kd (damping), then lie down",
+                ],
+            },
+        },
+        "model": model_info(env_config.contacts),
         "observation": {"size": obs_size, "clip": OBS_CLIP, "layout": layout, "blind": blind,
                         "order": "build each block, multiply by its scale, concatenate; the ONNX graph clips"},
         "action": {
-            "size": a, "targets": [0, 12], "stiffness": [12, a],
+            "size": a, "target_slice": [0, go2.NUM_JOINTS], "stiffness_slice": [go2.NUM_JOINTS, a],
             "target_scale": control.TARGET_SCALE.tolist(),
-            "target_formula": "q_target = default_joint_pos + a[0:12] * target_scale "
+            "target_formula": "q_target = default_joint_pos + a[target_slice] * target_scale "
                               "(sim clips to soft_joint_limits; the authors' robot loop does not)",
             "stiffness": stiff,
         },
-        "command_limits": {"vx": [-1.0, 1.0], "vy": [-1.0, 1.0], "yaw_rate": [-1.0, 1.0]},
+        "training_randomization": {
+            "enabled": dr.enabled,
+            "action_delay": {
+                "substeps": delay, "substep_s": go2.PHYSICS_DT,
+                "seconds": [d * go2.PHYSICS_DT for d in delay],
+                "rule": "d ~ uniform integer on {substeps}, drawn every control step; for the first d physics "
+                        "substeps of a control step the previous action still acts (joint targets and gains; "
+                        "in training also the push force)",
+            },
+            "observation_noise": "observation.layout[*].train_noise: half-width n in the block's units; "
+                                 "U(-n, n) per element, times the block's scale, added after the clip",
+            "domain_rand": _jsonable(dr),
+            "pushes": _jsonable(env_config.push),
+        },
+        "command_limits": {"vx": list(cr[0]), "vy": list(cr[1]), "yaw_rate": list(cr[2])},
         "trained": meta or {},
     }
 
 
 def export_policy(policy_dir: str | os.PathLike, out_dir: str | os.PathLike) -> dict:
-    """Export one ``data/policies/<MODE>/seed<N>`` directory to ``out_dir/{policy.onnx, deploy.json}``."""
+    """Export one ``data/policies/<MODE>/seed<N>`` directory to ``out_dir/{policy.onnx, deploy.json}``.
+
+    ``deploy.json`` says ``hardware_ready: true`` only for a blind policy trained with domain
+    randomization; otherwise ``hardware_not_ready_because`` lists why.
+    """
     from vs_paper.train import load_policy
 
     params, env_cfg, _, meta = load_policy(policy_dir)
     out = Path(out_dir)
     onnx_path = to_onnx(params, out / "policy.onnx", meta["obs_size"])
     sha = hashlib.sha256(onnx_path.read_bytes()).hexdigest()
-    cfg = deploy_config(meta["mode"], meta["obs_size"], env_cfg.blind, meta, sha)
+    chk_path = Path(policy_dir) / "walking_check.json"
+    chk = json.loads(chk_path.read_text()) if chk_path.is_file() else None
+    cfg = deploy_config(meta["mode"], meta["obs_size"], env_cfg, meta, sha, chk)
     (out / "deploy.json").write_text(json.dumps(cfg, indent=2) + "\n")
     return cfg
 
@@ -141,8 +276,8 @@ def export_policy(policy_dir: str | os.PathLike, out_dir: str | os.PathLike) -> 
 class DeployedPolicy:
     """The robot-side policy step, from ``deploy.json`` + ONNX only.
 
-    ``step(obs_parts) -> dict(action, q_target, kp, kd)`` where ``obs_parts`` maps the layout's block
-    names to unscaled values (``last_action`` and ``blind`` handled here).
+    ``step(obs_parts) -> dict(obs, action, q_target, kp, kd)`` where ``obs_parts`` maps the layout's
+    block names to unscaled values (``last_action`` and ``blind`` handled here).
     """
 
     def __init__(self, deploy_dir: str | os.PathLike):
@@ -152,8 +287,9 @@ class DeployedPolicy:
         if not (d / "deploy.json").is_file():
             raise FileNotFoundError(f"{d}/deploy.json not found; create it with vs_paper.export.export_policy")
         self.cfg = json.loads((d / "deploy.json").read_text())
-        if self.cfg.get("format") != "vs_paper.deploy/1":
-            raise ValueError(f"{d}/deploy.json has format {self.cfg.get('format')!r}, expected vs_paper.deploy/1")
+        if self.cfg.get("format") != FORMAT:
+            raise ValueError(f"{d}/deploy.json has format {self.cfg.get('format')!r}, expected {FORMAT}; "
+                             "re-export the policy with vs_paper.export.export_policy")
         onnx_bytes = (d / self.cfg["policy"]).read_bytes()
         if self.cfg.get("policy_sha256") and hashlib.sha256(onnx_bytes).hexdigest() != self.cfg["policy_sha256"]:
             raise ValueError(f"{d}/{self.cfg['policy']} does not match the checksum in deploy.json (re-export)")
@@ -180,15 +316,18 @@ class DeployedPolicy:
         return self.session.run(["action"], {"obs": obs[None].astype(np.float32)})[0][0]
 
     def gains_and_targets(self, action: np.ndarray, clip_targets: bool = True):
+        """``(q_target, kp, kd)``, each ``[12]`` ([rad], [N·m/rad], [N·m·s/rad]), from an action."""
         a = self.cfg["action"]
-        q = self.default + action[:12] * np.asarray(a["target_scale"], np.float32)
+        t0, t1 = a["target_slice"]
+        q = self.default + action[t0:t1] * np.asarray(a["target_scale"], np.float32)
         if clip_targets:
             lim = np.asarray(self.cfg["soft_joint_limits"], np.float32)
             q = np.clip(q, lim[:, 0], lim[:, 1])
         st = a["stiffness"]
         if st["kind"] == "fixed":
             return q, np.full(12, st["kp"], np.float32), np.full(12, st["kd"], np.float32)
-        s = action[12:]
+        s0, s1 = a["stiffness_slice"]
+        s = action[s0:s1]
         w = np.asarray(st["membership"], np.float32)
         if st["kind"] == "grouped":
             kp = st["p_gain"] * (1.0 + 0.5 * s @ w)
@@ -196,7 +335,7 @@ class DeployedPolicy:
             r = st["n_rows"]
             kp = st["p_gain"] * (0.5 + ((0.5 * s[:r] + 0.5) @ w[:r]) * ((0.5 * s[r:] + 0.5) @ w[r:]))
         kp = np.clip(kp, *st["kp_range"]).astype(np.float32)
-        return q, kp, (0.2 * np.sqrt(kp)).astype(np.float32)
+        return q, kp, (st["kd_factor"] * np.sqrt(kp)).astype(np.float32)
 
     def step(self, parts: dict, clip_targets: bool = True) -> dict:
         obs = self.build_obs(parts)

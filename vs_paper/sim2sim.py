@@ -58,8 +58,16 @@ def load_scenario_model(scenario: str, seed: int = 0) -> mujoco.MjModel:
     return m
 
 
+def _trunk_rot(d) -> np.ndarray:
+    """Trunk orientation ``[3, 3]`` (body -> world) from the free joint's quaternion, as an IMU reports it.
+    (``d.xmat`` after ``mj_step`` is the orientation before the step's integration, 5 ms old.)"""
+    rot = np.empty(9)
+    mujoco.mju_quat2Mat(rot, d.qpos[3:7])
+    return rot.reshape(3, 3)
+
+
 def _obs_parts(m, d, command) -> dict:
-    rot = d.xmat[1].reshape(3, 3)
+    rot = _trunk_rot(d)
     return {
         "base_lin_vel": rot.T @ d.qvel[0:3],
         "base_ang_vel": d.qvel[3:6].copy(),
@@ -72,9 +80,11 @@ def _obs_parts(m, d, command) -> dict:
 
 def run(deploy_dir: str | os.PathLike, scenario: str = "flat", command=(0.5, 0.0, 0.0), seconds: float = 8.0,
         seed: int = 0, clip_targets: bool = True, render: tuple[int, int] | None = None) -> dict:
-    """One episode. Returns ``fell``, ``fall_time`` [s], ``tracking_error`` [m/s] (|c − mean‖v_xy‖|),
-    ``kp`` ``[T, 12]``, ``t`` ``[T]`` and, with ``render=(width, height)``, RGB ``frames`` at 25 Hz
-    (raises if no offscreen GL context can be created)."""
+    """One episode from ``deploy.json``'s ``start.sim_qpos``. Returns ``fell``, ``fall_time`` [s],
+    ``tracking_error`` [m/s] (|c − mean‖v_xy‖|), per control step ``t`` ``[T]`` [s], ``kp`` ``[T, 12]``,
+    ``action`` ``[T, action_size]`` and the state after the step ``qpos`` ``[T, 19]``, ``qvel`` ``[T, 18]``,
+    and, with ``render=(width, height)``, RGB ``frames`` at 25 Hz (raises if no offscreen GL context
+    can be created)."""
     pol = DeployedPolicy(deploy_dir)
     m = load_scenario_model(scenario, seed)
     renderer = mujoco.Renderer(m, render[1], render[0]) if render else None
@@ -82,12 +92,13 @@ def run(deploy_dir: str | os.PathLike, scenario: str = "flat", command=(0.5, 0.0
     scene_opt.sitegroup[:] = 0  # hide sites; show visual (1) and collision (3) geoms
     scene_opt.geomgroup[1] = scene_opt.geomgroup[3] = 1
     d = mujoco.MjData(m)
-    d.qpos[:] = go2.DEFAULT_QPOS
+    d.qpos[:] = pol.cfg["start"]["sim_qpos"]
+    d.qvel[:] = pol.cfg["start"]["sim_qvel"]
     mujoco.mj_forward(m, d)
     n_sub = int(round(pol.cfg["control_dt"] / m.opt.timestep))
     lim = np.asarray(pol.cfg["torque_limits"])
     steps = int(round(seconds / pol.cfg["control_dt"]))
-    kps, speeds, frames = [], [], []
+    kps, acts, qpos, qvel, speeds, frames = [], [], [], [], [], []
     fell, fall_time = False, math.nan
     trunk = m.body("trunk").id
     push_window = (150, 155)  # 0.1 s at t = 3 s
@@ -104,7 +115,10 @@ def run(deploy_dir: str | os.PathLike, scenario: str = "flat", command=(0.5, 0.0
         if not np.all(np.isfinite(d.qpos)):
             raise FloatingPointError(f"MuJoCo state became NaN at step {k} ({scenario})")
         kps.append(kp)
-        rot = d.xmat[1].reshape(3, 3)
+        acts.append(out["action"])
+        qpos.append(d.qpos.copy())
+        qvel.append(d.qvel.copy())
+        rot = _trunk_rot(d)
         speeds.append(np.linalg.norm((rot.T @ d.qvel[0:3])[:2]))
         if rot[2, 2] < 0.3 or d.qpos[2] < 0.12:
             fell, fall_time = True, (k + 1) * pol.cfg["control_dt"]
@@ -114,6 +128,7 @@ def run(deploy_dir: str | os.PathLike, scenario: str = "flat", command=(0.5, 0.0
             frames.append(renderer.render())
     c = float(np.linalg.norm(command[:2]))
     res = {"scenario": scenario, "fell": fell, "fall_time": fall_time, "kp": np.asarray(kps),
+           "action": np.asarray(acts), "qpos": np.asarray(qpos), "qvel": np.asarray(qvel),
            "t": (np.arange(len(kps)) + 1) * pol.cfg["control_dt"],
            "tracking_error": float(abs(c - np.mean(speeds))) if speeds else math.nan}
     if renderer is not None:
