@@ -1,14 +1,14 @@
-"""Evaluation protocols of the paper (SPEC §10), batched with vmap and deterministic for a seed.
+"""Evaluation protocols of the paper (docs/model.md §10), batched with vmap and deterministic for a seed.
 
 All protocols act with the deterministic policy (tanh mean) and run the same MJX env as training,
 on the CPU from the committed policies or unchanged on a GPU.
 
 * :func:`tracking` — 8 headings × 8 s at each speed, DR off; tracking error |c − mean‖v‖| averaged
-  over headings (SPEC §10.1) and cost of transport (mean of per-step |P/(M g ‖v‖)|).
+  over headings (docs/model.md §10.1) and cost of transport (mean of per-step |P/(M g ‖v‖)|).
 * :func:`push_trials` — walk at 0.3 m/s, one 0.1 s push of 50-300 N from a random direction at
-  t ∈ [2.5, 3.5] s, success = no termination within 5 s (SPEC §10.2); :func:`push_table` bins them.
-* :func:`push_boundary` — RBF-SVM on (force, direction) → success, 90 % contour (SPEC §10.3).
-* :func:`stiffness_trace` — commanded Kp over time for one push (SPEC §10.4).
+  t ∈ [2.5, 3.5] s, success = no termination within 5 s (docs/model.md §10.2); :func:`push_table` bins them.
+* :func:`push_boundary` — RBF-SVM on (force, direction) → success, 90 % contour (docs/model.md §10.3).
+* :func:`stiffness_trace` — commanded Kp over time for one push (docs/model.md §10.4).
 """
 from __future__ import annotations
 
@@ -28,9 +28,71 @@ FORCE_BINS = (100, 150, 200, 250, 300)  # [N] cumulative "< F" bins of the paper
 NO_SCHEDULE = 10**9  # command resampling / time-out disabled during protocols
 
 
+_ENVS: dict = {}
+_RUNS: dict = {}
+_CACHE_SIZE = 16  # envs (and their compiled rollouts) kept per process
+
+
 def _env_for(mode: str, base: EnvConfig | None, **changes):
-    cfg = eval_config(base, command_interval=NO_SCHEDULE, episode_length=NO_SCHEDULE)
-    return make_env(mode, dataclasses.replace(cfg, **changes))
+    """The protocol's env, built once per (mode, config) and process so that its compiled rollouts are reused."""
+    cfg = dataclasses.replace(eval_config(base, command_interval=NO_SCHEDULE, episode_length=NO_SCHEDULE), **changes)
+    key = (mode if isinstance(mode, str) else id(mode), repr(cfg))
+    env = _ENVS.get(key)
+    if env is None:
+        if len(_ENVS) >= _CACHE_SIZE:
+            _ENVS.clear()
+            _RUNS.clear()
+        env = _ENVS[key] = make_env(mode, cfg)
+    return env
+
+
+def _compiled(env, steps: int, record: tuple):
+    """``jit((params, states) -> (final_carry, records))`` of :func:`_lean_rollout`, one per (env, steps, record).
+
+    The policy parameters are an argument, not constants baked into the program: one compilation serves
+    every policy (and seed) of a mode and config, and JAX's persistent compilation cache
+    (``JAX_COMPILATION_CACHE_DIR``) keeps it across runs and retrained policies.
+    """
+    key = (id(env), int(steps), tuple(record))
+    fn = _RUNS.get(key)
+    if fn is None:
+        fn = _RUNS[key] = jax.jit(lambda params, states: _lean_rollout(env, params, states, steps, record))
+    return fn
+
+
+def _lean_rollout(env, params, states, steps: int, record=()):
+    """:func:`rollout` carrying only what ``env.step`` reads (pipeline state, info, actor observation).
+
+    Rewards, reward metrics and the critic observation are not carried, so XLA drops their computation;
+    the simulated trajectory is bitwise the same (tests/test_evaluate.py checks it). ``record`` as in
+    :func:`rollout`, plus ``"fell"``: whether the episode terminated at any step (a ``[B]`` bool in the
+    final carry instead of a ``[steps, B]`` record). Returns ``((pipeline_state, info, obs, fell), records)``.
+    """
+    step = jax.vmap(env.step)
+    template = states  # reward / done / metrics / critic obs: placeholders that env.step does not read
+
+    def body(carry, _):
+        ps, info, obs, fell = carry
+        s = template.replace(pipeline_state=ps, info=info, obs={**template.obs, "state": obs})
+        s = step(s, ppo.policy_mean(params, obs))
+        out = {}
+        if "v_body" in record:
+            out["v_body"] = jax.vmap(lambda d: env._kinematics(d)["v_body"])(s.pipeline_state)
+        if "power" in record:
+            out["power"] = jnp.sum(jnp.abs(s.info["torque"] * s.pipeline_state.qvel[:, 6:]), axis=-1)
+        if "kp" in record:
+            out["kp"] = s.info["kp"]
+        if "qpos" in record:
+            out["qpos"] = s.pipeline_state.qpos
+        if "done" in record:
+            out["done"] = s.done
+        if "terminated" in record:
+            out["terminated"] = s.metrics["terminated"]
+        fell = fell | (s.metrics["terminated"] > 0)
+        return (s.pipeline_state, s.info, s.obs["state"], fell), out
+
+    init = (states.pipeline_state, states.info, states.obs["state"], jnp.zeros(states.reward.shape, bool))
+    return jax.lax.scan(body, init, None, length=steps)
 
 
 def rollout(env, params, states, steps: int, record=("v_body",)):
@@ -65,11 +127,12 @@ def _reset(env, n: int, seed: int):
 
 def tracking(mode: str, params, speeds: Sequence[float] = (0.5, 0.8, 1.0), n_headings: int = 8,
              seconds: float = 8.0, base_config: EnvConfig | None = None, seed: int = 0) -> list[dict]:
-    """Heading test (SPEC §10.1). DR off, so one env per (speed, heading) is exact.
+    """Heading test (docs/model.md §10.1). DR off, so one env per (speed, heading) is exact.
 
     Returns one dict per speed: ``speed_mps``, ``tracking_error`` [m/s] (|c − mean‖v‖| over headings),
     ``vector_error`` [m/s] (mean ‖cmd_xy − v_xy‖, ours), ``cot`` (mean over headings of the mean
-    per-step |P/(M g ‖v‖)|), ``falls`` (episodes that terminated), ``n_runs``.
+    per-step |P/(M g ‖v‖)|), ``falls`` (episodes that terminated), ``n_runs``, and per heading (in
+    heading order, 360°·i/n_headings) ``heading_tracking_error`` and ``heading_cot`` (lists of floats).
     """
     env = _env_for(mode, base_config)
     steps = int(round(seconds / env.dt))
@@ -81,8 +144,8 @@ def tracking(mode: str, params, speeds: Sequence[float] = (0.5, 0.8, 1.0), n_hea
     states = _reset(env, len(cmd), seed)
     states = states.replace(info={**states.info, "command": jnp.asarray(cmd)})
     states = _refresh_obs(env, states)
-    _, rec = jax.jit(lambda s: rollout(env, params, s, steps, ("v_body", "power")))(states)
-    v = np.linalg.norm(np.asarray(rec["v_body"]), axis=-1)  # [T, B] 3-D speed (SPEC §10.1)
+    _, rec = _compiled(env, steps, ("v_body", "power", "terminated"))(params, states)
+    v = np.linalg.norm(np.asarray(rec["v_body"]), axis=-1)  # [T, B] 3-D speed (docs/model.md §10.1)
     p = np.asarray(rec["power"])
     cot_step = np.abs(p / (go2.TOTAL_MASS * GRAVITY * np.maximum(v, 1e-6)))
     vec_err = np.linalg.norm(cmd[None, :, :2] - np.asarray(rec["v_body"])[..., :2], axis=-1)
@@ -90,13 +153,17 @@ def tracking(mode: str, params, speeds: Sequence[float] = (0.5, 0.8, 1.0), n_hea
     out = []
     for i, s in enumerate(speeds):
         sl = slice(i * n_headings, (i + 1) * n_headings)
+        err_h = np.abs(s - v[:, sl].mean(axis=0))
+        cot_h = cot_step[:, sl].mean(axis=0)
         out.append({
             "speed_mps": float(s),
-            "tracking_error": float(np.mean(np.abs(s - v[:, sl].mean(axis=0)))),
+            "tracking_error": float(np.mean(err_h)),
             "vector_error": float(vec_err[:, sl].mean()),
-            "cot": float(cot_step[:, sl].mean(axis=0).mean()),
+            "cot": float(cot_h.mean()),
             "falls": int(falls[sl].sum()),
             "n_runs": n_headings,
+            "heading_tracking_error": [float(e) for e in err_h],
+            "heading_cot": [float(c) for c in cot_h],
         })
     return out
 
@@ -110,7 +177,7 @@ def _refresh_obs(env, states):
 
 def push_trials(mode: str, params, n_trials: int = 2000, domain_rand: bool = True, seed: int = 0,
                 base_config: EnvConfig | None = None, batch: int = 1000, force_range=(50.0, 300.0)) -> dict:
-    """Push-recovery trials (SPEC §10.2). Returns arrays ``force`` [N], ``angle`` [rad], ``success``.
+    """Push-recovery trials (docs/model.md §10.2). Returns arrays ``force`` [N], ``angle`` [rad], ``success``.
 
     ``domain_rand=True`` uses the narrow push-test ranges with training noise and delay (the paper's
     "with DR" table); False switches all randomization off.
@@ -119,16 +186,18 @@ def push_trials(mode: str, params, n_trials: int = 2000, domain_rand: bool = Tru
     push = dataclasses.replace(randomization.PUSH_TEST, force=tuple(force_range))
     env = _env_for(mode, base_config, domain_rand=dr, push=push, command=(0.3, 0.0, 0.0))
     steps = int(round(5.0 / env.dt))
-    run = jax.jit(lambda s: rollout(env, params, s, steps, ()))
+    run = _compiled(env, steps, ())  # one program per (mode, config, chunk shape), reused by every policy
     force, angle, success = [], [], []
     done_trials = 0
+    # chunks of ``batch`` trials with their own reset seed, as before: a trial's position in its chunk
+    # is part of its (bitwise) result on XLA:CPU, so the chunking is kept exactly
     while done_trials < n_trials:
         n = min(batch, n_trials - done_trials)
         states = _reset(env, n, seed * 100_003 + done_trials)
         force.append(np.asarray(states.info["push_mag"]))
         angle.append(np.asarray(states.info["push_angle"]))
-        _, rec = run(states)
-        success.append(np.asarray(rec["terminated"]).sum(axis=0) == 0)
+        (_, _, _, fell), _ = run(params, states)
+        success.append(~np.asarray(fell))
         done_trials += n
     return {"force": np.concatenate(force), "angle": np.concatenate(angle), "success": np.concatenate(success)}
 
@@ -157,12 +226,16 @@ def push_table(trials: dict, bins: Sequence[float] = FORCE_BINS) -> list[dict]:
 
 
 def push_boundary(trials: dict, level: float = 0.9, n_grid: int = 100, seed: int = 0):
-    """RBF-SVM recovery boundary (SPEC §10.3).
+    """RBF-SVM recovery boundary (docs/model.md §10.3).
 
-    Fits ``SVC(rbf, C=0.4, gamma=0.1, probability=True)`` on standardized [r, sin θ, cos θ] of trials
-    with r ≥ 50 N plus 100 synthetic successes with r < 50 N. Returns ``(theta [n_grid], radius
-    [n_grid])``: for each direction the largest force whose P(success) stays ≥ ``level`` (NaN if none).
+    Fits an RBF SVM (C=0.4, gamma=0.1) on standardized [r, sin θ, cos θ] of trials with r ≥ 50 N plus
+    100 synthetic successes with r < 50 N, and maps its decision value to P(success) by Platt scaling
+    (a sigmoid fitted on 5-fold cross-validated decision values, then the SVM refitted on all data:
+    what ``SVC(probability=True)`` did inside libsvm; that option is deprecated in scikit-learn 1.9).
+    Returns ``(theta [n_grid], radius [n_grid])``: for each direction the largest force whose
+    P(success) stays ≥ ``level`` (NaN if none).
     """
+    from sklearn.calibration import CalibratedClassifierCV
     from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler
     from sklearn.svm import SVC
@@ -175,11 +248,21 @@ def push_boundary(trials: dict, level: float = 0.9, n_grid: int = 100, seed: int
     theta = np.linspace(0, 2 * np.pi, n_grid)
     if y.min() == y.max():  # every trial succeeded (or failed): no boundary inside the tested range
         return theta, np.full(n_grid, np.nan if y.min() == 0 else r.max())
-    clf = make_pipeline(StandardScaler(), SVC(kernel="rbf", C=0.4, gamma=0.1, probability=True, random_state=seed))
-    clf.fit(np.stack([r, np.sin(th), np.cos(th)], axis=1), y)
+    X = np.stack([r, np.sin(th), np.cos(th)], axis=1)
+    svm = make_pipeline(StandardScaler(), SVC(kernel="rbf", C=0.4, gamma=0.1))
+    folds = min(5, int(np.bincount(y).min()))
+    if folds >= 2:
+        clf = CalibratedClassifierCV(svm, method="sigmoid", cv=folds, ensemble=False).fit(X, y)
+        prob = lambda Z: clf.predict_proba(Z)[:, 1]  # noqa: E731
+    else:  # a single trial of one class: no cross-validation possible, Platt fit on in-sample values
+        from sklearn.linear_model import LogisticRegression
+
+        svm.fit(X, y)
+        platt = LogisticRegression().fit(svm.decision_function(X)[:, None], y)
+        prob = lambda Z: platt.predict_proba(svm.decision_function(Z)[:, None])[:, 1]  # noqa: E731
     radii = np.linspace(0, r.max(), n_grid)
     R, T = np.meshgrid(radii, theta)
-    p = clf.predict_proba(np.stack([R.ravel(), np.sin(T.ravel()), np.cos(T.ravel())], axis=1))[:, 1].reshape(R.shape)
+    p = prob(np.stack([R.ravel(), np.sin(T.ravel()), np.cos(T.ravel())], axis=1)).reshape(R.shape)
     boundary = np.full(n_grid, np.nan)
     for i in range(n_grid):
         ok = p[i] >= level
@@ -191,7 +274,7 @@ def push_boundary(trials: dict, level: float = 0.9, n_grid: int = 100, seed: int
 
 def stiffness_trace(mode: str, params, force: float = 190.0, angle_deg: float = 225.0, push_step: int = 150,
                     seconds: float = 5.0, base_config: EnvConfig | None = None) -> dict:
-    """Kp of every joint over time around one push (SPEC §10.4); DR off, 1 env.
+    """Kp of every joint over time around one push (docs/model.md §10.4); DR off, 1 env.
 
     Returns ``t`` [s] ``[T]``, ``kp`` ``[T, 12]`` [N·m/rad], ``fell`` (bool), ``fall_time`` [s] or NaN.
     """
@@ -200,10 +283,10 @@ def stiffness_trace(mode: str, params, force: float = 190.0, angle_deg: float = 
     env = _env_for(mode, base_config, push=push, command=(0.3, 0.0, 0.0), auto_reset=False)
     steps = int(round(seconds / env.dt))
     states = _reset(env, 1, 0)
-    _, rec = jax.jit(lambda s: rollout(env, params, s, steps, ("kp",)))(states)
+    _, rec = _compiled(env, steps, ("kp", "terminated"))(params, states)
     term = np.asarray(rec["terminated"])[:, 0] > 0
     t = (np.arange(steps) + 1) * env.dt
-    kp = np.asarray(rec["kp"])[:, 0]
+    kp = np.array(rec["kp"])[:, 0]  # a writable copy: rows after a fall are set to NaN below
     fall = float(t[np.argmax(term)]) if term.any() else math.nan
     if term.any():  # after a fall (no auto-reset) the trace is meaningless
         kp[np.argmax(term) + 1:] = np.nan
@@ -220,7 +303,7 @@ def walking_check(mode: str, params, speed: float = 0.5, seconds: float = 8.0,
     env = _env_for(mode, base_config, command=(speed, 0.0, 0.0))
     steps = int(round(seconds / env.dt))
     states = _reset(env, 1, 0)
-    _, rec = jax.jit(lambda s: rollout(env, params, s, steps, ("v_body",)))(states)
+    _, rec = _compiled(env, steps, ("v_body", "terminated"))(params, states)
     v = np.asarray(rec["v_body"])[:, 0]
     return {"mode": mode, "vx_mean": float(v[:, 0].mean()), "vel_error": float(abs(v[:, 0].mean() - speed)),
             "vx_abs_error": float(np.abs(v[:, 0] - speed).mean()),
