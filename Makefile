@@ -1,9 +1,11 @@
 # vs_paper — `make paper` regenerates every figure and table from the committed policies (CPU is fine);
 # `make test` runs the unit tests and the whole notebook pipeline on its smoke parameters.
-# Both create .venv from environment.lock on first use. `make lab` opens JupyterLab in the same env.
+# Both create .venv from environment.lock on first use. `make lab` opens JupyterLab in the same env
+# (LAB_ARGS="--port 8890 --no-browser" passes flags to jupyter lab).
 SHELL := /bin/bash
 PY := .venv/bin/python
-STAMP := .venv/.installed
+STAMP := .venv/.project-installed
+LOCKED := .venv/.installed
 export PYTHONPATH := $(CURDIR)
 export JAX_PLATFORMS ?= cpu
 export JAX_COMPILATION_CACHE_DIR := $(CURDIR)/.cache/jax
@@ -15,17 +17,24 @@ export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
 PM := $(PY) -m papermill --cwd $(CURDIR) --progress-bar -k python3
 NB := notebooks
 EXEC := figures/notebooks
+# papermill inputs/outputs of this clone (never /tmp: two clones would overwrite each other's)
+NBTMP := out/notebooks
 LIB := $(wildcard vs_paper/*.py)
 POLICIES := $(wildcard data/policies/*/seed*/params.npz)
 MODES ?= P20 P50 PJS PLS IJS HJLS
 
 .PHONY: paper test unit smoke lab train clean-smoke venv
 venv: $(STAMP)
-$(STAMP): environment.lock
+$(LOCKED): environment.lock
 	rm -rf .venv
 	python3 -m venv .venv
 	.venv/bin/python -m pip install -q --upgrade pip==25.3
 	.venv/bin/python -m pip install -q --require-hashes --no-deps -r environment.lock
+	touch $@
+# the project itself, editable and without deps (all pinned above), so `import vs_paper` works from any
+# directory; pip builds it with a current setuptools from PyPI (build isolation)
+$(STAMP): $(LOCKED) pyproject.toml
+	.venv/bin/python -m pip install -q --no-deps -e .
 	touch $@
 
 # ---- the paper --------------------------------------------------------------------------------------
@@ -34,15 +43,21 @@ paper: $(STAMP) $(if $(TRAIN),train) figures/learning_curves.png figures/trackin
 	@echo "paper regenerated: figures/vs_paper.md"
 
 train: $(STAMP)   # TRAIN=1 make paper (GPU): trains every mode + the blind PLS, then everything below reruns
-	@mkdir -p $(EXEC)
-	$(PY) -m jupytext --to ipynb -o /tmp/01_train.in.ipynb $(NB)/01_train.py >/dev/null
-	for m in $(MODES); do $(PM) /tmp/01_train.in.ipynb $(EXEC)/01_train_$$m.ipynb -p mode $$m || exit 1; done
-	$(PM) /tmp/01_train.in.ipynb $(EXEC)/01_train_PLS_blind.ipynb -p mode PLS -p blind True
+	@mkdir -p $(EXEC) $(NBTMP)
+	$(PY) -m jupytext --to ipynb -o $(NBTMP)/01_train.in.ipynb $(NB)/01_train.py >/dev/null
+	for m in $(MODES); do \
+	  $(PM) $(NBTMP)/01_train.in.ipynb $(NBTMP)/01_train_$$m.ipynb -p mode $$m && \
+	  $(PY) -m vs_paper.report keep-if-same $(NBTMP)/01_train_$$m.ipynb $(EXEC)/01_train_$$m.ipynb || exit 1; \
+	done
+	$(PM) $(NBTMP)/01_train.in.ipynb $(NBTMP)/01_train_PLS_blind.ipynb -p mode PLS -p blind True
+	$(PY) -m vs_paper.report keep-if-same $(NBTMP)/01_train_PLS_blind.ipynb $(EXEC)/01_train_PLS_blind.ipynb
 
+# execute into out/, then replace the committed notebook only if more than timings/metadata changed
 $(EXEC)/%.ipynb: $(NB)/%.py
-	@mkdir -p $(EXEC)
-	$(PY) -m jupytext --to ipynb -o /tmp/$*.in.ipynb $< >/dev/null
-	$(PM) /tmp/$*.in.ipynb $@ $(ARGS)
+	@mkdir -p $(EXEC) $(NBTMP)
+	$(PY) -m jupytext --to ipynb -o $(NBTMP)/$*.in.ipynb $< >/dev/null
+	$(PM) $(NBTMP)/$*.in.ipynb $(NBTMP)/$*.ipynb $(ARGS)
+	$(PY) -m vs_paper.report keep-if-same $(NBTMP)/$*.ipynb $@
 
 figures/learning_curves.png: $(NB)/01_train.py $(LIB) $(POLICIES) | $(STAMP)
 	$(MAKE) --no-print-directory $(EXEC)/01_train.ipynb ARGS="-p train False" -B
@@ -61,8 +76,9 @@ figures/vs_paper.md: $(NB)/06_report.py $(wildcard figures/tables/*.csv) figures
 # ---- tests ------------------------------------------------------------------------------------------
 test: unit smoke
 
+# pytest exits 5 when it collects no tests: that is a failure here (a broken tests/ must not pass)
 unit: $(STAMP)
-	$(PY) -m pytest -q tests || [ $$? -eq 5 ]
+	$(PY) -m pytest -q tests || { rc=$$?; [ $$rc -ne 5 ] || echo "make unit: pytest collected no tests" >&2; exit $$rc; }
 
 # every notebook, in pipeline order, on tiny sizes; outputs go to out/smoke/ (never figures/)
 smoke: $(STAMP) clean-smoke
@@ -77,5 +93,7 @@ smoke: $(STAMP) clean-smoke
 clean-smoke:
 	rm -rf out/smoke
 
+# jupyter refuses to run as root without --allow-root (containers, CI images)
+LAB_ARGS ?=
 lab: $(STAMP)
-	.venv/bin/jupyter lab --notebook-dir=$(CURDIR)
+	.venv/bin/jupyter lab --notebook-dir=$(CURDIR) $(if $(filter 0,$(shell id -u)),--allow-root) $(LAB_ARGS)

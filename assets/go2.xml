@@ -1,14 +1,14 @@
 <!--
-  Unitree Go2, training model of the paper (SPEC section 2), written for vs_paper.
+  Unitree Go2, training model of the paper (docs/model.md §2), written for vs_paper.
   Kinematics and inertias: MuJoCo Menagerie unitree_go2/go2.xml @2ffe3e3 (BSD-3-Clause,
   (c) Unitree Robotics / Google DeepMind; see assets/LICENSE-menagerie.txt).
-  Everything else follows the authors' training MJCF as SPEC section 2 documents it, NOT menagerie:
-    * every collision geom is a sphere (SPEC 2.8), feet are separate bodies with r = 0.0175 m
-    * armature 0.01 on all dofs, zero joint damping and frictionloss, no joint/ctrl ranges (SPEC 2.3, 2.7)
-    * 12 torque motors (gear 1) + f_x/f_y push motors on the free joint (SPEC 2.1); PD and the
-      23.7/23.7/35.55 N m torque clip are computed by the env at the physics rate (SPEC 2.4, 3.5)
-    * dt 0.005 s, Euler without eulerdamp, pyramidal cone, impratio 100, Newton 6/6 (SPEC 2.5)
-    * foot mass 0.0545 kg per foot (compiled value of the authors' model, SPEC 2.6); its inertia is that
+  Everything else follows the authors' training MJCF as docs/model.md §2 documents it, NOT menagerie:
+    * every collision geom is a sphere (docs/model.md §2.8), feet are separate bodies with r = 0.0175 m
+    * armature 0.01 on all dofs, zero joint damping and frictionloss, no joint/ctrl ranges (docs/model.md §2.3, 2.7)
+    * 12 torque motors (gear 1) + f_x/f_y push motors on the free joint (docs/model.md §2.1); PD and the
+      23.7/23.7/35.55 N m torque clip are computed by the env at the physics rate (docs/model.md §2.4, 3.5)
+    * dt 0.005 s, Euler without eulerdamp, pyramidal cone, impratio 100, Newton 6/6 (docs/model.md §2.5)
+    * foot mass 0.0545 kg per foot (compiled value of the authors' model, docs/model.md §2.6); its inertia is that
       of a solid sphere of that mass and r = 0.0175 m (the authors' value is inferred from geoms).
   Joint / actuator order (= Unitree SDK motor order): FR, FL, RR, RL x (hip, thigh, calf).
 -->
@@ -160,7 +160,7 @@
   </worldbody>
 
   <contact>
-    <!-- Only floor contacts exist in the authors' model (SPEC 2.8): exclude every pair of robot bodies. -->
+    <!-- Only floor contacts exist in the authors' model (docs/model.md §2.8): exclude every pair of robot bodies. -->
     <exclude body1="trunk" body2="FR_hip"/>
     <exclude body1="trunk" body2="FR_thigh"/>
     <exclude body1="trunk" body2="FR_calf"/>

@@ -1,10 +1,14 @@
-"""PPO training throughput and wall time to a walking policy, in one process.
+"""PPO training throughput for 1 and for 7 policies in one program, and wall time to a walking policy.
 
-    python benchmarks/train_throughput.py --mode PLS --num-envs 4096 --iterations 300 --check-every 25
+    python benchmarks/train_throughput.py --iterations 20 --walk-iterations 300 --check-every 25
 
-Prints a table: compile time (first iteration), training env steps/s after it, and the env steps and
-wall time (compile included) at which the walking check first passes (8 s at 0.5 m/s forward, DR off:
-|mean v_x − 0.5| ≤ 0.05 m/s and no fall). The Playground peer is not run here (see RESULTS.md).
+Prints two markdown tables from one process on one device:
+1. env steps/s of ``train_many`` with 1 policy (PLS) and with the 7 paper policies side by side (median
+   over iterations after the first, which compiles), per policy and all together;
+2. for PLS alone: the env steps and wall time (compile included) at which the walking check first
+   passes (8 s at 0.5 m/s forward, DR off: |mean v_x − 0.5| ≤ 0.05 m/s and no fall), checked every
+   ``--check-every`` iterations. ``--walk-iterations 0`` skips it.
+The MuJoCo Playground peer is not run by this script (see RESULTS.md).
 """
 from __future__ import annotations
 
@@ -20,39 +24,47 @@ import numpy as np
 def main(argv=None):
     from vs_paper import evaluate
     from vs_paper.env import EnvConfig
-    from vs_paper.train import TrainConfig, train
+    from vs_paper.train import PAPER_POLICIES, TrainConfig, train, train_many
 
     p = argparse.ArgumentParser()
-    p.add_argument("--mode", default="PLS")
-    p.add_argument("--num-envs", type=int, default=4096)
-    p.add_argument("--iterations", type=int, default=300)
+    p.add_argument("--num-envs", type=int, default=4096, help="per policy")
+    p.add_argument("--iterations", type=int, default=20, help="iterations timed per throughput row")
+    p.add_argument("--walk-iterations", type=int, default=300)
     p.add_argument("--check-every", type=int, default=25)
-    p.add_argument("--minibatches", type=int, default=16)
     a = p.parse_args(argv)
-    cfg = TrainConfig(num_envs=a.num_envs, num_minibatches=a.minibatches, checkpoint_every=10**9)
-    env_cfg = EnvConfig()
+    cfg = TrainConfig(num_envs=a.num_envs, num_iterations=a.iterations, checkpoint_every=10**9)
+    rows = []
+    for names in (("PLS",), PAPER_POLICIES):
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.time()
+            res = train_many(names, EnvConfig(), cfg, tmp, progress=False)
+            m = next(iter(res.values())).metrics
+            sps = float(np.median([r["steps_per_s"] for r in m[1:]])) if len(m) > 1 else float("nan")
+            rows.append((len(names), a.num_envs * len(names), sps, sps * len(names), m[0]["wall_s"], time.time() - t0))
+    dev = jax.devices()[0]
+    print(f"\ndevice: {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}; {a.iterations} iterations a row")
+    print("| policies in the program | envs | env steps/s per policy | env steps/s, all | first iteration (compile) [s] | row wall [s] |")
+    print("|---|---|---|---|---|---|")
+    for n, envs, sps, tot, first, wall in rows:
+        print(f"| {n} | {envs} | {sps:,.0f} | {tot:,.0f} | {first:.0f} | {wall:.0f} |")
+    if a.walk_iterations <= 0:
+        return
+    walked, it_done = None, 0
+    wcfg = dataclasses.replace(cfg, num_iterations=0, checkpoint_every=a.check_every)
     t0 = time.time()
-    walked = None
-    it_done, rows = 0, []
     with tempfile.TemporaryDirectory() as tmp:
-        while it_done < a.iterations and walked is None:
-            it_done = min(a.iterations, it_done + a.check_every)
-            r = train(a.mode, env_cfg, dataclasses.replace(cfg, num_iterations=it_done, checkpoint_every=a.check_every),
-                      out_dir=tmp, resume=it_done > a.check_every, progress=False)
-            rows += r.metrics[len(rows):]
-            chk = evaluate.walking_check(a.mode, r.params)
+        while it_done < a.walk_iterations and walked is None:
+            it_done = min(a.walk_iterations, it_done + a.check_every)
+            r = train("PLS", EnvConfig(), dataclasses.replace(wcfg, num_iterations=it_done), out_dir=tmp,
+                      resume=it_done > a.check_every, progress=False)
+            chk = evaluate.walking_check("PLS", r.params)
             print(f"it {it_done}: {r.env_steps / 1e6:.1f} M steps, {time.time() - t0:.0f} s, walking check {chk}")
             if chk["vel_error"] <= 0.05 and not chk["fell"]:
                 walked = (r.env_steps, time.time() - t0)
-    sps = np.median([m["steps_per_s"] for m in rows[1:]]) if len(rows) > 1 else float("nan")
-    compile_s = rows[0]["wall_s"] if rows else float("nan")
-    dev = jax.devices()[0]
-    print(f"\ndevice: {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}; mode {a.mode}; "
-          f"{a.num_envs} envs")
-    print("| first iteration (compile) [s] | train env steps/s | walking at [M steps] | walking at [s wall] |")
-    print("|---|---|---|---|")
-    w = f"{walked[0] / 1e6:.1f} | {walked[1]:.0f}" if walked else "not within the run | -"
-    print(f"| {compile_s:.0f} | {sps:,.0f} | {w} |")
+    print("| PLS alone | walking check first passed at [M env steps] | at [s wall, compile and checks included] |")
+    print("|---|---|---|")
+    w = f"{walked[0] / 1e6:.1f} | {walked[1]:.0f}" if walked else f"not within {it_done} iterations | -"
+    print(f"| {a.num_envs} envs | {w} |")
 
 
 if __name__ == "__main__":

@@ -11,8 +11,8 @@
 # %% [markdown]
 # # 02 — Velocity tracking (paper Fig. "combined_speed_tracking")
 # 8 headings × 8 s at 0.5, 0.8 and 1.0 m/s, DR off; error = |c − mean ‖v‖| averaged over headings
-# (SPEC §10.1). Writes `figures/tables/tracking.csv`, `figures/tracking_error.{png,pdf}` and the CoT table
-# that notebook 04 draws.
+# (docs/model.md §10.1). Writes `figures/tables/tracking.csv`, `figures/tracking_error.{png,pdf}` and
+# the CoT table that notebook 04 draws.
 
 # %% tags=["parameters"]
 policy_root: str = "data/policies"

@@ -11,8 +11,8 @@
 # %% [markdown]
 # # 03 — Push recovery (paper Table "force_push_comparison", Figs. "comparison_force_push", "push_test_stiff")
 # Walk at 0.3 m/s; one 0.1 s push of 50–300 N from a random direction at t ∈ [2.5, 3.5] s; success =
-# no fall within 5 s (SPEC §10.2). Main table with the narrow push-test DR, a second with DR off; the
-# RBF-SVM 90 % recovery boundary; commanded stiffness around a 190 N push at 225°.
+# no fall within 5 s (docs/model.md §10.2). Main table with the narrow push-test DR, a second with DR
+# off; the RBF-SVM 90 % recovery boundary; commanded stiffness around a 190 N push at 225°.
 
 # %% tags=["parameters"]
 policy_root: str = "data/policies"

@@ -11,7 +11,7 @@
 # %% [markdown]
 # # 04 — Cost of transport (paper Fig. "cot", Eq. 5)
 # CoT = Σ|τ·q̇| / (M g ‖v‖), the mean of per-step ratios over the heading runs of notebook 02
-# (SPEC §10.1), M = 15.4243 kg. This notebook draws the figure from the table notebook 02 wrote.
+# (docs/model.md §10.1), M = 15.4244 kg. This notebook draws the figure from the table notebook 02 wrote.
 
 # %% tags=["parameters"]
 figures_dir: str = "figures"

@@ -10,11 +10,13 @@
 
 # %% [markdown]
 # # 06 — Report: our numbers beside the paper's
-# Generates `figures/vs_paper.md` from the tables the other notebooks wrote, with a pass/fail for each
-# of the paper's claims.
+# Generates `figures/vs_paper.md` from the tables the other notebooks wrote and the policies' own
+# records (env steps, device, walking check): each of the paper's claims gets its modes, n, a 95 %
+# interval and PASS / FAIL / inconclusive / n/a. Rewritten only when a number changes.
 
 # %% tags=["parameters"]
 figures_dir: str = "figures"
+policy_root: str = "data/policies"
 smoke: bool = False
 
 # %%
@@ -25,5 +27,5 @@ from IPython.display import Markdown
 from vs_paper import report
 
 if smoke:
-    figures_dir = "out/smoke/figures"
-Markdown(report.write_vs_paper(Path(figures_dir) / "vs_paper.md", Path(figures_dir) / "tables"))
+    figures_dir, policy_root = "out/smoke/figures", "out/smoke/policies"
+Markdown(report.write_vs_paper(Path(figures_dir) / "vs_paper.md", Path(figures_dir) / "tables", Path(policy_root)))

@@ -10,8 +10,8 @@ import pytest
 from vs_paper import go2
 from vs_paper.env import EnvConfig, make_env
 
-OBS = {"P20": 48, "P50": 48, "PJS": 51, "PLS": 52, "IJS": 60, "HJLS": 55}  # SPEC §4.1
-PRIV = {"P20": 59, "P50": 59, "PJS": 62, "PLS": 63, "IJS": 71, "HJLS": 66}  # SPEC §4.2
+OBS = {"P20": 48, "P50": 48, "PJS": 51, "PLS": 52, "IJS": 60, "HJLS": 55}  # docs/model.md §4.1
+PRIV = {"P20": 59, "P50": 59, "PJS": 62, "PLS": 63, "IJS": 71, "HJLS": 66}  # docs/model.md §4.2
 
 
 @pytest.mark.parametrize("mode", list(OBS))
@@ -200,7 +200,7 @@ def test_velocity_kick_at_step_zero(get_env):
 
 @pytest.mark.parametrize("delay", [0, 3])
 def test_action_delay_holds_the_previous_push_force(delay):
-    """With a 15 ms delay the previous step's push force acts for 3 of the 4 substeps (SPEC §8.3)."""
+    """With a 15 ms delay the previous step's push force acts for 3 of the 4 substeps (docs/model.md §8.3)."""
     from vs_paper import randomization as R
 
     dr = dataclasses.replace(R.off(), enabled=True, delay_substeps_min=delay, delay_substeps_max=max(delay, 1),

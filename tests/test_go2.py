@@ -14,9 +14,9 @@ def test_model_masses_joint_order_and_pose():
         assert mass[f"{leg}_thigh"] == pytest.approx(1.152)
         assert mass[f"{leg}_calf"] == pytest.approx(0.241352)
         assert mass[f"{leg}_foot"] == pytest.approx(0.0545)
-    assert m.body_mass.sum() == pytest.approx(15.4243, abs=2e-4)  # SPEC §2.6
+    assert m.body_mass.sum() == pytest.approx(15.4243, abs=2e-4)  # docs/model.md §2.6
     assert go2.TOTAL_MASS == pytest.approx(m.body_mass.sum(), abs=1e-5)
-    # body indices of SPEC §2.6: 1 trunk, 2 FR_hip .. 5 FR_foot, 6 FL_hip, 10 RR_hip, 14 RL_hip
+    # body indices of docs/model.md §2.6: 1 trunk, 2 FR_hip .. 5 FR_foot, 6 FL_hip, 10 RR_hip, 14 RL_hip
     assert [m.body(i).name for i in (1, 2, 5, 6, 10, 14)] == ["trunk", "FR_hip", "FR_foot", "FL_hip", "RR_hip", "RL_hip"]
     joints = [m.joint(m.jnt_qposadr.tolist().index(7 + j)).name for j in range(12)]
     assert joints == [f"{n}_joint" for n in go2.JOINT_NAMES]
@@ -63,7 +63,7 @@ def _stand(m, kp, kd, seconds=2.0):
 
 def test_settled_standing_height():
     d = _stand(go2.load_model(contacts="all"), 40.0, 0.2 * np.sqrt(40.0))
-    assert d.qpos[2] == pytest.approx(0.275, abs=0.006)  # SPEC §2.8: ≈ 0.275 m with Kp 40
+    assert d.qpos[2] == pytest.approx(0.275, abs=0.006)  # docs/model.md §2.8: ≈ 0.275 m with Kp 40
     assert d.xmat[1].reshape(3, 3)[2, 2] > 0.99
 
 

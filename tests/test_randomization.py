@@ -26,7 +26,7 @@ def test_model_params_within_paper_ranges():
         assert v.max() - v.min() > 0.9 * (hi - lo), k  # the whole range is used
     hm = np.asarray(p["hip_mass"])
     assert hm.shape == (2000, 4) and hm.min() >= 0.178 - 1e-5 and hm.max() <= 1.178 + 1e-5
-    # independent draws (the authors' code correlated friction, gravity and payload; SPEC §8.1)
+    # independent draws (the authors' code correlated friction, gravity and payload; docs/model.md §8.1)
     assert abs(np.corrcoef(np.asarray(p["friction"]), np.asarray(p["trunk_mass"]))[0, 1]) < 0.1
 
 

@@ -9,11 +9,12 @@ def act(mode, stiff):
     return np.concatenate([np.zeros(12, np.float32), np.asarray(stiff, np.float32)])
 
 
-def test_mode_dims_match_spec():
-    assert S.MODES == {"P20": 12, "P50": 12, "PJS": 15, "PLS": 16, "IJS": 24, "HJLS": 19} | {
-        k: v for k, v in S.MODES.items() if k not in ("P20", "P50", "PJS", "PLS", "IJS", "HJLS")}
-    for name in ("P20", "P50", "PJS", "PLS", "IJS", "HJLS"):
-        assert S.get_mode(name).action_size == S.MODES[name]
+def test_mode_dims_match_the_paper():
+    # 12 joint targets + stiffness components: 0, 0, 3 joint types, 4 legs, 12 joints, 4 legs + 3 types
+    paper = {"P20": 12, "P50": 12, "PJS": 15, "PLS": 16, "IJS": 24, "HJLS": 19}
+    for name, size in paper.items():
+        assert S.MODES[name] == size
+        assert S.get_mode(name).action_size == size
 
 
 def test_fixed_modes():

@@ -1,4 +1,4 @@
-"""Low-level control: action -> joint targets, and the PD torque law run at the physics rate (SPEC §3)."""
+"""Low-level control: action -> joint targets, and the PD torque law run at the physics rate (docs/model.md §3)."""
 from __future__ import annotations
 
 import jax.numpy as jnp
@@ -20,7 +20,7 @@ def unclipped_targets(action):
 def joint_targets(action, clip: bool = True):
     """Joint-position targets ``[..., 12]`` [rad] from a raw action ``[..., 12 + k]``.
 
-    Clipped to the soft joint limits in simulation (SPEC §3.1); the hardware loop does not clip.
+    Clipped to the soft joint limits in simulation (docs/model.md §3.1); the hardware loop does not clip.
     """
     q = unclipped_targets(action)
     return jnp.clip(q, SOFT_LIMITS[:, 0], SOFT_LIMITS[:, 1]) if clip else q

@@ -1,8 +1,8 @@
-"""Go2 variable-stiffness joystick env in MJX with the brax ``Env`` interface (SPEC §3-§8).
+"""Go2 variable-stiffness joystick env in MJX with the brax ``Env`` interface (docs/model.md §3-§8).
 
 ``make_env(mode, config)`` returns an env whose ``reset(rng)`` / ``step(state, action)`` are pure,
 jit- and vmap-able functions of a single env (vmap them for a batch). Observations are a dict:
-``"state"`` = actor observation (SPEC §4.1), ``"privileged_state"`` = critic observation (§4.2).
+``"state"`` = actor observation (docs/model.md §4.1), ``"privileged_state"`` = critic observation (§4.2).
 
 Auto-reset (default on): when an episode terminates (fall, joint limit, floor penetration, physics
 NaN) or times out (20 s), ``step`` returns ``done = 1`` with that step's reward and the *new* episode's
@@ -33,14 +33,14 @@ class EnvConfig:
 
     reward_weights: Mapping[str, float] = field(default_factory=lambda: dict(rewards.DEFAULT_WEIGHTS))
     reward_params: rewards.RewardParams = rewards.RewardParams()
-    clip_reward: bool = True  # clip the per-step total at 0 (authors' code; SPEC §6)
+    clip_reward: bool = True  # clip the per-step total at 0 (authors' code; docs/model.md §6)
     domain_rand: randomization.DomainRandConfig = randomization.DomainRandConfig()
     push: randomization.PushConfig = randomization.PushConfig()
     command_range: tuple[tuple[float, float], ...] = ((-1.0, 1.0), (-1.0, 1.0), (-1.0, 1.0))  # vx, vy [m/s], ω [rad/s]
     command: tuple[float, float, float] | None = None  # fixed command (evaluation); None = sampled
     command_interval: int = 250  # [steps] resample every 5 s (paper)
     episode_length: int = 1000  # [steps] 20 s, then time-out
-    blind: bool = False  # zero the base linear velocity observation (hardware policies; SPEC §11)
+    blind: bool = False  # zero the base linear velocity observation (hardware policies; docs/model.md §11)
     contacts: str = "feet"  # "feet": only feet collide, other spheres are analytic distances; "all"
     auto_reset: bool = True
     solver_iterations: int | None = None  # MJX Newton iterations; None = the MJCF's (6, authors' code)
@@ -157,7 +157,7 @@ class Go2Env:
         return self
 
     def reset(self, rng, task: Task | None = None):
-        """Start an episode at the default pose (SPEC §7). ``rng``: a PRNG key; ``task``: default the env's."""
+        """Start an episode at the default pose (docs/model.md §7). ``rng``: a PRNG key; ``task``: default the env's."""
         info = self._episode_info(rng)
         data = self._init_data
         obs = self._observe(data, info, jax.random.fold_in(rng, 7), task)
@@ -385,7 +385,7 @@ def make_env(mode: str | stiffness.StiffnessMode = "PLS", config: EnvConfig | No
 
 
 def eval_config(config: EnvConfig | None = None, **changes) -> EnvConfig:
-    """``config`` with randomization and pushes off (SPEC §10: evaluation), then ``changes`` applied."""
+    """``config`` with randomization and pushes off (docs/model.md §10: evaluation), then ``changes`` applied."""
     c = config or EnvConfig()
     c = dataclasses.replace(c, domain_rand=randomization.off(c.domain_rand), push=randomization.NO_PUSHES)
     return dataclasses.replace(c, **changes)

@@ -1,14 +1,14 @@
-"""Unitree Go2: robot constants and the MuJoCo model used for training (SPEC §2).
+"""Unitree Go2: robot constants and the MuJoCo model used for training (docs/model.md §2).
 
 Joint order everywhere in vs_paper (qpos[7:19], qvel[6:18], actuators 0-11, policy actions) is the
 Unitree SDK motor order: FR, FL, RR, RL legs, each (hip, thigh, calf). Joint j belongs to leg j // 3
 and to group j % 3.
 
-Sources of the numbers (SPEC section in brackets):
+Sources of the numbers (docs/model.md section in brackets):
   * kinematics, link inertias: MuJoCo Menagerie unitree_go2 (BSD-3-Clause)           [§2.6]
   * default pose [§2.2], hard/soft joint limits [§2.3], torque limits [§2.4],
     timestep, substeps and solver [§2.5], collision spheres and frictions [§2.8]:
-    the authors' training setup, as transcribed in SPEC.
+    the authors' training setup, as docs/model.md states.
 """
 from __future__ import annotations
 
@@ -29,14 +29,14 @@ PHYSICS_DT = 0.005  # [s]
 N_SUBSTEPS = 4
 CTRL_DT = PHYSICS_DT * N_SUBSTEPS  # [s] 50 Hz policy
 
-# [rad] FR, FL, RR, RL x (hip, thigh, calf); base at z = 0.32 m, identity orientation (SPEC §2.2).
+# [rad] FR, FL, RR, RL x (hip, thigh, calf); base at z = 0.32 m, identity orientation (docs/model.md §2.2).
 DEFAULT_JOINT_POS = np.array(
     [-0.1, 0.8, -1.5, 0.1, 0.8, -1.5, -0.1, 1.0, -1.5, 0.1, 1.0, -1.5], dtype=np.float32
 )
 DEFAULT_BASE_POS = np.array([0.0, 0.0, 0.32], dtype=np.float32)
 DEFAULT_QPOS = np.concatenate([DEFAULT_BASE_POS, [1.0, 0.0, 0.0, 0.0], DEFAULT_JOINT_POS]).astype(np.float32)
 
-# [rad] hard limits per joint (SPEC §2.3); the MJCF itself has no joint ranges.
+# [rad] hard limits per joint (docs/model.md §2.3); the MJCF itself has no joint ranges.
 _HIP = (-1.0472, 1.0472)
 _FRONT_THIGH = (-1.5708, 3.4907)
 _REAR_THIGH = (-0.5236, 4.5379)
@@ -52,10 +52,10 @@ SOFT_LIMITS = np.stack([_mid - _half, _mid + _half], axis=1).astype(np.float32) 
 
 TORQUE_LIMITS = np.tile(np.array([23.7, 23.7, 35.55], dtype=np.float32), 4)  # [N·m] per joint
 
-TOTAL_MASS = 15.424408  # [kg] compiled mass of assets/go2.xml (SPEC §2.6: 15.4243)
+TOTAL_MASS = 15.424408  # [kg] compiled mass of assets/go2.xml (docs/model.md §2.6: 15.4243)
 FOOT_RADIUS = 0.0175  # [m]
 
-# Geom groups by name (SPEC §2.8, §6 #17, §7).
+# Geom groups by name (docs/model.md §2.8, §6 #17, §7).
 BASE_GEOMS = ("base_0", "base_1", "base_2")
 HIP_GEOMS = tuple(f"{leg}_hip" for leg in LEGS)
 THIGH_GEOMS = tuple(f"{leg}_thigh" for leg in LEGS)
@@ -76,7 +76,7 @@ def load_model(contacts: str = "feet", xml_path: str | os.PathLike | None = None
 
     Args:
       contacts: ``"feet"`` keeps floor contact only for the four foot spheres (the training model: the
-        other 19 spheres enter rewards and terminations only as analytic floor distances, SPEC §13.10);
+        other 19 spheres enter rewards and terminations only as analytic floor distances, docs/model.md §13.10);
         ``"all"`` lets all 23 spheres collide with the floor, as in the authors' MJCF.
       xml_path: another MJCF with the same bodies and geoms (e.g. a terrain scene); default
         ``assets/go2.xml``.

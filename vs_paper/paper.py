@@ -1,11 +1,12 @@
-"""The paper's own numbers, in one place (P Fig. "combined_speed_tracking", Table "force_push_comparison",
-Fig. "cot"; transcribed in SPEC §1). Every table in figures/ puts ours next to these."""
+"""The paper's own numbers, in one place, transcribed from P Fig. "combined_speed_tracking", Table
+"force_push_comparison" and Fig. "cot" (the experiments are described in docs/model.md §1). Every table
+in figures/ puts ours next to these."""
 
 MODES = ("P20", "P50", "PJS", "PLS", "IJS", "HJLS")
 VARIABLE_MODES = ("PJS", "PLS", "IJS", "HJLS")
 SPEEDS = (0.5, 0.8, 1.0)  # [m/s]
 
-#: mean absolute velocity tracking error [m/s] by mode and speed (SPEC §1.1)
+#: mean absolute velocity tracking error [m/s] by mode and speed (docs/model.md §1.1)
 TRACKING_ERROR = {
     "IJS": (0.0411, 0.04704, 0.0505),
     "PJS": (0.0158, 0.01966, 0.0294),
@@ -16,7 +17,7 @@ TRACKING_ERROR = {
 }
 
 FORCE_BINS = (100, 150, 200, 250, 300)  # [N], cumulative "< F"
-#: push-recovery success rate [%] over pushes below each force (SPEC §1.2)
+#: push-recovery success rate [%] over pushes below each force (docs/model.md §1.2)
 PUSH_SUCCESS = {
     "IJS": (100.00, 98.73, 96.06, 93.53, 90.44),
     "PJS": (100.00, 100.00, 96.63, 89.34, 81.64),
@@ -26,7 +27,7 @@ PUSH_SUCCESS = {
     "P50": (100.00, 99.75, 97.20, 89.93, 81.77),
 }
 
-#: cost of transport (dimensionless) by mode and speed (SPEC §1.5)
+#: cost of transport (dimensionless) by mode and speed (docs/model.md §1.5)
 COT = {
     "PJS": (0.6342, 0.6971, 0.7334),
     "PLS": (0.654, 0.6885, 0.7168),

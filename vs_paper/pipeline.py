@@ -60,33 +60,45 @@ def learning_curves(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, mode
     if not metrics:
         print(report.missing_policies_message(found, modes, policy_root))
         return None
-    steps = {k: f"{v['env_steps'].iloc[-1] / 1e6:.0f}M" for k, v in metrics.items()}
-    dev = {json.loads((d / "meta.json").read_text())["device"] for dirs in found.values() for d in dirs}
-    note = report.provenance(len({k.split('/')[1] for k in metrics}), extra=f"trained on {', '.join(sorted(dev))}; "
-                             f"env steps {steps}")
-    return plots.learning_curves(metrics, Path(out_dir) / "learning_curves", note)
+    # provenance from the policies themselves (no drawing date): unchanged policies give an unchanged figure
+    facts = []
+    for m, dirs in found.items():
+        for d in dirs:
+            meta = json.loads((d / "meta.json").read_text())
+            facts.append(f"{m}/{d.name}: {meta['env_steps'] / 1e6:.1f} M env steps on {meta['device']} "
+                         f"at {meta['commit']}")
+    return plots.learning_curves(metrics, Path(out_dir) / "learning_curves", "; ".join(facts))
 
 
 def tracking_and_cot(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MODES, seconds=8.0):
     """Heading test for every policy → tables tracking.csv, cot.csv (+ raw) and the tracking figure."""
     out_dir = Path(out_dir)
     found = _policies(policy_root, modes)
-    raw = []
+    raw, headings = [], []
     for mode, dirs in tqdm(list(found.items()), desc="tracking"):
         for d in dirs:
             params, env_cfg, _, meta = load_policy(d)
             for r in evaluate.tracking(mode, params, paper.SPEEDS, seconds=seconds, base_config=env_cfg):
+                # per-heading values, where evaluate.tracking returns them, carry the claims' statistics
+                per_h = {k: r.pop(k) for k in ("heading_tracking_error", "heading_cot") if k in r}
                 raw.append({"mode": mode, "seed": meta["seed"], **r})
+                if len(per_h) == 2:
+                    n_h = len(per_h["heading_cot"])
+                    headings += [{"mode": mode, "seed": meta["seed"], "speed_mps": r["speed_mps"],
+                                  "heading_deg": 360.0 * h / n_h, "tracking_error": e, "cot": c}
+                                 for h, (e, c) in enumerate(zip(per_h["heading_tracking_error"], per_h["heading_cot"]))]
     if not raw:
         return None
-    raw = pd.DataFrame(raw)
+    raw = report.round_speeds(pd.DataFrame(raw))
     n_seeds = raw.groupby("mode")["seed"].nunique().to_dict()
     note = report.provenance(n_seeds, "8 headings x 1 run (DR off, deterministic)", f"{seconds:g} s per heading")
     tables = out_dir / "tables"
     report.write_table(raw, "tracking_raw", note, tables)
+    if headings:
+        report.write_table(pd.DataFrame(headings), "tracking_headings", note, tables)
     tr = report.speed_table(raw, "tracking_error", paper.TRACKING_ERROR)
     ct = report.speed_table(raw, "cot", paper.COT)
-    report.write_table(tr, "tracking", note, tables)
+    note = report.write_table(tr, "tracking", note, tables)
     report.write_table(ct, "cot", note, tables)
     plots.tracking_error(tr, out_dir / "tracking_error", note)
     return tr, ct  # the CoT figure is notebook 04's (cot_from_tracking)
@@ -122,7 +134,8 @@ def push(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MOD
                                                              seed=meta["seed"], base_config=env_cfg, batch=batch))
     n_seeds = {m: len(v) for m, v in trials[True].items()}
     for dr, name in ((True, "push_success"), (False, "push_success_nodr")):
-        note = report.provenance(n_seeds, f"{n_trials} per mode and seed", "narrow DR (SPEC 10.2)" if dr else "DR off")
+        note = report.provenance(n_seeds, f"{n_trials} per mode and seed",
+                                 "narrow DR (docs/model.md §10.2)" if dr else "DR off")
         report.write_table(report.push_success_table(trials[dr]), name, note, tables)
         raw = pd.concat([pd.DataFrame({"mode": m, "seed": i, **t}) for m, ts in trials[dr].items()
                          for i, t in enumerate(ts)])
@@ -131,6 +144,9 @@ def push(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MOD
               for m, ts in trials[True].items()}
     bounds = {m: evaluate.push_boundary(t) for m, t in pooled.items()}
     note = report.provenance(n_seeds, f"{n_trials} per mode and seed", "narrow DR; RBF-SVM C=0.4 gamma=0.1, 90 % contour")
+    bdf = pd.DataFrame([{"mode": m, "angle_rad": a, "force_n": r} for m, (th, rr) in bounds.items()
+                        for a, r in zip(th, rr)])
+    note = report.write_table(bdf, "push_boundary", note, tables)
     plots.push_boundaries(pooled, bounds, out_dir / "push_boundary_polar", note)
     traces = {}
     for mode in trace_modes:
@@ -139,6 +155,9 @@ def push(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MOD
             traces[mode] = evaluate.stiffness_trace(mode, params, base_config=env_cfg)
     if traces:
         note = report.provenance(1, 1, "190 N at 225 deg for 0.1 s at t = 3 s, DR off, seed-0 policies")
+        tdf = pd.DataFrame([{"mode": m, "t_s": t, **{f"kp_{leg}_hip": tr["kp"][i, 3 * j] for j, leg in enumerate(go2.LEGS)}}
+                            for m, tr in traces.items() for i, t in enumerate(tr["t"])])
+        note = report.write_table(tdf, "stiffness_push", note, tables)
         plots.stiffness_push(traces, out_dir / "stiffness_push", note=note)
     return trials, traces
 
@@ -174,7 +193,7 @@ def sim2real(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, export_root
     report.write_table(pd.DataFrame(rows), "sim2sim", note, tables)
     if pay:
         df = pd.DataFrame(pay)
-        report.write_table(df, "payload_stiffness", note, tables)
+        note = report.write_table(df, "payload_stiffness", note, tables)
         plots.payload_stiffness(df, out_dir / "payload_stiffness", note)
     if video:
         render_video(export_root / ("PLS_blind" if "PLS_blind" in found else next(iter(found))), out_dir / "rollout.gif")

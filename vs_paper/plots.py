@@ -1,8 +1,14 @@
 """Figures: each function draws one of the paper's figures (ours beside the paper's numbers where it
-has them) and writes PNG + PDF with a provenance footnote."""
+has them) and writes PNG + PDF with a provenance footnote.
+
+Files are rewritten only when their bytes change (the PDF carries no creation date), so a figure made
+from unchanged numbers and an unchanged provenance line stays as it is in git.
+"""
 from __future__ import annotations
 
+import io
 import math
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -12,29 +18,42 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from vs_paper import go2, paper  # noqa: E402
+from vs_paper import go2, paper, report  # noqa: E402
 
 COLORS = {"P20": "#7f7f7f", "P50": "#2b2b2b", "PJS": "#1f77b4", "PLS": "#d62728", "IJS": "#2ca02c",
           "HJLS": "#9467bd", "PLS_blind": "#ff9896"}
 
 
 def save(fig, path: str | Path, note: str = "") -> list[Path]:
-    """Save ``fig`` as ``path``.png and .pdf with ``note`` as a footnote."""
+    """Save ``fig`` as ``path``.png and .pdf with ``note`` as a footnote wrapped to the figure's width."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     if note:
-        fig.text(0.01, -0.03, note, fontsize=6, color="0.35", ha="left", va="top")
+        width = max(40, int(fig.get_figwidth() * 22))  # ~22 characters of 6-pt text per inch
+        fig.text(0.01, -0.02, textwrap.fill(note, width), fontsize=6, color="0.35", ha="left", va="top")
     out = []
     for ext in (".png", ".pdf"):
         p = path.with_suffix(ext)
-        fig.savefig(p, dpi=150, bbox_inches="tight")
+        buf = io.BytesIO()
+        # no CreationDate: the same figure gives the same bytes, so unchanged figures stay unchanged in git
+        fig.savefig(buf, format=ext[1:], dpi=150, bbox_inches="tight",
+                    metadata={"CreationDate": None} if ext == ".pdf" else None)
+        report.write_if_changed(p, buf.getvalue())
         out.append(p)
     plt.close(fig)
     return out
 
 
+#: why the learning curves have teeth (kept next to the figure, in its footnote)
+SAWTOOTH_NOTE = ("The sawtooth every 50 iterations is not noise: as in the authors' loop, all envs are fully "
+                 "reset every 50 iterations (TrainConfig.full_reset_every), so episodes restart from standstill "
+                 "and episode return/length drop, then recover. Lines: 10-iteration rolling mean.")
+
+
 def learning_curves(metrics: dict[str, pd.DataFrame], path, note: str = ""):
-    """Episode return, reward per step and velocity error against env steps, one line per policy."""
+    """Episode return, reward per step and velocity error against env steps, one line per policy.
+
+    The footnote explains the periodic full-reset sawtooth (:data:`SAWTOOTH_NOTE`).
+    """
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
     for name, df in metrics.items():
         x = df["env_steps"] / 1e6
@@ -48,12 +67,13 @@ def learning_curves(metrics: dict[str, pd.DataFrame], path, note: str = ""):
         ax.set_title(t)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
-    return save(fig, path, note)
+    return save(fig, path, SAWTOOTH_NOTE + (" | " + note if note else ""))
 
 
 def _bars(df: pd.DataFrame, ylabel: str, path, note: str, paper_values: dict):
     """Left: the paper's bars for all six modes; right: ours (mean ± sd over seeds) where we have them."""
     speeds = list(paper.SPEEDS)
+    df = report.round_speeds(df)  # float32 speeds (0.800000011920929) must find the 0.8 slot
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.4), sharey=True)
     w = 0.8 / len(paper.MODES)
     for i, m in enumerate(paper.MODES):
@@ -84,12 +104,15 @@ def cot(df: pd.DataFrame, path, note: str = ""):
 
 
 def push_boundaries(trials: dict[str, dict], boundaries: dict[str, tuple], path, note: str = ""):
-    """Paper Fig. comparison_force_push: per-mode success scatter and the 90 % SVM boundary, polar."""
+    """Paper Fig. comparison_force_push: per-mode success scatter and the 90 % SVM boundary, polar.
+
+    Radius = push force [N] (trials with F ≥ 50 N, as the paper plots), angle = push direction.
+    """
     modes = list(trials)
     n = len(modes)
     cols = min(n, 3)
     rows = math.ceil(n / cols)
-    fig = plt.figure(figsize=(4 * cols, 4 * rows + 0.6))
+    fig = plt.figure(figsize=(3.6 * cols, 3.6 * rows + 0.9))
     for i, m in enumerate(modes):
         ax = fig.add_subplot(rows, cols, i + 1, projection="polar")
         t = trials[m]
@@ -103,12 +126,16 @@ def push_boundaries(trials: dict[str, dict], boundaries: dict[str, tuple], path,
         for other in ("P20", "P50"):
             if other in boundaries and other != m:
                 ax.plot(*boundaries[other], color=COLORS[other], lw=1, ls="--", label=f"{other} 90 %")
-        ax.set_title(m, color=COLORS.get(m, "k"))
+        ax.set_title(m, color=COLORS.get(m, "k"), fontsize=10)
         ax.set_rlim(0, 300)
+        ax.set_rticks([100, 200, 300], labels=["100 N", "200 N", "300 N"])  # the radius is a force
+        ax.set_rlabel_position(67.5)
         ax.tick_params(labelsize=6)
         if i == 0:
-            ax.legend(fontsize=6, loc="lower left", bbox_to_anchor=(-0.25, -0.2))
-    fig.suptitle("push recovery: force [N] by direction (0° = walking direction); green success, red fall")
+            ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(-0.15, 1.12), frameon=False)
+    fig.suptitle("push recovery: radius = force [N], angle = push direction (0° = walking direction)\n"
+                 "green: recovered, red: fell", fontsize=9)
+    fig.tight_layout()
     return save(fig, path, note)
 
 

@@ -1,4 +1,4 @@
-"""PPO pieces as pure JAX functions (SPEC §9): networks, Gaussian policy, GAE, loss, adaptive lr.
+"""PPO pieces as pure JAX functions (docs/model.md §9): networks, Gaussian policy, GAE, loss, adaptive lr.
 
 Shapes: T = unroll length, B = number of envs, A = action size, O / P = actor / critic obs size.
 Parameters are plain dicts of arrays (``{"actor": ..., "critic": ..., "std": [A]}``), so that they save
@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 
 
-# ---- residual MLP (SPEC §9.1) ---------------------------------------------------------------------
+# ---- residual MLP (docs/model.md §9.1) ---------------------------------------------------------------------
 def _linear_init(key, n_in: int, n_out: int, scale: float = 1.0):
     # PyTorch nn.Linear default: U(±1/sqrt(fan_in)) for weight and bias
     kw, kb = jax.random.split(key)
@@ -95,7 +95,7 @@ def kl_gaussian(mean_old, std_old, mean_new, std_new, mask=None):
 
 
 def sample_action(params: dict, obs, key, mask=None):
-    """(action, log_prob, mean) for a stochastic step; actions are not clipped (SPEC §9.2).
+    """(action, log_prob, mean) for a stochastic step; actions are not clipped (docs/model.md §9.2).
 
     With ``mask``, masked dims of the action are exactly 0.
     """
@@ -107,7 +107,7 @@ def sample_action(params: dict, obs, key, mask=None):
     return action, log_prob(mean, std, action, mask), mean
 
 
-# ---- advantages (SPEC §9.3) -----------------------------------------------------------------------
+# ---- advantages (docs/model.md §9.3) -----------------------------------------------------------------------
 def compute_gae(rewards, values, dones, last_value, gamma: float = 0.99, lam: float = 0.95, truncation=None):
     """Generalized advantage estimation.
 
@@ -135,7 +135,7 @@ def compute_gae(rewards, values, dones, last_value, gamma: float = 0.99, lam: fl
     return adv, adv + values
 
 
-# ---- loss (SPEC §9.3) -----------------------------------------------------------------------------
+# ---- loss (docs/model.md §9.3) -----------------------------------------------------------------------------
 class Batch(NamedTuple):
     obs: jax.Array  # [N, O]
     privileged_obs: jax.Array  # [N, P]

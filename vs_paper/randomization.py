@@ -1,6 +1,6 @@
-"""Domain randomization, action delay, observation noise and pushes (P Table 1; SPEC §8, §10.2).
+"""Domain randomization, action delay, observation noise and pushes (P Table 1; docs/model.md §8, §10.2).
 
-All draws are independent per parameter and per episode (SPEC §12 #18 recommends this over the
+All draws are independent per parameter and per episode (docs/model.md §12 #18 recommends this over the
 authors' correlated, fixed-per-env draws). :func:`off` switches every randomization off for evaluation.
 """
 from __future__ import annotations
@@ -17,7 +17,7 @@ class DomainRandConfig:
     """Ranges are U(lo, hi); set ``enabled=False`` to switch all of it off (nominal model, no noise)."""
 
     enabled: bool = True
-    friction: tuple[float, float] = (0.3, 1.25)  # sliding friction of every geom (absolute, SPEC §12 #16)
+    friction: tuple[float, float] = (0.3, 1.25)  # sliding friction of every geom (absolute, docs/model.md §12 #16)
     gravity_offset: tuple[float, float] = (-1.0, 1.0)  # [m/s²] added to g_z
     payload: tuple[float, float] = (-1.0, 3.0)  # [kg] added to the trunk
     hip_mass: tuple[float, float] = (-0.5, 0.5)  # [kg] added to each hip body
@@ -27,7 +27,7 @@ class DomainRandConfig:
     gain_factors_fixed_only: bool = False  # True = authors' code (Kp/Kd factors only in P modes)
     delay_substeps_min: int = 0  # action delay d ∈ {min..max} physics substeps of 5 ms, drawn every
     delay_substeps_max: int = 3  # control step: 0-15 ms (paper); the authors' code drew {1, 2}
-    # observation noise half-widths in physical units (U(−n, n)), SPEC §4.1
+    # observation noise half-widths in physical units (U(−n, n)), docs/model.md §4.1
     noise_lin_vel: float = 0.1  # [m/s]
     noise_ang_vel: float = 0.2  # [rad/s]
     noise_gravity: float = 0.05
@@ -46,7 +46,7 @@ class PushConfig:
     impulse: tuple[float, float] = (8.0, 15.0)  # [N·s]; duration = floor(I / F / dt) steps
     duration_steps: int = 0  # > 0: fixed duration instead of the impulse rule (push test: 5 = 0.1 s)
     angle: float | None = None  # [rad] world-frame push direction; None = U(0, 2π)
-    kick_interval: int = 25  # [steps] velocity kicks (authors' code; SPEC §8.4a); 0 = none
+    kick_interval: int = 25  # [steps] velocity kicks (authors' code; docs/model.md §8.4a); 0 = none
     kick_vel: float = 0.2  # [m/s] added to base xy velocity
 
 
@@ -55,7 +55,7 @@ def off(cfg: DomainRandConfig | None = None) -> DomainRandConfig:
     return dataclasses.replace(cfg or DomainRandConfig(), enabled=False)
 
 
-#: Push-test randomization (SPEC §10.2): narrow model ranges, noise and delay as in training.
+#: Push-test randomization (docs/model.md §10.2): narrow model ranges, noise and delay as in training.
 PUSH_TEST_DR = DomainRandConfig(
     friction=(1.0, 1.0), gravity_offset=(-0.1, 0.1), payload=(-0.1, 0.1), hip_mass=(-0.3, 0.3),
     kp_factor=(1.0, 1.0), kd_factor=(1.0, 1.0), motor_strength=(1.0, 1.0),
@@ -119,7 +119,7 @@ def sample_delay(key, cfg: DomainRandConfig):
 def obs_noise(key, cfg: DomainRandConfig, size: int, scales) -> jax.Array:
     """Uniform noise for the actor observation ``[size]`` in scaled units (zero when disabled).
 
-    ``scales`` = (lin_vel, ang_vel, joint_vel) observation scales; layout as in SPEC §4.1.
+    ``scales`` = (lin_vel, ang_vel, joint_vel) observation scales; layout as in docs/model.md §4.1.
     """
     if not cfg.enabled:
         return jnp.zeros((size,), jnp.float32)

@@ -1,9 +1,9 @@
-"""Reward terms of the paper's reward table (P Table 2; SPEC §6), as a registry of pure functions.
+"""Reward terms of the paper's reward table (P Table 2; docs/model.md §6), as a registry of pure functions.
 
 Each term maps one env's :class:`RewardInputs` (quantities after the physics step, state t+1) and the
 :class:`RewardParams` to an unweighted scalar. Weights live only in the env config
 (:data:`DEFAULT_WEIGHTS`); :func:`check_weights` makes env construction fail when weights and
-registry keys differ. The total is ``Σ w_i·r_i·dt``, clipped at 0 like the authors' code (SPEC §6).
+registry keys differ. The total is ``Σ w_i·r_i·dt``, clipped at 0 like the authors' code (docs/model.md §6).
 """
 from __future__ import annotations
 
@@ -53,13 +53,13 @@ class RewardParams:
     """Constants inside the reward terms (not weights)."""
 
     tracking_sigma: float = 0.25  # exp(−err²/σ): σ = 0.25 gives the paper's exp(−4·err²)
-    base_height_target: float = 0.30  # [m] h_des (SPEC §12 #11)
-    foot_clearance_target: float = 0.09  # [m] p_des,z (SPEC §12 #7)
+    base_height_target: float = 0.30  # [m] h_des (docs/model.md §12 #11)
+    foot_clearance_target: float = 0.09  # [m] p_des,z (docs/model.md §12 #7)
     air_time_offset: float = 0.1  # [s]
     move_gate: float = 0.1  # [m/s] ‖cmd‖ above which the air-time term counts (paper)
     hip_gate: float = 0.05  # any |cmd_i| above this: the hip term counts (authors' code; the paper is silent)
     stand_gate: float = 0.05  # all |cmd_i| below this: standing (stand_still term)
-    collision_distance: float = 0.05  # [m] proximity counted as a collision (SPEC §6 #17)
+    collision_distance: float = 0.05  # [m] proximity counted as a collision (docs/model.md §6 #17)
     foot_slip_height: float = 0.01  # [m] foot–floor distance below which a foot counts as on the floor
 
 
@@ -189,7 +189,7 @@ REGISTRY: dict[str, Callable[[RewardInputs, RewardParams], jax.Array]] = {
     )
 }
 
-#: Paper weights (P Table 2), with SPEC §12's choices where paper and code differ; stand_still and
+#: Paper weights (P Table 2), with docs/model.md §12's choices where paper and code differ; stand_still and
 #: limits are the code's extra terms (paper silent).
 DEFAULT_WEIGHTS: dict[str, float] = {
     "tracking_lin_vel": 1.5,

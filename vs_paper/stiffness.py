@@ -1,16 +1,16 @@
-"""Stiffness modes: how the stiffness part of an action sets each joint's Kp and Kd (SPEC §3.2-3.4).
+"""Stiffness modes: how the stiffness part of an action sets each joint's Kp and Kd (docs/model.md §3.2-3.4).
 
 An action is ``a ∈ R^(12 + k)``: 12 joint-target components (see :mod:`vs_paper.control`) followed by
 ``k`` stiffness components. A mode lists, by joint name, which stiffness component sets which joint:
 
-* fixed (P20, P50): k = 0, Kp = const, Kd = 1.0 (the code's d_gain; SPEC §3.4).
+* fixed (P20, P50): k = 0, Kp = const, Kd = 1.0 (the code's d_gain; docs/model.md §3.4).
 * grouped (PJS, PLS, IJS): every joint belongs to exactly one group g;
   Kp_j = p_gain · (1 + 0.5·a[12 + g])                                            [N·m/rad]
 * outer product (HJLS): groups over legs (rows) and over joint types (columns), each joint in one
   row and one column; l, c = 0.5·a + 0.5 ∈ [0, 1] and Kp_j = p_gain · (0.5 + l_row(j)·c_col(j)).
 
-Variable modes use p_gain = 40 so Kp spans [20, 60] (paper; SPEC §3.3), clipped to that range for
-the physics (an unclipped Gaussian sample could give Kp < 0 and NaN damping, SPEC §13.3);
+Variable modes use p_gain = 40 so Kp spans [20, 60] (paper; docs/model.md §3.3), clipped to that range for
+the physics (an unclipped Gaussian sample could give Kp < 0 and NaN damping, docs/model.md §13.3);
 Kd = 0.2·√Kp (paper Eq. 4).
 
 Define a new grouping in a few lines::

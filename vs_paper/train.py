@@ -1,4 +1,4 @@
-"""PPO training loop: rollouts, updates, checkpoints, resume, metrics CSV (SPEC §9).
+"""PPO training loop: rollouts, updates, checkpoints, resume, metrics CSV (docs/model.md §9).
 
 ``train(mode, ...)`` trains one stiffness mode and writes into ``out_dir``::
 
@@ -34,7 +34,7 @@ from vs_paper.env import EnvConfig, make_env
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """PPO settings (SPEC §9). Defaults are the paper's except where noted."""
+    """PPO settings (docs/model.md §9). Defaults are the paper's except where noted."""
 
     num_envs: int = 4096
     unroll_length: int = 48  # [steps] per env per iteration
@@ -58,7 +58,7 @@ class TrainConfig:
     actor_out_scale: float = 0.01  # ours: small last layer, so training starts at the default pose
     seed: int = 0
     checkpoint_every: int = 50  # [iterations]
-    full_reset_every: int = 50  # [iterations] reset all envs (authors' loop, SPEC §9.4)
+    full_reset_every: int = 50  # [iterations] reset all envs (authors' loop, docs/model.md §9.4)
     time_budget_s: float | None = None  # stop (and checkpoint) after this much wall time
     devices: int = 1  # local devices to shard the env batch over; 0 = all
 
@@ -183,7 +183,7 @@ def make_iteration(env, cfg: TrainConfig, tx):
         std_old = jnp.abs(params["std"]) + 1e-6
         data = ppo.Batch(flat(tr["obs"]), flat(tr["priv"]), flat(tr["action"]), flat(tr["logp"]), flat(tr["mean"]),
                          std_old, flat(tr["value"]), ppo.normalize(flat(adv)), flat(ret))
-        # one permutation for all epochs, as the authors' buffer does (SPEC §9.3)
+        # one permutation for all epochs, as the authors' buffer does (docs/model.md §9.3)
         perm = jax.random.permutation(k_perm, n).reshape(cfg.num_minibatches, -1)
         order = jnp.tile(perm, (cfg.num_epochs, 1))
 

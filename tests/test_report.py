@@ -1,0 +1,253 @@
+"""figures/vs_paper.md and its tables: rounding, claims statistics, policy flags, rewrite-only-on-change,
+repeatability, and the README's code block."""
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from vs_paper import paper, report
+from vs_paper.evaluate import wilson
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+# ---- tables ----------------------------------------------------------------------------------------
+def _raw(errors: dict, speeds=paper.SPEEDS, seeds=(0,)):
+    # speeds as the env returns them: float32 widened to float64 (0.8 -> 0.800000011920929)
+    return pd.DataFrame([{"mode": m, "seed": s, "speed_mps": float(np.float32(v)), "tracking_error": e,
+                          "cot": e * 10, "n_runs": 8} for m, e in errors.items() for s in seeds for v in speeds])
+
+
+def test_float32_speeds_are_rounded_where_tables_are_made_and_read(tmp_path):
+    tr = report.speed_table(_raw({"PLS": 0.05}), "tracking_error", paper.TRACKING_ERROR)
+    assert list(tr["speed_mps"]) == [0.5, 0.8, 1.0]  # exact, so reindex/isin on paper.SPEEDS finds them
+    assert tr["paper"].tolist() == list(paper.TRACKING_ERROR["PLS"])
+    report.write_table(_raw({"PLS": 0.05}), "tracking_raw", "test", tmp_path)
+    assert report._read("tracking_raw", tmp_path)["speed_mps"].tolist() == [0.5, 0.8, 1.0]
+
+
+def _push_df(rates: dict, n=2000, with_paper=True):
+    rows = []
+    for m, r in rates.items():
+        for b, frac in zip(paper.FORCE_BINS, r):
+            nb = int(n * b / 300)
+            k = int(round(frac * nb))
+            lo, hi = wilson(k, nb)
+            rows.append({"mode": m, "force_bin": f"<{b}", "paper": paper.PUSH_SUCCESS[m][paper.FORCE_BINS.index(b)],
+                         "ours": 100 * k / nb, "ours_sd_over_seeds": math.nan, "n_seeds": 1, "n_trials": nb,
+                         "n_success": k, "ci_low": 100 * lo, "ci_high": 100 * hi})
+    return pd.DataFrame(rows)
+
+
+def test_dr_off_push_section_has_no_paper_number(tmp_path):
+    df = _push_df({"PLS": (1.0, 0.9, 0.8, 0.7, 0.6)})
+    report.write_table(df, "push_success", "narrow", tmp_path)
+    report.write_table(df, "push_success_nodr", "off", tmp_path)
+    text = report.write_vs_paper(tmp_path / "vs_paper.md", tmp_path, tmp_path / "no_policies")
+    dr, nodr = text.split("## Push recovery success [%], narrow DR")[1].split("## Push recovery success [%], all")
+    nodr = nodr.split("\n## ")[0]
+    rows_dr = [ln for ln in dr.splitlines() if ln.startswith("| PLS |")]
+    rows_off = [ln for ln in nodr.splitlines() if ln.startswith("| PLS |")]
+    assert len(rows_dr) == len(rows_off) == 5
+    assert "| 97.66 |" in rows_dr[2] and "-" in rows_dr[2].split("|")[-2]  # paper and Δ in the DR table
+    for ln in rows_off:
+        cells = [c.strip() for c in ln.split("|")[1:-1]]
+        assert cells[2] == "—" and cells[-1] == "—", ln  # paper column and Δ are empty: no paper number
+
+
+def test_report_rounds_to_stable_digits(tmp_path):
+    tr = report.speed_table(_raw({"PLS": 0.0598123}), "tracking_error", paper.TRACKING_ERROR)
+    report.write_table(tr, "tracking", "t", tmp_path)
+    report.write_table(_push_df({"PLS": (1.0, 0.9, 0.8, 0.7, 0.61234)}), "push_success", "p", tmp_path)
+    text = report.write_vs_paper(tmp_path / "vs_paper.md", tmp_path, tmp_path / "none")
+    assert "| PLS | 0.8 | 0.01448 | 0.0598 |" in text  # 3 significant digits for errors
+    assert re.search(r"\| PLS \| <300 \| 85.65 \| 61\.2 \[\d+\.\d, \d+\.\d\]", text)  # 1 decimal for %
+    assert "4th significant digit" in text and "11 of 2,000" in text
+
+
+# ---- statistics ----------------------------------------------------------------------------------
+def test_newcombe_interval_matches_the_published_example():
+    # Newcombe (1998), Stat. Med. 17:873, method 10: 56/70 vs 48/80 -> 0.2000 (0.0524, 0.3339)
+    d, lo, hi = report.newcombe_diff(56, 70, 48, 80)
+    assert d == pytest.approx(0.2) and lo == pytest.approx(0.0524, abs=1e-4) and hi == pytest.approx(0.3339, abs=1e-4)
+
+
+def test_t_interval():
+    m, lo, hi = report.t_interval([1.0, 2.0, 3.0])
+    assert m == 2.0 and hi - m == pytest.approx(4.303 * 1 / math.sqrt(3), rel=1e-3)
+    assert math.isnan(report.t_interval([1.0])[1])
+
+
+VIC_GOOD = {"PJS": (1, .99, .97, .93, .88), "PLS": (1, .99, .97, .93, .88), "IJS": (1, .99, .99, .98, .97),
+            "HJLS": (1, .99, .97, .93, .88), "P20": (1, .95, .85, .75, .65), "P50": (1, .95, .85, .75, .65)}
+
+
+@pytest.mark.parametrize("rates, verdict", [
+    (VIC_GOOD, "PASS"),
+    ({**VIC_GOOD, "PJS": (1, .95, .85, .75, .65)}, "inconclusive"),  # PJS = P20: the intervals straddle 0
+    ({**VIC_GOOD, "PJS": (1, .9, .7, .5, .4)}, "FAIL"),  # PJS clearly worse than P20
+])
+def test_push_claim_verdicts(tmp_path, rates, verdict):
+    report.write_table(_push_df(rates), "push_success", "p", tmp_path)
+    r = report.evaluate_claims(tmp_path)["vic_beats_p20_push"]
+    assert r.verdict == verdict, r
+    assert "Newcombe" in r.test and "P20" in r.modes and r.n
+    if verdict == "FAIL":
+        assert "PJS − P20" in r.weakest
+
+
+def test_single_trial_cannot_pass_and_missing_modes_are_named(tmp_path):
+    # the old report printed PASS for the payload claim from one mode and one rollout
+    pay = pd.DataFrame([{"mode": "PLS", "group": g, "kp_0kg": 20.2, "kp_5kg": 23.5, "fell_0kg": False,
+                         "fell_5kg": False} for g in ("hip", "thigh", "calf")])
+    report.write_table(pay, "payload_stiffness", "p", tmp_path)
+    r = report.evaluate_claims(tmp_path)["payload_raises_stiffness"]
+    assert r.verdict == "n/a (modes PJS, IJS, HJLS not trained)" and r.ok is None
+    assert "+3.3" in r.weakest
+    four = pd.concat([pay.assign(mode=m, kp_5kg=pay["kp_5kg"] + i) for i, m in enumerate(paper.VARIABLE_MODES)])
+    report.write_table(four, "payload_stiffness", "p", tmp_path)
+    assert report.evaluate_claims(tmp_path)["payload_raises_stiffness"].verdict == "PASS"
+    report.write_table(four.assign(kp_5kg=four["kp_0kg"] + np.repeat([3.0, -3.0, 1.0, -1.5], 3)),
+                       "payload_stiffness", "p", tmp_path)
+    assert report.evaluate_claims(tmp_path)["payload_raises_stiffness"].verdict == "inconclusive"
+
+
+def test_tracking_claim_per_heading_and_per_seed(tmp_path):
+    # one seed per mode and no per-heading values: no interval, so no verdict either way
+    raw = _raw({"PLS": 0.01, "PJS": 0.02, "IJS": 0.03, "HJLS": 0.04})
+    report.write_table(report.speed_table(raw, "tracking_error", paper.TRACKING_ERROR), "tracking", "t", tmp_path)
+    r = report.evaluate_claims(tmp_path)["pls_tracks_best"]
+    assert r.verdict == "inconclusive" and "Welch" in r.test
+    # per-heading values: PLS better at every heading -> PASS; HJLS (highest error) cannot have the lowest CoT
+    rng = np.random.default_rng(0)
+    rows = [{"mode": m, "seed": 0, "speed_mps": float(np.float32(v)), "heading_deg": 45.0 * h,
+             "tracking_error": base + 0.002 * rng.standard_normal(), "cot": 0.6 + 10 * base}
+            for m, base in (("PLS", 0.01), ("PJS", 0.02), ("IJS", 0.03), ("HJLS", 0.04))
+            for v in paper.SPEEDS for h in range(8)]
+    report.write_table(pd.DataFrame(rows), "tracking_headings", "t", tmp_path)
+    res = report.evaluate_claims(tmp_path)
+    assert res["pls_tracks_best"].verdict == "PASS" and "paired t" in res["pls_tracks_best"].test
+    assert res["hjls_lowest_cot"].verdict == "FAIL"
+    assert report.check_claims(tmp_path)["pls_tracks_best"] is True
+
+
+# ---- policies, sim2sim ---------------------------------------------------------------------------------
+def _policy(root: Path, mode: str, steps: int, passes: bool | None):
+    d = root / mode / "seed0"
+    d.mkdir(parents=True)
+    (d / "params.npz").write_bytes(b"")
+    (d / "meta.json").write_text(json.dumps({"mode": mode, "env_steps": steps, "device": "1x H100",
+                                             "commit": "abc1234", "seed": 0}))
+    if passes is not None:
+        (d / "walking_check.json").write_text(json.dumps({"vx_mean": 0.49 if passes else 0.43, "fell": False,
+                                                          "vel_error": 0.01 if passes else 0.068, "passes": passes}))
+
+
+def test_policy_section_flags_under_trained(tmp_path):
+    _policy(tmp_path / "pol", "PLS", 19_107_840, False)
+    _policy(tmp_path / "pol", "P20", 393_216_000, True)
+    _policy(tmp_path / "pol", "IJS", 393_216_000, None)
+    pd.DataFrame([{"mode": "PLS", "scenario": "rough", "falls": 1, "trials": 1, "fall_time_s": 6.88,
+                   "tracking_error": 0.0861}]).to_csv(tmp_path / "sim2sim.csv", index=False)
+    text = report.write_vs_paper(tmp_path / "vs_paper.md", tmp_path, tmp_path / "pol")
+    rows = {ln.split("|")[1].strip(): ln for ln in text.splitlines() if "/seed0 |" in ln}
+    assert "**under-trained**: walking check failed; 19.1 M < 200 M env steps" in rows["PLS/seed0"]
+    assert "| 1x H100 | abc1234 |" in rows["P20/seed0"] and rows["P20/seed0"].rstrip().endswith("| ok |")
+    assert "no walking check" in rows["IJS/seed0"]
+    assert "Not trained yet: P50, PJS, HJLS, PLS_blind." in text
+    assert "| PLS | rough | 1 / 1 | 6.88 | 0.0861 |" in text  # the sim-to-sim table is in the report
+
+
+# ---- rewrite only on change ------------------------------------------------------------------------------
+def test_unchanged_tables_and_report_keep_their_files(tmp_path):
+    df = report.speed_table(_raw({"PLS": 0.05}), "tracking_error", paper.TRACKING_ERROR)
+    n1 = report.write_table(df, "tracking", "vs_paper abc1234 | seeds: 1 | 2026-01-01", tmp_path)
+    n2 = report.write_table(df, "tracking", "vs_paper def5678+dirty | seeds: 1 | 2026-02-02", tmp_path)
+    assert n1 == n2 and "abc1234" in (tmp_path / "tracking.meta.json").read_text()  # old commit/date kept
+    n3 = report.write_table(df, "tracking", "vs_paper def5678 | seeds: 3 | 2026-02-02", tmp_path)
+    assert "seeds: 3" in n3 and "def5678" in (tmp_path / "tracking.meta.json").read_text()  # content changed
+    n4 = report.write_table(df.assign(ours_mean=0.06), "tracking", "vs_paper aaa9999 | seeds: 3 | 2026-03-03", tmp_path)
+    assert "aaa9999" in n4 and "0.06" in (tmp_path / "tracking.csv").read_text()  # new numbers, new provenance
+
+    md = tmp_path / "vs_paper.md"
+    first = report.write_vs_paper(md, tmp_path, tmp_path / "none")
+    fake = re.sub(r"Commit [^,]+, device (.*?), \d{4}-\d{2}-\d{2} \d{2}:\d{2} UTC",
+                  r"Commit 0000000, device \1, 1999-01-01 00:00 UTC", first, count=1)
+    assert fake != first
+    md.write_text(fake)
+    assert report.write_vs_paper(md, tmp_path, tmp_path / "none") == fake  # only commit/date differ: kept
+    assert report.write_if_changed(tmp_path / "x.bin", b"1") and not report.write_if_changed(tmp_path / "x.bin", b"1")
+
+
+def _nb(stdout: str, start: str, stderr: str):
+    return {"cells": [{"cell_type": "code", "execution_count": 3, "source": "x", "id": start[-9:-1],
+                       "metadata": {"execution": {"iopub.status.busy": start}, "papermill": {"duration": 1.0}},
+                       "outputs": [{"output_type": "stream", "name": "stdout", "text": stdout},
+                                   {"output_type": "stream", "name": "stderr", "text": stderr}]}],
+            "metadata": {"papermill": {"start_time": start, "duration": 3.2}}, "nbformat": 4, "nbformat_minor": 5}
+
+
+def test_executed_notebook_kept_when_only_execution_metadata_differs(tmp_path):
+    dest, new = tmp_path / "dest.ipynb", tmp_path / "new.ipynb"
+    dest.write_text(json.dumps(_nb("Commit abc1234 err 0.05", "2026-01-01T10:00:00Z", "100%| 1/1 [00:29, 29.5s/it]")))
+    new.write_text(json.dumps(_nb("Commit def5678 err 0.05", "2026-02-02T11:11:11Z", "100%| 1/1 [00:31, 31.0s/it]")))
+    before = dest.read_text()
+    assert report.keep_notebook_if_same(new, dest) is False and dest.read_text() == before
+    new.write_text(json.dumps(_nb("Commit def5678 err 0.06", "2026-02-02T11:11:11Z", "")))
+    assert report.keep_notebook_if_same(new, dest) is True and "0.06" in dest.read_text()
+
+
+# ---- repeatability (same machine, bitwise) --------------------------------------------------------------
+@pytest.mark.slow
+def test_table_step_is_bitwise_repeatable(tmp_path):
+    import jax
+
+    from vs_paper import pipeline, ppo, train
+    from vs_paper.env import EnvConfig
+
+    params = ppo.init_params(jax.random.PRNGKey(0), 52, 63, 16, actor_out_scale=0.0)
+    d = tmp_path / "pol" / "PLS" / "seed0"
+    d.mkdir(parents=True)
+    np.savez(d / "params.npz", **train.tree_to_arrays(params))
+    (d / "env_config.json").write_text(json.dumps(train.config_to_dict(EnvConfig())))
+    (d / "train_config.json").write_text(json.dumps(train.config_to_dict(train.TrainConfig())))
+    (d / "meta.json").write_text(json.dumps({"mode": "PLS", "seed": 0, "obs_size": 52, "privileged_size": 63,
+                                             "action_size": 16, "env_steps": 0, "iterations": 0}))
+    for out in ("a", "b"):
+        pipeline.tracking_and_cot(tmp_path / "pol", tmp_path / out, ("PLS",), seconds=0.3)
+    for name in ("tracking_raw", "tracking", "cot"):
+        a, b = (tmp_path / o / "tables" / f"{name}.csv" for o in ("a", "b"))
+        assert a.read_bytes() == b.read_bytes(), name
+    assert (tmp_path / "a" / "tracking_error.png").read_bytes() == (tmp_path / "b" / "tracking_error.png").read_bytes()
+
+
+# ---- README ----------------------------------------------------------------------------------------------
+def _clean_env():
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env.update(JAX_PLATFORMS="cpu", MPLBACKEND="Agg")
+    return env
+
+
+def test_vs_paper_importable_outside_the_repo(tmp_path):
+    r = subprocess.run([sys.executable, "-c", "import vs_paper.paper as p; print(p.__file__)"], cwd=tmp_path,
+                       env=_clean_env(), capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, ("vs_paper is not installed in this venv: run `make venv` "
+                               f"(pip install --no-deps -e .)\n{r.stderr[-2000:]}")
+
+
+@pytest.mark.slow
+def test_readme_python_block_runs_as_written(tmp_path):
+    text = (ROOT / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, re.S)
+    assert len(blocks) == 1, "README should have exactly one python block (the one this test runs)"
+    r = subprocess.run([sys.executable, "-c", blocks[0]], cwd=tmp_path, env=_clean_env(), capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, f"README's python block fails:\n{r.stderr[-3000:]}"
+    assert "Failed to import warp" not in r.stdout + r.stderr  # vs_paper/__init__ silences mjx's warp notice
