@@ -31,10 +31,10 @@ $(LOCKED): environment.lock
 	.venv/bin/python -m pip install -q --upgrade pip==25.3
 	.venv/bin/python -m pip install -q --require-hashes --no-deps -r environment.lock
 	touch $@
-# the project itself, editable and without deps (all pinned above), so `import vs_paper` works from any
-# directory; pip builds it with a current setuptools from PyPI (build isolation)
-$(STAMP): $(LOCKED) pyproject.toml
-	.venv/bin/python -m pip install -q --no-deps -e .
+# the project itself on the venv's path (a .pth file: no build step, no unpinned build backend), so
+# `import vs_paper` works from any directory with .venv/bin/python
+$(STAMP): $(LOCKED)
+	echo "$(CURDIR)" > "$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/vs_paper_repo.pth"
 	touch $@
 
 # ---- the paper --------------------------------------------------------------------------------------
