@@ -13,7 +13,7 @@
 # Exports every seed-0 policy to `data/export/<MODE>/{policy.onnx, deploy.json}` and runs each in plain
 # MuJoCo from `deploy.json` alone: flat, +5 kg payload, rough steps, a side push. Draws the payload
 # stiffness figure (the paper's "payload raises stiffness") and, where an offscreen GL context exists,
-# a short GIF. The blind PLS export is the one marked hardware-ready.
+# a short GIF. The blind PLS export is the one meant for hardware (marked ready once it walks).
 
 # %% tags=["parameters"]
 policy_root: str = "data/policies"
