@@ -60,6 +60,20 @@ def _compiled(env, steps: int, record: tuple):
     return fn
 
 
+def _records(env, s, record) -> dict:
+    """The per-step outputs named in ``record`` of a batch of env states ``s`` (see :func:`rollout`)."""
+    out = {}
+    if "v_body" in record:
+        out["v_body"] = jax.vmap(lambda d: env._kinematics(d)["v_body"])(s.pipeline_state)
+    if "power" in record:
+        out["power"] = jnp.sum(jnp.abs(s.info["torque"] * s.pipeline_state.qvel[:, 6:]), axis=-1)
+    if "kp" in record:
+        out["kp"] = s.info["kp"]
+    if "qpos" in record:
+        out["qpos"] = s.pipeline_state.qpos
+    return out
+
+
 def _lean_rollout(env, params, states, steps: int, record=()):
     """:func:`rollout` carrying only what ``env.step`` reads (pipeline state, info, actor observation).
 
@@ -75,15 +89,7 @@ def _lean_rollout(env, params, states, steps: int, record=()):
         ps, info, obs, fell = carry
         s = template.replace(pipeline_state=ps, info=info, obs={**template.obs, "state": obs})
         s = step(s, ppo.policy_mean(params, obs))
-        out = {}
-        if "v_body" in record:
-            out["v_body"] = jax.vmap(lambda d: env._kinematics(d)["v_body"])(s.pipeline_state)
-        if "power" in record:
-            out["power"] = jnp.sum(jnp.abs(s.info["torque"] * s.pipeline_state.qvel[:, 6:]), axis=-1)
-        if "kp" in record:
-            out["kp"] = s.info["kp"]
-        if "qpos" in record:
-            out["qpos"] = s.pipeline_state.qpos
+        out = _records(env, s, record)
         if "done" in record:
             out["done"] = s.done
         if "terminated" in record:
@@ -105,15 +111,7 @@ def rollout(env, params, states, steps: int, record=("v_body",)):
 
     def body(s, _):
         s = step(s, ppo.policy_mean(params, s.obs["state"]))
-        out = {}
-        if "v_body" in record:
-            out["v_body"] = jax.vmap(lambda d: env._kinematics(d)["v_body"])(s.pipeline_state)
-        if "power" in record:
-            out["power"] = jnp.sum(jnp.abs(s.info["torque"] * s.pipeline_state.qvel[:, 6:]), axis=-1)
-        if "kp" in record:
-            out["kp"] = s.info["kp"]
-        if "qpos" in record:
-            out["qpos"] = s.pipeline_state.qpos
+        out = _records(env, s, record)
         out["done"] = s.done
         out["terminated"] = s.metrics["terminated"]
         return s, out
