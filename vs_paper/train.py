@@ -287,15 +287,10 @@ def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig |
             env_state, ep = full_reset(k_reset)
         key, k_it = jax.random.split(key)
         params, opt_state, lr, env_state, ep, m = iteration(params, opt_state, lr, env_state, ep, k_it, task)
-        m = {k: float(v) for k, v in m.items()}
         it += 1
         now = time.time()
-        m.update(iteration=it, env_steps=it * cfg.steps_per_iteration, wall_s=now - t0,
-                 steps_per_s=cfg.steps_per_iteration / max(now - t_last, 1e-9))
+        m = _metrics_row({k: float(v) for k, v in m.items()}, it, cfg, now - t0, now - t_last, mode)
         t_last = now
-        if not all(math.isfinite(v) for v in (m["loss"], m["reward_per_step"])):
-            raise FloatingPointError(f"non-finite loss or reward at iteration {it}: {m}. Lower the learning rate "
-                                     "or check the env for NaNs (metric 'nan').")
         rows.append(m)
         if out is not None:
             _append_csv(out / "metrics.csv", m, first=(len(rows) == 1))
@@ -313,6 +308,16 @@ def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig |
         bar.close()
     return TrainResult(params=params, metrics=rows, out_dir=out, iterations=it,
                        env_steps=it * cfg.steps_per_iteration, wall_s=time.time() - t0)
+
+
+def _metrics_row(m: dict, it: int, cfg: TrainConfig, wall_s: float, dt: float, name: str) -> dict:
+    """One metrics.csv row: an iteration's metrics plus its counters; raises on a non-finite loss or reward."""
+    m.update(iteration=it, env_steps=it * cfg.steps_per_iteration, wall_s=wall_s,
+             steps_per_s=cfg.steps_per_iteration / max(dt, 1e-9))
+    if not all(math.isfinite(m[k]) for k in ("loss", "reward_per_step")):
+        raise FloatingPointError(f"{name}: non-finite loss or reward at iteration {it}: {m}. Lower the learning "
+                                 "rate or check the env for NaNs (metric 'nan').")
+    return m
 
 
 def _start_state(out: Path | None, params, tx, cfg: TrainConfig, key, resume: bool, env_config):
@@ -385,8 +390,7 @@ def pad_params(p: dict, template: dict, obs_idx, priv_idx, action_size: int) -> 
     t["actor"]["out"]["w"] = t["actor"]["out"]["w"].at[:, :action_size].set(p["actor"]["out"]["w"])
     t["actor"]["out"]["b"] = t["actor"]["out"]["b"].at[:action_size].set(p["actor"]["out"]["b"])
     t["std"] = t["std"].at[:action_size].set(p["std"])
-    for k in ("blocks",):
-        t["actor"][k], t["critic"][k] = p["actor"][k], p["critic"][k]
+    t["actor"]["blocks"], t["critic"]["blocks"] = p["actor"]["blocks"], p["critic"]["blocks"]
     t["actor"]["inp"]["b"], t["critic"]["inp"]["b"] = p["actor"]["inp"]["b"], p["critic"]["inp"]["b"]
     t["critic"]["out"] = p["critic"]["out"]
     return t
@@ -494,12 +498,8 @@ def train_many(policies=PAPER_POLICIES, env_config: EnvConfig | None = None,
         dt = max(now - t_last, 1e-9)
         t_last = now
         for i, mem in enumerate(members):
-            it = mem.start_it + done_it
-            row = {k: float(v[i]) for k, v in m.items()}
-            row.update(iteration=it, env_steps=it * cfg.steps_per_iteration, wall_s=now - t0,
-                       steps_per_s=cfg.steps_per_iteration / dt)
-            if not all(math.isfinite(row[k]) for k in ("loss", "reward_per_step")):
-                raise FloatingPointError(f"{mem.name}: non-finite loss or reward at iteration {it}: {row}")
+            row = _metrics_row({k: float(v[i]) for k, v in m.items()}, mem.start_it + done_it, cfg, now - t0, dt,
+                               mem.name)
             mem.rows.append(row)
             _append_csv(mem.out / "metrics.csv", row, first=(len(mem.rows) == 1))
         if bar is not None:
