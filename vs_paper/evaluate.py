@@ -9,6 +9,7 @@ on the CPU from the committed policies or unchanged on a GPU.
   t ∈ [2.5, 3.5] s, success = no termination within 5 s (docs/model.md §10.2); :func:`push_table` bins them.
 * :func:`push_boundary` — RBF-SVM on (force, direction) → success, 90 % contour (docs/model.md §10.3).
 * :func:`stiffness_trace` — commanded Kp over time for one push (docs/model.md §10.4).
+* :func:`push_rollout` — the state of every step around one push, for the push clips (docs/model.md §10.6).
 """
 from __future__ import annotations
 
@@ -71,6 +72,8 @@ def _records(env, s, record) -> dict:
         out["kp"] = s.info["kp"]
     if "qpos" in record:
         out["qpos"] = s.pipeline_state.qpos
+    if "push" in record:
+        out["push"] = s.info["push_applied"]
     return out
 
 
@@ -105,7 +108,8 @@ def rollout(env, params, states, steps: int, record=("v_body",)):
     """Run the deterministic policy for ``steps`` control steps on a batch of env states.
 
     Returns ``(final_states, records)`` where records hold ``[steps, B, ...]`` arrays: any of
-    ``v_body`` [m/s], ``power`` [W] (Σ|τ q̇|), ``kp`` [N·m/rad], ``done``, ``terminated``, ``qpos``.
+    ``v_body`` [m/s], ``power`` [W] (Σ|τ q̇|), ``kp`` [N·m/rad], ``done``, ``terminated``, ``qpos``,
+    ``push`` [N] (the world-frame xy push force of the step).
     """
     step = jax.vmap(env.step)
 
@@ -289,6 +293,37 @@ def stiffness_trace(mode: str, params, force: float = 190.0, angle_deg: float = 
     if term.any():  # after a fall (no auto-reset) the trace is meaningless
         kp[np.argmax(term) + 1:] = np.nan
     return {"t": t, "kp": kp, "fell": bool(term.any()), "fall_time": fall}
+
+
+def push_rollout(mode: str, params, force: float = 200.0, angle_deg: float = 90.0, push_step: int = 150,
+                 seconds: float = 6.0, speed: float = 0.3, base_config: EnvConfig | None = None) -> dict:
+    """One push as in :func:`stiffness_trace` (DR off, 1 env, no auto-reset), keeping the whole state.
+
+    ``force`` [N] toward world angle ``angle_deg`` (90° = +y, the robot's left) for 0.1 s from control
+    step ``push_step``, command (``speed``, 0, 0) [m/s]. Returns per control step ``t`` ``[T]`` [s],
+    ``qpos`` ``[T, 19]``, ``push`` ``[T, 2]`` [N] (the force acting during the step), and ``fell``
+    (bool: terminated within ``seconds``), ``fall_time`` [s] or NaN. After a fall the rows repeat the
+    state of the fall step: the env's other collision spheres do not touch the floor (feet-only contacts,
+    docs/model.md §13.10), so the trunk would sink through it.
+    """
+    if not (math.isfinite(force) and force > 0):
+        raise ValueError(f"force={force!r} N: must be a finite number > 0")
+    if not math.isfinite(angle_deg):
+        raise ValueError(f"angle_deg={angle_deg!r}: must be finite")
+    push = dataclasses.replace(randomization.PUSH_TEST, first_step=(push_step, push_step), force=(force, force),
+                               angle=math.radians(angle_deg))
+    env = _env_for(mode, base_config, push=push, command=(speed, 0.0, 0.0), auto_reset=False)
+    steps = int(round(seconds / env.dt))
+    if not 0 <= push_step < steps:
+        raise ValueError(f"push_step={push_step} outside the {steps} simulated steps ({seconds} s)")
+    _, rec = _compiled(env, steps, ("qpos", "push", "terminated"))(params, _reset(env, 1, 0))
+    term = np.asarray(rec["terminated"])[:, 0] > 0
+    t = (np.arange(steps) + 1) * env.dt
+    qpos = np.array(rec["qpos"])[:, 0]  # a writable copy: rows after a fall are overwritten below
+    if term.any():
+        qpos[np.argmax(term) + 1:] = qpos[np.argmax(term)]
+    return {"t": t, "qpos": qpos, "push": np.asarray(rec["push"])[:, 0],
+            "fell": bool(term.any()), "fall_time": float(t[np.argmax(term)]) if term.any() else math.nan}
 
 
 def walking_check(mode: str, params, speed: float = 0.5, seconds: float = 8.0,
