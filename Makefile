@@ -11,7 +11,8 @@ export JAX_PLATFORMS ?= cpu
 export JAX_COMPILATION_CACHE_DIR := $(CURDIR)/.cache/jax
 export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS := 1
 export MPLBACKEND := Agg
-# offscreen rendering for the rollout GIF: OSMesa where installed (CPU), else EGL (GPU); skipped if neither
+# offscreen rendering for the rollout and push-clip GIFs: OSMesa where installed, else EGL (GPU, or Mesa's
+# EGL on a CPU: what renders them on the 2-core VM); skipped, saying why, if neither works
 export MUJOCO_GL ?= $(if $(wildcard /usr/lib/x86_64-linux-gnu/libOSMesa.so*),osmesa,egl)
 export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
 PM := $(PY) -m papermill --cwd $(CURDIR) --progress-bar -k python3
