@@ -46,7 +46,7 @@ def _timed(fn, *a, **k):
 
 def main(argv=None):
     from vs_paper import evaluate
-    from vs_paper.train import load_policy
+    from vs_paper.checkpoint import load_policy
 
     p = argparse.ArgumentParser()
     p.add_argument("--policy", default="data/policies/PLS/seed0")

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from vs_paper import evaluate
-from vs_paper.train import load_policy
+from vs_paper.checkpoint import load_policy
 
 TOLERANCE = 0.05  # [m/s]
 

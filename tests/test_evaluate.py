@@ -95,7 +95,7 @@ POLICY = "data/policies/PLS/seed0"
 
 @pytest.fixture(scope="module")
 def trained():
-    from vs_paper.train import load_policy
+    from vs_paper.checkpoint import load_policy
 
     params, env_cfg, _, meta = load_policy(POLICY)
     return meta["mode"], params, env_cfg

@@ -14,7 +14,8 @@ import pytest
 
 from vs_paper import export, go2, ppo, randomization, sim2sim, stiffness
 from vs_paper.env import OBS_SCALES, EnvConfig
-from vs_paper.train import TrainConfig, save_checkpoint
+from vs_paper.checkpoint import config_to_dict, save_checkpoint, write_json
+from vs_paper.train import TrainConfig
 
 COMMITTED_PLS = Path(__file__).resolve().parent.parent / "data" / "policies" / "PLS" / "seed0"
 
@@ -26,10 +27,8 @@ def exported(request, tmp_path_factory, get_env):
     params = ppo.init_params(jax.random.PRNGKey(3), env.obs_size, env.privileged_size, env.action_size,
                              actor_out_scale=1.0)  # non-trivial outputs
     pol_dir = tmp_path_factory.mktemp(f"pol_{mode}")
-    from vs_paper.train import _write_json, config_to_dict
-
-    _write_json(pol_dir / "env_config.json", config_to_dict(env.config))
-    _write_json(pol_dir / "train_config.json", config_to_dict(TrainConfig()))
+    write_json(pol_dir / "env_config.json", config_to_dict(env.config))
+    write_json(pol_dir / "train_config.json", config_to_dict(TrainConfig()))
     import optax
 
     save_checkpoint(pol_dir, 1, params, optax.adam(1e-3).init(params), jnp.float32(1e-3), jax.random.PRNGKey(0),
@@ -128,7 +127,7 @@ def test_sim2sim_runs_a_few_steps_and_rejects_bad_input(exported, tmp_path):
 
 def test_checkpoint_for_other_mode_is_rejected(exported, get_env):
     mode, env, params, out, cfg, pol_dir = exported
-    from vs_paper.train import load_policy
+    from vs_paper.checkpoint import load_policy
 
     other = get_env("IJS", "eval")
     with pytest.raises(ValueError, match="mode, obs, action"):

@@ -10,7 +10,8 @@ import pytest
 
 from vs_paper import ppo
 from vs_paper.env import EnvConfig, make_env
-from vs_paper.train import (TrainConfig, load_policy, pad_params, policy_spec, train_many, unpad_params)
+from vs_paper.checkpoint import load_policy
+from vs_paper.train import TrainConfig, pad_params, policy_spec, train_many, unpad_params
 
 
 def test_policy_spec():

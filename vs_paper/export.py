@@ -262,7 +262,7 @@ def export_policy(policy_dir: str | os.PathLike, out_dir: str | os.PathLike) -> 
     ``deploy.json`` says ``hardware_ready: true`` only for a blind policy trained with domain
     randomization; otherwise ``hardware_not_ready_because`` lists why.
     """
-    from vs_paper.train import load_policy
+    from vs_paper.checkpoint import load_policy
 
     params, env_cfg, _, meta = load_policy(policy_dir)
     out = Path(out_dir)

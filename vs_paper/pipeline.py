@@ -14,7 +14,7 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 from vs_paper import evaluate, go2, paper, plots, report
-from vs_paper.train import load_policy
+from vs_paper.checkpoint import load_policy
 
 
 def _policies(policy_root, modes):

@@ -35,7 +35,7 @@ ALL_POLICIES = paper.MODES + ("PLS_blind",)
 
 
 def git_commit() -> str:
-    from vs_paper.train import git_commit as _gc  # lazy: keeps `python -m vs_paper.report` light
+    from vs_paper.checkpoint import git_commit as _gc  # lazy: keeps `python -m vs_paper.report` light
 
     return _gc()
 

@@ -1,23 +1,16 @@
-"""PPO training loop: rollouts, updates, checkpoints, resume, metrics CSV (docs/model.md §9).
+"""PPO training loop: rollouts, updates, resume (docs/model.md §9).
 
-``train(mode, ...)`` trains one stiffness mode and writes into ``out_dir``::
-
-    params.npz          actor, critic and std of the latest iteration (what evaluation loads)
-    env_config.json     the EnvConfig, train_config.json the TrainConfig, meta.json (commit, steps, device)
-    metrics.csv         one row per iteration
-    checkpoints/        full state (params + optimizer + lr) every ``checkpoint_every`` iterations
+``train(mode, ...)`` trains one stiffness mode and writes a policy folder into ``out_dir`` (the format:
+:mod:`vs_paper.checkpoint`), with a checkpoint every ``checkpoint_every`` iterations.
 
 ``resume=True`` continues from the newest checkpoint in ``out_dir`` (envs restart from a full reset,
 as the authors' loop does after every evaluation).
 """
 from __future__ import annotations
 
-import csv
 import dataclasses
-import json
 import math
 import os
-import subprocess
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from vs_paper import ppo
+from vs_paper import checkpoint, ppo
 from vs_paper.env import EnvConfig, make_env
 
 
@@ -65,75 +58,6 @@ class TrainConfig:
     @property
     def steps_per_iteration(self) -> int:
         return self.num_envs * self.unroll_length
-
-
-# ---- config (de)serialization -----------------------------------------------------------------------
-def config_to_dict(cfg) -> dict:
-    return json.loads(json.dumps(dataclasses.asdict(cfg)))
-
-
-def config_from_dict(cls, d: dict):
-    """Rebuild a (nested) frozen config dataclass from :func:`config_to_dict` output."""
-    kwargs = {}
-    names = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = set(d) - set(names)
-    if unknown:
-        raise ValueError(f"{cls.__name__}: unknown fields {sorted(unknown)} (saved by another vs_paper version?)")
-    proto = cls()
-    for k, v in d.items():
-        default = getattr(proto, k)
-        if dataclasses.is_dataclass(default) and isinstance(v, dict):
-            kwargs[k] = config_from_dict(type(default), v)
-        else:
-            kwargs[k] = _tuplify(v) if isinstance(v, list) else v
-    return cls(**kwargs)
-
-
-def _tuplify(v):
-    return tuple(_tuplify(x) if isinstance(x, list) else x for x in v)
-
-
-def git_commit() -> str:
-    """Short commit of the code, ``+dirty`` if tracked code differs from it. ``VS_PAPER_COMMIT`` overrides
-    (a copy of the tree without ``.git``, e.g. on a GPU machine: pass the commit the copy was made from)."""
-    if os.environ.get("VS_PAPER_COMMIT"):
-        return os.environ["VS_PAPER_COMMIT"]
-    try:
-        root = Path(__file__).resolve().parent.parent
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True, timeout=5)
-        # generated outputs (figures, exports) don't make the code dirty: make paper rewrites them as it runs
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":!figures",
-                                ":!data/export"], cwd=root, capture_output=True, text=True, timeout=5).stdout.strip()
-        return (out.stdout.strip() or "unknown") + ("+dirty" if dirty else "")
-    except Exception:  # noqa: BLE001 - not a git checkout
-        return "unknown"
-
-
-def device_name() -> str:
-    d = jax.devices()[0]
-    return f"{len(jax.devices())}x {getattr(d, 'device_kind', d.platform)}"
-
-
-# ---- pytree <-> npz ---------------------------------------------------------------------------------
-def tree_to_arrays(tree) -> dict[str, np.ndarray]:
-    leaves = jax.tree_util.tree_flatten_with_path(tree)[0]
-    return {jax.tree_util.keystr(p): np.asarray(v) for p, v in leaves}
-
-
-def arrays_to_tree(template, arrays: dict[str, np.ndarray], what: str = "checkpoint"):
-    """Fill ``template``'s structure with saved arrays; raises on missing names or shape mismatch."""
-    paths, treedef = jax.tree_util.tree_flatten_with_path(template)
-    out = []
-    for p, leaf in paths:
-        name = jax.tree_util.keystr(p)
-        if name not in arrays:
-            raise ValueError(f"{what} lacks {name}: it was written for a different network or env")
-        a = arrays[name]
-        if tuple(a.shape) != tuple(np.shape(leaf)):
-            raise ValueError(f"{what}: {name} has shape {a.shape}, the env/network expects {np.shape(leaf)}. "
-                             "The checkpoint belongs to another mode or architecture.")
-        out.append(jnp.asarray(a, dtype=jnp.asarray(leaf).dtype))
-    return jax.tree_util.tree_unflatten(treedef, out)
 
 
 # ---- the jitted iteration -----------------------------------------------------------------------------
@@ -215,11 +139,6 @@ def make_optimizer(cfg: TrainConfig):
     return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.scale_by_adam())
 
 
-def _latest_checkpoint(out_dir: Path) -> Path | None:
-    ck = sorted((out_dir / "checkpoints").glob("ckpt_*.npz"))
-    return ck[-1] if ck else None
-
-
 def _shard(tree, n_dev: int):
     if n_dev <= 1:
         return tree
@@ -293,7 +212,7 @@ def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig |
         t_last = now
         rows.append(m)
         if out is not None:
-            _append_csv(out / "metrics.csv", m, first=(len(rows) == 1))
+            checkpoint.append_metrics(out, m, first=(len(rows) == 1))
         if bar is not None:
             bar.update(1)
             bar.set_postfix(steps=f"{m['env_steps']/1e6:.1f}M", sps=f"{m['steps_per_s']/1e3:.0f}k",
@@ -301,7 +220,7 @@ def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig |
                             vel_err=f"{m['vel_error']:.2f}")
         over_time = cfg.time_budget_s is not None and now - t0 > cfg.time_budget_s
         if out is not None and (it % cfg.checkpoint_every == 0 or it == cfg.num_iterations or over_time):
-            save_checkpoint(out, it, params, opt_state, lr, key, cfg, mode, env)
+            checkpoint.save_checkpoint(out, it, params, opt_state, lr, key, cfg, mode, env)
         if over_time:
             break
     if bar is not None:
@@ -329,23 +248,20 @@ def _start_state(out: Path | None, params, tx, cfg: TrainConfig, key, resume: bo
     if out is None:
         return params, opt_state, lr, key, start_it, rows
     out.mkdir(parents=True, exist_ok=True)
-    if resume and (ck := _latest_checkpoint(out)) is not None:
-        saved = dict(np.load(ck))
-        state = arrays_to_tree({"params": params, "opt": opt_state, "lr": lr, "key": key}, saved, f"checkpoint {ck}")
+    if resume and (ck := checkpoint.latest_checkpoint(out)) is not None:
+        state, start_it = checkpoint.load_checkpoint(ck, {"params": params, "opt": opt_state, "lr": lr, "key": key})
         params, opt_state, lr, key = state["params"], state["opt"], state["lr"], state["key"]
-        start_it = int(saved["iteration"])
-        rows = _metrics_until(out, start_it)
+        rows = checkpoint.metrics_until(out, start_it)
     elif resume and (out / "params.npz").is_file() and (out / "meta.json").is_file():
         # a committed policy (params only, no optimizer state): continue with a fresh Adam state
-        params = arrays_to_tree(params, dict(np.load(out / "params.npz")), f"policy {out}")
-        start_it = int(json.loads((out / "meta.json").read_text())["iterations"])
-        rows = _metrics_until(out, start_it)
+        params = checkpoint.load_params(out, params)
+        start_it = int(checkpoint.read_meta(out)["iterations"])
+        rows = checkpoint.metrics_until(out, start_it)
         if rows:
             lr = jnp.float32(float(rows[-1]["lr"]))
-    elif not resume and (_latest_checkpoint(out) is not None or (out / "params.npz").is_file()):
+    elif not resume and (checkpoint.latest_checkpoint(out) is not None or (out / "params.npz").is_file()):
         raise FileExistsError(f"{out} already holds a policy or checkpoints; pass resume=True to continue or pick a new out_dir")
-    _write_json(out / "env_config.json", config_to_dict(env_config) if dataclasses.is_dataclass(env_config) else {})
-    _write_json(out / "train_config.json", config_to_dict(cfg))
+    checkpoint.write_configs(out, env_config, cfg)
     return params, opt_state, lr, key, start_it, rows
 
 
@@ -501,7 +417,7 @@ def train_many(policies=PAPER_POLICIES, env_config: EnvConfig | None = None,
             row = _metrics_row({k: float(v[i]) for k, v in m.items()}, mem.start_it + done_it, cfg, now - t0, dt,
                                mem.name)
             mem.rows.append(row)
-            _append_csv(mem.out / "metrics.csv", row, first=(len(mem.rows) == 1))
+            checkpoint.append_metrics(mem.out, row, first=(len(mem.rows) == 1))
         if bar is not None:
             bar.update(1)
             bar.set_postfix(sps=f"{P * cfg.steps_per_iteration / dt / 1e3:.0f}k",
@@ -510,7 +426,7 @@ def train_many(policies=PAPER_POLICIES, env_config: EnvConfig | None = None,
         if done_it % cfg.checkpoint_every == 0 or done_it == todo or over_time:
             for i, mem in enumerate(members):
                 cut = lambda q, mem=mem: unpad_params(q, mem.obs_idx, mem.priv_idx, mem.sizes.action_size)  # noqa: E731
-                save_checkpoint(mem.out, mem.start_it + done_it, cut(_index(params, i)),
+                checkpoint.save_checkpoint(mem.out, mem.start_it + done_it, cut(_index(params, i)),
                                 _map_params(cut, _index(opt_state, i)), lr[i], keys[i], cfg, mem.mode, mem.sizes,
                                 extra={"program": list(policies), "blind": policy_spec(mem.name)[1],
                                        "started_at_iteration": mem.start_it})
@@ -527,82 +443,6 @@ def train_many(policies=PAPER_POLICIES, env_config: EnvConfig | None = None,
                                     metrics=mem.rows, out_dir=mem.out, iterations=it,
                                     env_steps=it * cfg.steps_per_iteration, wall_s=wall)
     return out
-
-
-def save_checkpoint(out: Path, it: int, params, opt_state, lr, key, cfg: TrainConfig, mode: str, env,
-                    extra: dict | None = None) -> None:
-    """Write the resumable checkpoint, the policy's ``params.npz`` and ``meta.json``.
-
-    ``env``: anything with the policy's ``observation_size`` and ``action_size``; ``extra``: more meta."""
-    ck_dir = out / "checkpoints"
-    ck_dir.mkdir(exist_ok=True)
-    arrays = tree_to_arrays({"params": params, "opt": opt_state, "lr": lr, "key": key})
-    np.savez(ck_dir / f"ckpt_{it:06d}.npz", iteration=np.int64(it), **arrays)
-    for old in sorted(ck_dir.glob("ckpt_*.npz"))[:-2]:  # keep the two newest
-        old.unlink()
-    np.savez(out / "params.npz", **tree_to_arrays(params))
-    _write_json(out / "meta.json", {
-        "mode": mode, "iterations": it, "env_steps": it * cfg.steps_per_iteration, "seed": cfg.seed,
-        "commit": git_commit(), "device": device_name(), "obs_size": env.observation_size["state"][0],
-        "privileged_size": env.observation_size["privileged_state"][0], "action_size": env.action_size,
-        "saved_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), **(extra or {}),
-    })
-
-
-def load_policy(policy_dir: str | os.PathLike, env=None):
-    """Load a trained policy directory. Returns ``(params, env_config, train_config, meta)``.
-
-    With ``env`` given, checks that the policy's mode and observation/action sizes match it.
-    """
-    from vs_paper.env import EnvConfig
-
-    d = Path(policy_dir)
-    need = ["params.npz", "env_config.json", "train_config.json", "meta.json"]
-    missing = [n for n in need if not (d / n).is_file()]
-    if missing:
-        raise FileNotFoundError(f"{d} is not a policy directory (missing {missing}); policies live in "
-                                "data/policies/<MODE>/seed<N>/ or are written by vs_paper.train.train")
-    meta = json.loads((d / "meta.json").read_text())
-    env_cfg = config_from_dict(EnvConfig, json.loads((d / "env_config.json").read_text()))
-    tcfg = config_from_dict(TrainConfig, json.loads((d / "train_config.json").read_text()))
-    if env is not None:
-        want = (env.mode.name, env.observation_size["state"][0], env.action_size)
-        have = (meta["mode"], meta["obs_size"], meta["action_size"])
-        if want != have:
-            raise ValueError(f"policy {d} is for (mode, obs, action) = {have} but the env is {want}; "
-                             "build the env with the policy's mode (make_env(meta['mode']))")
-    template = ppo.init_params(jax.random.PRNGKey(0), meta["obs_size"], meta["privileged_size"],
-                               meta["action_size"], tcfg.hidden, tcfg.n_blocks)
-    params = arrays_to_tree(template, dict(np.load(d / "params.npz")), f"policy {d}")
-    return params, env_cfg, tcfg, meta
-
-
-def _metrics_until(out: Path, iteration: int) -> list[dict]:
-    """Rows of ``out/metrics.csv`` up to ``iteration``; rewrites the file without later rows (a run cut
-    off between writing metrics and its next checkpoint)."""
-    path = out / "metrics.csv"
-    if not path.exists():
-        return []
-    with open(path) as f:
-        rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
-    rows = [r for r in rows if r["iteration"] <= iteration]
-    for i, r in enumerate(rows):
-        _append_csv(path, r, first=(i == 0))
-    return rows
-
-
-def _write_json(path: Path, obj) -> None:
-    path.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
-
-
-def _append_csv(path: Path, row: dict, first: bool) -> None:
-    keys = sorted(row)
-    new = first or not path.exists()
-    with open(path, "w" if first else "a", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        if new:
-            w.writeheader()
-        w.writerow(row)
 
 
 def main(argv=None) -> None:

@@ -1,0 +1,122 @@
+"""The policy folder format: committed policies load, new folders are byte-compatible, old configs load."""
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vs_paper import checkpoint, rewards
+from vs_paper.env import EnvConfig
+from vs_paper.train import TrainConfig
+
+POLICIES = Path(__file__).resolve().parent.parent / "data" / "policies"
+COMMITTED = sorted(POLICIES.glob("*/seed0"))
+
+
+def test_every_committed_policy_loads():
+    assert len(COMMITTED) == 7
+    for d in COMMITTED:
+        params, env_cfg, tcfg, meta = checkpoint.load_policy(d)
+        assert isinstance(env_cfg, EnvConfig) and isinstance(tcfg, TrainConfig)
+        assert env_cfg.blind == (d.parent.name == "PLS_blind")
+        assert params["actor"]["inp"]["w"].shape == (meta["obs_size"], tcfg.hidden)
+        assert params["std"].shape == (meta["action_size"],)
+
+
+@pytest.mark.parametrize("name", ["PLS", "P20", "PLS_blind"])
+def test_rewritten_folder_is_byte_identical(tmp_path, name):
+    """Configs written by this code are the committed files byte for byte; params.npz has the same keys/arrays."""
+    d = POLICIES / name / "seed0"
+    params, env_cfg, tcfg, meta = checkpoint.load_policy(d)
+    checkpoint.write_configs(tmp_path, env_cfg, tcfg)
+    for f in ("env_config.json", "train_config.json"):
+        assert (tmp_path / f).read_bytes() == (d / f).read_bytes(), f
+    np.savez(tmp_path / "params.npz", **checkpoint.tree_to_arrays(params))
+    old, new = np.load(d / "params.npz"), np.load(tmp_path / "params.npz")
+    assert sorted(old.files) == sorted(new.files)
+    for k in old.files:
+        assert old[k].dtype == new[k].dtype and old[k].tobytes() == new[k].tobytes(), k
+
+
+def _copy(tmp_path, name="PLS"):
+    dst = tmp_path / name
+    shutil.copytree(POLICIES / name / "seed0", dst)
+    return dst
+
+
+def _edit_env_config(d, fn):
+    cfg = json.loads((d / "env_config.json").read_text())
+    fn(cfg)
+    (d / "env_config.json").write_text(json.dumps(cfg))
+
+
+def test_policy_saved_before_a_reward_term_existed_loads_with_weight_zero(tmp_path):
+    d = _copy(tmp_path)
+    _edit_env_config(d, lambda c: c["reward_weights"].pop("stand_still"))
+    with pytest.warns(UserWarning, match="'stand_still'"):
+        _, env_cfg, _, _ = checkpoint.load_policy(d)
+    assert env_cfg.reward_weights["stand_still"] == 0.0
+    assert set(env_cfg.reward_weights) == set(rewards.REGISTRY)
+    # the other weights, and their (summation) order, are the file's
+    saved = json.loads((d / "env_config.json").read_text())["reward_weights"]
+    assert list(env_cfg.reward_weights)[:-1] == list(saved)
+    assert all(env_cfg.reward_weights[k] == v for k, v in saved.items())
+
+
+def test_reward_term_the_code_no_longer_has_is_a_clear_error(tmp_path):
+    d = _copy(tmp_path)
+    _edit_env_config(d, lambda c: c["reward_weights"].update(old_term=1.0))
+    with pytest.raises(ValueError, match=r"\['old_term'\].*delete it from reward_weights"):
+        checkpoint.load_policy(d)
+
+
+def test_unknown_config_field_names_the_key_and_the_file(tmp_path):
+    d = _copy(tmp_path)
+    _edit_env_config(d, lambda c: c["domain_rand"].update(wind=3.0))
+    with pytest.raises(ValueError, match=r"env_config.json: domain_rand: unknown DomainRandConfig fields \['wind'\]"):
+        checkpoint.load_policy(d)
+
+
+def test_not_a_policy_folder(tmp_path):
+    with pytest.raises(FileNotFoundError, match="missing"):
+        checkpoint.load_policy(tmp_path)
+
+
+def test_metrics_until_cuts_rows_after_the_checkpoint(tmp_path):
+    for i in range(1, 5):
+        checkpoint.append_metrics(tmp_path, {"iteration": i, "loss": 0.5 * i}, first=(i == 1))
+    rows = checkpoint.metrics_until(tmp_path, 2)
+    assert [r["iteration"] for r in rows] == [1.0, 2.0]
+    assert (tmp_path / "metrics.csv").read_text().splitlines() == ["iteration,loss", "1.0,0.5", "2.0,1.0"]
+
+
+def test_commit_override(monkeypatch):
+    monkeypatch.setenv("VS_PAPER_COMMIT", "abc1234")
+    assert checkpoint.git_commit() == "abc1234"
+
+
+def test_save_checkpoint_writes_the_committed_files_and_keys(tmp_path):
+    """What save_checkpoint writes is what the committed folders hold (train_many adds three meta keys)."""
+    import types
+
+    import jax
+    import optax
+
+    d = POLICIES / "PLS" / "seed0"
+    params, env_cfg, tcfg, meta = checkpoint.load_policy(d)
+    sizes = types.SimpleNamespace(observation_size={"state": (meta["obs_size"],),
+                                                    "privileged_state": (meta["privileged_size"],)},
+                                  action_size=meta["action_size"])
+    checkpoint.write_configs(tmp_path, env_cfg, tcfg)
+    checkpoint.save_checkpoint(tmp_path, meta["iterations"], params, optax.adam(1e-3).init(params), 1e-3,
+                               jax.random.PRNGKey(0), tcfg, "PLS", sizes)
+    assert {p.name for p in tmp_path.iterdir()} == {"checkpoints", *checkpoint.POLICY_FILES}
+    new = checkpoint.read_meta(tmp_path)
+    assert set(new) == set(meta) - {"program", "blind", "started_at_iteration"}
+    assert all(new[k] == meta[k] for k in ("mode", "iterations", "env_steps", "seed", "obs_size", "action_size"))
+    assert sorted(np.load(tmp_path / "params.npz").files) == sorted(np.load(d / "params.npz").files)
+    (ck,) = (tmp_path / "checkpoints").glob("ckpt_*.npz")
+    state, it = checkpoint.load_checkpoint(ck, {"params": params, "opt": optax.adam(1e-3).init(params),
+                                                "lr": np.float32(0), "key": jax.random.PRNGKey(1)})
+    assert it == meta["iterations"] and float(state["lr"]) == pytest.approx(1e-3)
