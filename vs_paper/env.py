@@ -20,6 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from vs_paper import control, go2, randomization, rewards, stiffness
+from vs_paper.config import check_choices
 
 logging.getLogger("mujoco").setLevel(logging.ERROR)
 
@@ -32,19 +33,36 @@ class EnvConfig:
     """Everything that defines the task. Change with ``dataclasses.replace``."""
 
     reward_weights: Mapping[str, float] = field(default_factory=lambda: dict(rewards.DEFAULT_WEIGHTS))
+    """Reward term name -> weight, one per term of :data:`vs_paper.rewards.REGISTRY` (0 switches a term off)."""
     reward_params: rewards.RewardParams = rewards.RewardParams()
-    clip_reward: bool = True  # clip the per-step total at 0 (authors' code; docs/model.md §6)
+    """Constants inside the reward terms."""
+    clip_reward: bool = True
+    """Clip the per-step total at 0 (authors' code; docs/model.md §6)."""
     domain_rand: randomization.DomainRandConfig = randomization.DomainRandConfig()
+    """Model ranges, gain factors, action delay and observation noise."""
     push: randomization.PushConfig = randomization.PushConfig()
-    command_range: tuple[tuple[float, float], ...] = ((-1.0, 1.0), (-1.0, 1.0), (-1.0, 1.0))  # vx, vy [m/s], ω [rad/s]
-    command: tuple[float, float, float] | None = None  # fixed command (evaluation); None = sampled
-    command_interval: int = 250  # [steps] resample every 5 s (paper)
-    episode_length: int = 1000  # [steps] 20 s, then time-out
-    blind: bool = False  # zero the base linear velocity observation (hardware policies; docs/model.md §11)
-    contacts: str = "feet"  # "feet": only feet collide, other spheres are analytic distances; "all"
+    """Pushes and velocity kicks."""
+    command_range: tuple[tuple[float, float], ...] = ((-1.0, 1.0), (-1.0, 1.0), (-1.0, 1.0))
+    """(lo, hi) of the sampled command: vx, vy [m/s], yaw rate [rad/s]."""
+    command: tuple[float, float, float] | None = None
+    """Fixed command (vx, vy [m/s], yaw rate [rad/s]) for evaluation; None = sampled from command_range."""
+    command_interval: int = 250
+    """[steps] between command resamples (5 s, paper)."""
+    episode_length: int = 1000
+    """[steps] 20 s, then time-out."""
+    blind: bool = False
+    """Zero the base linear velocity observation (hardware policies; docs/model.md §11)."""
+    contacts: go2.Contacts = "feet"
+    """"feet": only the feet collide, the other spheres are analytic floor distances; "all": every sphere collides."""
     auto_reset: bool = True
-    solver_iterations: int | None = None  # MJX Newton iterations; None = the MJCF's (6, authors' code)
-    ls_iterations: int | None = None  # MJX line-search iterations; None = the MJCF's (6)
+    """Start a new episode inside ``step`` when one ends (brax AutoResetWrapper semantics)."""
+    solver_iterations: int | None = None
+    """MJX Newton iterations; None = the MJCF's (6, authors' code)."""
+    ls_iterations: int | None = None
+    """MJX line-search iterations; None = the MJCF's (6)."""
+
+    def __post_init__(self):
+        check_choices(self)
 
 
 class Task(NamedTuple):

@@ -13,6 +13,7 @@ Sources of the numbers (docs/model.md section in brackets):
 from __future__ import annotations
 
 import os
+import typing
 from pathlib import Path
 
 import numpy as np
@@ -68,7 +69,9 @@ FOOT_BODIES = tuple(f"{leg}_foot" for leg in LEGS)
 HIP_BODIES = tuple(f"{leg}_hip" for leg in LEGS)
 TRUNK_BODY = "trunk"
 
-CONTACT_MODES = ("feet", "all")
+#: which robot spheres collide with the floor (see :func:`load_model`)
+Contacts = typing.Literal["feet", "all"]
+CONTACT_MODES = typing.get_args(Contacts)
 
 
 def load_model(contacts: str = "feet", xml_path: str | os.PathLike | None = None):

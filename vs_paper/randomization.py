@@ -17,22 +17,38 @@ class DomainRandConfig:
     """Ranges are U(lo, hi); set ``enabled=False`` to switch all of it off (nominal model, no noise)."""
 
     enabled: bool = True
-    friction: tuple[float, float] = (0.3, 1.25)  # sliding friction of every geom (absolute, docs/model.md §12 #16)
-    gravity_offset: tuple[float, float] = (-1.0, 1.0)  # [m/s²] added to g_z
-    payload: tuple[float, float] = (-1.0, 3.0)  # [kg] added to the trunk
-    hip_mass: tuple[float, float] = (-0.5, 0.5)  # [kg] added to each hip body
-    kp_factor: tuple[float, float] = (0.8, 1.3)  # multiplies Kp
-    kd_factor: tuple[float, float] = (0.5, 1.5)  # multiplies Kd
-    motor_strength: tuple[float, float] = (0.9, 1.1)  # multiplies the torque
-    gain_factors_fixed_only: bool = False  # True = authors' code (Kp/Kd factors only in P modes)
-    delay_substeps_min: int = 0  # action delay d ∈ {min..max} physics substeps of 5 ms, drawn every
-    delay_substeps_max: int = 3  # control step: 0-15 ms (paper); the authors' code drew {1, 2}
+    """False: nominal model, no gain factors, delay or observation noise."""
+    friction: tuple[float, float] = (0.3, 1.25)
+    """Sliding friction of every geom (absolute, docs/model.md §12 #16)"""
+    gravity_offset: tuple[float, float] = (-1.0, 1.0)
+    """[m/s²] added to g_z"""
+    payload: tuple[float, float] = (-1.0, 3.0)
+    """[kg] added to the trunk"""
+    hip_mass: tuple[float, float] = (-0.5, 0.5)
+    """[kg] added to each hip body"""
+    kp_factor: tuple[float, float] = (0.8, 1.3)
+    """Multiplies Kp"""
+    kd_factor: tuple[float, float] = (0.5, 1.5)
+    """Multiplies Kd"""
+    motor_strength: tuple[float, float] = (0.9, 1.1)
+    """Multiplies the torque"""
+    gain_factors_fixed_only: bool = False
+    """True = authors' code (Kp/Kd factors only in P modes)"""
+    delay_substeps_min: int = 0
+    """Action delay d ∈ {min..max} physics substeps of 5 ms, drawn every control step."""
+    delay_substeps_max: int = 3
+    """Largest action delay [substeps]: 0-15 ms (paper); the authors' code drew {1, 2}."""
     # observation noise half-widths in physical units (U(−n, n)), docs/model.md §4.1
-    noise_lin_vel: float = 0.1  # [m/s]
-    noise_ang_vel: float = 0.2  # [rad/s]
+    noise_lin_vel: float = 0.1
+    """[m/s] base linear velocity."""
+    noise_ang_vel: float = 0.2
+    """[rad/s] base angular velocity."""
     noise_gravity: float = 0.05
-    noise_joint_pos: float = 0.01  # [rad]
-    noise_joint_vel: float = 1.5  # [rad/s]
+    """Projected gravity (unit vector components)."""
+    noise_joint_pos: float = 0.01
+    """[rad] joint positions."""
+    noise_joint_vel: float = 1.5
+    """[rad/s] joint velocities."""
 
 
 @dataclass(frozen=True)
@@ -40,14 +56,23 @@ class PushConfig:
     """External disturbances. Training: a push every 6 s (50-150 N, 8-15 N·s) plus velocity kicks."""
 
     enabled: bool = True
-    first_step: tuple[int, int] = (300, 300)  # control step of the first push, U{lo..hi}
-    interval: int = 300  # [steps] between pushes; 0 = a single push per episode
-    force: tuple[float, float] = (50.0, 150.0)  # [N]
-    impulse: tuple[float, float] = (8.0, 15.0)  # [N·s]; duration = floor(I / F / dt) steps
-    duration_steps: int = 0  # > 0: fixed duration instead of the impulse rule (push test: 5 = 0.1 s)
-    angle: float | None = None  # [rad] world-frame push direction; None = U(0, 2π)
-    kick_interval: int = 25  # [steps] velocity kicks (authors' code; docs/model.md §8.4a); 0 = none
-    kick_vel: float = 0.2  # [m/s] added to base xy velocity
+    """False: no pushes (kicks are set by kick_interval / kick_vel)."""
+    first_step: tuple[int, int] = (300, 300)
+    """Control step of the first push, U{lo..hi}"""
+    interval: int = 300
+    """[steps] between pushes; 0 = a single push per episode"""
+    force: tuple[float, float] = (50.0, 150.0)
+    """[N] push force magnitude, U(lo, hi)."""
+    impulse: tuple[float, float] = (8.0, 15.0)
+    """[N·s]; duration = floor(I / F / dt) steps"""
+    duration_steps: int = 0
+    """> 0: fixed duration instead of the impulse rule (push test: 5 = 0.1 s)"""
+    angle: float | None = None
+    """[rad] world-frame push direction; None = U(0, 2π)"""
+    kick_interval: int = 25
+    """[steps] velocity kicks (authors' code; docs/model.md §8.4a); 0 = none"""
+    kick_vel: float = 0.2
+    """[m/s] added to base xy velocity"""
 
 
 def off(cfg: DomainRandConfig | None = None) -> DomainRandConfig:

@@ -52,15 +52,24 @@ class RewardInputs(NamedTuple):
 class RewardParams:
     """Constants inside the reward terms (not weights)."""
 
-    tracking_sigma: float = 0.25  # exp(−err²/σ): σ = 0.25 gives the paper's exp(−4·err²)
-    base_height_target: float = 0.30  # [m] h_des (docs/model.md §12 #11)
-    foot_clearance_target: float = 0.09  # [m] p_des,z (docs/model.md §12 #7)
-    air_time_offset: float = 0.1  # [s]
-    move_gate: float = 0.1  # [m/s] ‖cmd‖ above which the air-time term counts (paper)
-    hip_gate: float = 0.05  # any |cmd_i| above this: the hip term counts (authors' code; the paper is silent)
-    stand_gate: float = 0.05  # all |cmd_i| below this: standing (stand_still term)
-    collision_distance: float = 0.05  # [m] proximity counted as a collision (docs/model.md §6 #17)
-    foot_slip_height: float = 0.01  # [m] foot–floor distance below which a foot counts as on the floor
+    tracking_sigma: float = 0.25
+    """Tracking kernel exp(−err²/σ): σ = 0.25 gives the paper's exp(−4·err²)."""
+    base_height_target: float = 0.30
+    """[m] h_des (docs/model.md §12 #11)"""
+    foot_clearance_target: float = 0.09
+    """[m] p_des,z (docs/model.md §12 #7)"""
+    air_time_offset: float = 0.1
+    """[s] air time below which the air-time term is negative."""
+    move_gate: float = 0.1
+    """[m/s] ‖cmd‖ above which the air-time term counts (paper)"""
+    hip_gate: float = 0.05
+    """Any |cmd_i| above this: the hip term counts (authors' code; the paper is silent)"""
+    stand_gate: float = 0.05
+    """All |cmd_i| below this: standing (stand_still term)"""
+    collision_distance: float = 0.05
+    """[m] proximity counted as a collision (docs/model.md §6 #17)"""
+    foot_slip_height: float = 0.01
+    """[m] foot–floor distance below which a foot counts as on the floor"""
 
 
 def _moving(x: RewardInputs, p: RewardParams):

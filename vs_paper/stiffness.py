@@ -21,12 +21,13 @@ Define a new grouping in a few lines::
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Mapping, NamedTuple, Sequence
+from typing import Literal, Mapping, NamedTuple, Sequence
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from vs_paper.config import check_choices
 from vs_paper.go2 import JOINT_GROUPS, JOINT_NAMES, LEGS, NUM_JOINTS
 
 P_GAIN_VIC = 40.0  # [N·m/rad] centre of the variable range
@@ -40,15 +41,26 @@ class StiffnessMode:
     """A stiffness grouping. Build with :func:`fixed`, :func:`grouped` or :func:`outer`."""
 
     name: str
-    kind: str  # "fixed" | "grouped" | "outer"
+    """Registry name, e.g. "PLS" (what ``make_env`` and the policy folders use)."""
+    kind: Literal["fixed", "grouped", "outer"]
+    """How stiffness actions set Kp: none (fixed gains), one group per joint, or a row × column product."""
     group_names: tuple[str, ...] = ()
-    #: [k, 12] 0/1 matrix: stiffness component -> joints it sets (grouped), or rows then columns (outer)
+    """Name of each stiffness component (outer: rows then columns)."""
     membership: np.ndarray = field(default_factory=lambda: np.zeros((0, NUM_JOINTS), np.float32), repr=False)
-    n_rows: int = 0  # outer product: the first n_rows components are row groups
+    """[k, 12] 0/1 matrix: stiffness component -> joints it sets (grouped), or rows then columns (outer)."""
+    n_rows: int = 0
+    """Outer product: the first n_rows components are row groups."""
     fixed_kp: float = 0.0
+    """[N·m/rad] Kp of a fixed mode."""
     fixed_kd: float = 0.0
+    """[N·m·s/rad] Kd of a fixed mode."""
     p_gain: float = P_GAIN_VIC
+    """[N·m/rad] centre of a variable mode's Kp range."""
     kp_range: tuple[float, float] = KP_RANGE
+    """[N·m/rad] Kp of a variable mode is clipped to this range."""
+
+    def __post_init__(self):
+        check_choices(self)
 
     @property
     def num_stiffness(self) -> int:

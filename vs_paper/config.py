@@ -1,0 +1,174 @@
+"""Frozen config dataclasses: checked choices and typed overrides by field name.
+
+Every config (EnvConfig, TrainConfig, DomainRandConfig, ...) is a frozen dataclass changed only with
+``dataclasses.replace``. :func:`replace` does that from ``{"field": value}`` or nested
+``{"domain_rand.enabled": False}`` overrides, checking names and types, so the notebooks, the CLI's
+``--set field=value`` and scripts all change configs the same way.
+"""
+from __future__ import annotations
+
+import ast
+import collections.abc
+import dataclasses
+import functools
+import types
+import typing
+from typing import Any, Literal, Mapping, Union
+
+
+@functools.cache
+def _hints(cls) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def check_choices(cfg) -> None:
+    """Raise unless every ``Literal``-typed field of the dataclass ``cfg`` holds one of its choices
+    (call from ``__post_init__``)."""
+    for name, hint in _hints(type(cfg)).items():
+        if typing.get_origin(hint) is Literal and getattr(cfg, name) not in typing.get_args(hint):
+            raise ValueError(f"{type(cfg).__name__}.{name}={getattr(cfg, name)!r}; valid choices: "
+                             f"{list(typing.get_args(hint))}")
+
+
+def parse_value(text: str):
+    """A command-line value: a Python literal (``3``, ``1e-4``, ``(0.3, 1.0)``, ``None``), ``true``/``false``/
+    ``none`` in any case, or else the string itself."""
+    low = text.strip().lower()
+    if low in ("true", "false", "none", "null"):
+        return {"true": True, "false": False}.get(low)
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        return text
+
+
+def coerce(value, hint, where: str):
+    """``value`` as the type ``hint`` (ints for floats, lists for tuples), or a TypeError naming ``where``."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    bad = TypeError(f"{where}: {value!r} is not a {_name(hint)}")
+    if hint is Any:
+        return value
+    if origin in (Union, types.UnionType):
+        for a in args:
+            try:
+                return coerce(value, a, where)
+            except TypeError:
+                pass
+        raise bad
+    if hint is type(None):
+        if value is None:
+            return None
+        raise bad
+    if origin is Literal:
+        if value in args:
+            return value
+        raise TypeError(f"{where}: {value!r} is not one of {list(args)}")
+    if hint is bool:
+        if isinstance(value, bool):
+            return value
+        raise bad
+    if hint is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        raise bad
+    if hint is float:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+        raise bad
+    if hint is str:
+        if isinstance(value, str):
+            return value
+        raise bad
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise bad
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(coerce(v, args[0], where) for v in value)
+        if len(args) != len(value):
+            raise bad
+        return tuple(coerce(v, a, where) for v, a in zip(value, args))
+    if origin in (dict, collections.abc.Mapping) or hint in (dict, collections.abc.Mapping):
+        if not isinstance(value, Mapping):
+            raise bad
+        kt, vt = args or (Any, Any)
+        return {coerce(k, kt, where): coerce(v, vt, f"{where}[{k!r}]") for k, v in value.items()}
+    if isinstance(hint, type) and isinstance(value, hint):
+        return value
+    raise bad
+
+
+def _name(hint) -> str:
+    return getattr(hint, "__name__", None) or str(hint).replace("typing.", "")
+
+
+def field_names(cls, prefix: str = "") -> list[str]:
+    """Every settable name of a config class, nested configs dotted (``domain_rand.enabled``)."""
+    out = []
+    for f in dataclasses.fields(cls):
+        hint = _hints(cls)[f.name]
+        if dataclasses.is_dataclass(hint):
+            out += field_names(hint, f"{prefix}{f.name}.")
+        else:
+            out.append(prefix + f.name)
+    return out
+
+
+def has_field(cls, path: str) -> bool:
+    head, _, rest = path.partition(".")
+    names = {f.name for f in dataclasses.fields(cls)}
+    if head not in names:
+        return False
+    hint = _hints(cls)[head]
+    if not rest:
+        return not dataclasses.is_dataclass(hint)
+    if typing.get_origin(hint) in (dict, collections.abc.Mapping):
+        return "." not in rest
+    return dataclasses.is_dataclass(hint) and has_field(hint, rest)
+
+
+def replace(cfg, overrides: Mapping[str, Any]):
+    """``cfg`` with ``overrides`` (``{"field": v}``, ``{"nested.field": v}``) applied by ``dataclasses.replace``.
+
+    Raises ValueError for a name that is not a field (listing the valid ones) and TypeError for a value
+    of the wrong type."""
+    for path, value in overrides.items():
+        cfg = _replace_one(cfg, path.split("."), value, path)
+    return cfg
+
+
+def _replace_one(cfg, parts: list[str], value, path: str):
+    cls = type(cfg)
+    names = {f.name for f in dataclasses.fields(cls)}
+    head = parts[0]
+    if head not in names:
+        raise ValueError(f"{path!r} is not a {cls.__name__} field; valid: {field_names(cls)}")
+    hint = _hints(cls)[head]
+    if dataclasses.is_dataclass(hint):
+        if len(parts) == 1:
+            raise ValueError(f"{path!r} is a nested config: set its fields, e.g. {field_names(hint, path + '.')[:3]}")
+        return dataclasses.replace(cfg, **{head: _replace_one(getattr(cfg, head), parts[1:], value, path)})
+    if len(parts) == 2 and typing.get_origin(hint) in (dict, collections.abc.Mapping):
+        old = getattr(cfg, head)  # one entry of a mapping, e.g. reward_weights.power
+        if parts[1] not in old:
+            raise ValueError(f"{path!r}: {cls.__name__}.{head} has no key {parts[1]!r}; keys: {sorted(old)}")
+        return dataclasses.replace(cfg, **{head: coerce({**old, parts[1]: value}, hint, f"{cls.__name__}.{head}")})
+    if len(parts) > 1:
+        raise ValueError(f"{path!r}: {cls.__name__}.{head} has no fields")
+    return dataclasses.replace(cfg, **{head: coerce(value, hint, f"{cls.__name__}.{head}")})
+
+
+@functools.cache
+def field_docs(cls) -> dict[str, str]:
+    """``{field: docstring}`` of a dataclass whose fields carry attribute docstrings (a string literal on
+    the line after the field), as Sphinx and IDEs read them."""
+    import inspect
+    import textwrap
+
+    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    body = tree.body[0].body
+    out = {}
+    for node, nxt in zip(body, body[1:]):
+        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(nxt, ast.Expr)
+                and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str)):
+            out[node.target.id] = inspect.cleandoc(nxt.value.value)
+    return out
