@@ -24,7 +24,8 @@ import numpy as np
 def main(argv=None):
     from vs_paper import evaluate
     from vs_paper.env import EnvConfig
-    from vs_paper.train import PAPER_POLICIES, TrainConfig, train, train_many
+    from vs_paper.paper import POLICIES as PAPER_POLICIES
+    from vs_paper.train import TrainConfig, train, train_many
 
     p = argparse.ArgumentParser()
     p.add_argument("--num-envs", type=int, default=4096, help="per policy")

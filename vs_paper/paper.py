@@ -2,8 +2,12 @@
 "force_push_comparison" and Fig. "cot" (the experiments are described in docs/model.md §1). Every table
 in figures/ puts ours next to these."""
 
+#: the paper's six stiffness modes: every list of modes (notebooks, pipeline, report, Makefile) is this one
 MODES = ("P20", "P50", "PJS", "PLS", "IJS", "HJLS")
 VARIABLE_MODES = ("PJS", "PLS", "IJS", "HJLS")
+#: the policies we train: the six modes and the blind PLS for hardware (docs/model.md §11). A policy's
+#: folder name; its mode and blindness are in its env_config.json / meta.json (train.policy_spec parses names)
+POLICIES = MODES + ("PLS_blind",)
 SPEEDS = (0.5, 0.8, 1.0)  # [m/s]
 
 #: mean absolute velocity tracking error [m/s] by mode and speed (docs/model.md §1.1)

@@ -31,7 +31,6 @@ TABLES = FIGURES / "tables"
 
 SPEED_DECIMALS = 3  # speeds are float32 in the env (0.8 -> 0.800000011920929): round before keying on them
 MIN_ENV_STEPS = 200_000_000  # below this a policy is flagged under-trained (the paper: ~393 M per policy)
-ALL_POLICIES = paper.MODES + ("PLS_blind",)
 
 
 def git_commit() -> str:
@@ -455,7 +454,7 @@ def _push_md(df: pd.DataFrame, with_paper: bool) -> str:
 
 
 def _policies_md(policy_root: Path) -> list[str]:
-    found = find_policies(policy_root, ALL_POLICIES)
+    found = find_policies(policy_root, paper.POLICIES)
     out = ["## Policies these numbers come from", ""]
     if not found:
         return out + [f"_no trained policy under {policy_root}_", ""]
@@ -474,7 +473,7 @@ def _policies_md(policy_root: Path) -> list[str]:
             flagged += s["under_trained"]
             steps = "?" if s["env_steps"] is None else f"{s['env_steps'] / 1e6:.1f} M"
             out.append(f"| {s['policy']} | {steps} | {s['device']} | {s['commit']} | {wtxt} | {status} |")
-    missing = [m for m in ALL_POLICIES if m not in found]
+    missing = [m for m in paper.POLICIES if m not in found]
     out.append("")
     if missing:
         out.append(f"Not trained yet: {', '.join(missing)}.")

@@ -14,14 +14,14 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
 
-from vs_paper import checkpoint, ppo
+from vs_paper import checkpoint, config, paper, ppo
 from vs_paper.env import EnvConfig, make_env
 
 
@@ -83,6 +83,53 @@ class TrainConfig:
     @property
     def steps_per_iteration(self) -> int:
         return self.num_envs * self.unroll_length
+
+
+# ---- building the configs: one way for the notebook, the CLI and scripts ---------------------------------
+#: the smoke run (make test, CI): a few tiny iterations that exercise every code path on a CPU
+SMOKE = {"num_envs": 16, "unroll_length": 8, "num_iterations": 3, "checkpoint_every": 3}
+#: the length of a run can be given either way; a later override of one replaces the other
+_LENGTH = ("num_iterations", "num_timesteps")
+
+
+def override_names() -> list[str]:
+    """Every name :func:`configs_from` accepts: TrainConfig and EnvConfig fields (nested ones dotted,
+    e.g. ``domain_rand.enabled``) and ``num_timesteps``."""
+    return config.field_names(TrainConfig) + config.field_names(EnvConfig) + ["num_timesteps"]
+
+
+def configs_from(*overrides: Mapping[str, Any] | None, env_config: EnvConfig | None = None,
+                 train_config: TrainConfig | None = None) -> tuple[EnvConfig, TrainConfig]:
+    """``(EnvConfig, TrainConfig)`` with override dicts applied in order (a later one wins; None values
+    are skipped, so an unset notebook parameter keeps the earlier value).
+
+    Keys: any TrainConfig field (``num_envs``), any EnvConfig field (``blind``), nested fields dotted
+    (``domain_rand.enabled``, ``push.enabled``), or ``num_timesteps`` [env steps], which sets
+    ``num_iterations = max(1, num_timesteps // (num_envs · unroll_length))`` with the final sizes.
+    E.g. ``configs_from(SMOKE if smoke else None, {"seed": 1})``. Unknown names raise ValueError,
+    values of the wrong type TypeError.
+    """
+    merged: dict[str, Any] = {}
+    for layer in overrides:
+        for k, v in (layer or {}).items():
+            if v is None:
+                continue
+            if k in _LENGTH:
+                for n in _LENGTH:
+                    merged.pop(n, None)
+            merged[k] = v
+    steps = merged.pop("num_timesteps", None)
+    env_names = {f.name for f in dataclasses.fields(EnvConfig)}
+    env_over = {k: v for k, v in merged.items() if k.split(".")[0] in env_names}
+    train_over = {k: v for k, v in merged.items() if k not in env_over}
+    unknown = [k for k in train_over if k.split(".")[0] not in {f.name for f in dataclasses.fields(TrainConfig)}]
+    if unknown:
+        raise ValueError(f"unknown config fields {unknown}; valid: {override_names()}")
+    tcfg = config.replace(train_config or TrainConfig(), train_over)
+    if steps is not None:
+        steps = config.coerce(steps, int, "num_timesteps")
+        tcfg = dataclasses.replace(tcfg, num_iterations=max(1, steps // tcfg.steps_per_iteration))
+    return config.replace(env_config or EnvConfig(), env_over), tcfg
 
 
 # ---- the jitted iteration -----------------------------------------------------------------------------
@@ -291,10 +338,6 @@ def _start_state(out: Path | None, params, tx, cfg: TrainConfig, key, resume: bo
 
 
 # ---- several policies in one program ---------------------------------------------------------------
-#: the paper's policies: six stiffness modes and the blind PLS for hardware (name -> (mode, blind))
-PAPER_POLICIES = ("P20", "P50", "PJS", "PLS", "IJS", "HJLS", "PLS_blind")
-
-
 def policy_spec(name: str) -> tuple[str, bool]:
     """``"PLS_blind"`` -> ``("PLS", True)``; ``"HJLS"`` -> ``("HJLS", False)``. Raises for unknown modes."""
     from vs_paper.stiffness import get_mode
@@ -357,7 +400,7 @@ class _Member:
     rows: list
 
 
-def train_many(policies=PAPER_POLICIES, env_config: EnvConfig | None = None,
+def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
                train_config: TrainConfig | None = None, out_root: str | os.PathLike = "data/policies",
                resume: bool = False, progress: bool = True) -> dict[str, TrainResult]:
     """Train several policies (e.g. every stiffness mode) side by side in one jitted program.
@@ -472,40 +515,49 @@ def train_many(policies=PAPER_POLICIES, env_config: EnvConfig | None = None,
 
 def main(argv=None) -> None:
     """``python -m vs_paper.train --mode PLS --out data/policies/PLS/seed0 [--resume] [--time-budget 300]``
-    or, several policies in one program: ``--policies P20 PLS PLS_blind --out-root data/policies``."""
+    or, several policies in one program: ``--policies P20 PLS PLS_blind --out-root data/policies``.
+    ``--set FIELD=VALUE`` (repeatable) sets any TrainConfig or EnvConfig field, e.g. ``--set learning_rate=3e-4
+    --set domain_rand.enabled=false --set reward_weights.power=-1e-4``; the other flags are shorthands."""
     import argparse
 
-    from vs_paper import randomization
     from vs_paper.stiffness import MODES
 
     p = argparse.ArgumentParser(description=main.__doc__)
     p.add_argument("--mode", choices=sorted(MODES))
     p.add_argument("--out")
-    p.add_argument("--policies", nargs="+", help=f"train these side by side, e.g. {' '.join(PAPER_POLICIES)}")
+    p.add_argument("--policies", nargs="+", help=f"train these side by side, e.g. {' '.join(paper.POLICIES)}")
     p.add_argument("--out-root", default="data/policies", help="with --policies: <root>/<name>/seed<N>/")
-    p.add_argument("--unroll-length", type=int, default=TrainConfig.unroll_length)
-    p.add_argument("--checkpoint-every", type=int, default=TrainConfig.checkpoint_every)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--iterations", type=int, default=TrainConfig.num_iterations)
-    p.add_argument("--num-envs", type=int, default=TrainConfig.num_envs)
-    p.add_argument("--minibatches", type=int, default=TrainConfig.num_minibatches)
-    p.add_argument("--init-std", type=float, default=TrainConfig.init_std)
-    p.add_argument("--time-budget", type=float, default=None, help="[s] stop and checkpoint after this")
+    # shorthands for --set (None: the TrainConfig / EnvConfig default)
+    short = {"unroll_length": int, "checkpoint_every": int, "seed": int, "num_iterations": int, "num_envs": int,
+             "num_minibatches": int, "init_std": float, "time_budget_s": float, "devices": int}
+    flags = {"num_iterations": "--iterations", "num_minibatches": "--minibatches", "time_budget_s": "--time-budget"}
+    for field, typ in short.items():
+        p.add_argument(flags.get(field, "--" + field.replace("_", "-")), dest=field, type=typ, default=None,
+                       help=f"= --set {field}=VALUE (default {getattr(TrainConfig, field)})")
     p.add_argument("--blind", action="store_true", help="zero the base linear velocity observation")
     p.add_argument("--no-dr", action="store_true", help="train without domain randomization")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD=VALUE",
+                   help="any TrainConfig / EnvConfig field, nested ones dotted (domain_rand.enabled=false)")
     p.add_argument("--resume", action="store_true")
-    p.add_argument("--devices", type=int, default=1)
     a = p.parse_args(argv)
     if (a.policies is None) == (a.mode is None) or (a.mode is not None and a.out is None):
         p.error("give either --mode and --out (one policy) or --policies (several side by side)")
-    env_cfg = EnvConfig(blind=a.blind)
+    over = {f: getattr(a, f) for f in short}
+    if a.blind:
+        over["blind"] = True
     if a.no_dr:
-        env_cfg = dataclasses.replace(env_cfg, domain_rand=randomization.off())
-    cfg = TrainConfig(seed=a.seed, num_iterations=a.iterations, num_envs=a.num_envs, num_minibatches=a.minibatches,
-                      init_std=a.init_std, time_budget_s=a.time_budget, devices=a.devices,
-                      unroll_length=a.unroll_length, checkpoint_every=a.checkpoint_every)
+        over["domain_rand.enabled"] = False
+    for item in a.overrides:
+        key, eq, value = item.partition("=")
+        if not eq:
+            p.error(f"--set {item!r}: write FIELD=VALUE")
+        over[key.strip()] = config.parse_value(value)
+    try:
+        env_cfg, cfg = configs_from(over)
+    except (TypeError, ValueError) as e:
+        p.error(str(e))
     if a.policies:
-        if a.blind:
+        if env_cfg.blind:
             p.error("with --policies, name blind policies <MODE>_blind instead of --blind")
         for name in a.policies:
             try:

@@ -1,0 +1,98 @@
+"""One way to build configs (notebook, CLI, scripts), one list of modes, smoke settings in one place."""
+import dataclasses
+import re
+from pathlib import Path
+
+import pytest
+
+from vs_paper import config, paper, randomization, stiffness, train
+from vs_paper.env import EnvConfig
+from vs_paper.train import SMOKE, TrainConfig, configs_from
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_configs_from_sets_train_env_and_nested_fields():
+    env, tc = configs_from({"num_envs": 64, "learning_rate": 1, "blind": True, "domain_rand.enabled": False,
+                            "push.force": [10, 20], "reward_weights.power": -1e-3})
+    assert tc == dataclasses.replace(TrainConfig(), num_envs=64, learning_rate=1.0)
+    assert isinstance(tc.learning_rate, float)  # an int for a float field becomes a float (JSON "1.0")
+    assert env.blind and env.domain_rand == randomization.off() and env.push.force == (10.0, 20.0)
+    assert env.reward_weights["power"] == -1e-3
+    assert {k: v for k, v in env.reward_weights.items() if k != "power"} == \
+        {k: v for k, v in EnvConfig().reward_weights.items() if k != "power"}
+
+
+def test_num_timesteps_sets_iterations_from_the_final_sizes():
+    _, tc = configs_from({"num_timesteps": 100_000_000})
+    assert tc.num_iterations == 100_000_000 // (4096 * 48) == 508
+    _, tc = configs_from({"num_timesteps": 10, "num_envs": 2}, {"unroll_length": 5})
+    assert tc.num_iterations == 1 and tc.unroll_length == 5
+
+
+def test_later_layers_win_and_none_keeps_the_earlier_value():
+    _, tc = configs_from(SMOKE, {"num_envs": None, "num_timesteps": None, "seed": 3})
+    assert (tc.num_envs, tc.num_iterations, tc.seed) == (16, 3, 3)
+    _, tc = configs_from(SMOKE, {"num_timesteps": 16 * 8 * 7})  # replaces the smoke iteration count
+    assert tc.num_iterations == 7 and tc.num_envs == 16
+
+
+def test_unknown_fields_and_bad_types_are_clear_errors():
+    with pytest.raises(ValueError, match=r"unknown config fields \['num_env'\]"):
+        configs_from({"num_env": 3})
+    with pytest.raises(ValueError, match="'domain_rand.wind' is not a DomainRandConfig field"):
+        configs_from({"domain_rand.wind": 3})
+    with pytest.raises(TypeError, match="TrainConfig.num_envs: 'many' is not a int"):
+        configs_from({"num_envs": "many"})
+    with pytest.raises(TypeError, match="EnvConfig.blind"):
+        configs_from({"blind": 1})
+    with pytest.raises(TypeError, match="EnvConfig.contacts: 'some' is not one of"):
+        configs_from({"contacts": "some"})
+    with pytest.raises(ValueError, match="has no key 'powr'"):
+        configs_from({"reward_weights.powr": 1.0})
+
+
+def test_every_field_is_reachable():
+    names = train.override_names()
+    assert {f.name for f in dataclasses.fields(TrainConfig)} <= set(names)
+    assert {"blind", "contacts", "domain_rand.noise_lin_vel", "push.kick_vel", "reward_params.hip_gate"} <= set(names)
+    for n in names:  # each one can be set to its own current value
+        if n != "num_timesteps":
+            env, tc = configs_from({n: _get(EnvConfig(), n) if config.has_field(EnvConfig, n) else _get(TrainConfig(), n)})
+            assert env == EnvConfig() and tc == TrainConfig(), n
+
+
+def _get(cfg, path):
+    for p in path.split("."):
+        cfg = getattr(cfg, p)
+    return cfg
+
+
+def test_cli_set_reaches_the_configs(monkeypatch, tmp_path):
+    seen = {}
+    monkeypatch.setattr(train, "train", lambda mode, e, t, **kw: seen.update(mode=mode, env=e, tc=t) or
+                        train.TrainResult({}, [], None, 0, 0, 0.0))
+    train.main(["--mode", "PLS", "--out", str(tmp_path), "--iterations", "7", "--no-dr",
+                "--set", "learning_rate=3e-4", "--set", "push.enabled=false", "--set", "command=(0.5, 0, 0)"])
+    assert seen["tc"] == dataclasses.replace(TrainConfig(), num_iterations=7, learning_rate=3e-4)
+    assert seen["env"] == dataclasses.replace(EnvConfig(), domain_rand=randomization.off(),
+                                              push=dataclasses.replace(EnvConfig().push, enabled=False),
+                                              command=(0.5, 0.0, 0.0))
+
+
+@pytest.mark.parametrize("args, msg", [(["--set", "lerning_rate=1"], "unknown config fields"),
+                                       (["--set", "num_envs=lots"], "is not a int"),
+                                       (["--set", "num_envs"], "FIELD=VALUE")])
+def test_cli_rejects_bad_sets(args, msg, capsys, tmp_path):
+    with pytest.raises(SystemExit):
+        train.main(["--mode", "PLS", "--out", str(tmp_path)] + args)
+    assert msg in capsys.readouterr().err
+
+
+# ---- one list of modes -------------------------------------------------------------------------------
+def test_makefile_and_gpu_script_list_the_paper_modes():
+    mk = re.search(r"^MODES \?= (.+)$", (ROOT / "Makefile").read_text(), re.M).group(1).split()
+    assert tuple(mk) == paper.MODES
+    gpu = re.search(r'POLICIES=\$\{POLICIES:-"([^"]+)"\}', (ROOT / "scripts" / "gpu.sh").read_text()).group(1).split()
+    assert tuple(gpu) == paper.POLICIES
+    assert all(train.policy_spec(n)[0] in stiffness.MODES for n in paper.POLICIES)
