@@ -16,29 +16,34 @@
 # A full run wants a GPU: ~4096 envs, tens of millions of steps.
 
 # %% tags=["parameters"]
+# None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS / vs_paper.train (smoke or full run)
 mode: str = "PLS"  # stiffness mode to train
 seed: int = 0
-num_timesteps: int = 100_000_000  # env steps for a full run
-num_envs: int = 4096
-train: bool = True  # False: only redraw the learning curves from data/policies
-out: str = ""  # policy folder; default data/policies/<mode>/seed<seed>
-resume: bool = True  # continue from out/ when it already holds a checkpoint
+num_timesteps: int | None = None  # env steps; default 100 M (smoke: 3 tiny iterations)
+num_envs: int | None = None  # default 4096 (smoke: 16)
 blind: bool = False  # zero the base linear velocity observation (hardware policies)
+overrides: dict = {}  # any TrainConfig / EnvConfig field, e.g. {"learning_rate": 3e-4, "domain_rand.enabled": False}
+train: bool = True  # False: only redraw the learning curves from policy_root
+out: str | None = None  # policy folder; default <policy_root>/<mode>[_blind]/seed<seed>
+resume: bool = True  # continue from out/ when it already holds a checkpoint
 smoke: bool = False  # tiny CPU run (CI): a few iterations, results under out/smoke/
-figures_dir: str = "figures"
+policy_root: str | None = None  # default data/policies (smoke: out/smoke/policies)
+figures_dir: str | None = None  # default figures (smoke: out/smoke/figures)
 
 # %%
-from pathlib import Path
-
 import pandas as pd
 
 from vs_paper import pipeline
+from vs_paper import train as training
 
-if smoke:
-    figures_dir = "out/smoke/figures"
+p = pipeline.notebook_params("01_train", smoke, num_timesteps=num_timesteps, out=out, policy_root=policy_root,
+                             figures_dir=figures_dir)
 if train:
-    result, out = pipeline.train_policy(mode, seed, num_timesteps, num_envs, out, resume, blind, smoke, figures_dir)
-    print(pd.read_csv(Path(out) / "metrics.csv").tail(3)[["iteration", "env_steps", "episode_return", "vel_error"]])
+    env_config, train_config = training.configs_from(
+        training.SMOKE if smoke else None,
+        {"num_timesteps": p.num_timesteps, "num_envs": num_envs, "seed": seed, "blind": blind}, overrides)
+    result, out = pipeline.train_policy(mode, env_config, train_config, p.out, resume, p.policy_root, p.figures_dir)
+    print(pd.read_csv(out / "metrics.csv").tail(3)[["iteration", "env_steps", "episode_return", "vel_error"]])
 
 # %%
-pipeline.learning_curves("out/smoke/policies" if smoke else "data/policies", figures_dir)
+pipeline.learning_curves(p.policy_root, p.figures_dir)

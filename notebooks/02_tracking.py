@@ -15,16 +15,17 @@
 # the CoT table that notebook 04 draws.
 
 # %% tags=["parameters"]
-policy_root: str = "data/policies"
-modes: list = ["P20", "P50", "PJS", "PLS", "IJS", "HJLS"]
-seconds: float = 8.0  # per heading
-figures_dir: str = "figures"
+# None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
+policy_root: str | None = None  # default data/policies (smoke: out/smoke/policies)
+modes: list | None = None  # default vs_paper.paper.MODES
+seconds: float | None = None  # per heading; default 8 (smoke: 0.5)
+figures_dir: str | None = None  # default figures (smoke: out/smoke/figures)
 smoke: bool = False
 
 # %%
 from vs_paper import pipeline
 
-if smoke:
-    policy_root, figures_dir, seconds = "out/smoke/policies", "out/smoke/figures", 0.5
-result = pipeline.tracking_and_cot(policy_root, figures_dir, tuple(modes), seconds=seconds)
+p = pipeline.notebook_params("02_tracking", smoke, policy_root=policy_root, modes=modes, seconds=seconds,
+                             figures_dir=figures_dir)
+result = pipeline.tracking_and_cot(p.policy_root, p.figures_dir, p.modes, seconds=p.seconds)
 result[0] if result else None

@@ -15,21 +15,22 @@
 # off; the RBF-SVM 90 % recovery boundary; commanded stiffness around a 190 N push at 225°.
 
 # %% tags=["parameters"]
-policy_root: str = "data/policies"
-modes: list = ["P20", "P50", "PJS", "PLS", "IJS", "HJLS"]
-n_trials: int = 2000  # per mode, seed and DR setting (95 pct interval half-width at most 3 points per bin)
-batch: int = 1000  # envs simulated at once
-figures_dir: str = "figures"
+# None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
+policy_root: str | None = None  # default data/policies (smoke: out/smoke/policies)
+modes: list | None = None  # default vs_paper.paper.MODES
+n_trials: int | None = None  # per mode, seed and DR setting; default 2000 (95 pct interval half-width at most 3 points per bin; smoke: 16)
+batch: int | None = None  # envs simulated at once; default 1000 (smoke: 16)
+figures_dir: str | None = None  # default figures (smoke: out/smoke/figures)
 smoke: bool = False
 
 # %%
-from vs_paper import pipeline, report
+from vs_paper import pipeline
 
-if smoke:
-    policy_root, figures_dir, n_trials, batch = "out/smoke/policies", "out/smoke/figures", 16, 16
-out = pipeline.push(policy_root, figures_dir, tuple(modes), n_trials=n_trials, batch=batch)
+p = pipeline.notebook_params("03_push", smoke, policy_root=policy_root, modes=modes, n_trials=n_trials, batch=batch,
+                             figures_dir=figures_dir)
+out = pipeline.push(p.policy_root, p.figures_dir, p.modes, n_trials=p.n_trials, batch=p.batch)
 
 # %%
 import pandas as pd
 
-pd.read_csv(f"{figures_dir}/tables/push_success.csv") if out else None
+pd.read_csv(p.figures_dir / "tables" / "push_success.csv") if out else None

@@ -14,12 +14,12 @@
 # (docs/model.md §10.1), M = 15.4244 kg. This notebook draws the figure from the table notebook 02 wrote.
 
 # %% tags=["parameters"]
-figures_dir: str = "figures"
+# None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
+figures_dir: str | None = None  # default figures (smoke: out/smoke/figures)
 smoke: bool = False
 
 # %%
 from vs_paper import pipeline
 
-if smoke:
-    figures_dir = "out/smoke/figures"
-pipeline.cot_from_tracking(figures_dir)
+p = pipeline.notebook_params("04_cot", smoke, figures_dir=figures_dir)
+pipeline.cot_from_tracking(p.figures_dir)

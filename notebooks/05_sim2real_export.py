@@ -16,17 +16,18 @@
 # a short GIF. The blind PLS export is the one meant for hardware (marked ready once it walks).
 
 # %% tags=["parameters"]
-policy_root: str = "data/policies"
-modes: list = ["P20", "P50", "PJS", "PLS", "IJS", "HJLS", "PLS_blind"]
-export_root: str = "data/export"
-seconds: float = 8.0
-video: bool = True
-figures_dir: str = "figures"
+# None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
+policy_root: str | None = None  # default data/policies (smoke: out/smoke/policies)
+modes: list | None = None  # default vs_paper.paper.POLICIES (the six modes and PLS_blind)
+export_root: str | None = None  # default data/export (smoke: out/smoke/export)
+seconds: float | None = None  # per scenario; default 8 (smoke: 0.3)
+video: bool | None = None  # default True
+figures_dir: str | None = None  # default figures (smoke: out/smoke/figures)
 smoke: bool = False
 
 # %%
 from vs_paper import pipeline
 
-if smoke:
-    policy_root, figures_dir, export_root, seconds = "out/smoke/policies", "out/smoke/figures", "out/smoke/export", 0.3
-pipeline.sim2real(policy_root, figures_dir, export_root, tuple(modes), seconds=seconds, video=video)
+p = pipeline.notebook_params("05_sim2real_export", smoke, policy_root=policy_root, modes=modes,
+                             export_root=export_root, seconds=seconds, video=video, figures_dir=figures_dir)
+pipeline.sim2real(p.policy_root, p.figures_dir, p.export_root, p.modes, seconds=p.seconds, video=p.video)

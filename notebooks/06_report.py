@@ -15,17 +15,15 @@
 # interval and PASS / FAIL / inconclusive / n/a. Rewritten only when a number changes.
 
 # %% tags=["parameters"]
-figures_dir: str = "figures"
-policy_root: str = "data/policies"
+# None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
+figures_dir: str | None = None  # default figures (smoke: out/smoke/figures)
+policy_root: str | None = None  # default data/policies (smoke: out/smoke/policies)
 smoke: bool = False
 
 # %%
-from pathlib import Path
-
 from IPython.display import Markdown
 
-from vs_paper import report
+from vs_paper import pipeline, report
 
-if smoke:
-    figures_dir, policy_root = "out/smoke/figures", "out/smoke/policies"
-Markdown(report.write_vs_paper(Path(figures_dir) / "vs_paper.md", Path(figures_dir) / "tables", Path(policy_root)))
+p = pipeline.notebook_params("06_report", smoke, figures_dir=figures_dir, policy_root=policy_root)
+Markdown(report.write_vs_paper(p.figures_dir / "vs_paper.md", p.figures_dir / "tables", p.policy_root))

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from vs_paper import config, paper, randomization, stiffness, train
+from vs_paper import config, paper, pipeline, randomization, report, stiffness, train
 from vs_paper.env import EnvConfig
 from vs_paper.train import SMOKE, TrainConfig, configs_from
 
@@ -96,3 +96,26 @@ def test_makefile_and_gpu_script_list_the_paper_modes():
     gpu = re.search(r'POLICIES=\$\{POLICIES:-"([^"]+)"\}', (ROOT / "scripts" / "gpu.sh").read_text()).group(1).split()
     assert tuple(gpu) == paper.POLICIES
     assert all(train.policy_spec(n)[0] in stiffness.MODES for n in paper.POLICIES)
+
+
+def test_notebooks_hold_no_mode_lists_or_smoke_settings():
+    for nb in sorted((ROOT / "notebooks").glob("*.py")):
+        text = "\n".join(line.split("#")[0] for line in nb.read_text().splitlines())  # code, not comments
+        assert "out/smoke" not in text, nb.name  # smoke paths: pipeline.NOTEBOOK_DEFAULTS
+        assert not re.search(r'\["P20"', text), nb.name  # mode lists: vs_paper.paper
+        assert "if smoke:" not in text, nb.name
+        assert re.sub(r"\W", "_", nb.stem) in pipeline.NOTEBOOK_DEFAULTS or nb.stem in pipeline.NOTEBOOK_DEFAULTS
+
+
+# ---- notebook parameters -------------------------------------------------------------------------------
+def test_smoke_keeps_injected_parameters_and_paths_are_from_the_repo_root():
+    p = pipeline.notebook_params("03_push", True, figures_dir="elsewhere/figs", n_trials=None)
+    assert p.figures_dir == report.ROOT / "elsewhere" / "figs"  # injected: kept, from the repo root
+    assert p.policy_root == report.ROOT / "out" / "smoke" / "policies" and p.n_trials == 16
+    full = pipeline.notebook_params("03_push", False)
+    assert (full.policy_root, full.figures_dir, full.n_trials, full.modes) == (report.POLICY_ROOT, report.FIGURES,
+                                                                               2000, paper.MODES)
+    assert pipeline.notebook_params("05_sim2real_export", False).modes == paper.POLICIES
+    assert pipeline.notebook_params("02_tracking", False, figures_dir="/abs/x").figures_dir == Path("/abs/x")
+    with pytest.raises(ValueError, match="no defaults for"):
+        pipeline.notebook_params("04_cot", False, seconds=3.0)

@@ -7,14 +7,48 @@ writes into ``out/smoke/`` and leaves the committed ``figures/`` alone.
 from __future__ import annotations
 
 import json
+import types
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from vs_paper import evaluate, go2, paper, plots, report
+from vs_paper import evaluate, go2, paper, plots, report, stiffness
 from vs_paper.checkpoint import load_policy
+
+#: each notebook's parameters: (full run, smoke run). A parameter a notebook leaves at None takes the
+#: value here, so ``papermill -p smoke True -p figures_dir X`` keeps X. Paths are from the repo root.
+NOTEBOOK_DEFAULTS: dict[str, dict[str, tuple]] = {
+    "01_train": {"num_timesteps": (100_000_000, None)},  # smoke: train.SMOKE's 3 iterations
+    "02_tracking": {"modes": (paper.MODES, paper.MODES), "seconds": (8.0, 0.5)},
+    "03_push": {"modes": (paper.MODES, paper.MODES), "n_trials": (2000, 16), "batch": (1000, 16)},
+    "04_cot": {},
+    "05_sim2real_export": {"modes": (paper.POLICIES, paper.POLICIES), "seconds": (8.0, 0.3), "video": (True, True),
+                           "export_root": ("data/export", "out/smoke/export")},
+    "06_report": {},
+}
+_PATHS = {"policy_root": ("data/policies", "out/smoke/policies"), "figures_dir": ("figures", "out/smoke/figures")}
+_PATH_PARAMS = ("policy_root", "figures_dir", "export_root", "out")
+
+
+def notebook_params(notebook: str, smoke: bool = False, **given) -> types.SimpleNamespace:
+    """The parameters of ``notebook`` (e.g. ``"02_tracking"``): each ``given`` one that is not None as is,
+    the others from :data:`NOTEBOOK_DEFAULTS` (smoke or full). Relative paths are made absolute from
+    the repo root, so a notebook runs from any working directory (``make lab``)."""
+    table = {**_PATHS, **NOTEBOOK_DEFAULTS[notebook]}
+    unknown = sorted(set(given) - set(table) - set(_PATH_PARAMS))
+    if unknown:
+        raise ValueError(f"{notebook}: no defaults for {unknown}; known: {sorted(table)}")
+    out = {k: v[1 if smoke else 0] for k, v in table.items()}
+    out.update({k: v for k, v in given.items() if v is not None})
+    for k in _PATH_PARAMS:
+        if out.get(k):
+            out[k] = report.ROOT / Path(out[k]) if not Path(out[k]).is_absolute() else Path(out[k])
+    for k in ("modes",):
+        if k in out:
+            out[k] = tuple(out[k])
+    return types.SimpleNamespace(smoke=smoke, **out)
 
 
 def _policies(policy_root, modes):
@@ -25,34 +59,23 @@ def _policies(policy_root, modes):
     return found
 
 
-def train_policy(mode: str, seed: int = 0, num_timesteps: int = 100_000_000, num_envs: int = 4096,
-                 out: str = "", resume: bool = True, blind: bool = False, smoke: bool = False,
-                 figures_dir=report.FIGURES):
-    """Train one mode into ``out`` (default ``data/policies/<mode>[_blind]/seed<seed>``) and plot its curve.
+def train_policy(mode: str, env_config, train_config, out=None, resume: bool = True,
+                 policy_root=report.POLICY_ROOT, figures_dir=report.FIGURES):
+    """Train one mode with the configs of :func:`vs_paper.train.configs_from` into ``out`` (default
+    ``policy_root/<mode>[_blind]/seed<seed>``) and plot its curve. Returns (TrainResult, policy_dir)."""
+    from vs_paper.train import train
 
-    ``smoke`` = a few tiny iterations under ``out/smoke/`` (CI). Returns (TrainResult, policy_dir).
-    """
-    from vs_paper.env import EnvConfig
-    from vs_paper.train import TrainConfig, train
-
-    name = mode + ("_blind" if blind else "")
-    if smoke:
-        num_envs, unroll, iters = 16, 8, 3
-        out = out or f"out/smoke/policies/{name}/seed{seed}"
-    else:
-        unroll = TrainConfig.unroll_length
-        iters = max(1, num_timesteps // (num_envs * unroll))
-        out = out or f"data/policies/{name}/seed{seed}"
-    cfg = TrainConfig(num_envs=num_envs, unroll_length=unroll, num_iterations=iters, seed=seed,
-                      checkpoint_every=max(1, min(50, iters)))
-    res = train(mode, EnvConfig(blind=blind), cfg, out_dir=out, resume=resume and Path(out, "params.npz").exists())
-    df = pd.read_csv(Path(out) / "metrics.csv")
+    seed = train_config.seed
+    name = mode + ("_blind" if env_config.blind else "")  # the folder name; blind itself is in env_config.json
+    out = Path(out) if out else Path(policy_root) / name / f"seed{seed}"
+    res = train(mode, env_config, train_config, out_dir=out, resume=resume and Path(out, "params.npz").exists())
+    df = pd.read_csv(out / "metrics.csv")
     plots.learning_curves({f"{name}/seed{seed}": df}, Path(figures_dir) / f"learning_curve_{name}",
                           note=report.provenance(f"[{seed}]", extra=f"{res.env_steps:,} env steps, {res.wall_s:.0f} s"))
-    return res, Path(out)
+    return res, out
 
 
-def learning_curves(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MODES + ("PLS_blind",)):
+def learning_curves(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.POLICIES):
     """figures/learning_curves.{png,pdf} from every committed policy's metrics.csv."""
     found = report.find_policies(policy_root, modes)
     metrics = {f"{m}/{d.name}": pd.read_csv(d / "metrics.csv") for m, dirs in found.items() for d in dirs
@@ -78,7 +101,7 @@ def tracking_and_cot(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, mod
     for mode, dirs in tqdm(list(found.items()), desc="tracking"):
         for d in dirs:
             params, env_cfg, _, meta = load_policy(d)
-            for r in evaluate.tracking(mode, params, paper.SPEEDS, seconds=seconds, base_config=env_cfg):
+            for r in evaluate.tracking(meta["mode"], params, paper.SPEEDS, seconds=seconds, base_config=env_cfg):
                 # per-heading values, where evaluate.tracking returns them, carry the claims' statistics
                 per_h = {k: r.pop(k) for k in ("heading_tracking_error", "heading_cot") if k in r}
                 raw.append({"mode": mode, "seed": meta["seed"], **r})
@@ -130,7 +153,7 @@ def push(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MOD
             trials[dr][mode] = []
             for d in dirs:
                 params, env_cfg, _, meta = load_policy(d)
-                trials[dr][mode].append(evaluate.push_trials(mode, params, n_trials, domain_rand=dr,
+                trials[dr][mode].append(evaluate.push_trials(meta["mode"], params, n_trials, domain_rand=dr,
                                                              seed=meta["seed"], base_config=env_cfg, batch=batch))
     n_seeds = {m: len(v) for m, v in trials[True].items()}
     for dr, name in ((True, "push_success"), (False, "push_success_nodr")):
@@ -151,8 +174,8 @@ def push(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MOD
     traces = {}
     for mode in trace_modes:
         if mode in found:
-            params, env_cfg, _, _ = load_policy(found[mode][0])
-            traces[mode] = evaluate.stiffness_trace(mode, params, base_config=env_cfg)
+            params, env_cfg, _, meta = load_policy(found[mode][0])
+            traces[mode] = evaluate.stiffness_trace(meta["mode"], params, base_config=env_cfg)
     if traces:
         note = report.provenance(1, 1, "190 N at 225 deg for 0.1 s at t = 3 s, DR off, seed-0 policies")
         tdf = pd.DataFrame([{"mode": m, "t_s": t, **{f"kp_{leg}_hip": tr["kp"][i, 3 * j] for j, leg in enumerate(go2.LEGS)}}
@@ -163,22 +186,24 @@ def push(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MOD
 
 
 def sim2real(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, export_root=Path("data/export"),
-             modes=paper.MODES + ("PLS_blind",), seconds=8.0, scenarios=None, video=True):
+             modes=paper.POLICIES, seconds=8.0, scenarios=None, video=True):
     """Export every seed-0 policy to ONNX + deploy.json, run sim2sim scenarios, payload figure, video."""
     from vs_paper import export, sim2sim
 
     out_dir, export_root = Path(out_dir), Path(export_root)
     found = _policies(policy_root, modes)
     scenarios = scenarios or sim2sim.SCENARIOS
-    rows, pay = [], []
+    rows, pay, blind = [], [], []
     for mode, dirs in tqdm(list(found.items()), desc="export + sim2sim"):
         dest = export_root / mode
-        export.export_policy(dirs[0], dest)
+        deployed = export.export_policy(dirs[0], dest)
+        if deployed["observation"]["blind"]:
+            blind.append(dest)
         for sc in scenarios:
             r = sim2sim.run(dest, sc, seconds=seconds)
             rows.append({"mode": mode, "scenario": sc, "falls": int(r["fell"]), "trials": 1,
                          "fall_time_s": r["fall_time"], "tracking_error": r["tracking_error"]})
-        if mode.split("_")[0] in paper.VARIABLE_MODES:
+        if stiffness.get_mode(deployed["mode"]).variable:
             r0 = sim2sim.run(dest, "flat", seconds=seconds)
             r5 = sim2sim.run(dest, "payload", seconds=seconds)
             skip = min(50, len(r0["kp"]) // 2, len(r5["kp"]) // 2)  # leave out the 1 s start transient
@@ -196,7 +221,8 @@ def sim2real(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, export_root
         note = report.write_table(df, "payload_stiffness", note, tables)
         plots.payload_stiffness(df, out_dir / "payload_stiffness", note)
     if video:
-        render_video(export_root / ("PLS_blind" if "PLS_blind" in found else next(iter(found))), out_dir / "rollout.gif")
+        # the hardware export (blind) if there is one
+        render_video((blind or [export_root / next(iter(found))])[0], out_dir / "rollout.gif")
     return pd.DataFrame(rows)
 
 
