@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from vs_paper import export, go2, ppo, randomization, sim2sim, stiffness
-from vs_paper.env import OBS_SCALES, EnvConfig
+from vs_paper.env import EnvConfig
+from vs_paper.observation import ACTOR
 from vs_paper.checkpoint import config_to_dict, save_checkpoint, write_json
 from vs_paper.train import TrainConfig
 
@@ -183,7 +184,7 @@ def test_deploy_json_records_training_setup_from_config():
     assert cfg["torque_limits"] == go2.TORQUE_LIMITS.tolist()
     assert cfg["control_dt"] == go2.CTRL_DT and cfg["physics_substeps"] == go2.N_SUBSTEPS
     scales = {b["name"]: b["scale"] for b in cfg["observation"]["layout"]}
-    assert scales["joint_vel"] == OBS_SCALES["joint_vel"]
+    assert scales == {b.name: b.scale for b in ACTOR} and scales["joint_vel"] == 0.1
     off = export.deploy_config("PLS", 52, EnvConfig(domain_rand=randomization.off()))
     assert off["training_randomization"]["action_delay"]["substeps"] == [0, 0]
     assert all(b["train_noise"] == 0.0 for b in off["observation"]["layout"])

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from vs_paper import randomization as R
+from vs_paper.observation import noise_half_widths
 
 NOMINAL = {"friction": 5.0, "gravity_z": -9.81, "trunk_mass": 6.921, "hip_mass": np.full(4, 0.678, np.float32)}
 
@@ -36,7 +37,7 @@ def test_off_switch_gives_nominal_and_no_noise_no_delay():
     p = R.sample_model_params(jax.random.PRNGKey(0), off, NOMINAL)
     assert float(p["friction"]) == pytest.approx(5.0) and float(p["kp_factor"]) == 1.0
     assert int(R.sample_delay(jax.random.PRNGKey(0), off)) == 0
-    assert np.all(np.asarray(R.obs_noise(jax.random.PRNGKey(0), off, 52, (2.0, 0.25, 0.1))) == 0)
+    assert np.all(np.asarray(R.obs_noise(jax.random.PRNGKey(0), off, noise_half_widths(off, 16))) == 0)
     sys_like = object()
     assert R.apply_model_params(sys_like, p, off, 1, jnp.arange(4)) is sys_like
 
@@ -47,7 +48,8 @@ def test_delay_is_0_to_15_ms():
 
 
 def test_obs_noise_half_widths():
-    n = np.asarray(_many(lambda k: R.obs_noise(k, R.DomainRandConfig(), 52, (2.0, 0.25, 0.1))))
+    n = np.asarray(_many(lambda k: R.obs_noise(k, R.DomainRandConfig(), noise_half_widths(R.DomainRandConfig(), 16))))
+    assert n.shape[1] == 52
     half = np.abs(n).max(axis=0)
     np.testing.assert_allclose(half[0:3], 0.2, rtol=0.02)  # 0.1 m/s × scale 2
     np.testing.assert_allclose(half[3:6], 0.05, rtol=0.02)  # 0.2 rad/s × 0.25

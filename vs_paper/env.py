@@ -19,13 +19,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from vs_paper import control, go2, randomization, rewards, stiffness
+from vs_paper import control, go2, observation, randomization, rewards, stiffness
 from vs_paper.config import check_choices
 
 logging.getLogger("mujoco").setLevel(logging.ERROR)
-
-OBS_SCALES = {"lin_vel": 2.0, "ang_vel": 0.25, "joint_vel": 0.1, "command": 2.0}
-OBS_CLIP = 100.0
 
 
 @dataclass(frozen=True)
@@ -141,16 +138,15 @@ class Go2Env:
         self._init_data = mjx.put_data(m, d)
         self._mjx_step = mjx.step
         self.dt = go2.CTRL_DT
-        self.obs_size = 33 + self._action_size + 3
-        self.privileged_size = 5 + 4 + 2 + self.obs_size
+        self.obs_size = observation.actor_size(self._action_size)
+        self.privileged_size = observation.privileged_size(self._action_size)
+        self._obs_noise = observation.noise_half_widths(config.domain_rand, self._action_size)
         self.task = self.task_for(self.mode, config.blind)
 
     def observation_index(self, action_size: int) -> tuple[np.ndarray, np.ndarray]:
         """Indices of a policy with ``action_size`` actions inside this env's (padded) observations:
         ``(actor [obs], critic [privileged])``; the padded last-action dims are left out."""
-        pad = self._action_size
-        obs = np.r_[0:33 + action_size, 33 + pad:36 + pad]
-        return obs, np.r_[0:11, 11 + obs]
+        return observation.index(action_size, self._action_size)
 
     def task_for(self, mode: str | stiffness.StiffnessMode, blind: bool | None = None) -> Task:
         """The :class:`Task` of ``mode`` (and ``blind``, default the config's) at this env's action size."""
@@ -368,20 +364,20 @@ class Go2Env:
         task = self.task if task is None else task
         blind = task.blind > 0
         k = self._kinematics(data)
-        v = jnp.where(blind, 0.0, k["v_body"] * OBS_SCALES["lin_vel"])
-        obs = jnp.concatenate([
-            v, k["w_body"] * OBS_SCALES["ang_vel"], k["g_body"], data.qpos[7:] - go2.DEFAULT_JOINT_POS,
-            data.qvel[6:] * OBS_SCALES["joint_vel"], info["last_action"], info["command"] * OBS_SCALES["command"],
-        ])
-        obs = jnp.clip(obs, -OBS_CLIP, OBS_CLIP)
+        obs = observation.build({  # physical values by block of observation.ACTOR
+            "base_lin_vel": k["v_body"], "base_ang_vel": k["w_body"], "projected_gravity": k["g_body"],
+            "joint_pos_minus_default": data.qpos[7:] - go2.DEFAULT_JOINT_POS, "joint_vel": data.qvel[6:],
+            "last_action": info["last_action"], "command": info["command"],
+        }, blind)
         dr = info["dr"]
-        priv = jnp.concatenate([
-            jnp.stack([dr["kp_factor"], dr["kd_factor"], dr["motor_strength"], dr["friction"], dr["trunk_mass"]]),
-            info["contact"].astype(jnp.float32), info["push_applied"] / 100.0, obs,
-        ])
-        noise = randomization.obs_noise(key, self.config.domain_rand, self.obs_size,
-                                        (OBS_SCALES["lin_vel"], OBS_SCALES["ang_vel"], OBS_SCALES["joint_vel"]))
-        noise = noise.at[0:3].set(jnp.where(blind, 0.0, noise[0:3]))
+        priv = observation.build_privileged({
+            "dr_params": jnp.stack([dr["kp_factor"], dr["kd_factor"], dr["motor_strength"], dr["friction"],
+                                    dr["trunk_mass"]]),
+            "foot_contact": info["contact"].astype(jnp.float32), "push_force": info["push_applied"] / 100.0,
+        }, obs)
+        noise = randomization.obs_noise(key, self.config.domain_rand, self._obs_noise)
+        s = observation.slices(self._action_size)[observation.BLIND_BLOCK]
+        noise = noise.at[s].set(jnp.where(blind, 0.0, noise[s]))
         return {"state": obs + noise, "privileged_state": priv}
 
 

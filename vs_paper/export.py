@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vs_paper import control, go2, stiffness
-from vs_paper.env import OBS_CLIP, OBS_SCALES
+from vs_paper import control, go2, observation, stiffness
+from vs_paper.observation import CLIP as OBS_CLIP
 
 FORMAT = "vs_paper.deploy/2"  # /2: distinct target_slice / stiffness_slice keys, start, model, training_randomization
 SDK_MOTOR_INDEX = {name: i for i, name in enumerate(go2.JOINT_NAMES)}  # Unitree SDK order = ours (docs/model.md §11)
@@ -32,12 +32,6 @@ STANDUP_S = 2.0  # [s]
 STANDUP_HOLD_S = 1.0  # [s] at the default pose before the policy starts
 STANDUP_KP = stiffness.P_GAIN_VIC  # [N·m/rad]
 STANDUP_KD = stiffness.KD_FACTOR * math.sqrt(STANDUP_KP)  # [N·m·s/rad], Kd rule of the variable modes
-
-# observation block -> DomainRandConfig field with its training noise half-width (physical units)
-_NOISE_FIELDS = {"base_lin_vel": "noise_lin_vel", "base_ang_vel": "noise_ang_vel",
-                 "projected_gravity": "noise_gravity", "joint_pos_minus_default": "noise_joint_pos",
-                 "joint_vel": "noise_joint_vel"}
-
 
 def to_onnx(params: dict, path: str | os.PathLike, obs_size: int) -> Path:
     """Write the actor as an ONNX graph (Clip → residual MLP with ELU → Tanh)."""
@@ -151,22 +145,14 @@ def deploy_config(mode: str, obs_size: int, env_config=None, meta: dict | None =
     blind, dr = env_config.blind, env_config.domain_rand
     m = stiffness.get_mode(mode)
     a = m.action_size
-    blocks = [
-        ("base_lin_vel", 3, OBS_SCALES["lin_vel"], "m/s", "body frame, trunk origin; ZERO on hardware" if blind
-         else "body frame, trunk origin (needs a state estimator on hardware)"),
-        ("base_ang_vel", 3, OBS_SCALES["ang_vel"], "rad/s", "IMU gyroscope, body frame"),
-        ("projected_gravity", 3, 1.0, "-", "R(q_imu)^T (0, 0, -1), IMU quaternion (w, x, y, z)"),
-        ("joint_pos_minus_default", 12, 1.0, "rad", "motor q - default_joint_pos, joint_order"),
-        ("joint_vel", 12, OBS_SCALES["joint_vel"], "rad/s", "motor dq, joint_order"),
-        ("last_action", a, 1.0, "-", "previous raw network output (zeros at start)"),
-        ("command", 3, OBS_SCALES["command"], "m/s, m/s, rad/s", "vx, vy, yaw rate in the body frame"),
-    ]
     layout, i = [], 0
-    for name, n, scale, units, note in blocks:
-        noise = float(getattr(dr, _NOISE_FIELDS[name])) if name in _NOISE_FIELDS and dr.enabled else 0.0
-        if blind and name == "base_lin_vel":
-            noise = 0.0  # the env zeroes this block's noise too
-        layout.append({"name": name, "start": i, "stop": i + n, "scale": scale, "units": units, "note": note,
+    for b in observation.ACTOR:
+        n = observation.block_size(b, a)
+        noise = float(getattr(dr, b.noise)) if b.noise and dr.enabled else 0.0
+        note = b.note
+        if blind and b.name == observation.BLIND_BLOCK:
+            noise, note = 0.0, "body frame, trunk origin; ZERO on hardware"  # the env zeroes it and its noise
+        layout.append({"name": b.name, "start": i, "stop": i + n, "scale": b.scale, "units": b.units, "note": note,
                        "train_noise": noise})
         i += n
     if i != obs_size:

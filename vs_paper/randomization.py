@@ -141,20 +141,13 @@ def sample_delay(key, cfg: DomainRandConfig):
     return jax.random.randint(key, (), cfg.delay_substeps_min, cfg.delay_substeps_max + 1)
 
 
-def obs_noise(key, cfg: DomainRandConfig, size: int, scales) -> jax.Array:
-    """Uniform noise for the actor observation ``[size]`` in scaled units (zero when disabled).
-
-    ``scales`` = (lin_vel, ang_vel, joint_vel) observation scales; layout as in docs/model.md §4.1.
-    """
+def obs_noise(key, cfg: DomainRandConfig, half_widths) -> jax.Array:
+    """Uniform noise ``U(−h, h)`` for the actor observation, ``half_widths`` ``[size]`` in observation units
+    (:func:`vs_paper.observation.noise_half_widths`); zero when randomization is disabled."""
+    half = jnp.asarray(half_widths, jnp.float32)
     if not cfg.enabled:
-        return jnp.zeros((size,), jnp.float32)
-    s_lin, s_ang, s_jv = scales
-    half = jnp.concatenate([
-        jnp.full(3, cfg.noise_lin_vel * s_lin), jnp.full(3, cfg.noise_ang_vel * s_ang),
-        jnp.full(3, cfg.noise_gravity), jnp.full(12, cfg.noise_joint_pos), jnp.full(12, cfg.noise_joint_vel * s_jv),
-        jnp.zeros(size - 33),
-    ])
-    return half * jax.random.uniform(key, (size,), minval=-1.0, maxval=1.0)
+        return jnp.zeros(half.shape, jnp.float32)
+    return half * jax.random.uniform(key, half.shape, minval=-1.0, maxval=1.0)
 
 
 def sample_push(key, cfg: PushConfig, dt: float):
