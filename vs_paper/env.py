@@ -189,68 +189,19 @@ class Go2Env:
         rng, k_delay, k_noise, k_push, k_kick, k_cmd, k_reset = jax.random.split(info["rng"], 7)
         action = jnp.asarray(action, jnp.float32) * mp.act_mask  # padded dims (several modes) are 0
         last_action = info["last_action"]
-        data0 = state.pipeline_state
         step_idx = info["step"]
 
-        sys = randomization.apply_model_params(self.sys, info["dr"], cfg.domain_rand, self._trunk, self._hips)
         push_vec, push_left, info = self._push_schedule(info, step_idx, k_push)
         ctrl_push = jnp.where(push_left > 0, push_vec, jnp.zeros(2))
-
-        # the delay holds the whole previous action for the first substeps: targets, gains and push force
-        delay = randomization.sample_delay(k_delay, cfg.domain_rand)
-        new_cmd = (*self._control_terms(action, info["dr"], mp), ctrl_push)
-        old_cmd = (*self._control_terms(last_action, info["dr"], mp), info["last_push"])
-
-        def substep(k, data):
-            use_old = k < delay
-            q_t, kp, kd, push = [jnp.where(use_old, o, n) for o, n in zip(old_cmd, new_cmd)]
-            tau = control.pd_torque(q_t, data.qpos[7:], data.qvel[6:], kp, kd, info["dr"]["motor_strength"])
-            return self._mjx_step(sys, data.replace(ctrl=jnp.concatenate([tau, push])))
-
-        data = jax.lax.fori_loop(0, go2.N_SUBSTEPS, substep, data0)
-
-        nan = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
-        data = jax.tree.map(lambda a, b: jnp.where(nan, a, b), self._init_data, data)
-
-        # velocity kicks (authors' code) at steps 0, 25, 50, ... of an episode; added after the physics
-        # step, so the next observation sees them
-        if cfg.push.enabled and cfg.push.kick_interval > 0 and cfg.push.kick_vel > 0:
-            ang = jax.random.uniform(k_kick, (), maxval=2 * jnp.pi)
-            kick = (step_idx % cfg.push.kick_interval == 0) * cfg.push.kick_vel * jnp.stack([jnp.cos(ang), jnp.sin(ang)])
-            data = data.replace(qvel=data.qvel.at[0:2].add(kick))
+        data, new_cmd, nan = self._physics(state.pipeline_state, action, last_action, ctrl_push, info, mp, k_delay)
+        data = self._kick(data, step_idx, k_kick)
         step_idx = step_idx + 1
 
         k = self._kinematics(data)
-        contact = k["foot_dist"] < 1e-3
-        filt = contact | info["last_contact"]
-        first = (info["air_time"] > 0) & filt
-        moving = jnp.linalg.norm(info["command"]) > cfg.reward_params.move_gate
-        air = info["air_time"] + self.dt * moving
-        q = data.qpos[7:]
-        terminated = (
-            (k["up_z"] < 0)
-            | jnp.any(q < go2.SOFT_LIMITS[:, 0]) | jnp.any(q > go2.SOFT_LIMITS[:, 1])
-            | jnp.any(k["geom_dist"][self._term_geoms] < 0)
-            | nan
-        )
-        kp_raw = stiffness.raw_kp_params(mp, action)
-        x = rewards.RewardInputs(
-            command=info["command"], lin_vel_body=k["v_body"], ang_vel_body=k["w_body"],
-            lin_vel_world=k["v_world"], ang_vel_world=k["w_world"], gravity_body=k["g_body"],
-            base_height=data.qpos[2], joint_pos=q, joint_vel=data.qvel[6:], last_joint_vel=info["last_qvel"],
-            torque=data.ctrl[:12], action=action, last_action=last_action,
-            target=new_cmd[0], target_unclipped=control.unclipped_targets(action),
-            soft_limits=jnp.asarray(go2.SOFT_LIMITS), kp_factor_raw=kp_raw / mp.p_gain,
-            kp_factor_range=mp.kp_range / mp.p_gain,
-            default_joint_pos=jnp.asarray(go2.DEFAULT_JOINT_POS), foot_pos=k["foot_pos"],
-            foot_floor_dist=k["foot_dist"], foot_vel=k["foot_vel"],
-            foot_contact=filt.astype(jnp.float32), first_contact=first.astype(jnp.float32), air_time=air,
-            com=k["com"], collision_dist=k["geom_dist"][self._coll_geoms], terminated=terminated.astype(jnp.float32),
-            dt=self.dt,
-        )
-        terms = rewards.weighted_terms(x, self._weights, cfg.reward_params)
-        terms = {n: jnp.where(nan, 0.0, v) for n, v in terms.items()}
-        reward = jnp.where(nan, 0.0, rewards.total_reward(terms, cfg.clip_reward))
+        contact, filt, first, air = self._foot_contacts(k, info)
+        terminated = self._termination(k, data, nan)
+        x = self._reward_inputs(k, data, info, action, last_action, new_cmd, mp, filt, first, air, terminated)
+        terms, reward = self._reward(x, nan)
 
         truncated = (step_idx >= cfg.episode_length) & ~terminated
         info.update(
@@ -270,16 +221,101 @@ class Go2Env:
             nan=nan.astype(jnp.float32), vel_error=vel_error,
         )
         if cfg.auto_reset:
-            new = self._episode_info(k_reset)
-            # keep diagnostics of the step that just ended, and the command (the authors' auto-reset
-            # does not resample it); everything else restarts
-            for n in ("push_applied", "contact", "kp", "torque", "truncation", "command"):
-                new[n] = info[n]
-            info = jax.tree.map(lambda a, b: jnp.where(done, a, b), new, info)
-            data = jax.tree.map(lambda a, b: jnp.where(done, a, b), self._init_data, data)
+            info, data = self._auto_reset(info, data, done, k_reset)
         obs = self._observe(data, info, k_noise, task)
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done.astype(jnp.float32),
                              metrics=metrics, info=info)
+
+    # ---- the steps of step() ---------------------------------------------------------------------
+    def _physics(self, data0, action, last_action, ctrl_push, info, mp: stiffness.ModeParams, key):
+        """The physics substeps of one control step under the action delay, with this episode's DR model.
+
+        Returns ``(data, (target [12] [rad], Kp [12], Kd [12]) of ``action``, nan [] bool)``; a physics
+        NaN puts the robot back at the start state (the step then terminates)."""
+        cfg = self.config
+        sys = randomization.apply_model_params(self.sys, info["dr"], cfg.domain_rand, self._trunk, self._hips)
+        # the delay holds the whole previous action for the first substeps: targets, gains and push force
+        delay = randomization.sample_delay(key, cfg.domain_rand)
+        new_cmd = (*self._control_terms(action, info["dr"], mp), ctrl_push)
+        old_cmd = (*self._control_terms(last_action, info["dr"], mp), info["last_push"])
+
+        def substep(k, data):
+            use_old = k < delay
+            q_t, kp, kd, push = [jnp.where(use_old, o, n) for o, n in zip(old_cmd, new_cmd)]
+            tau = control.pd_torque(q_t, data.qpos[7:], data.qvel[6:], kp, kd, info["dr"]["motor_strength"])
+            return self._mjx_step(sys, data.replace(ctrl=jnp.concatenate([tau, push])))
+
+        data = jax.lax.fori_loop(0, go2.N_SUBSTEPS, substep, data0)
+
+        nan = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
+        data = jax.tree.map(lambda a, b: jnp.where(nan, a, b), self._init_data, data)
+        return data, new_cmd[:3], nan
+
+    def _kick(self, data, step_idx, key):
+        """Velocity kicks (authors' code) at steps 0, 25, 50, ... of an episode; added after the physics
+        step, so the next observation sees them."""
+        pc = self.config.push
+        if not (pc.enabled and pc.kick_interval > 0 and pc.kick_vel > 0):
+            return data
+        ang = jax.random.uniform(key, (), maxval=2 * jnp.pi)
+        kick = (step_idx % pc.kick_interval == 0) * pc.kick_vel * jnp.stack([jnp.cos(ang), jnp.sin(ang)])
+        return data.replace(qvel=data.qvel.at[0:2].add(kick))
+
+    def _foot_contacts(self, k: dict, info):
+        """``(contact, filtered contact, first contact, air time [s])``, each ``[4]``: a foot is in contact
+        within 1 mm of the floor; filtered = this or the last step; air time counts only while moving."""
+        contact = k["foot_dist"] < 1e-3
+        filt = contact | info["last_contact"]
+        first = (info["air_time"] > 0) & filt
+        moving = jnp.linalg.norm(info["command"]) > self.config.reward_params.move_gate
+        air = info["air_time"] + self.dt * moving
+        return contact, filt, first, air
+
+    def _termination(self, k: dict, data, nan):
+        """[] bool: upside down, a joint beyond its soft limit, a trunk/hip sphere below the floor, or NaN."""
+        q = data.qpos[7:]
+        return (
+            (k["up_z"] < 0)
+            | jnp.any(q < go2.SOFT_LIMITS[:, 0]) | jnp.any(q > go2.SOFT_LIMITS[:, 1])
+            | jnp.any(k["geom_dist"][self._term_geoms] < 0)
+            | nan
+        )
+
+    def _reward_inputs(self, k: dict, data, info, action, last_action, cmd, mp: stiffness.ModeParams, filt, first,
+                       air, terminated) -> rewards.RewardInputs:
+        """The :class:`~vs_paper.rewards.RewardInputs` of this step (state t+1; ``cmd`` = the action's
+        (target, Kp, Kd))."""
+        kp_raw = stiffness.raw_kp_params(mp, action)
+        return rewards.RewardInputs(
+            command=info["command"], lin_vel_body=k["v_body"], ang_vel_body=k["w_body"],
+            lin_vel_world=k["v_world"], ang_vel_world=k["w_world"], gravity_body=k["g_body"],
+            base_height=data.qpos[2], joint_pos=data.qpos[7:], joint_vel=data.qvel[6:], last_joint_vel=info["last_qvel"],
+            torque=data.ctrl[:12], action=action, last_action=last_action,
+            target=cmd[0], target_unclipped=control.unclipped_targets(action),
+            soft_limits=jnp.asarray(go2.SOFT_LIMITS), kp_factor_raw=kp_raw / mp.p_gain,
+            kp_factor_range=mp.kp_range / mp.p_gain,
+            default_joint_pos=jnp.asarray(go2.DEFAULT_JOINT_POS), foot_pos=k["foot_pos"],
+            foot_floor_dist=k["foot_dist"], foot_vel=k["foot_vel"],
+            foot_contact=filt.astype(jnp.float32), first_contact=first.astype(jnp.float32), air_time=air,
+            com=k["com"], collision_dist=k["geom_dist"][self._coll_geoms], terminated=terminated.astype(jnp.float32),
+            dt=self.dt,
+        )
+
+    def _reward(self, x: rewards.RewardInputs, nan):
+        """``(weighted terms by name, total)``; all zero on a physics NaN."""
+        terms = rewards.weighted_terms(x, self._weights, self.config.reward_params)
+        terms = {n: jnp.where(nan, 0.0, v) for n, v in terms.items()}
+        return terms, jnp.where(nan, 0.0, rewards.total_reward(terms, self.config.clip_reward))
+
+    def _auto_reset(self, info, data, done, key):
+        """Where ``done``: a new episode's info and start state. Diagnostics of the step that just ended and
+        the command survive (the authors' auto-reset does not resample it); everything else restarts."""
+        new = self._episode_info(key)
+        for n in ("push_applied", "contact", "kp", "torque", "truncation", "command"):
+            new[n] = info[n]
+        info = jax.tree.map(lambda a, b: jnp.where(done, a, b), new, info)
+        data = jax.tree.map(lambda a, b: jnp.where(done, a, b), self._init_data, data)
+        return info, data
 
     # ---- pieces ---------------------------------------------------------------------------------
     def _sample_command(self, key):
