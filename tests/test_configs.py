@@ -117,5 +117,8 @@ def test_smoke_keeps_injected_parameters_and_paths_are_from_the_repo_root():
                                                                                2000, paper.MODES)
     assert pipeline.notebook_params("05_sim2real_export", False).modes == paper.POLICIES
     assert pipeline.notebook_params("02_tracking", False, figures_dir="/abs/x").figures_dir == Path("/abs/x")
+    p = pipeline.notebook_params("01_train", True, out=None, policy_root=None, num_timesteps=None)
+    assert p.out is None and p.num_timesteps is None and p.policy_root == report.ROOT / "out/smoke/policies"
+    assert pipeline.notebook_params("01_train", False).num_timesteps == 100_000_000
     with pytest.raises(ValueError, match="no defaults for"):
         pipeline.notebook_params("04_cot", False, seconds=3.0)

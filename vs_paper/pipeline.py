@@ -41,7 +41,7 @@ def notebook_params(notebook: str, smoke: bool = False, **given) -> types.Simple
     if unknown:
         raise ValueError(f"{notebook}: no defaults for {unknown}; known: {sorted(table)}")
     out = {k: v[1 if smoke else 0] for k, v in table.items()}
-    out.update({k: v for k, v in given.items() if v is not None})
+    out.update({k: v for k, v in given.items() if v is not None or k not in out})  # e.g. out=None: the default
     for k in _PATH_PARAMS:
         if out.get(k):
             out[k] = report.ROOT / Path(out[k]) if not Path(out[k]).is_absolute() else Path(out[k])
