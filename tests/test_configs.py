@@ -96,6 +96,8 @@ def test_makefile_and_gpu_script_list_the_paper_modes():
     gpu = re.search(r'POLICIES=\$\{POLICIES:-"([^"]+)"\}', (ROOT / "scripts" / "gpu.sh").read_text()).group(1).split()
     assert tuple(gpu) == paper.POLICIES
     assert all(train.policy_spec(n)[0] in stiffness.MODES for n in paper.POLICIES)
+    assert sorted(paper.STIFFNESS_TRACE_MODES) == sorted(paper.MODES)
+    assert set(paper.VARIABLE_MODES) == {m for m in paper.MODES if stiffness.get_mode(m).variable}
 
 
 def test_notebooks_hold_no_mode_lists_or_smoke_settings():

@@ -8,6 +8,8 @@ VARIABLE_MODES = ("PJS", "PLS", "IJS", "HJLS")
 #: the policies we train: the six modes and the blind PLS for hardware (docs/model.md §11). A policy's
 #: folder name; its mode and blindness are in its env_config.json / meta.json (train.policy_spec parses names)
 POLICIES = MODES + ("PLS_blind",)
+#: the modes of the stiffness-during-a-push figure, in its (the paper's Fig. "push_test_stiff") order
+STIFFNESS_TRACE_MODES = ("P20", "P50", "PLS", "PJS", "IJS", "HJLS")
 SPEEDS = (0.5, 0.8, 1.0)  # [m/s]
 
 #: mean absolute velocity tracking error [m/s] by mode and speed (docs/model.md §1.1)

@@ -140,7 +140,7 @@ def cot_from_tracking(out_dir=report.FIGURES):
 
 
 def push(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MODES, n_trials=2000, batch=1000,
-         trace_modes=("P20", "P50", "PLS", "PJS", "IJS", "HJLS")):
+         trace_modes=paper.STIFFNESS_TRACE_MODES):
     """Push tables (narrow DR and DR off), the SVM boundary figure and the stiffness-over-time figure."""
     out_dir = Path(out_dir)
     tables = out_dir / "tables"
