@@ -101,7 +101,8 @@ def test_save_checkpoint_writes_the_committed_files_and_keys(tmp_path):
     import types
 
     import jax
-    import optax
+
+    from vs_paper.train import make_optimizer
 
     d = POLICIES / "PLS" / "seed0"
     params, env_cfg, tcfg, meta = checkpoint.load_policy(d)
@@ -109,7 +110,7 @@ def test_save_checkpoint_writes_the_committed_files_and_keys(tmp_path):
                                                     "privileged_state": (meta["privileged_size"],)},
                                   action_size=meta["action_size"])
     checkpoint.write_configs(tmp_path, env_cfg, tcfg)
-    checkpoint.save_checkpoint(tmp_path, meta["iterations"], params, optax.adam(1e-3).init(params), 1e-3,
+    checkpoint.save_checkpoint(tmp_path, meta["iterations"], params, make_optimizer(tcfg).init(params), np.float32(1e-3),
                                jax.random.PRNGKey(0), tcfg, "PLS", sizes)
     assert {p.name for p in tmp_path.iterdir()} == {"checkpoints", *checkpoint.POLICY_FILES}
     new = checkpoint.read_meta(tmp_path)
@@ -117,6 +118,6 @@ def test_save_checkpoint_writes_the_committed_files_and_keys(tmp_path):
     assert all(new[k] == meta[k] for k in ("mode", "iterations", "env_steps", "seed", "obs_size", "action_size"))
     assert sorted(np.load(tmp_path / "params.npz").files) == sorted(np.load(d / "params.npz").files)
     (ck,) = (tmp_path / "checkpoints").glob("ckpt_*.npz")
-    state, it = checkpoint.load_checkpoint(ck, {"params": params, "opt": optax.adam(1e-3).init(params),
+    state, it = checkpoint.load_checkpoint(ck, {"params": params, "opt": make_optimizer(tcfg).init(params),
                                                 "lr": np.float32(0), "key": jax.random.PRNGKey(1)})
     assert it == meta["iterations"] and float(state["lr"]) == pytest.approx(1e-3)

@@ -1,11 +1,12 @@
-"""One way to build configs (notebook, CLI, scripts), one list of modes, smoke settings in one place."""
+"""Configs: one way to build them (notebook, CLI, scripts), checked choices, documented fields; one list of
+modes; smoke settings in one place."""
 import dataclasses
 import re
 from pathlib import Path
 
 import pytest
 
-from vs_paper import config, paper, pipeline, randomization, report, stiffness, train
+from vs_paper import config, paper, pipeline, randomization, report, rewards, stiffness, train
 from vs_paper.env import EnvConfig
 from vs_paper.train import SMOKE, TrainConfig, configs_from
 
@@ -87,6 +88,22 @@ def test_cli_rejects_bad_sets(args, msg, capsys, tmp_path):
     with pytest.raises(SystemExit):
         train.main(["--mode", "PLS", "--out", str(tmp_path)] + args)
     assert msg in capsys.readouterr().err
+
+
+def test_literal_choices_are_checked_at_construction():
+    with pytest.raises(ValueError, match=r"EnvConfig.contacts='some'; valid choices: \['feet', 'all'\]"):
+        EnvConfig(contacts="some")
+    with pytest.raises(ValueError, match="StiffnessMode.kind='sigmoid'"):
+        stiffness.StiffnessMode(name="X", kind="sigmoid")
+
+
+def test_config_fields_are_documented():
+    """Every field of every config carries a description (attribute docstring)."""
+    for cls in (TrainConfig, EnvConfig, randomization.DomainRandConfig, randomization.PushConfig,
+                rewards.RewardParams, stiffness.StiffnessMode):
+        docs = config.field_docs(cls)
+        missing = [f.name for f in dataclasses.fields(cls) if not docs.get(f.name)]
+        assert not missing, (cls.__name__, missing)
 
 
 # ---- one list of modes -------------------------------------------------------------------------------
