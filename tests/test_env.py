@@ -136,6 +136,33 @@ def test_foot_velocity_matches_mujoco(get_env):
     np.testing.assert_allclose(np.asarray(k["v_body"]), d.xmat[1].reshape(3, 3).T @ qvel[:3], atol=1e-5)
 
 
+def test_body_velocity_is_the_world_velocity_in_the_trunk_frame(get_env):
+    env = get_env("PLS", "eval")
+    s, _ = _one(env)
+    yaw = np.pi / 2  # trunk turned 90 deg left: world +x is the trunk's -y
+    qpos = np.asarray(s.pipeline_state.qpos).copy()
+    qpos[3:7] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+    qvel = np.zeros(18, np.float32)
+    qvel[:3] = [1.0, 0.0, 0.2]
+    data = s.pipeline_state.replace(qpos=jnp.asarray(qpos), qvel=jnp.asarray(qvel))
+    np.testing.assert_allclose(np.asarray(env.body_velocity(data)), [0.0, -1.0, 0.2], atol=1e-6)
+
+
+def test_with_command_sets_the_command_and_its_observation(get_env):
+    env = get_env("PLS", "eval")
+    s, step = _one(env)
+    cmd = jnp.array([0.4, -0.3, 0.2])
+    s2 = jax.jit(env.with_command)(s, cmd)
+    np.testing.assert_array_equal(np.asarray(s2.info["command"]), np.asarray(cmd))
+    obs = np.asarray(s2.obs["state"])
+    np.testing.assert_allclose(obs[-3:], 2.0 * np.asarray(cmd), rtol=1e-6)  # command x OBS_SCALES
+    np.testing.assert_array_equal(obs[:-3], np.asarray(s.obs["state"])[:-3])  # the rest: as reset left it
+    assert not np.allclose(np.asarray(s.obs["state"])[-3:], obs[-3:])  # reset had drawn another command
+    assert jax.tree.all(jax.tree.map(lambda a, b: np.array_equal(a, b), s.pipeline_state, s2.pipeline_state))
+    s3 = step(s2, jnp.zeros(env.action_size))  # the next step acts on it (no resampling before 5 s)
+    np.testing.assert_array_equal(np.asarray(s3.info["command"]), np.asarray(cmd))
+
+
 def test_brax_training_wrappers_run_the_env():
     from brax.envs.wrappers import training
 

@@ -267,6 +267,21 @@ class Go2Env:
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done.astype(jnp.float32),
                              metrics=metrics, info=info)
 
+    # ---- evaluation helpers (public: protocols use these instead of the private pieces below) ----
+    def body_velocity(self, data) -> jax.Array:
+        """Base linear velocity ``[3]`` [m/s] in the trunk frame (what the actor observes, unscaled and
+        noise-free) of one env's pipeline state ``data``."""
+        return self._kinematics(data)["v_body"]
+
+    def with_command(self, state, command, key=None):
+        """One env ``state`` with ``info["command"]`` set to ``command`` ``[3]`` (vx, vy [m/s], ω [rad/s])
+        and its observations recomputed to show it; ``key``: PRNG key of the observation noise (none
+        when DR is off; default ``PRNGKey(0)``). The physics state is untouched. Set a command this way
+        right after ``reset``: later steps keep it when ``config.command`` is fixed (evaluation)."""
+        key = jax.random.PRNGKey(0) if key is None else key
+        info = {**state.info, "command": jnp.asarray(command, jnp.float32)}
+        return state.replace(info=info, obs=self._observe(state.pipeline_state, info, key))
+
     # ---- pieces ---------------------------------------------------------------------------------
     def _sample_command(self, key):
         if self.config.command is not None:

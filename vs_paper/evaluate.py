@@ -64,7 +64,7 @@ def _records(env, s, record) -> dict:
     """The per-step outputs named in ``record`` of a batch of env states ``s`` (see :func:`rollout`)."""
     out = {}
     if "v_body" in record:
-        out["v_body"] = jax.vmap(lambda d: env._kinematics(d)["v_body"])(s.pipeline_state)
+        out["v_body"] = jax.vmap(env.body_velocity)(s.pipeline_state)
     if "power" in record:
         out["power"] = jnp.sum(jnp.abs(s.info["torque"] * s.pipeline_state.qvel[:, 6:]), axis=-1)
     if "kp" in record:
@@ -140,8 +140,8 @@ def tracking(mode: str, params, speeds: Sequence[float] = (0.5, 0.8, 1.0), n_hea
     a = np.tile(ang, len(speeds))
     cmd = np.stack([c * np.cos(a), c * np.sin(a), np.zeros_like(c)], axis=1).astype(np.float32)
     states = _reset(env, len(cmd), seed)
-    states = states.replace(info={**states.info, "command": jnp.asarray(cmd)})
-    states = _refresh_obs(env, states)
+    keys = jax.random.split(jax.random.PRNGKey(0), len(cmd))  # obs noise keys (DR off: no noise)
+    states = jax.vmap(env.with_command)(states, jnp.asarray(cmd), keys)
     _, rec = _compiled(env, steps, ("v_body", "power", "terminated"))(params, states)
     v = np.linalg.norm(np.asarray(rec["v_body"]), axis=-1)  # [T, B] 3-D speed (docs/model.md §10.1)
     p = np.asarray(rec["power"])
@@ -164,13 +164,6 @@ def tracking(mode: str, params, speeds: Sequence[float] = (0.5, 0.8, 1.0), n_hea
             "heading_cot": [float(c) for c in cot_h],
         })
     return out
-
-
-def _refresh_obs(env, states):
-    """Recompute observations after editing ``info`` (e.g. the command) of freshly reset states."""
-    keys = jax.random.split(jax.random.PRNGKey(0), states.reward.shape[0])
-    obs = jax.vmap(env._observe)(states.pipeline_state, states.info, keys)
-    return states.replace(obs=obs)
 
 
 def push_trials(mode: str, params, n_trials: int = 2000, domain_rand: bool = True, seed: int = 0,
