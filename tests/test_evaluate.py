@@ -212,3 +212,32 @@ def test_svm_boundary_close_to_libsvm_platt_scaling():
                       for row in p])
     assert np.nanmean(np.abs(r - r_old)) < 10.0  # [N]; grid step is 3 N
 
+
+
+def test_dr_off_push_trials_share_the_pre_push_walk(trained):
+    """DR off: walking once to the earliest push step, then each trial from there, is the full trial.
+
+    Compared one trial at a time (batch of one, the shared walk's layout) against the plain 250-step
+    rollout from its own reset: the final carries must agree bitwise, whatever the push step."""
+    mode, params, env_cfg = trained
+    env = _push_env(mode, env_cfg, dr=False)
+    finish = evaluate._walk_then_push(env, params, 250)
+    full = evaluate._compiled(env, 250, ())
+    states = evaluate._reset(env, 3, 11)
+    assert len(set(np.asarray(states.info["push_at"]).tolist())) == 3  # three different push steps
+    outcomes = []
+    for i in range(3):
+        s = jax.tree.map(lambda x: x[i:i + 1], states)
+        ref, got = full(params, s)[0], finish(s)
+        assert _same(ref, got)  # pipeline state, info (PRNG key, post-fall draws), observation, fell
+        outcomes.append(bool(ref[3][0]))
+    assert len(set(outcomes)) == 2  # both a recovery and a fall among them
+    # and push_trials uses it: its DR-off outcomes are those of the shared walk on the same draws
+    t = evaluate.push_trials(mode, params, n_trials=3, batch=3, domain_rand=False, seed=0, base_config=env_cfg)
+    np.testing.assert_array_equal(t["success"], ~np.asarray(finish(evaluate._reset(env, 3, 0))[3]))
+
+
+def test_shared_walk_refuses_randomized_trials(trained):
+    mode, params, env_cfg = trained
+    with pytest.raises(ValueError, match="DR off"):
+        evaluate._walk_then_push(_push_env(mode, env_cfg, dr=True), params, 250)

@@ -13,6 +13,7 @@ on the CPU from the committed policies or unchanged on a GPU.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Sequence
 
@@ -166,18 +167,35 @@ def tracking(mode: str, params, speeds: Sequence[float] = (0.5, 0.8, 1.0), n_hea
     return out
 
 
+# the entries of a push-test episode's info that differ between trials when DR is off (see _walk_then_push)
+_TRIAL_KEYS = ("rng", "push_at", "push_vec", "push_len", "push_mag", "push_angle")
+
+
 def push_trials(mode: str, params, n_trials: int = 2000, domain_rand: bool = True, seed: int = 0,
                 base_config: EnvConfig | None = None, batch: int = 1000, force_range=(50.0, 300.0)) -> dict:
     """Push-recovery trials (docs/model.md §10.2). Returns arrays ``force`` [N], ``angle`` [rad], ``success``.
 
     ``domain_rand=True`` uses the narrow push-test ranges with training noise and delay (the paper's
-    "with DR" table); False switches all randomization off.
+    "with DR" table); False switches all randomization off. Each trial walks 5 s (250 control steps)
+    with one push at its step ``push_at`` ∈ [125, 175]; success = no termination in those 5 s.
+
+    With DR off every trial walks the same nominal trajectory until its push (same start, model and
+    command, no noise, no delay), so that walk is simulated once (:func:`_walk_then_push`) and the
+    trials start from its state at the earliest push step: half the control steps. A DR-off trial's
+    outcome can therefore differ from simulating each trial from its reset (as before 2026-12-15) at
+    float-rounding level (XLA:CPU rounding depends on the batch layout; the shared walk is a batch of
+    one), not systematically; the trials' forces and directions are the same draws as before.
     """
     dr = randomization.PUSH_TEST_DR if domain_rand else randomization.off()
     push = dataclasses.replace(randomization.PUSH_TEST, force=tuple(force_range))
     env = _env_for(mode, base_config, domain_rand=dr, push=push, command=(0.3, 0.0, 0.0))
     steps = int(round(5.0 / env.dt))
-    run = _compiled(env, steps, ())  # one program per (mode, config, chunk shape), reused by every policy
+    if domain_rand:
+        run = _compiled(env, steps, ())  # one program per (mode, config, chunk shape), reused by every policy
+        fell = lambda states: np.asarray(run(params, states)[0][3])  # noqa: E731
+    else:
+        finish = _walk_then_push(env, params, steps)
+        fell = lambda states: np.asarray(finish(states)[3])  # noqa: E731
     force, angle, success = [], [], []
     done_trials = 0
     # chunks of ``batch`` trials with their own reset seed, as before: a trial's position in its chunk
@@ -187,10 +205,50 @@ def push_trials(mode: str, params, n_trials: int = 2000, domain_rand: bool = Tru
         states = _reset(env, n, seed * 100_003 + done_trials)
         force.append(np.asarray(states.info["push_mag"]))
         angle.append(np.asarray(states.info["push_angle"]))
-        (_, _, _, fell), _ = run(params, states)
-        success.append(~np.asarray(fell))
+        success.append(~fell(states))
         done_trials += n
     return {"force": np.concatenate(force), "angle": np.concatenate(angle), "success": np.concatenate(success)}
+
+
+@functools.partial(jax.jit, static_argnums=1)
+def _advance_rng(keys, n: int):
+    """PRNG keys ``[B, 2]`` as ``n`` calls of ``env.step`` leave them (each keeps the first of 7 splits)."""
+    return jax.vmap(lambda k: jax.lax.fori_loop(0, n, lambda _, k: jax.random.split(k, 7)[0], k))(keys)
+
+
+def _walk_then_push(env, params, steps: int):
+    """DR-off push trials from one shared pre-push walk: ``finish(states)`` for reset ``states`` ``[B]``
+    returns the final carry ``(pipeline_state, info, obs, fell)`` of :func:`_lean_rollout` after ``steps``.
+
+    With randomization off a trial's episode differs from another's only in ``_TRIAL_KEYS``: its PRNG
+    key (which then draws nothing that acts: no noise, delay, kicks or command resampling) and its
+    push. Before the earliest push step ``t0`` all trials therefore follow the same trajectory: it is
+    simulated once for a single env whose push never comes, and each trial continues from that state
+    with its own push entries and its key advanced by ``t0`` steps (so that even an auto-reset after a
+    fall draws what it drew before) for the remaining ``steps - t0`` control steps. A fall during the
+    shared walk fails every trial.
+    """
+    cfg = env.config
+    pc = cfg.push
+    t0 = int(pc.first_step[0])
+    # the shortcut is exact only where nothing random acts before the push
+    if cfg.domain_rand.enabled or pc.interval != 0 or pc.kick_interval > 0 or cfg.command is None or not 0 < t0 < steps:
+        raise ValueError("a shared pre-push walk needs DR off, one push, no kicks, a fixed command and "
+                         f"0 < first push step ({t0}) < steps ({steps})")
+    start = _reset(env, 1, 0)
+    start = start.replace(info={**start.info, "push_at": jnp.full_like(start.info["push_at"], -1)})  # never
+    (ps, info, obs, walk_fell), _ = _compiled(env, t0, ())(params, start)
+    rest = _compiled(env, steps - t0, ())
+
+    def finish(states):
+        n = states.reward.shape[0]
+        ps_n, info_n, obs_n = jax.tree.map(lambda x: jnp.broadcast_to(x, (n,) + x.shape[1:]), (ps, info, obs))
+        info_n = {**info_n, **{k: states.info[k] for k in _TRIAL_KEYS}, "rng": _advance_rng(states.info["rng"], t0)}
+        s = states.replace(pipeline_state=ps_n, info=info_n, obs={**states.obs, "state": obs_n})
+        (ps_f, info_f, obs_f, fell), _ = rest(params, s)
+        return ps_f, info_f, obs_f, fell | walk_fell
+
+    return finish
 
 
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
