@@ -7,6 +7,7 @@ writes into ``out/smoke/`` and leaves the committed ``figures/`` alone.
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,56 @@ def _policies(policy_root, modes):
     if msg:
         print(msg)
     return found
+
+
+def default_workers() -> int:
+    """Processes for the evaluation steps: the usable CPU cores on the CPU backend, else 1 (one GPU).
+
+    One XLA:CPU process runs an MJX rollout on about one core (measured on 2 cores: 1.0 core, and two
+    processes side by side ≈ 1.85× the trials per second), so the push and tracking steps spread their
+    independent jobs over processes.
+    """
+    import jax
+
+    if jax.default_backend() != "cpu":
+        return 1
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
+
+
+def _run_jobs(calls: list, workers: int | None = None, desc: str = "") -> list:
+    """``[fn(*args) for fn, *args in calls]``, on ``workers`` fresh (spawned) processes when more than one.
+
+    Each ``fn`` must be importable (a module-level function) and its result picklable. A call's result
+    does not depend on the process that runs it (the same program on the same inputs), so the order of
+    ``calls`` only matters for load balance: put the longest first.
+    """
+    workers = default_workers() if workers is None else int(workers)
+    workers = min(workers, len(calls))
+    if workers <= 1:
+        return [fn(*args) for fn, *args in tqdm(calls, desc=desc)]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    # spawn, not fork: a forked child of a process that has started XLA's threads can deadlock
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as ex:
+        futures = [ex.submit(*call) for call in calls]
+        return [f.result() for f in tqdm(futures, desc=f"{desc} ({workers} processes)")]
+
+
+def _tracking_job(mode, policy_dir, seconds):
+    params, env_cfg, _, meta = load_policy(policy_dir)
+    return meta["seed"], evaluate.tracking(mode, params, paper.SPEEDS, seconds=seconds, base_config=env_cfg)
+
+
+def _push_job(mode, policy_dir, n_trials, dr, batch):
+    params, env_cfg, _, meta = load_policy(policy_dir)
+    return evaluate.push_trials(mode, params, n_trials, domain_rand=dr, seed=meta["seed"], base_config=env_cfg,
+                                batch=batch)
+
+
+def _trace_job(mode, policy_dir):
+    params, env_cfg, _, _ = load_policy(policy_dir)
+    return evaluate.stiffness_trace(mode, params, base_config=env_cfg)
 
 
 def train_policy(mode: str, seed: int = 0, num_timesteps: int = 100_000_000, num_envs: int = 4096,
@@ -70,23 +121,25 @@ def learning_curves(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, mode
     return plots.learning_curves(metrics, Path(out_dir) / "learning_curves", "; ".join(facts))
 
 
-def tracking_and_cot(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MODES, seconds=8.0):
-    """Heading test for every policy → tables tracking.csv, cot.csv (+ raw) and the tracking figure."""
+def tracking_and_cot(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MODES, seconds=8.0,
+                     workers=None):
+    """Heading test for every policy → tables tracking.csv, cot.csv (+ raw) and the tracking figure.
+
+    ``workers``: processes for the policies' runs (default :func:`default_workers`)."""
     out_dir = Path(out_dir)
     found = _policies(policy_root, modes)
     raw, headings = [], []
-    for mode, dirs in tqdm(list(found.items()), desc="tracking"):
-        for d in dirs:
-            params, env_cfg, _, meta = load_policy(d)
-            for r in evaluate.tracking(mode, params, paper.SPEEDS, seconds=seconds, base_config=env_cfg):
-                # per-heading values, where evaluate.tracking returns them, carry the claims' statistics
-                per_h = {k: r.pop(k) for k in ("heading_tracking_error", "heading_cot") if k in r}
-                raw.append({"mode": mode, "seed": meta["seed"], **r})
-                if len(per_h) == 2:
-                    n_h = len(per_h["heading_cot"])
-                    headings += [{"mode": mode, "seed": meta["seed"], "speed_mps": r["speed_mps"],
-                                  "heading_deg": 360.0 * h / n_h, "tracking_error": e, "cot": c}
-                                 for h, (e, c) in enumerate(zip(per_h["heading_tracking_error"], per_h["heading_cot"]))]
+    jobs = [(_tracking_job, mode, d, seconds) for mode, dirs in found.items() for d in dirs]
+    for (_, mode, _, _), (seed, rows) in zip(jobs, _run_jobs(jobs, workers, "tracking")):
+        for r in rows:
+            # per-heading values, where evaluate.tracking returns them, carry the claims' statistics
+            per_h = {k: r.pop(k) for k in ("heading_tracking_error", "heading_cot") if k in r}
+            raw.append({"mode": mode, "seed": seed, **r})
+            if len(per_h) == 2:
+                n_h = len(per_h["heading_cot"])
+                headings += [{"mode": mode, "seed": seed, "speed_mps": r["speed_mps"],
+                              "heading_deg": 360.0 * h / n_h, "tracking_error": e, "cot": c}
+                             for h, (e, c) in enumerate(zip(per_h["heading_tracking_error"], per_h["heading_cot"]))]
     if not raw:
         return None
     raw = report.round_speeds(pd.DataFrame(raw))
@@ -117,21 +170,25 @@ def cot_from_tracking(out_dir=report.FIGURES):
 
 
 def push(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MODES, n_trials=2000, batch=1000,
-         trace_modes=("P20", "P50", "PLS", "PJS", "IJS", "HJLS")):
-    """Push tables (narrow DR and DR off), the SVM boundary figure and the stiffness-over-time figure."""
+         trace_modes=("P20", "P50", "PLS", "PJS", "IJS", "HJLS"), workers=None):
+    """Push tables (narrow DR and DR off), the SVM boundary figure and the stiffness-over-time figure.
+
+    ``workers``: processes for the trials and traces (default :func:`default_workers`); the results
+    are those of one process."""
     out_dir = Path(out_dir)
     tables = out_dir / "tables"
     found = _policies(policy_root, modes)
     if not found:
         return None
+    # the narrow-DR trials first: they take about 4x the DR-off ones (which share their pre-push walk)
+    jobs = [(_push_job, mode, d, n_trials, dr, batch) for dr in (True, False) for mode, dirs in found.items()
+            for d in dirs]
+    traced = [mode for mode in trace_modes if mode in found]
+    done = _run_jobs(jobs + [(_trace_job, m, found[m][0]) for m in traced], workers, "push trials and traces")
     trials = {True: {}, False: {}}
-    for dr in (True, False):
-        for mode, dirs in tqdm(list(found.items()), desc=f"push trials ({'narrow DR' if dr else 'DR off'})"):
-            trials[dr][mode] = []
-            for d in dirs:
-                params, env_cfg, _, meta = load_policy(d)
-                trials[dr][mode].append(evaluate.push_trials(mode, params, n_trials, domain_rand=dr,
-                                                             seed=meta["seed"], base_config=env_cfg, batch=batch))
+    for (_, mode, _, _, dr, _), t in zip(jobs, done):
+        trials[dr].setdefault(mode, []).append(t)
+    traces = dict(zip(traced, done[len(jobs):]))
     n_seeds = {m: len(v) for m, v in trials[True].items()}
     for dr, name in ((True, "push_success"), (False, "push_success_nodr")):
         note = report.provenance(n_seeds, f"{n_trials} per mode and seed",
@@ -148,11 +205,6 @@ def push(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MOD
                         for a, r in zip(th, rr)])
     note = report.write_table(bdf, "push_boundary", note, tables)
     plots.push_boundaries(pooled, bounds, out_dir / "push_boundary_polar", note)
-    traces = {}
-    for mode in trace_modes:
-        if mode in found:
-            params, env_cfg, _, _ = load_policy(found[mode][0])
-            traces[mode] = evaluate.stiffness_trace(mode, params, base_config=env_cfg)
     if traces:
         note = report.provenance(1, 1, "190 N at 225 deg for 0.1 s at t = 3 s, DR off, seed-0 policies")
         tdf = pd.DataFrame([{"mode": m, "t_s": t, **{f"kp_{leg}_hip": tr["kp"][i, 3 * j] for j, leg in enumerate(go2.LEGS)}}
