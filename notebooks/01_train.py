@@ -47,3 +47,6 @@ if train:
 
 # %%
 pipeline.learning_curves(p.policy_root, p.figures_dir)
+
+# %%
+pipeline.show_figures(p.figures_dir, "learning_curves");

@@ -29,3 +29,6 @@ p = pipeline.notebook_params("02_tracking", smoke, policy_root=policy_root, mode
                              figures_dir=figures_dir)
 result = pipeline.tracking_and_cot(p.policy_root, p.figures_dir, p.modes, seconds=p.seconds)
 result[0] if result else None
+
+# %%
+pipeline.show_figures(p.figures_dir, "tracking_error");

@@ -40,3 +40,6 @@ pd.read_csv(p.figures_dir / "tables" / "push_success.csv") if out else None
 # %%
 if p.clip:  # smoke: the same code path on a 0.4 s clip
     pipeline.push_clips(p.policy_root, p.figures_dir, p.modes, **p.clip_times)
+
+# %%
+pipeline.show_figures(p.figures_dir, "push_boundary_polar", "stiffness_push");

@@ -23,3 +23,6 @@ from vs_paper import pipeline
 
 p = pipeline.notebook_params("04_cot", smoke, figures_dir=figures_dir)
 pipeline.cot_from_tracking(p.figures_dir)
+
+# %%
+pipeline.show_figures(p.figures_dir, "cot");

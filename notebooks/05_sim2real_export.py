@@ -31,3 +31,6 @@ from vs_paper import pipeline
 p = pipeline.notebook_params("05_sim2real_export", smoke, policy_root=policy_root, modes=modes,
                              export_root=export_root, seconds=seconds, video=video, figures_dir=figures_dir)
 pipeline.sim2real(p.policy_root, p.figures_dir, p.export_root, p.modes, seconds=p.seconds, video=p.video)
+
+# %%
+pipeline.show_figures(p.figures_dir, "payload_stiffness");

@@ -11,3 +11,14 @@ def test_pipeline_jobs_run_in_other_processes_in_order():
     assert serial[0] == spread[0] == 1024 and serial[2] == spread[2] == 9  # results in call order
     assert serial[1] == os.getpid() and spread[1] != os.getpid()  # workers: spawned processes
     assert pipeline._run_jobs([], workers=2) == []
+
+
+def test_show_figures_returns_the_pngs_it_shows_and_names_the_missing(tmp_path, capsys):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    ax.plot([0, 1])
+    fig.savefig(tmp_path / "cot.png")
+    plt.close(fig)
+    assert pipeline.show_figures(tmp_path, "cot", "tracking_error") == [tmp_path / "cot.png"]
+    assert "tracking_error.png" in capsys.readouterr().out

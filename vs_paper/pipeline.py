@@ -54,6 +54,26 @@ def notebook_params(notebook: str, smoke: bool = False, **given) -> types.Simple
     return types.SimpleNamespace(smoke=smoke, **out)
 
 
+def show_figures(figures_dir, *names: str) -> list[Path]:
+    """Display ``figures_dir/<name>.png`` inline (in a notebook; outside IPython nothing is drawn), so the
+    executed notebooks in ``figures/notebooks/`` show the figures they wrote. Returns the paths shown; a
+    missing figure is named in a printed line instead (its step printed why it made none)."""
+    shown = []
+    for name in names:
+        path = Path(figures_dir) / f"{name}.png"
+        if not path.is_file():
+            print(f"No figure {path} to show.")
+            continue
+        try:
+            from IPython.display import Image, display
+
+            display(Image(filename=str(path)))
+        except ImportError:  # plain Python: the file is the figure
+            pass
+        shown.append(path)
+    return shown
+
+
 def _policies(policy_root, modes):
     found = report.find_policies(policy_root, modes)
     msg = report.missing_policies_message(found, modes, policy_root)
