@@ -7,8 +7,8 @@ writes into ``out/smoke/`` and leaves the committed ``figures/`` alone.
 from __future__ import annotations
 
 import json
-import types
 import os
+import types
 from pathlib import Path
 
 import numpy as np
@@ -116,18 +116,18 @@ def _run_jobs(calls: list, workers: int | None = None, desc: str = "") -> list:
         return [f.result() for f in tqdm(futures, desc=f"{desc} ({workers} processes)")]
 
 
-def _tracking_job(mode, policy_dir, seconds):
+def _tracking_job(policy_dir, seconds):
     params, env_cfg, _, meta = load_policy(policy_dir)
     return meta["seed"], evaluate.tracking(meta["mode"], params, paper.SPEEDS, seconds=seconds, base_config=env_cfg)
 
 
-def _push_job(mode, policy_dir, n_trials, dr, batch):
+def _push_job(policy_dir, n_trials, dr, batch):
     params, env_cfg, _, meta = load_policy(policy_dir)
     return evaluate.push_trials(meta["mode"], params, n_trials, domain_rand=dr, seed=meta["seed"], base_config=env_cfg,
                                 batch=batch)
 
 
-def _trace_job(mode, policy_dir):
+def _trace_job(policy_dir):
     params, env_cfg, _, meta = load_policy(policy_dir)
     return evaluate.stiffness_trace(meta["mode"], params, base_config=env_cfg)
 
@@ -174,8 +174,9 @@ def tracking_and_cot(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, mod
     out_dir = Path(out_dir)
     found = _policies(policy_root, modes)
     raw, headings = [], []
-    jobs = [(_tracking_job, mode, d, seconds) for mode, dirs in found.items() for d in dirs]
-    for (_, mode, _, _), (seed, rows) in zip(jobs, _run_jobs(jobs, workers, "tracking")):
+    labels = [mode for mode, dirs in found.items() for _ in dirs]
+    jobs = [(_tracking_job, d, seconds) for dirs in found.values() for d in dirs]
+    for mode, (seed, rows) in zip(labels, _run_jobs(jobs, workers, "tracking")):
         for r in rows:
             # per-heading values, where evaluate.tracking returns them, carry the claims' statistics
             per_h = {k: r.pop(k) for k in ("heading_tracking_error", "heading_cot") if k in r}
@@ -226,12 +227,12 @@ def push(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MOD
     if not found:
         return None
     # the narrow-DR trials first: they take about 4x the DR-off ones (which share their pre-push walk)
-    jobs = [(_push_job, mode, d, n_trials, dr, batch) for dr in (True, False) for mode, dirs in found.items()
-            for d in dirs]
+    labels = [(dr, mode) for dr in (True, False) for mode, dirs in found.items() for _ in dirs]
+    jobs = [(_push_job, d, n_trials, dr, batch) for dr in (True, False) for dirs in found.values() for d in dirs]
     traced = [mode for mode in trace_modes if mode in found]
-    done = _run_jobs(jobs + [(_trace_job, m, found[m][0]) for m in traced], workers, "push trials and traces")
+    done = _run_jobs(jobs + [(_trace_job, found[m][0]) for m in traced], workers, "push trials and traces")
     trials = {True: {}, False: {}}
-    for (_, mode, _, _, dr, _), t in zip(jobs, done):
+    for (dr, mode), t in zip(labels, done):
         trials[dr].setdefault(mode, []).append(t)
     traces = dict(zip(traced, done[len(jobs):]))
     n_seeds = {m: len(v) for m, v in trials[True].items()}
