@@ -325,25 +325,35 @@ def push_boundary(trials: dict, level: float = 0.9, n_grid: int = 100, seed: int
     return theta, boundary
 
 
+def _one_push(mode: str, params, force: float, angle_deg: float, push_step: int, seconds: float, speed: float,
+              base_config: EnvConfig | None, record: tuple):
+    """One env, DR off, no auto-reset: ``force`` [N] toward world angle ``angle_deg`` for 0.1 s from control
+    step ``push_step`` while commanded (``speed``, 0, 0) [m/s], for ``seconds``. Returns ``t`` ``[T]`` [s]
+    (end of each control step), the ``record`` outputs of the env (``[T, ...]`` numpy arrays) and the
+    index of the step that terminated, or None."""
+    push = dataclasses.replace(randomization.PUSH_TEST, first_step=(push_step, push_step), force=(force, force),
+                               angle=math.radians(angle_deg))
+    env = _env_for(mode, base_config, push=push, command=(speed, 0.0, 0.0), auto_reset=False)
+    steps = int(round(seconds / env.dt))
+    if not 0 <= push_step < steps:
+        raise ValueError(f"push_step={push_step} outside the {steps} simulated steps ({seconds} s)")
+    _, rec = _compiled(env, steps, (*record, "terminated"))(params, _reset(env, 1, 0))
+    term = np.asarray(rec["terminated"])[:, 0] > 0
+    out = {k: np.array(rec[k])[:, 0] for k in record}  # writable copies: callers edit rows after a fall
+    return (np.arange(steps) + 1) * env.dt, out, (int(np.argmax(term)) if term.any() else None)
+
+
 def stiffness_trace(mode: str, params, force: float = 190.0, angle_deg: float = 225.0, push_step: int = 150,
                     seconds: float = 5.0, base_config: EnvConfig | None = None) -> dict:
-    """Kp of every joint over time around one push (docs/model.md §10.4); DR off, 1 env.
+    """Kp of every joint over time around one push (docs/model.md §10.4); DR off, 1 env, walking at 0.3 m/s.
 
     Returns ``t`` [s] ``[T]``, ``kp`` ``[T, 12]`` [N·m/rad], ``fell`` (bool), ``fall_time`` [s] or NaN.
     """
-    push = dataclasses.replace(randomization.PUSH_TEST, first_step=(push_step, push_step), force=(force, force),
-                               angle=math.radians(angle_deg))
-    env = _env_for(mode, base_config, push=push, command=(0.3, 0.0, 0.0), auto_reset=False)
-    steps = int(round(seconds / env.dt))
-    states = _reset(env, 1, 0)
-    _, rec = _compiled(env, steps, ("kp", "terminated"))(params, states)
-    term = np.asarray(rec["terminated"])[:, 0] > 0
-    t = (np.arange(steps) + 1) * env.dt
-    kp = np.array(rec["kp"])[:, 0]  # a writable copy: rows after a fall are set to NaN below
-    fall = float(t[np.argmax(term)]) if term.any() else math.nan
-    if term.any():  # after a fall (no auto-reset) the trace is meaningless
-        kp[np.argmax(term) + 1:] = np.nan
-    return {"t": t, "kp": kp, "fell": bool(term.any()), "fall_time": fall}
+    t, rec, fall = _one_push(mode, params, force, angle_deg, push_step, seconds, 0.3, base_config, ("kp",))
+    kp = rec["kp"]
+    if fall is not None:  # after a fall (no auto-reset) the trace is meaningless
+        kp[fall + 1:] = np.nan
+    return {"t": t, "kp": kp, "fell": fall is not None, "fall_time": math.nan if fall is None else float(t[fall])}
 
 
 def push_rollout(mode: str, params, force: float = 200.0, angle_deg: float = 90.0, push_step: int = 150,
@@ -361,20 +371,12 @@ def push_rollout(mode: str, params, force: float = 200.0, angle_deg: float = 90.
         raise ValueError(f"force={force!r} N: must be a finite number > 0")
     if not math.isfinite(angle_deg):
         raise ValueError(f"angle_deg={angle_deg!r}: must be finite")
-    push = dataclasses.replace(randomization.PUSH_TEST, first_step=(push_step, push_step), force=(force, force),
-                               angle=math.radians(angle_deg))
-    env = _env_for(mode, base_config, push=push, command=(speed, 0.0, 0.0), auto_reset=False)
-    steps = int(round(seconds / env.dt))
-    if not 0 <= push_step < steps:
-        raise ValueError(f"push_step={push_step} outside the {steps} simulated steps ({seconds} s)")
-    _, rec = _compiled(env, steps, ("qpos", "push", "terminated"))(params, _reset(env, 1, 0))
-    term = np.asarray(rec["terminated"])[:, 0] > 0
-    t = (np.arange(steps) + 1) * env.dt
-    qpos = np.array(rec["qpos"])[:, 0]  # a writable copy: rows after a fall are overwritten below
-    if term.any():
-        qpos[np.argmax(term) + 1:] = qpos[np.argmax(term)]
-    return {"t": t, "qpos": qpos, "push": np.asarray(rec["push"])[:, 0],
-            "fell": bool(term.any()), "fall_time": float(t[np.argmax(term)]) if term.any() else math.nan}
+    t, rec, fall = _one_push(mode, params, force, angle_deg, push_step, seconds, speed, base_config, ("qpos", "push"))
+    qpos = rec["qpos"]
+    if fall is not None:
+        qpos[fall + 1:] = qpos[fall]
+    return {"t": t, "qpos": qpos, "push": rec["push"], "fell": fall is not None,
+            "fall_time": math.nan if fall is None else float(t[fall])}
 
 
 def walking_check(mode: str, params, speed: float = 0.5, seconds: float = 8.0,
