@@ -4,16 +4,19 @@
 #   bash scripts/gpu.sh start    # install the carried .whl wheels, launch train_many detached (setsid),
 #                                # time the env while the job compiles, print the job's first lines
 #   bash scripts/gpu.sh collect  # wait WAIT s (or until the job ends), copy each policy to $OUT/<name>.tgz
+#                                # (every seed of SEEDS in it; the job keeps running)
+#   bash scripts/gpu.sh stop     # SIGTERM: the job checkpoints after its current iteration and exits; then collect
 #   bash scripts/unpack_gpu.sh <files_at>   # here: unpack into data/policies/ (then commit)
 #
 # The job writes outside the repo copy ($RUN), because every device call re-copies the working tree over
-# the repo folder. Env: COMMIT (required: the device copy has no .git), POLICIES, SEED, BUDGET [s],
-# RESUME=1 (continue from data/policies/<name>/seed<N>/ as shipped), WAIT, EXTRA (more train flags).
+# the repo folder. Env: COMMIT (required: the device copy has no .git), POLICIES, SEEDS (e.g. "1 2": every
+# policy once per seed, all in one program), BUDGET [s], ITERATIONS, RESUME=1 (continue from
+# data/policies/<name>/seed<N>/ as shipped), WAIT, BENCH_S (0: no env timing), EXTRA (more train flags).
 set -uo pipefail
 cmd=${1:?start or collect}
 RUN=${RUN:-/root/vs_run}
 POLICIES=${POLICIES:-"P20 P50 PJS PLS IJS HJLS PLS_blind"}
-SEED=${SEED:-0}
+SEEDS=${SEEDS:-${SEED:-0}}
 S=/root/vs_site
 if [ ! -d $S ]; then
   python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target $S .whl/*.whl || exit 1
@@ -27,33 +30,47 @@ start)
   mkdir -p $RUN/policies
   res=""
   if [ "${RESUME:-0}" = 1 ]; then
-    for n in $POLICIES; do
-      [ -f data/policies/$n/seed$SEED/params.npz ] && mkdir -p $RUN/policies/$n && cp -r data/policies/$n/seed$SEED $RUN/policies/$n/
-    done
+    for n in $POLICIES; do for s in $SEEDS; do
+      [ -f data/policies/$n/seed$s/params.npz ] && mkdir -p $RUN/policies/$n && rm -rf $RUN/policies/$n/seed$s \
+        && cp -r data/policies/$n/seed$s $RUN/policies/$n/
+    done; done
     res="--resume"
   fi
   echo "$COMMIT" > $RUN/commit
-  VS_PAPER_COMMIT=$COMMIT setsid nohup python3 -m vs_paper.train --policies $POLICIES --seed $SEED \
+  VS_PAPER_COMMIT=$COMMIT setsid nohup python3 -m vs_paper.train --policies $POLICIES --seeds $SEEDS \
     --out-root $RUN/policies --iterations ${ITERATIONS:-100000} --time-budget ${BUDGET:-1200} \
     --checkpoint-every ${CKPT:-20} $res ${EXTRA:-} > $RUN/train.log 2>&1 < /dev/null &
   echo $! > $RUN/pid
-  echo "job pid $(cat $RUN/pid), budget ${BUDGET:-1200} s"
-  # while the job compiles on the CPU cores the GPU is idle: time the env then (short, bounded)
-  timeout ${BENCH_S:-150} python3 benchmarks/env_throughput.py --num-envs 4096 --modes PLS --tasks 7 \
-    --steps 40 > $RUN/bench_env.txt 2>&1
-  grep -v -i warp $RUN/bench_env.txt | tail -8
+  echo "$SEEDS" > $RUN/seeds
+  echo "job pid $(cat $RUN/pid), seeds $SEEDS, budget ${BUDGET:-1200} s"
+  if [ "${BENCH_S:-150}" -gt 0 ]; then
+    # while the job compiles on the CPU cores the GPU is idle: time the env then (short, bounded)
+    timeout ${BENCH_S:-150} python3 benchmarks/env_throughput.py --num-envs 4096 --modes PLS --tasks 7 \
+      --steps 40 > $RUN/bench_env.txt 2>&1
+    grep -v -i warp $RUN/bench_env.txt | tail -8
+  fi
   sleep ${WAIT:-20}
   tail -c 1500 $RUN/train.log | tr '\r' '\n' | tail -5
-  cp $RUN/bench_env.txt $RUN/train.log "$OUT/" 2>/dev/null
+  cp $RUN/bench_env.txt "$OUT/" 2>/dev/null
+  ;;
+stop)
+  pid=$(cat $RUN/pid 2>/dev/null)
+  if kill -0 "$pid" 2>/dev/null; then
+    kill -TERM "$pid"
+    for _ in $(seq 120); do kill -0 "$pid" 2>/dev/null || break; sleep 1; done
+  fi
+  kill -0 "$pid" 2>/dev/null && echo "job still running" || echo "job stopped"
   ;;
 collect)
   end=$(( $(date +%s) + ${WAIT:-240} ))
   while [ $(date +%s) -lt $end ] && kill -0 "$(cat $RUN/pid 2>/dev/null)" 2>/dev/null; do sleep 5; done
   kill -0 "$(cat $RUN/pid 2>/dev/null)" 2>/dev/null && echo "job running" || echo "job ended"
   tail -c 3000 $RUN/train.log | tr '\r' '\n' | grep -v '^$' | tail -12
+  seeds=$(cat $RUN/seeds 2>/dev/null || echo "$SEEDS")
   for n in $POLICIES; do
-    d=$RUN/policies/$n/seed$SEED
-    [ -f $d/params.npz ] && tar czf "$OUT/$n.tgz" -C $RUN/policies --exclude=checkpoints $n/seed$SEED
+    dirs=""
+    for s in $seeds; do [ -f $RUN/policies/$n/seed$s/params.npz ] && dirs="$dirs $n/seed$s"; done
+    [ -n "$dirs" ] && tar czf "$OUT/$n.tgz" -C $RUN/policies --exclude=checkpoints --exclude='*.tmp' $dirs
   done
   tail -c 200000 $RUN/train.log > "$OUT/train.log"
   ls -la "$OUT"

@@ -6,8 +6,9 @@ src=${1:?folder with <name>.tgz files}
 cd "$(dirname "$0")/.."
 for t in "$src"/*.tgz; do
   [ -e "$t" ] || continue
-  top=$(tar tzf "$t" | awk -F/ 'NR == 1 {print $1 "/" $2}')  # <name>/seed<N>: replaced whole
-  rm -rf "data/policies/$top"
+  for top in $(tar tzf "$t" | awk -F/ 'NF > 1 && $2 != "" {print $1 "/" $2}' | sort -u); do
+    rm -rf "data/policies/$top"  # <name>/seed<N>: replaced whole
+  done
   tar xzf "$t" -C data/policies
 done
 [ -f "$src/train.log" ] && mkdir -p out && cp "$src/train.log" out/gpu_train.log

@@ -1,5 +1,6 @@
 """PPO pieces: GAE against a Python loop, the loss on hand-made data, and learning a toy task."""
 import dataclasses
+import json
 
 import jax
 import jax.numpy as jnp
@@ -127,3 +128,27 @@ def test_ppo_learns_toy_task(tmp_path):
     assert res2.iterations == 62 and len(res2.metrics) == 62
     with pytest.raises(FileExistsError, match="resume=True"):
         train("toy", None, cfg, out_dir=tmp_path, progress=False, env=ReachEnv())
+
+
+class TermEnv(ReachEnv):
+    """ReachEnv that sends SIGTERM to this process from inside its first step (a detached job told to stop)."""
+
+    def step(self, s, a):
+        import os
+        import signal
+
+        jax.debug.callback(lambda n: os.kill(os.getpid(), signal.SIGTERM) if int(n) == 0 else None, s.info["n"])
+        return super().step(s, a)
+
+
+def test_sigterm_checkpoints_and_stops(tmp_path):
+    import signal
+
+    before = signal.getsignal(signal.SIGTERM)
+    cfg = TrainConfig(num_envs=4, unroll_length=4, num_iterations=50, num_minibatches=2, hidden=8, n_blocks=1,
+                      checkpoint_every=100)
+    res = train("toy", None, cfg, out_dir=tmp_path, progress=False, env=TermEnv())
+    assert res.iterations == 1  # stopped after the iteration in which the signal came, not killed
+    assert (tmp_path / "checkpoints" / "ckpt_000001.npz").is_file()
+    assert json.loads((tmp_path / "meta.json").read_text())["iterations"] == 1
+    assert signal.getsignal(signal.SIGTERM) is before  # the handler is the caller's again

@@ -90,3 +90,29 @@ def test_train_many_writes_resumes_and_reloads(tmp_path):
         assert len(rows) == 1 + 3  # header + iterations 1..3
     with pytest.raises(FileExistsError):
         train_many(names, EnvConfig(), cfg, tmp_path, progress=False)
+
+
+def test_train_many_seeds_are_the_single_seed_runs(tmp_path):
+    """Two seeds in one program: two folders, each with its seed in its configs, each equal to the run
+    with train_config.seed set to that seed alone."""
+    cfg = TrainConfig(num_envs=4, unroll_length=4, num_iterations=1, num_epochs=1, num_minibatches=2, hidden=16,
+                      n_blocks=1, checkpoint_every=1, full_reset_every=0)
+    both = train_many(["P20"], EnvConfig(), cfg, tmp_path / "both", progress=False, seeds=(0, 1))
+    assert set(both) == {("P20", 0), ("P20", 1)}
+    alone = train_many(["P20"], EnvConfig(), dataclasses.replace(cfg, seed=1), tmp_path / "alone", progress=False)
+    for s in (0, 1):
+        _, _, tcfg, meta = load_policy(tmp_path / "both" / "P20" / f"seed{s}")
+        assert tcfg.seed == s and meta["seed"] == s and meta["program_seeds"] == [0, 1]
+    jax.tree.map(lambda u, v: np.testing.assert_allclose(u, v, rtol=1e-4, atol=1e-6),
+                 both[("P20", 1)].params, alone["P20"].params)
+    diff = jax.tree.map(lambda u, v: float(jnp.max(jnp.abs(u - v))), both[("P20", 0)].params, both[("P20", 1)].params)
+    assert max(jax.tree.leaves(diff)) > 1e-3  # the seeds are different runs
+    # members at different iterations cannot share one program: a clear error, before anything is compiled
+    import shutil
+
+    shutil.rmtree(tmp_path / "both" / "P20" / "seed1")
+    with pytest.raises(ValueError, match="different iterations"):
+        train_many(["P20"], EnvConfig(), dataclasses.replace(cfg, num_iterations=2), tmp_path / "both", resume=True,
+                   progress=False, seeds=(0, 1))
+    with pytest.raises(ValueError, match="distinct"):
+        train_many(["P20"], EnvConfig(), cfg, tmp_path / "x", progress=False, seeds=(1, 1))

@@ -64,7 +64,11 @@ def _tuplify(v):
 
 
 def write_json(path: Path, obj) -> None:
-    Path(path).write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
+    """Write ``obj`` as JSON, atomically (a reader sees the old or the new file, never part of one)."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
+    os.replace(tmp, path)
 
 
 def write_configs(out: Path, env_config, train_config) -> None:
@@ -166,7 +170,11 @@ def save_checkpoint(out: Path, it: int, params, opt_state, lr, key, cfg, mode: s
     np.savez(ck_dir / f"ckpt_{it:06d}.npz", iteration=np.int64(it), **arrays)
     for old in sorted(ck_dir.glob("ckpt_*.npz"))[:-2]:  # keep the two newest
         old.unlink()
-    np.savez(out / "params.npz", **tree_to_arrays(params))
+    # replaced, not rewritten in place: a copy taken while a job runs (gpu.sh collect) never sees half a file
+    tmp = out / "params.npz.tmp"
+    with open(tmp, "wb") as f:
+        np.savez(f, **tree_to_arrays(params))
+    os.replace(tmp, out / "params.npz")
     write_json(out / "meta.json", {
         "mode": mode, "iterations": it, "env_steps": it * cfg.steps_per_iteration, "seed": cfg.seed,
         "commit": git_commit(), "device": device_name(), "obs_size": env.observation_size["state"][0],

@@ -272,29 +272,30 @@ def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig |
         bar = tqdm(total=cfg.num_iterations, initial=start_it, desc=f"train {mode}", unit="it")
     it = start_it
     t_last = time.time()
-    while it < cfg.num_iterations:
-        if it > start_it and cfg.full_reset_every and it % cfg.full_reset_every == 0:
-            key, k_reset = jax.random.split(key)
-            env_state, ep = full_reset(k_reset)
-        key, k_it = jax.random.split(key)
-        params, opt_state, lr, env_state, ep, m = iteration(params, opt_state, lr, env_state, ep, k_it, task)
-        it += 1
-        now = time.time()
-        m = _metrics_row({k: float(v) for k, v in m.items()}, it, cfg, now - t0, now - t_last, mode)
-        t_last = now
-        rows.append(m)
-        if out is not None:
-            checkpoint.append_metrics(out, m, first=(len(rows) == 1))
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(steps=f"{m['env_steps']/1e6:.1f}M", sps=f"{m['steps_per_s']/1e3:.0f}k",
-                            ep_rew=f"{m['episode_return']:.2f}", ep_len=f"{m['episode_length']:.0f}",
-                            vel_err=f"{m['vel_error']:.2f}")
-        over_time = cfg.time_budget_s is not None and now - t0 > cfg.time_budget_s
-        if out is not None and (it % cfg.checkpoint_every == 0 or it == cfg.num_iterations or over_time):
-            checkpoint.save_checkpoint(out, it, params, opt_state, lr, key, cfg, mode, env)
-        if over_time:
-            break
+    with _TermFlag() as stop:
+        while it < cfg.num_iterations:
+            if it > start_it and cfg.full_reset_every and it % cfg.full_reset_every == 0:
+                key, k_reset = jax.random.split(key)
+                env_state, ep = full_reset(k_reset)
+            key, k_it = jax.random.split(key)
+            params, opt_state, lr, env_state, ep, m = iteration(params, opt_state, lr, env_state, ep, k_it, task)
+            it += 1
+            now = time.time()
+            m = _metrics_row({k: float(v) for k, v in m.items()}, it, cfg, now - t0, now - t_last, mode)
+            t_last = now
+            rows.append(m)
+            if out is not None:
+                checkpoint.append_metrics(out, m, first=(len(rows) == 1))
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(steps=f"{m['env_steps']/1e6:.1f}M", sps=f"{m['steps_per_s']/1e3:.0f}k",
+                                ep_rew=f"{m['episode_return']:.2f}", ep_len=f"{m['episode_length']:.0f}",
+                                vel_err=f"{m['vel_error']:.2f}")
+            over_time = (cfg.time_budget_s is not None and now - t0 > cfg.time_budget_s) or stop.set
+            if out is not None and (it % cfg.checkpoint_every == 0 or it == cfg.num_iterations or over_time):
+                checkpoint.save_checkpoint(out, it, params, opt_state, lr, key, cfg, mode, env)
+            if over_time:
+                break
     if bar is not None:
         bar.close()
     return TrainResult(params=params, metrics=rows, out_dir=out, iterations=it,
@@ -398,11 +399,38 @@ class _Member:
     sizes: Any  # observation_size / action_size of the policy's own (unpadded) env
     start_it: int
     rows: list
+    cfg: TrainConfig  # the run's config with this member's seed
+
+
+class _TermFlag:
+    """``.set`` turns True on SIGTERM (a detached job told to stop), so the loop checkpoints and returns
+    instead of dying mid-write. Only where a handler can be installed (the main thread); else a no-op."""
+
+    def __init__(self):
+        import signal
+        import threading
+
+        self.set, self._old = False, None
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGTERM, self._on_term)
+
+    def _on_term(self, signum, frame):
+        self.set = True
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self._old is not None:
+            signal.signal(signal.SIGTERM, self._old)
+            self._old = None
 
 
 def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
                train_config: TrainConfig | None = None, out_root: str | os.PathLike = "data/policies",
-               resume: bool = False, progress: bool = True) -> dict[str, TrainResult]:
+               resume: bool = False, progress: bool = True, seeds=None) -> dict:
     """Train several policies (e.g. every stiffness mode) side by side in one jitted program.
 
     Each policy gets ``train_config.num_envs`` envs; actions are padded to the largest mode's size and
@@ -410,6 +438,14 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     envs in one batch (a bigger batch runs MJX far more efficiently than several processes sharing a
     card). Each policy is written to ``out_root/<name>/seed<seed>/`` in the single-policy format of
     :func:`train` (resumable by either function). ``policies``: names like ``"PLS"`` or ``"PLS_blind"``.
+
+    ``seeds`` (e.g. ``(1, 2)``): train every policy once per seed in the same program, each member
+    exactly as it would be with ``train_config.seed`` set to that seed (same keys, same folder
+    ``<name>/seed<N>/``, its own ``train_config.json``). Default: ``(train_config.seed,)``. Returns
+    ``{name: TrainResult}`` for one seed, ``{(name, seed): TrainResult}`` for several.
+
+    SIGTERM (e.g. ``kill <pid>`` of a detached job) checkpoints every policy after the current iteration
+    and returns, as the time budget does.
     """
     import types
     import zlib
@@ -422,6 +458,12 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
         raise ValueError("train_many runs on one device (devices=1); several devices: one train_many per device")
     if len(set(policies)) != len(policies) or not policies:
         raise ValueError(f"policies must be distinct names, got {policies}")
+    seeds = (cfg.seed,) if seeds is None else tuple(seeds)
+    if not seeds or len(set(seeds)) != len(seeds) or not all(isinstance(x, int) and x >= 0 for x in seeds):
+        raise ValueError(f"seeds must be distinct integers >= 0, got {seeds}")
+    names = list(policies)
+    policies = [n for _ in seeds for n in names]  # one member per (seed, policy), seed-major
+    member_seeds = [x for x in seeds for _ in names]
     specs = [policy_spec(n) for n in policies]
     pad = max(stiffness.get_mode(m).action_size for m, _ in specs)
     env = make_env(specs[0][0], dataclasses.replace(base_cfg, blind=False), action_size=pad)
@@ -429,16 +471,17 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     tx = make_optimizer(cfg)
     obs_p, priv_p = env.observation_size["state"][0], env.observation_size["privileged_state"][0]
     members, params_l, opt_l, lr_l, key_l = [], [], [], [], []
-    for name, (mode, blind) in zip(policies, specs):
+    for name, (mode, blind), seed in zip(policies, specs, member_seeds):
+        cfg_m = dataclasses.replace(cfg, seed=seed)
         a = stiffness.get_mode(mode).action_size
         obs_idx, priv_idx = env.observation_index(a)
         # a stream per policy: seed 0 of two modes must not share noise
-        key = jax.random.fold_in(jax.random.PRNGKey(cfg.seed), zlib.crc32(name.encode()) & 0x7FFFFFFF)
+        key = jax.random.fold_in(jax.random.PRNGKey(seed), zlib.crc32(name.encode()) & 0x7FFFFFFF)
         key, k_init = jax.random.split(key)
         own = ppo.init_params(k_init, len(obs_idx), len(priv_idx), a, cfg.hidden, cfg.n_blocks, cfg.init_std,
                               cfg.actor_out_scale)
-        out = Path(out_root) / name / f"seed{cfg.seed}"
-        own, opt, lr, key, start_it, rows = _start_state(out, own, tx, cfg, key, resume,
+        out = Path(out_root) / name / f"seed{seed}"
+        own, opt, lr, key, start_it, rows = _start_state(out, own, tx, cfg_m, key, resume,
                                                          dataclasses.replace(base_cfg, blind=blind))
         template = ppo.init_params(k_init, obs_p, priv_p, pad, cfg.hidden, cfg.n_blocks, cfg.init_std,
                                    cfg.actor_out_scale)
@@ -449,7 +492,7 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
         key_l.append(jax.random.fold_in(key, start_it))  # as train() does: a resumed run draws new noise
         sizes = types.SimpleNamespace(observation_size={"state": (len(obs_idx),), "privileged_state": (len(priv_idx),)},
                                       action_size=a)
-        members.append(_Member(name, mode, out, obs_idx, priv_idx, sizes, start_it, rows))
+        members.append(_Member(name, mode, out, obs_idx, priv_idx, sizes, start_it, rows, cfg_m))
     params, opt_state, lr, keys = _stack(params_l), _stack(opt_l), jnp.stack(lr_l), jnp.stack(key_l)
 
     P = len(policies)
@@ -461,7 +504,12 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
         return ks[:, 0], reset_fn(ks[:, 1:], tasks), (jnp.zeros((P, cfg.num_envs)), jnp.zeros((P, cfg.num_envs)))
 
     keys, env_state, ep = full_reset(keys)
-    start = min(m.start_it for m in members)
+    if len({m.start_it for m in members}) > 1:
+        # one program advances all members together; mixed starts would overrun num_iterations
+        raise ValueError("resumed policies are at different iterations ("
+                         + ", ".join(f"{m.name}/seed{m.cfg.seed}: {m.start_it}" for m in members)
+                         + "); resume them in separate train_many calls")
+    start = members[0].start_it
     todo = cfg.num_iterations - start
     bar = None
     if progress:
@@ -470,43 +518,44 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
         bar = tqdm(total=cfg.num_iterations, initial=start, desc=f"train {P} policies", unit="it")
     t0 = t_last = time.time()
     done_it = 0
-    while done_it < todo:
-        if done_it > 0 and cfg.full_reset_every and done_it % cfg.full_reset_every == 0:
-            keys, env_state, ep = full_reset(keys)
-        ks = jax.vmap(jax.random.split)(keys)
-        keys, k_it = ks[:, 0], ks[:, 1]
-        params, opt_state, lr, env_state, ep, m = iteration(params, opt_state, lr, env_state, ep, k_it, tasks)
-        m = {k: np.asarray(v, np.float64) for k, v in m.items()}
-        done_it += 1
-        now = time.time()
-        dt = max(now - t_last, 1e-9)
-        t_last = now
-        for i, mem in enumerate(members):
-            row = _metrics_row({k: float(v[i]) for k, v in m.items()}, mem.start_it + done_it, cfg, now - t0, dt,
-                               mem.name)
-            mem.rows.append(row)
-            checkpoint.append_metrics(mem.out, row, first=(len(mem.rows) == 1))
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(sps=f"{P * cfg.steps_per_iteration / dt / 1e3:.0f}k",
-                            vel_err="/".join(f"{float(x):.2f}" for x in m["vel_error"]))
-        over_time = cfg.time_budget_s is not None and now - t0 > cfg.time_budget_s
-        if done_it % cfg.checkpoint_every == 0 or done_it == todo or over_time:
+    with _TermFlag() as stop:
+        while done_it < todo:
+            if done_it > 0 and cfg.full_reset_every and done_it % cfg.full_reset_every == 0:
+                keys, env_state, ep = full_reset(keys)
+            ks = jax.vmap(jax.random.split)(keys)
+            keys, k_it = ks[:, 0], ks[:, 1]
+            params, opt_state, lr, env_state, ep, m = iteration(params, opt_state, lr, env_state, ep, k_it, tasks)
+            m = {k: np.asarray(v, np.float64) for k, v in m.items()}
+            done_it += 1
+            now = time.time()
+            dt = max(now - t_last, 1e-9)
+            t_last = now
             for i, mem in enumerate(members):
-                cut = lambda q, mem=mem: unpad_params(q, mem.obs_idx, mem.priv_idx, mem.sizes.action_size)  # noqa: E731
-                checkpoint.save_checkpoint(mem.out, mem.start_it + done_it, cut(_index(params, i)),
-                                _map_params(cut, _index(opt_state, i)), lr[i], keys[i], cfg, mem.mode, mem.sizes,
-                                extra={"program": list(policies), "blind": policy_spec(mem.name)[1],
-                                       "started_at_iteration": mem.start_it})
-        if over_time:
-            break
+                row = _metrics_row({k: float(v[i]) for k, v in m.items()}, mem.start_it + done_it, cfg, now - t0, dt,
+                                   mem.name)
+                mem.rows.append(row)
+                checkpoint.append_metrics(mem.out, row, first=(len(mem.rows) == 1))
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(sps=f"{P * cfg.steps_per_iteration / dt / 1e3:.0f}k",
+                                vel_err="/".join(f"{float(x):.2f}" for x in m["vel_error"]))
+            over_time = (cfg.time_budget_s is not None and now - t0 > cfg.time_budget_s) or stop.set
+            if done_it % cfg.checkpoint_every == 0 or done_it == todo or over_time:
+                for i, mem in enumerate(members):
+                    cut = lambda q, mem=mem: unpad_params(q, mem.obs_idx, mem.priv_idx, mem.sizes.action_size)  # noqa: E731
+                    checkpoint.save_checkpoint(mem.out, mem.start_it + done_it, cut(_index(params, i)),
+                                    _map_params(cut, _index(opt_state, i)), lr[i], keys[i], mem.cfg, mem.mode, mem.sizes,
+                                    extra={"program": names, "program_seeds": list(seeds), "blind": policy_spec(mem.name)[1],
+                                           "started_at_iteration": mem.start_it})
+            if over_time:
+                break
     if bar is not None:
         bar.close()
     wall = time.time() - t0
     out = {}
     for i, mem in enumerate(members):
         it = mem.start_it + done_it
-        out[mem.name] = TrainResult(params=unpad_params(_index(params, i), mem.obs_idx, mem.priv_idx,
+        out[mem.name if len(seeds) == 1 else (mem.name, mem.cfg.seed)] = TrainResult(params=unpad_params(_index(params, i), mem.obs_idx, mem.priv_idx,
                                                         mem.sizes.action_size),
                                     metrics=mem.rows, out_dir=mem.out, iterations=it,
                                     env_steps=it * cfg.steps_per_iteration, wall_s=wall)
@@ -538,8 +587,13 @@ def main(argv=None) -> None:
     p.add_argument("--no-dr", action="store_true", help="train without domain randomization")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD=VALUE",
                    help="any TrainConfig / EnvConfig field, nested ones dotted (domain_rand.enabled=false)")
+    p.add_argument("--seeds", type=int, nargs="+", help="with --policies: every policy once per seed, in one program")
     p.add_argument("--resume", action="store_true")
     a = p.parse_args(argv)
+    if a.seeds is not None and a.policies is None:
+        p.error("--seeds needs --policies (one policy, one seed: --seed)")
+    if a.seeds is not None and a.seed is not None:
+        p.error("give --seed or --seeds, not both")
     if (a.policies is None) == (a.mode is None) or (a.mode is not None and a.out is None):
         p.error("give either --mode and --out (one policy) or --policies (several side by side)")
     over = {f: getattr(a, f) for f in short}
@@ -564,8 +618,13 @@ def main(argv=None) -> None:
                 policy_spec(name)
             except ValueError as e:
                 p.error(f"--policies {name}: {e}")
-        for name, r in train_many(a.policies, env_cfg, cfg, a.out_root, resume=a.resume).items():
+        try:
+            results = train_many(a.policies, env_cfg, cfg, a.out_root, resume=a.resume, seeds=a.seeds)
+        except (ValueError, FileExistsError) as e:
+            p.error(str(e))
+        for name, r in results.items():
             last = r.metrics[-1] if r.metrics else {}
+            name = name if isinstance(name, str) else f"{name[0]}/seed{name[1]}"
             print(f"done {name}: {r.iterations} it, {r.env_steps/1e6:.1f} M steps, {r.wall_s:.0f} s, "
                   f"vel_error {float(last.get('vel_error', float('nan'))):.3f}")
         return
