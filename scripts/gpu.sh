@@ -11,7 +11,8 @@
 # The job writes outside the repo copy ($RUN), because every device call re-copies the working tree over
 # the repo folder. Env: COMMIT (required: the device copy has no .git), POLICIES, SEEDS (e.g. "1 2": every
 # policy once per seed, all in one program), BUDGET [s], ITERATIONS, RESUME=1 (continue from
-# data/policies/<name>/seed<N>/ as shipped), WAIT, BENCH_S (0: no env timing), EXTRA (more train flags).
+# $ROOT/<name>/seed<N>/ as shipped; ROOT defaults to data/policies, runs still short of the budget live in
+# data/training), WAIT, BENCH_S (0: no env timing), EXTRA (more train flags).
 set -uo pipefail
 cmd=${1:?start or collect}
 RUN=${RUN:-/root/vs_run}
@@ -31,8 +32,8 @@ start)
   res=""
   if [ "${RESUME:-0}" = 1 ]; then
     for n in $POLICIES; do for s in $SEEDS; do
-      [ -f data/policies/$n/seed$s/params.npz ] && mkdir -p $RUN/policies/$n && rm -rf $RUN/policies/$n/seed$s \
-        && cp -r data/policies/$n/seed$s $RUN/policies/$n/
+      [ -f ${ROOT:-data/policies}/$n/seed$s/params.npz ] && mkdir -p $RUN/policies/$n && rm -rf $RUN/policies/$n/seed$s \
+        && cp -r ${ROOT:-data/policies}/$n/seed$s $RUN/policies/$n/
     done; done
     res="--resume"
   fi

@@ -1,20 +1,23 @@
 #!/usr/bin/env bash
 # Unpack what `scripts/gpu.sh collect` brought back (policy tarballs) into data/policies/, print each
-# policy's iterations and last training metrics. Usage: bash scripts/unpack_gpu.sh <files_at folder>
+# policy's iterations and last training metrics. Usage: bash scripts/unpack_gpu.sh <files_at folder> [dest]
+# (dest: data/policies, or data/training for runs still short of the budget)
 set -euo pipefail
-src=${1:?folder with <name>.tgz files}
+src=$(cd "${1:?folder with <name>.tgz files}" && pwd)
+dest=${2:-data/policies}
 cd "$(dirname "$0")/.."
+mkdir -p "$dest"
 for t in "$src"/*.tgz; do
   [ -e "$t" ] || continue
   for top in $(tar tzf "$t" | awk -F/ 'NF > 1 && $2 != "" {print $1 "/" $2}' | sort -u); do
-    rm -rf "data/policies/$top"  # <name>/seed<N>: replaced whole
+    rm -rf "$dest/$top"  # <name>/seed<N>: replaced whole
   done
-  tar xzf "$t" -C data/policies
+  tar xzf "$t" -C "$dest"
 done
 [ -f "$src/train.log" ] && mkdir -p out && cp "$src/train.log" out/gpu_train.log
-python3 - <<'P'
-import csv, json, pathlib
-for m in sorted(pathlib.Path("data/policies").glob("*/seed*/meta.json")):
+DEST="$dest" python3 - <<'P'
+import csv, json, os, pathlib
+for m in sorted(pathlib.Path(os.environ["DEST"]).glob("*/seed*/meta.json")):
     meta = json.loads(m.read_text())
     rows = list(csv.DictReader(open(m.parent / "metrics.csv")))
     r = rows[-1] if rows else {}
