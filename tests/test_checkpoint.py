@@ -97,7 +97,7 @@ def test_commit_override(monkeypatch):
 
 
 def test_save_checkpoint_writes_the_committed_files_and_keys(tmp_path):
-    """What save_checkpoint writes is what the committed folders hold (train_many adds three meta keys)."""
+    """What save_checkpoint writes is what the committed folders hold (train_many adds four meta keys)."""
     import types
 
     import jax
@@ -114,7 +114,7 @@ def test_save_checkpoint_writes_the_committed_files_and_keys(tmp_path):
                                jax.random.PRNGKey(0), tcfg, "PLS", sizes)
     assert {p.name for p in tmp_path.iterdir()} == {"checkpoints", *checkpoint.POLICY_FILES}
     new = checkpoint.read_meta(tmp_path)
-    assert set(new) == set(meta) - {"program", "blind", "started_at_iteration"}
+    assert set(new) == set(meta) - {"program", "program_seeds", "blind", "started_at_iteration"}
     assert all(new[k] == meta[k] for k in ("mode", "iterations", "env_steps", "seed", "obs_size", "action_size"))
     assert sorted(np.load(tmp_path / "params.npz").files) == sorted(np.load(d / "params.npz").files)
     (ck,) = (tmp_path / "checkpoints").glob("ckpt_*.npz")

@@ -119,8 +119,9 @@ def test_lean_rollout_is_bitwise_the_full_rollout(trained):
     env = _push_env(mode, env_cfg)
     states = evaluate._reset(env, 4, 3)
     rec_keys = ("v_body", "power", "kp", "terminated")
-    full_final, full = jax.jit(lambda s: evaluate.rollout(env, params, s, 180, rec_keys))(states)
-    (ps, info, obs, fell), lean = evaluate._compiled(env, 180, rec_keys)(params, states)
+    padded = env.params(params)
+    full_final, full = jax.jit(lambda s: evaluate.rollout(env.env, padded, s, 180, rec_keys, env.task))(states)
+    (ps, info, obs, fell), lean = env.run(180, rec_keys)(params, states)
     assert _same(full_final.pipeline_state, ps) and _same(full_final.info, info)
     assert _same(full_final.obs["state"], obs)
     assert _same({k: full[k] for k in rec_keys}, lean)
@@ -131,7 +132,7 @@ def test_push_trials_match_the_reference_loop(trained):
     # the loop evaluate.push_trials ran before (params baked into the program, full state carried)
     mode, params, env_cfg = trained
     env = _push_env(mode, env_cfg)
-    run = jax.jit(lambda s: evaluate.rollout(env, params, s, 250, ()))
+    run = jax.jit(lambda s: evaluate.rollout(env.env, env.params(params), s, 250, (), env.task))
     ref = {"force": [], "angle": [], "success": []}
     for start in (0, 3):
         states = evaluate._reset(env, 3, 7 * 100_003 + start)
@@ -143,13 +144,34 @@ def test_push_trials_match_the_reference_loop(trained):
         np.testing.assert_array_equal(got[k], np.concatenate(ref[k]))
 
 
-def test_one_program_serves_every_policy_of_a_mode(standing):
+def test_one_program_serves_every_policy_and_mode(standing):
     other = jax.tree.map(lambda x: x + 0.0, ppo.init_params(jax.random.PRNGKey(1), 52, 63, 16))
     evaluate.stiffness_trace("PLS", standing, seconds=0.2, push_step=5)
     n_fns = len(evaluate._RUNS)
     fn = next(reversed(evaluate._RUNS.values()))
     evaluate.stiffness_trace("PLS", other, seconds=0.2, push_step=5)
+    p20 = ppo.init_params(jax.random.PRNGKey(2), 48, 59, 12)  # another mode, another action size
+    evaluate.stiffness_trace("P20", p20, seconds=0.2, push_step=5)
+    blind = evaluate._env_for("PLS", evaluate.EnvConfig(blind=True))
+    assert float(blind.task.blind) == 1.0 and blind.env is evaluate._env_for("PLS", None).env
     assert len(evaluate._RUNS) == n_fns and fn._cache_size() == 1  # no new env, no recompilation
+    with pytest.raises(ValueError, match="wrong mode"):
+        evaluate.stiffness_trace("IJS", standing, seconds=0.2, push_step=5)
+
+
+def test_padded_program_follows_the_modes_own_env(trained):
+    """The shared padded program steps a policy as the mode's own (unpadded) env does: DR off, the
+    same trajectory up to float rounding over 1 s."""
+    from vs_paper.env import make_env
+
+    mode, params, env_cfg = trained
+    ev = evaluate._env_for(mode, env_cfg, command=(0.5, 0.0, 0.0))
+    own = make_env(mode, ev.config)
+    assert ev.env.action_size > own.action_size  # PLS (16) inside the 24-action program
+    _, rec_own = jax.jit(lambda s: evaluate.rollout(own, params, s, 50, ("v_body", "kp")))(evaluate._reset(own, 2, 0))
+    _, rec_pad = ev.run(50, ("v_body", "kp"))(params, ev.reset(2, 0))
+    np.testing.assert_allclose(np.asarray(rec_pad["v_body"]), np.asarray(rec_own["v_body"]), atol=2e-3)
+    np.testing.assert_allclose(np.asarray(rec_pad["kp"]), np.asarray(rec_own["kp"]), atol=0.05)
 
 
 def test_tracking_reports_per_heading_values(standing):
@@ -222,7 +244,7 @@ def test_dr_off_push_trials_share_the_pre_push_walk(trained):
     mode, params, env_cfg = trained
     env = _push_env(mode, env_cfg, dr=False)
     finish = evaluate._walk_then_push(env, params, 250)
-    full = evaluate._compiled(env, 250, ())
+    full = env.run(250, ())
     states = evaluate._reset(env, 3, 11)
     assert len(set(np.asarray(states.info["push_at"]).tolist())) == 3  # three different push steps
     outcomes = []

@@ -323,14 +323,15 @@ class Go2Env:
         noise-free) of one env's pipeline state ``data``."""
         return self._kinematics(data)["v_body"]
 
-    def with_command(self, state, command, key=None):
+    def with_command(self, state, command, key=None, task: Task | None = None):
         """One env ``state`` with ``info["command"]`` set to ``command`` ``[3]`` (vx, vy [m/s], ω [rad/s])
         and its observations recomputed to show it; ``key``: PRNG key of the observation noise (none
-        when DR is off; default ``PRNGKey(0)``). The physics state is untouched. Set a command this way
-        right after ``reset``: later steps keep it when ``config.command`` is fixed (evaluation)."""
+        when DR is off; default ``PRNGKey(0)``); ``task``: default the env's. The physics state is
+        untouched. Set a command this way right after ``reset``: later steps keep it when
+        ``config.command`` is fixed (evaluation)."""
         key = jax.random.PRNGKey(0) if key is None else key
         info = {**state.info, "command": jnp.asarray(command, jnp.float32)}
-        return state.replace(info=info, obs=self._observe(state.pipeline_state, info, key))
+        return state.replace(info=info, obs=self._observe(state.pipeline_state, info, key, task))
 
     # ---- pieces ---------------------------------------------------------------------------------
     def _sample_command(self, key):

@@ -1,7 +1,10 @@
 """Evaluation protocols of the paper (docs/model.md §10), batched with vmap and deterministic for a seed.
 
 All protocols act with the deterministic policy (tanh mean) and run the same MJX env as training,
-on the CPU from the committed policies or unchanged on a GPU.
+on the CPU from the committed policies or unchanged on a GPU. As in ``train_many``, every mode runs
+in one program per protocol: the env's actions are padded to the largest paper mode's size
+(:data:`ACTION_SIZE`), the mode and blindness are an argument (``env.Task``) and the policy's actor is
+padded with zeros, so the padded dims act on nothing and a process compiles each protocol once.
 
 * :func:`tracking` — 8 headings × 8 s at each speed, DR off; tracking error |c − mean‖v‖| averaged
   over headings (docs/model.md §10.1) and cost of transport (mean of per-step |P/(M g ‖v‖)|).
@@ -22,43 +25,101 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from vs_paper import go2, ppo, randomization
-from vs_paper.env import EnvConfig, eval_config, make_env
+from vs_paper import go2, paper, ppo, randomization, stiffness
+from vs_paper.env import EnvConfig, Go2Env, Task, eval_config, make_env
 
 GRAVITY = 9.81
 FORCE_BINS = (100, 150, 200, 250, 300)  # [N] cumulative "< F" bins of the paper's table
 NO_SCHEDULE = 10**9  # command resampling / time-out disabled during protocols
 
 
+#: [actions] the evaluation programs' action size: the largest of the paper's modes (IJS, 24)
+ACTION_SIZE = max(stiffness.get_mode(m).action_size for m in paper.MODES)
+
 _ENVS: dict = {}
 _RUNS: dict = {}
 _CACHE_SIZE = 16  # envs (and their compiled rollouts) kept per process
 
 
-def _env_for(mode: str, base: EnvConfig | None, **changes):
-    """The protocol's env, built once per (mode, config) and process so that its compiled rollouts are reused."""
+@dataclasses.dataclass(frozen=True, eq=False)
+class ProtocolEnv:
+    """A protocol's env for one mode: the shared padded ``env``, the mode's ``task`` and its own action size.
+
+    ``reset``/``run`` take and give the policy's own (unpadded) parameters; the states are the padded env's.
+    """
+
+    env: Go2Env
+    task: Task
+    action_size: int
+
+    @property
+    def dt(self) -> float:
+        return self.env.dt
+
+    @property
+    def config(self) -> EnvConfig:
+        return self.env.config
+
+    def reset(self, n: int, seed: int):
+        """``n`` episodes from ``PRNGKey(seed)``: the same pushes and starts as the mode's own env draws from
+        that seed (the observation noise, drawn at the padded size, differs)."""
+        return _reset_fn(self.env)(jax.random.split(jax.random.PRNGKey(seed), n), self.task)
+
+    def params(self, params: dict) -> dict:
+        """The policy's actor inside this env's padded observation and action sizes, zeros elsewhere."""
+        obs_idx, _ = self.env.observation_index(self.action_size)
+        actor = params["actor"]
+        w_in, w_out, b_out = actor["inp"]["w"], actor["out"]["w"], actor["out"]["b"]
+        if w_in.shape[0] != len(obs_idx) or w_out.shape[1] != self.action_size:
+            raise ValueError(f"policy with {w_in.shape[0]} observations and {w_out.shape[1]} actions does not fit "
+                             f"this mode ({len(obs_idx)} observations, {self.action_size} actions): wrong mode?")
+        pad = self.env.action_size
+        return {"actor": {**actor,
+                          "inp": {"w": jnp.zeros((self.env.obs_size, w_in.shape[1]), w_in.dtype).at[obs_idx].set(w_in),
+                                  "b": actor["inp"]["b"]},
+                          "out": {"w": jnp.zeros((w_out.shape[0], pad), w_out.dtype).at[:, :self.action_size].set(w_out),
+                                  "b": jnp.zeros((pad,), b_out.dtype).at[:self.action_size].set(b_out)}}}
+
+    def run(self, steps: int, record: tuple):
+        """``(params, states) -> (final_carry, records)`` of :func:`_lean_rollout` (see :func:`_compiled`)."""
+        fn = _compiled(self.env, steps, record)
+        return lambda params, states: fn(self.params(params), states, self.task)
+
+
+@functools.lru_cache(maxsize=_CACHE_SIZE)
+def _reset_fn(env):
+    return jax.jit(jax.vmap(env.reset, in_axes=(0, None)))
+
+
+def _env_for(mode, base: EnvConfig | None, **changes) -> ProtocolEnv:
+    """The protocol's env for ``mode`` (a name or a StiffnessMode): one padded env per config and
+    process, shared by every mode, so that its compiled rollouts are reused (blindness is in the task)."""
     cfg = dataclasses.replace(eval_config(base, command_interval=NO_SCHEDULE, episode_length=NO_SCHEDULE), **changes)
-    key = (mode if isinstance(mode, str) else id(mode), repr(cfg))
+    m = stiffness.get_mode(mode)
+    pad = max(ACTION_SIZE, m.action_size)
+    shared = dataclasses.replace(cfg, blind=False)
+    key = (pad, repr(shared))
     env = _ENVS.get(key)
     if env is None:
         if len(_ENVS) >= _CACHE_SIZE:
             _ENVS.clear()
             _RUNS.clear()
-        env = _ENVS[key] = make_env(mode, cfg)
-    return env
+        env = _ENVS[key] = make_env(m, shared, action_size=pad)
+    return ProtocolEnv(env, env.task_for(m, cfg.blind), m.action_size)
 
 
 def _compiled(env, steps: int, record: tuple):
-    """``jit((params, states) -> (final_carry, records))`` of :func:`_lean_rollout`, one per (env, steps, record).
+    """``jit((padded params, states, task) -> (final_carry, records))`` of :func:`_lean_rollout`, one per
+    (env, steps, record).
 
-    The policy parameters are an argument, not constants baked into the program: one compilation serves
-    every policy (and seed) of a mode and config, and JAX's persistent compilation cache
+    The policy parameters and the task are arguments, not constants baked into the program: one
+    compilation serves every policy, seed and mode of a protocol, and JAX's persistent compilation cache
     (``JAX_COMPILATION_CACHE_DIR``) keeps it across runs and retrained policies.
     """
     key = (id(env), int(steps), tuple(record))
     fn = _RUNS.get(key)
     if fn is None:
-        fn = _RUNS[key] = jax.jit(lambda params, states: _lean_rollout(env, params, states, steps, record))
+        fn = _RUNS[key] = jax.jit(lambda params, states, task: _lean_rollout(env, params, states, steps, record, task))
     return fn
 
 
@@ -78,15 +139,16 @@ def _records(env, s, record) -> dict:
     return out
 
 
-def _lean_rollout(env, params, states, steps: int, record=()):
+def _lean_rollout(env, params, states, steps: int, record=(), task=None):
     """:func:`rollout` carrying only what ``env.step`` reads (pipeline state, info, actor observation).
 
     Rewards, reward metrics and the critic observation are not carried, so XLA drops their computation;
     the simulated trajectory is bitwise the same (tests/test_evaluate.py checks it). ``record`` as in
     :func:`rollout`, plus ``"fell"``: whether the episode terminated at any step (a ``[B]`` bool in the
-    final carry instead of a ``[steps, B]`` record). Returns ``((pipeline_state, info, obs, fell), records)``.
+    final carry instead of a ``[steps, B]`` record). ``task``: the env's own by default. Returns
+    ``((pipeline_state, info, obs, fell), records)``.
     """
-    step = jax.vmap(env.step)
+    step = jax.vmap(lambda s, a: env.step(s, a, task))
     template = states  # reward / done / metrics / critic obs: placeholders that env.step does not read
 
     def body(carry, _):
@@ -105,14 +167,14 @@ def _lean_rollout(env, params, states, steps: int, record=()):
     return jax.lax.scan(body, init, None, length=steps)
 
 
-def rollout(env, params, states, steps: int, record=("v_body",)):
+def rollout(env, params, states, steps: int, record=("v_body",), task=None):
     """Run the deterministic policy for ``steps`` control steps on a batch of env states.
 
     Returns ``(final_states, records)`` where records hold ``[steps, B, ...]`` arrays: any of
     ``v_body`` [m/s], ``power`` [W] (Σ|τ q̇|), ``kp`` [N·m/rad], ``done``, ``terminated``, ``qpos``,
-    ``push`` [N] (the world-frame xy push force of the step).
+    ``push`` [N] (the world-frame xy push force of the step). ``task``: the env's own by default.
     """
-    step = jax.vmap(env.step)
+    step = jax.vmap(lambda s, a: env.step(s, a, task))
 
     def body(s, _):
         s = step(s, ppo.policy_mean(params, s.obs["state"]))
@@ -125,6 +187,9 @@ def rollout(env, params, states, steps: int, record=("v_body",)):
 
 
 def _reset(env, n: int, seed: int):
+    """``n`` episodes of ``env`` (a ProtocolEnv or an env) from ``PRNGKey(seed)``."""
+    if isinstance(env, ProtocolEnv):
+        return env.reset(n, seed)
     return jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(seed), n))
 
 
@@ -146,8 +211,8 @@ def tracking(mode: str, params, speeds: Sequence[float] = (0.5, 0.8, 1.0), n_hea
     cmd = np.stack([c * np.cos(a), c * np.sin(a), np.zeros_like(c)], axis=1).astype(np.float32)
     states = _reset(env, len(cmd), seed)
     keys = jax.random.split(jax.random.PRNGKey(0), len(cmd))  # obs noise keys (DR off: no noise)
-    states = jax.vmap(env.with_command)(states, jnp.asarray(cmd), keys)
-    _, rec = _compiled(env, steps, ("v_body", "power", "terminated"))(params, states)
+    states = jax.vmap(env.env.with_command, in_axes=(0, 0, 0, None))(states, jnp.asarray(cmd), keys, env.task)
+    _, rec = env.run(steps, ("v_body", "power", "terminated"))(params, states)
     v = np.linalg.norm(np.asarray(rec["v_body"]), axis=-1)  # [T, B] 3-D speed (docs/model.md §10.1)
     p = np.asarray(rec["power"])
     cot_step = np.abs(p / (go2.TOTAL_MASS * GRAVITY * np.maximum(v, 1e-6)))
@@ -195,7 +260,7 @@ def push_trials(mode: str, params, n_trials: int = 2000, domain_rand: bool = Tru
     env = _env_for(mode, base_config, domain_rand=dr, push=push, command=(0.3, 0.0, 0.0))
     steps = int(round(5.0 / env.dt))
     if domain_rand:
-        run = _compiled(env, steps, ())  # one program per (mode, config, chunk shape), reused by every policy
+        run = env.run(steps, ())  # one program per (config, chunk shape), reused by every mode and policy
         fell = lambda states: np.asarray(run(params, states)[0][3])  # noqa: E731
     else:
         finish = _walk_then_push(env, params, steps)
@@ -241,8 +306,8 @@ def _walk_then_push(env, params, steps: int):
                          f"0 < first push step ({t0}) < steps ({steps})")
     start = _reset(env, 1, 0)
     start = start.replace(info={**start.info, "push_at": jnp.full_like(start.info["push_at"], -1)})  # never
-    (ps, info, obs, walk_fell), _ = _compiled(env, t0, ())(params, start)
-    rest = _compiled(env, steps - t0, ())
+    (ps, info, obs, walk_fell), _ = env.run(t0, ())(params, start)
+    rest = env.run(steps - t0, ())
 
     def finish(states):
         n = states.reward.shape[0]
@@ -337,7 +402,7 @@ def _one_push(mode: str, params, force: float, angle_deg: float, push_step: int,
     steps = int(round(seconds / env.dt))
     if not 0 <= push_step < steps:
         raise ValueError(f"push_step={push_step} outside the {steps} simulated steps ({seconds} s)")
-    _, rec = _compiled(env, steps, (*record, "terminated"))(params, _reset(env, 1, 0))
+    _, rec = env.run(steps, (*record, "terminated"))(params, _reset(env, 1, 0))
     term = np.asarray(rec["terminated"])[:, 0] > 0
     out = {k: np.array(rec[k])[:, 0] for k in record}  # writable copies: callers edit rows after a fall
     return (np.arange(steps) + 1) * env.dt, out, (int(np.argmax(term)) if term.any() else None)
@@ -389,7 +454,7 @@ def walking_check(mode: str, params, speed: float = 0.5, seconds: float = 8.0,
     env = _env_for(mode, base_config, command=(speed, 0.0, 0.0))
     steps = int(round(seconds / env.dt))
     states = _reset(env, 1, 0)
-    _, rec = _compiled(env, steps, ("v_body", "terminated"))(params, states)
+    _, rec = env.run(steps, ("v_body", "terminated"))(params, states)
     v = np.asarray(rec["v_body"])[:, 0]
     return {"mode": mode, "vx_mean": float(v[:, 0].mean()), "vel_error": float(abs(v[:, 0].mean() - speed)),
             "vx_abs_error": float(np.abs(v[:, 0] - speed).mean()),
