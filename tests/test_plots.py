@@ -98,3 +98,21 @@ def test_saved_figure_is_byte_identical_when_unchanged(tmp_path):
     a = [(tmp_path / f"t.{e}").read_bytes() for e in ("png", "pdf")]
     plots.tracking_error(df, tmp_path / "t", "note")
     assert a == [(tmp_path / f"t.{e}").read_bytes() for e in ("png", "pdf")]
+
+
+def test_learning_curves_band_over_seeds(captured):
+    """Two seeds of a policy: one mean line and a band from the lower to the higher seed, on the
+    iterations both reached; a single-seed policy stays one line."""
+    it = np.arange(1, 31)
+    base = {"iteration": it, "env_steps": it * 1000, "vel_error": np.zeros(30)}
+    lo = pd.DataFrame({**base, "episode_return": np.ones(30), "reward_per_step": np.ones(30)})
+    hi = pd.DataFrame({**base, "episode_return": 3 * np.ones(30), "reward_per_step": 3 * np.ones(30)})
+    plots.learning_curves({"PLS/seed0": lo, "PLS/seed1": hi.iloc[:20], "P20/seed0": lo}, "unused")
+    ax = captured[-1].axes[0]
+    lines = {ln.get_label(): ln for ln in ax.get_lines()}
+    assert set(lines) == {"PLS (2 seeds)", "P20/seed0"}
+    np.testing.assert_allclose(lines["PLS (2 seeds)"].get_ydata(), 2.0)  # the mean of 1 and 3
+    assert len(lines["PLS (2 seeds)"].get_xdata()) == 20  # the iterations both seeds have
+    (band,) = ax.collections
+    ys = band.get_paths()[0].vertices[:, 1]
+    assert ys.min() == pytest.approx(1.0) and ys.max() == pytest.approx(3.0)

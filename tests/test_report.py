@@ -251,3 +251,27 @@ def test_readme_python_block_runs_as_written(tmp_path):
                        text=True, timeout=600)
     assert r.returncode == 0, f"README's python block fails:\n{r.stderr[-3000:]}"
     assert "Failed to import warp" not in r.stdout + r.stderr  # vs_paper/__init__ silences mjx's warp notice
+
+
+def test_tables_give_t_intervals_over_seeds():
+    """Three seeds: the speed table's and the push table's intervals over seeds are the Student-t ones;
+    one seed gives no interval (NaN), and the markdown says so instead of printing one."""
+    from scipy import stats
+
+    vals = [0.02, 0.03, 0.04]
+    raw = pd.DataFrame([{"mode": "PLS", "seed": s, "speed_mps": 0.5, "tracking_error": v, "n_runs": 8}
+                        for s, v in enumerate(vals)] + [{"mode": "PJS", "seed": 0, "speed_mps": 0.5,
+                                                         "tracking_error": 0.05, "n_runs": 8}])
+    tr = report.speed_table(raw, "tracking_error", {}).set_index("mode")
+    h = stats.t.ppf(0.975, 2) * np.std(vals, ddof=1) / np.sqrt(3)
+    assert tr.at["PLS", "ours_ci_low"] == pytest.approx(0.03 - h) and tr.at["PLS", "ours_ci_high"] == pytest.approx(0.03 + h)
+    assert math.isnan(tr.at["PJS", "ours_ci_low"])
+    md = report._speed_md(tr.reset_index())
+    assert f"[{0.03 - h:#.3g}, {0.03 + h:#.3g}]" in md and "1 seed: no CI" in md
+    # push: seeds with 100 %, 50 % and 0 % success below 100 N
+    trials = [{"force": np.full(4, 80.0), "angle": np.zeros(4), "success": np.array(ok)}
+              for ok in ([1, 1, 1, 1], [1, 1, 0, 0], [0, 0, 0, 0])]
+    pt = report.push_success_table({"PLS": trials}).iloc[0]
+    h = stats.t.ppf(0.975, 2) * 50.0 / np.sqrt(3)
+    assert pt["seed_mean"] == pytest.approx(50.0) and pt["seed_ci_high"] == pytest.approx(50.0 + h)
+    assert pt["ours"] == pytest.approx(50.0) and pt["n_trials"] == 12 and pt["n_seeds"] == 3

@@ -50,18 +50,35 @@ SAWTOOTH_NOTE = ("The sawtooth every 50 iterations is not noise: as in the autho
 
 
 def learning_curves(metrics: dict[str, pd.DataFrame], path, note: str = ""):
-    """Episode return, reward per step and velocity error against env steps, one line per policy.
+    """Episode return, reward per step and velocity error against env steps.
 
-    The footnote explains the periodic full-reset sawtooth (:data:`SAWTOOTH_NOTE`).
+    ``metrics``: ``{"<policy>/seed<N>": metrics.csv frame}``. A policy with one seed is one line; with
+    several, the line is the mean over seeds (at the iterations all of them reached) and the band
+    spans the lowest to the highest seed. Curves are 10-iteration rolling means. The footnote explains
+    the periodic full-reset sawtooth (:data:`SAWTOOTH_NOTE`).
     """
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    groups: dict[str, list] = {}
     for name, df in metrics.items():
-        x = df["env_steps"] / 1e6
-        c = COLORS.get(name.split("/")[0])
-        sm = lambda s: s.rolling(10, min_periods=1).mean()  # noqa: E731
-        axes[0].plot(x, sm(df["episode_return"]), label=name, color=c)
-        axes[1].plot(x, sm(df["reward_per_step"]), color=c)
-        axes[2].plot(x, sm(df["vel_error"]), color=c)
+        groups.setdefault(name.split("/")[0], []).append((name, df))
+    sm = lambda s: s.rolling(10, min_periods=1).mean()  # noqa: E731
+    cols = ("episode_return", "reward_per_step", "vel_error")
+    for policy, runs in groups.items():
+        c = COLORS.get(policy)
+        if len(runs) == 1:
+            name, df = runs[0]
+            x = df["env_steps"] / 1e6
+            for ax, col in zip(axes, cols):
+                ax.plot(x, sm(df[col]), label=name if col == cols[0] else None, color=c)
+            continue
+        # several seeds: align on iteration (the same env steps per iteration), keep the common ones
+        frames = [df.set_index("iteration") for _, df in runs]
+        common = sorted(set.intersection(*(set(f.index) for f in frames)))
+        x = frames[0].loc[common, "env_steps"] / 1e6
+        for ax, col in zip(axes, cols):
+            ys = np.stack([sm(f.loc[common, col]).to_numpy() for f in frames])
+            ax.fill_between(x, ys.min(axis=0), ys.max(axis=0), color=c, alpha=0.2, lw=0)
+            ax.plot(x, ys.mean(axis=0), color=c, label=f"{policy} ({len(runs)} seeds)" if col == cols[0] else None)
     for ax, t in zip(axes, ("episode return", "reward per step", "‖cmd_xy − v_xy‖ [m/s]")):
         ax.set_xlabel("env steps [M]")
         ax.set_title(t)
@@ -71,7 +88,8 @@ def learning_curves(metrics: dict[str, pd.DataFrame], path, note: str = ""):
 
 
 def _bars(df: pd.DataFrame, ylabel: str, path, note: str, paper_values: dict):
-    """Left: the paper's bars for all six modes; right: ours (mean ± sd over seeds) where we have them."""
+    """Left: the paper's bars for all six modes; right: ours (mean over seeds, error bar: the 95 % t
+    interval over seeds where there are several) where we have them."""
     speeds = list(paper.SPEEDS)
     df = report.round_speeds(df)  # float32 speeds (0.800000011920929) must find the 0.8 slot
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.4), sharey=True)
@@ -80,8 +98,12 @@ def _bars(df: pd.DataFrame, ylabel: str, path, note: str, paper_values: dict):
         axes[0].bar(np.arange(3) + i * w, paper_values[m], w, label=m, color=COLORS[m])
         g = df[df["mode"] == m].set_index("speed_mps").reindex(speeds)
         if g["ours_mean"].notna().any():
-            axes[1].bar(np.arange(3) + i * w, g["ours_mean"].values, w, yerr=g["ours_sd"].fillna(0).values,
-                        label=m, color=COLORS[m])
+            if "ours_ci_low" in g:  # 95 % t interval over seeds (none for one seed)
+                yerr = np.stack([(g["ours_mean"] - g["ours_ci_low"]).fillna(0).values,
+                                 (g["ours_ci_high"] - g["ours_mean"]).fillna(0).values])
+            else:
+                yerr = g["ours_sd"].fillna(0).values
+            axes[1].bar(np.arange(3) + i * w, g["ours_mean"].values, w, yerr=yerr, label=m, color=COLORS[m])
     missing = [m for m in paper.MODES if m not in set(df["mode"])]
     for ax, title in ((axes[0], "paper"), (axes[1], "ours" + (f" (no policy yet: {', '.join(missing)})" if missing else ""))):
         ax.set_xticks(np.arange(3) + w * (len(paper.MODES) - 1) / 2, [f"{s:g} m/s" for s in speeds])

@@ -190,19 +190,24 @@ def mean_sd(values) -> tuple[float, float]:
 
 
 def speed_table(raw: pd.DataFrame, metric: str, paper_values: dict) -> pd.DataFrame:
-    """Aggregate per-seed rows (mode, seed, speed_mps, metric) into mean ± sd with the paper's number."""
+    """Aggregate per-seed rows (mode, seed, speed_mps, metric) into the mean over seeds with its sd and
+    Student-t 95 % interval over seeds (``ours_ci_low``/``ours_ci_high``, NaN for one seed), beside the paper."""
     rows = []
     for (mode, speed), g in round_speeds(raw).groupby(["mode", "speed_mps"], sort=False):
         m, sd = mean_sd(g[metric])
+        _, lo, hi = t_interval(g[metric])
         ref = paper_values.get(mode)
         p = ref[paper.SPEEDS.index(round(speed, 1))] if ref else math.nan
         rows.append({"mode": mode, "speed_mps": speed, "paper": p, "ours_mean": m, "ours_sd": sd,
+                     "ours_ci_low": lo, "ours_ci_high": hi,
                      "n_seeds": g["seed"].nunique(), "n_runs": int(g["n_runs"].sum())})
     return pd.DataFrame(rows)
 
 
 def push_success_table(trials_by_mode: dict[str, list[dict]]) -> pd.DataFrame:
-    """Cumulative-bin push success with Wilson 95 % intervals, pooled over seeds, beside the paper."""
+    """Cumulative-bin push success beside the paper: ``ours`` pooled over seeds with its Wilson 95 %
+    interval over trials, and the mean of the per-seed rates with its Student-t 95 % interval over seeds
+    (``seed_mean``, ``seed_ci_low``/``seed_ci_high``; NaN bounds for one seed)."""
     from vs_paper.evaluate import push_table
 
     rows = []
@@ -211,9 +216,12 @@ def push_success_table(trials_by_mode: dict[str, list[dict]]) -> pd.DataFrame:
         per_seed_rates = [push_table(t) for t in per_seed]
         for i, r in enumerate(push_table(pooled)):
             ref = paper.PUSH_SUCCESS.get(mode)
-            sd = mean_sd([s[i]["ours"] for s in per_seed_rates])[1]
+            rates = [s[i]["ours"] for s in per_seed_rates]
+            sd = mean_sd(rates)[1]
+            sm, slo, shi = t_interval(rates)
             rows.append({"mode": mode, "force_bin": r["force_bin"], "paper": ref[i] if ref else math.nan,
-                         "ours": r["ours"], "ours_sd_over_seeds": sd, "n_seeds": len(per_seed),
+                         "ours": r["ours"], "ours_sd_over_seeds": sd, "seed_mean": sm, "seed_ci_low": slo,
+                         "seed_ci_high": shi, "n_seeds": len(per_seed),
                          "n_trials": r["n_trials"], "n_success": int(round(r["ours"] * r["n_trials"] / 100)),
                          "ci_low": r["ci_low"], "ci_high": r["ci_high"]})
     return pd.DataFrame(rows)
@@ -431,24 +439,30 @@ def _speed(s: float) -> str:
 
 def _speed_md(df: pd.DataFrame) -> str:
     """Tracking error or CoT rows, 3 significant digits (what repeats across machines)."""
-    lines = ["| mode | speed [m/s] | paper | ours (mean ± sd over seeds) | n seeds × runs | Δ ours − paper |",
+    lines = ["| mode | speed [m/s] | paper | ours: mean over seeds [t 95 % CI over seeds] | n seeds × runs per seed "
+             "| Δ ours − paper |",
              "|---|---|---|---|---|---|"]
     for _, r in df.iterrows():
-        sd = "" if not math.isfinite(r.get("ours_sd", math.nan)) else f" ± {r['ours_sd']:.2g}"
+        lo, hi = r.get("ours_ci_low", math.nan), r.get("ours_ci_high", math.nan)
+        ci = f" [{_num(lo, 'sig3')}, {_num(hi, 'sig3')}]" if math.isfinite(lo) and math.isfinite(hi) else " (1 seed: no CI)"
         lines.append(f"| {r['mode']} | {_speed(r['speed_mps'])} | {_num(r['paper'], '.4g')} | "
-                     f"{_num(r['ours_mean'], 'sig3')}{sd} | {r['n_seeds']} × {int(r['n_runs'] // max(r['n_seeds'], 1))} | "
+                     f"{_num(r['ours_mean'], 'sig3')}{ci} | {r['n_seeds']} × {int(r['n_runs'] // max(r['n_seeds'], 1))} | "
                      f"{_num(r['ours_mean'] - r['paper'], '+sig3')} |")
     return "\n".join(lines)
 
 
 def _push_md(df: pd.DataFrame, with_paper: bool) -> str:
     """Push success rows in %, 1 decimal; the paper column and Δ only where the paper has the number."""
-    lines = ["| mode | force bin [N] | paper | ours [Wilson 95 % CI] | n trials (seeds) | Δ ours − paper [pp] |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| mode | force bin [N] | paper | ours, pooled [Wilson 95 % CI over trials] | "
+             "mean of seeds [t 95 % CI over seeds] | n trials (seeds) | Δ ours − paper [pp] |",
+             "|---|---|---|---|---|---|---|"]
     for _, r in df.iterrows():
         p = r["paper"] if with_paper else math.nan
+        lo, hi = r.get("seed_ci_low", math.nan), r.get("seed_ci_high", math.nan)
+        seeds = (f"{r['seed_mean']:.1f} [{lo:.1f}, {hi:.1f}]" if math.isfinite(lo) and math.isfinite(hi)
+                 else "1 seed: no CI")
         lines.append(f"| {r['mode']} | {r['force_bin']} | {_num(p, '.2f')} | {r['ours']:.1f} "
-                     f"[{r['ci_low']:.1f}, {r['ci_high']:.1f}] | {int(r['n_trials'])} ({int(r['n_seeds'])}) | "
+                     f"[{r['ci_low']:.1f}, {r['ci_high']:.1f}] | {seeds} | {int(r['n_trials'])} ({int(r['n_seeds'])}) | "
                      f"{_num(r['ours'] - p, '+.1f')} |")
     return "\n".join(lines)
 
