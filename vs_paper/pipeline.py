@@ -226,9 +226,11 @@ def push(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MOD
     found = _policies(policy_root, modes)
     if not found:
         return None
-    # the narrow-DR trials first: they take about 4x the DR-off ones (which share their pre-push walk)
-    labels = [(dr, mode) for dr in (True, False) for mode, dirs in found.items() for _ in dirs]
-    jobs = [(_push_job, d, n_trials, dr, batch) for dr in (True, False) for dirs in found.values() for d in dirs]
+    # narrow-DR and DR-off jobs alternate, so the two first jobs of two processes compile different
+    # programs and each later process finds the other's in JAX's persistent compilation cache (every
+    # mode shares one program per protocol); the short traces come last, for the load balance
+    labels = [(dr, mode) for mode, dirs in found.items() for _ in dirs for dr in (True, False)]
+    jobs = [(_push_job, d, n_trials, dr, batch) for dirs in found.values() for d in dirs for dr in (True, False)]
     traced = [mode for mode in trace_modes if mode in found]
     done = _run_jobs(jobs + [(_trace_job, found[m][0]) for m in traced], workers, "push trials and traces")
     trials = {True: {}, False: {}}
