@@ -67,7 +67,7 @@ def test_report_rounds_to_stable_digits(tmp_path):
     report.write_table(tr, "tracking", "t", tmp_path)
     report.write_table(_push_df({"PLS": (1.0, 0.9, 0.8, 0.7, 0.61234)}), "push_success", "p", tmp_path)
     text = report.write_vs_paper(tmp_path / "vs_paper.md", tmp_path, tmp_path / "none")
-    assert "| PLS | 0.8 | 0.01448 | 0.0598 |" in text  # 3 significant digits for errors
+    assert "| PLS | 0.8 | 0.01448 | 0.0598 (1 seed: no CI) |" in text  # 3 significant digits for errors
     assert re.search(r"\| PLS \| <300 \| 85.65 \| 61\.2 \[\d+\.\d, \d+\.\d\]", text)  # 1 decimal for %
     assert "4th significant digit" in text and "11 of 2,000" in text
 
