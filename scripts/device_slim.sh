@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# A borrowed GPU machine's call ships this checkout's working tree (tracked files and untracked files
+# git does not ignore, plus the carried .whl/) and refuses more than 64 MiB. The committed results are
+# larger than that, and a training job reads only the policies it resumes. So, around a GPU session:
+#
+#   bash scripts/device_slim.sh on [KEEP ...]  # take figures/, data/export/, data/policies/, data/training/
+#                                              # (minus each KEEP path: what the job resumes, e.g.
+#                                              # data/training for seeds 1-2, data/policies for seed 0) out
+#                                              # of the index and ignore them in .git/info/exclude: they
+#                                              # stay on disk and are not shipped
+#   bash scripts/device_slim.sh size           # bytes that would travel (tracked + untracked-not-ignored + .whl)
+#   bash scripts/device_slim.sh off            # put them back in the index exactly as committed (HEAD)
+#
+# Run `off` before any commit: a commit made while `on` would record those folders as deleted.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+EX=.git/info/exclude
+BEGIN="# device_slim begin"
+END="# device_slim end"
+DEFAULT="figures data/export data/policies data/training"
+
+travel_bytes() {
+  { git ls-files -z; git ls-files -z --others --exclude-standard; } | xargs -0 -r du -cb 2>/dev/null | tail -1 | cut -f1
+}
+
+case ${1:?on, off or size} in
+on)
+  shift
+  if grep -qx "$BEGIN" "$EX" 2>/dev/null; then echo "device_slim is already on (run: $0 off)" >&2; exit 1; fi
+  if ! git diff --quiet HEAD -- $DEFAULT; then
+    echo "uncommitted changes under $DEFAULT: commit them first" >&2; exit 1
+  fi
+  paths=""
+  for p in $DEFAULT; do
+    keep=0
+    for k in "$@"; do [ "${k%/}" = "$p" ] && keep=1; done
+    [ $keep = 1 ] || paths="$paths $p"
+  done
+  mkdir -p "$(dirname "$EX")"
+  { echo "$BEGIN"; for p in $paths; do echo "/$p/"; done; echo "$END"; } >> "$EX"
+  git rm -r -q --cached -- $paths
+  echo "not shipped now:$paths"
+  echo "would travel: $(( $(travel_bytes) + $(du -sb .whl 2>/dev/null | cut -f1 || echo 0) )) bytes with .whl (limit 67108864)"
+  ;;
+off)
+  if ! grep -qx "$BEGIN" "$EX" 2>/dev/null; then echo "device_slim is not on"; exit 0; fi
+  paths=$(sed -n "/^$BEGIN\$/,/^$END\$/p" "$EX" | grep '^/' | sed 's#^/##; s#/$##')
+  sed -i "/^$BEGIN\$/,/^$END\$/d" "$EX"
+  git reset -q HEAD -- $paths
+  echo "back in the index: $paths"
+  git status --short -- $paths | head -5
+  ;;
+size)
+  echo "would travel: $(( $(travel_bytes) + $(du -sb .whl 2>/dev/null | cut -f1 || echo 0) )) bytes with .whl (limit 67108864)"
+  ;;
+*)
+  echo "usage: $0 on [KEEP ...] | off | size" >&2; exit 2
+  ;;
+esac
