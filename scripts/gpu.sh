@@ -52,7 +52,8 @@ start)
   fi
   sleep ${WAIT:-20}
   tail -c 1500 $RUN/train.log | tr '\r' '\n' | tail -5
-  cp $RUN/bench_env.txt "$OUT/" 2>/dev/null
+  [ -f $RUN/bench_env.txt ] && cp $RUN/bench_env.txt "$OUT/"
+  kill -0 "$(cat $RUN/pid)" 2>/dev/null || { echo "the job exited already: see the log above" >&2; exit 1; }
   ;;
 stop)
   pid=$(cat $RUN/pid 2>/dev/null)
