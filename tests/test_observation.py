@@ -43,8 +43,9 @@ def test_observe_matches_the_hand_written_layout(get_env, blind):
 
     env = get_env("PLS", "eval")
     s = jax.jit(env.reset)(jax.random.PRNGKey(3))
+    step = jax.jit(env.step)  # one jit: a new jax.jit of a bound method per call compiles again
     for k in range(3):
-        s = jax.jit(env.step)(s, 0.5 * jax.random.normal(jax.random.PRNGKey(k), (env.action_size,)))
+        s = step(s, 0.5 * jax.random.normal(jax.random.PRNGKey(k), (env.action_size,)))
     d, info = s.pipeline_state, dict(s.info, push_applied=jnp.array([30.0, -70.0]))
     task = env.task_for("PLS", blind)
     got = env._observe(d, info, jax.random.PRNGKey(0), task)
