@@ -63,12 +63,19 @@ def _tuplify(v):
     return tuple(_tuplify(x) if isinstance(x, list) else x for x in v)
 
 
-def write_json(path: Path, obj) -> None:
-    """Write ``obj`` as JSON, atomically (a reader sees the old or the new file, never part of one)."""
+def _write_atomically(path: Path, write) -> None:
+    """``write(file)`` into a temporary file beside ``path``, then replace ``path`` with it: a reader (e.g.
+    ``gpu.sh collect`` copying a running job's folder) sees the old or the new file, never part of one."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
+    with open(tmp, "wb") as f:
+        write(f)
     os.replace(tmp, path)
+
+
+def write_json(path: Path, obj) -> None:
+    """Write ``obj`` as JSON, atomically."""
+    _write_atomically(path, lambda f: f.write((json.dumps(obj, indent=2, sort_keys=True) + "\n").encode()))
 
 
 def write_configs(out: Path, env_config, train_config) -> None:
@@ -170,11 +177,7 @@ def save_checkpoint(out: Path, it: int, params, opt_state, lr, key, cfg, mode: s
     np.savez(ck_dir / f"ckpt_{it:06d}.npz", iteration=np.int64(it), **arrays)
     for old in sorted(ck_dir.glob("ckpt_*.npz"))[:-2]:  # keep the two newest
         old.unlink()
-    # replaced, not rewritten in place: a copy taken while a job runs (gpu.sh collect) never sees half a file
-    tmp = out / "params.npz.tmp"
-    with open(tmp, "wb") as f:
-        np.savez(f, **tree_to_arrays(params))
-    os.replace(tmp, out / "params.npz")
+    _write_atomically(out / "params.npz", lambda f: np.savez(f, **tree_to_arrays(params)))
     write_json(out / "meta.json", {
         "mode": mode, "iterations": it, "env_steps": it * cfg.steps_per_iteration, "seed": cfg.seed,
         "commit": git_commit(), "device": device_name(), "obs_size": env.observation_size["state"][0],
