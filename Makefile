@@ -30,7 +30,9 @@ $(LOCKED): environment.lock
 	rm -rf .venv
 	python3 -m venv .venv
 	.venv/bin/python -m pip install -q --upgrade pip==25.3
-	.venv/bin/python -m pip install -q --require-hashes --no-deps -r environment.lock
+	# --no-compile: byte-compiling every installed module took 35 of the install's 56 s on 2 cores;
+	# Python compiles (and caches) what is imported instead
+	.venv/bin/python -m pip install -q --no-compile --require-hashes --no-deps -r environment.lock
 	touch $@
 # the project itself on the venv's path (a .pth file: no build step, no unpinned build backend), so
 # `import vs_paper` works from any directory with .venv/bin/python
@@ -77,9 +79,10 @@ figures/vs_paper.md: $(NB)/06_report.py $(wildcard figures/tables/*.csv) figures
 # ---- tests ------------------------------------------------------------------------------------------
 test: unit smoke
 
-# pytest exits 5 when it collects no tests: that is a failure here (a broken tests/ must not pass)
+# two pytest processes side by side on a machine with 2+ cores; tests marked slow only with SLOW=1
+# (`make test SLOW=1`); pytest's exit 5 (no tests collected) is a failure (a broken tests/ must not pass)
 unit: $(STAMP)
-	$(PY) -m pytest -q tests || { rc=$$?; [ $$rc -ne 5 ] || echo "make unit: pytest collected no tests" >&2; exit $$rc; }
+	PY=$(PY) SLOW=$(SLOW) bash scripts/unit.sh
 
 # every notebook, in pipeline order, on tiny sizes; outputs go to out/smoke/ (never figures/)
 smoke: $(STAMP) clean-smoke

@@ -8,14 +8,20 @@ Prints two markdown tables from one process on one device:
 2. for PLS alone: the env steps and wall time (compile included) at which the walking check first
    passes (8 s at 0.5 m/s forward, DR off: |mean v_x − 0.5| ≤ 0.05 m/s and no fall), checked every
    ``--check-every`` iterations. ``--walk-iterations 0`` skips it.
-The MuJoCo Playground peer is not run by this script (see RESULTS.md).
+With ``--peer-menagerie DIR`` it then runs MuJoCo Playground's Go1 joystick PPO with Playground's defaults
+in a subprocess on the same device (``benchmarks/playground_peer.py``; DIR holds menagerie's
+``unitree_go1/``) and adds its row to the first table.
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
+import subprocess
+import sys
 import tempfile
 import time
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -32,7 +38,17 @@ def main(argv=None):
     p.add_argument("--iterations", type=int, default=20, help="iterations timed per throughput row")
     p.add_argument("--walk-iterations", type=int, default=300)
     p.add_argument("--check-every", type=int, default=25)
+    p.add_argument("--peer-menagerie", default=None, help="run the Playground peer too (menagerie folder)")
+    p.add_argument("--peer-timesteps", type=int, default=30_000_000)
     a = p.parse_args(argv)
+    if a.peer_menagerie:  # fail now, not after the throughput rows
+        sys.path.insert(0, str(Path(__file__).parent))
+        from playground_peer import check_menagerie
+
+        try:
+            check_menagerie(a.peer_menagerie)
+        except ValueError as e:
+            raise SystemExit(str(e)) from None
     cfg = TrainConfig(num_envs=a.num_envs, num_iterations=a.iterations, checkpoint_every=10**9)
     rows = []
     for names in (("PLS",), PAPER_POLICIES):
@@ -48,6 +64,8 @@ def main(argv=None):
     print("|---|---|---|---|---|---|")
     for n, envs, sps, tot, first, wall in rows:
         print(f"| {n} | {envs} | {sps:,.0f} | {tot:,.0f} | {first:.0f} | {wall:.0f} |")
+    if a.peer_menagerie:
+        print(_peer_row(a.peer_menagerie, a.peer_timesteps))
     if a.walk_iterations <= 0:
         return
     walked, it_done = None, 0
@@ -66,6 +84,22 @@ def main(argv=None):
     print("|---|---|---|")
     w = f"{walked[0] / 1e6:.1f} | {walked[1]:.0f}" if walked else f"not within {it_done} iterations | -"
     print(f"| {a.num_envs} envs | {w} |")
+
+
+def _peer_row(menagerie, timesteps: int) -> str:
+    """The Playground peer's row for the table above, from ``playground_peer.py`` in a subprocess (its own
+    JAX process: this one's GPU memory is not handed over, so no preallocation there)."""
+    script = Path(__file__).with_name("playground_peer.py")
+    env = {**os.environ, "XLA_PYTHON_CLIENT_PREALLOCATE": "false"}
+    r = subprocess.run([sys.executable, str(script), "--menagerie", str(menagerie), "--num-timesteps", str(timesteps)],
+                       capture_output=True, text=True, env=env)
+    rows = [ln for ln in r.stdout.splitlines() if ln.startswith("| Playground")]
+    if r.returncode != 0 or not rows:
+        tail = "\n".join((r.stdout + r.stderr).strip().splitlines()[-15:])
+        return f"| Playground peer failed (exit {r.returncode}) | - | - | - | - | - |\n{tail}"
+    # peer columns: name | envs | sps | env steps | first epoch [s] | wall [s]
+    _, name, envs, sps, _, first, wall, _ = [c.strip() for c in rows[0].split("|")]
+    return f"| {name} (peer, one policy) | {envs} | {sps} | {sps} | {first} (first epoch) | {wall} |"
 
 
 if __name__ == "__main__":

@@ -7,6 +7,10 @@
 #                                # (every seed of SEEDS in it; the job keeps running)
 #   bash scripts/gpu.sh stop     # SIGTERM: the job checkpoints after its current iteration and exits; then collect
 #   bash scripts/unpack_gpu.sh <files_at>   # here: unpack into data/policies/ (then commit)
+#   bash scripts/gpu.sh bench    # benchmarks in one call on one card (nothing else on it): train throughput for
+#                                # 1 and 7 policies, plus the Playground peer where .whl has its wheels and
+#                                # menagerie_go1.tar.xz (PEER=1 scripts/gpu_wheels.sh); each table to $OUT
+#   bash scripts/gpu.sh profile  # env_profile.py and env_throughput.py at 4096 envs (needs data/policies/PLS)
 #
 # The job writes outside the repo copy ($RUN), because every device call re-copies the working tree over
 # the repo folder. Env: COMMIT (required: the device copy has no .git), POLICIES, SEEDS (e.g. "1 2": every
@@ -14,7 +18,7 @@
 # $ROOT/<name>/seed<N>/ as shipped; ROOT defaults to data/policies, runs still short of the budget live in
 # data/training), WAIT, BENCH_S (0: no env timing), EXTRA (more train flags).
 set -uo pipefail
-cmd=${1:?start or collect}
+cmd=${1:?start, collect, stop, bench or profile}
 RUN=${RUN:-/root/vs_run}
 POLICIES=${POLICIES:-"P20 P50 PJS PLS IJS HJLS PLS_blind"}
 SEEDS=${SEEDS:-${SEED:-0}}
@@ -62,6 +66,26 @@ stop)
     for _ in $(seq 120); do kill -0 "$pid" 2>/dev/null || break; sleep 1; done
   fi
   kill -0 "$pid" 2>/dev/null && echo "job still running" || echo "job stopped"
+  ;;
+bench)
+  nvidia-smi --query-gpu=name,memory.total,memory.used --format=csv,noheader
+  peer=""
+  if [ -f .whl/menagerie_go1.tar.xz ]; then
+    mkdir -p $RUN/menagerie && tar -xJf .whl/menagerie_go1.tar.xz -C $RUN/menagerie && peer="--peer-menagerie $RUN/menagerie"
+  else
+    echo "no .whl/menagerie_go1.tar.xz: the Playground peer is left out (PEER=1 scripts/gpu_wheels.sh)"
+  fi
+  timeout ${T_BENCH:-540} python3 benchmarks/train_throughput.py --iterations ${BENCH_IT:-20} --walk-iterations 0 \
+    --peer-timesteps ${PEER_STEPS:-30000000} $peer > $OUT/train_throughput.txt 2>&1
+  echo "exit $?"; grep -v -i warp $OUT/train_throughput.txt | tail -25
+  ;;
+profile)
+  nvidia-smi --query-gpu=name,memory.total,memory.used --format=csv,noheader
+  timeout ${T_PROFILE:-300} python3 benchmarks/env_profile.py --num-envs ${ENVS:-4096} > $OUT/env_profile.txt 2>&1
+  echo "exit $?"; grep -v -i warp $OUT/env_profile.txt | tail -40
+  timeout ${T_ENV:-240} python3 benchmarks/env_throughput.py --num-envs 4096 8192 --modes PLS --tasks 7 --steps 40 \
+    > $OUT/env_throughput.txt 2>&1
+  echo "exit $?"; grep -v -i warp $OUT/env_throughput.txt | tail -10
   ;;
 collect)
   end=$(( $(date +%s) + ${WAIT:-240} ))

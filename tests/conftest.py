@@ -8,6 +8,18 @@ import functools  # noqa: E402
 import pytest  # noqa: E402
 
 
+# parametrized cases that repeat a default case's code path for another mode: left out of `make test` (CI)
+# and run by `make test SLOW=1`, like the tests marked @pytest.mark.slow
+_SLOW_CASES = {f"{test}[{mode}]" for mode in ("HJLS", "P20")
+               for test in ("test_onnx_matches_jax_policy", "test_obs_built_from_deploy_json_matches_env")}
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        if item.name in _SLOW_CASES:
+            item.add_marker(pytest.mark.slow)
+
+
 @functools.lru_cache(maxsize=None)
 def _env(mode: str, kind: str):
     from vs_paper.env import EnvConfig, eval_config, make_env

@@ -14,7 +14,9 @@ OBS = {"P20": 48, "P50": 48, "PJS": 51, "PLS": 52, "IJS": 60, "HJLS": 55}  # doc
 PRIV = {"P20": 59, "P50": 59, "PJS": 62, "PLS": 63, "IJS": 71, "HJLS": 66}  # docs/model.md §4.2
 
 
-@pytest.mark.parametrize("mode", list(OBS))
+# PLS and IJS (the largest action space) by default; the other modes take the same code path and run in
+# `make test SLOW=1` (each mode's own env is also compared with the padded one below)
+@pytest.mark.parametrize("mode", [m if m in ("PLS", "IJS") else pytest.param(m, marks=pytest.mark.slow) for m in OBS])
 def test_every_mode_steps_finite_under_jit_vmap(get_env, mode):
     env = get_env(mode, "train")
     assert env.observation_size == {"state": (OBS[mode],), "privileged_state": (PRIV[mode],)}
@@ -163,6 +165,7 @@ def test_with_command_sets_the_command_and_its_observation(get_env):
     np.testing.assert_array_equal(np.asarray(s3.info["command"]), np.asarray(cmd))
 
 
+@pytest.mark.slow
 def test_brax_training_wrappers_run_the_env():
     from brax.envs.wrappers import training
 
@@ -226,7 +229,7 @@ def test_velocity_kick_at_step_zero(get_env):
     assert abs(v2 - v1) < 0.1
 
 
-@pytest.mark.parametrize("delay", [0, 3])
+@pytest.mark.parametrize("delay", [pytest.param(0, marks=pytest.mark.slow), 3])
 def test_action_delay_holds_the_previous_push_force(delay):
     """With a 15 ms delay the previous step's push force acts for 3 of the 4 substeps (docs/model.md §8.3)."""
     from vs_paper import randomization as R

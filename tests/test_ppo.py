@@ -113,7 +113,6 @@ class ReachEnv:
                          metrics={"vel_error": jnp.abs(x - t)}, info=info)
 
 
-@pytest.mark.slow
 def test_ppo_learns_toy_task(tmp_path):
     cfg = TrainConfig(num_envs=64, unroll_length=20, num_iterations=60, num_minibatches=4, hidden=32,
                       n_blocks=1, init_std=0.5, learning_rate=1e-3, checkpoint_every=30)

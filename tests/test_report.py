@@ -205,7 +205,6 @@ def test_executed_notebook_kept_when_only_execution_metadata_differs(tmp_path):
 
 
 # ---- repeatability (same machine, bitwise) --------------------------------------------------------------
-@pytest.mark.slow
 def test_table_step_is_bitwise_repeatable(tmp_path):
     import jax
 
@@ -242,7 +241,6 @@ def test_vs_paper_importable_outside_the_repo(tmp_path):
                                f"(pip install --no-deps -e .)\n{r.stderr[-2000:]}")
 
 
-@pytest.mark.slow
 def test_readme_python_block_runs_as_written(tmp_path):
     text = (ROOT / "README.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", text, re.S)

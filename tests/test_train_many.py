@@ -92,6 +92,7 @@ def test_train_many_writes_resumes_and_reloads(tmp_path):
         train_many(names, EnvConfig(), cfg, tmp_path, progress=False)
 
 
+@pytest.mark.slow
 def test_train_many_seeds_are_the_single_seed_runs(tmp_path):
     """Two seeds in one program: two folders, each with its seed in its configs, each equal to the run
     with train_config.seed set to that seed alone."""

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# `make unit`: the pytest suite, split over two pytest processes side by side where the machine has two or
+# more cores (a test mostly runs XLA:CPU on one core; CI has two), else one. SLOW=1 runs every test;
+# without it the tests marked slow are left out (see tests/conftest.py and pyproject.toml's markers).
+# Exit status: the first failing process's (pytest's 5, no tests collected, counts as a failure).
+set -uo pipefail
+cd "$(dirname "$0")/.."
+PY=${PY:-.venv/bin/python}
+sel=(-m "not slow")
+[ "${SLOW:-0}" = 1 ] && sel=()
+# the second process's files: about half of the suite's time (test_env + test_export are the other half)
+second=(tests/test_evaluate.py tests/test_train_many.py tests/test_report.py tests/test_ppo.py tests/test_checkpoint.py)
+cores=$(nproc 2>/dev/null || echo 1)
+report() {  # rc, what
+  [ "$1" -eq 5 ] && echo "make unit: pytest collected no tests ($2)" >&2
+  return 0
+}
+if [ "${JOBS:-$cores}" -lt 2 ]; then
+  "$PY" -m pytest -q "${sel[@]}" tests; rc=$?; report $rc "tests"; exit $rc
+fi
+ignore=(); for f in "${second[@]}"; do ignore+=(--ignore "$f"); done
+mkdir -p out
+log=out/unit_second.log
+"$PY" -m pytest -q -p no:cacheprovider "${sel[@]}" "${second[@]}" > "$log" 2>&1 &
+pid=$!
+echo "pytest, two processes: this one runs tests/ except ${second[*]}; the other writes $log (shown at the end)"
+"$PY" -m pytest -q "${sel[@]}" tests "${ignore[@]}"; ra=$?
+wait $pid; rb=$?
+echo "---- second pytest process (${second[*]}), exit $rb:"
+cat "$log"
+report $ra "tests/ without the second process's files"; report $rb "${second[*]}"
+[ $ra -ne 0 ] && exit $ra
+exit $rb
