@@ -8,8 +8,9 @@ cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
 sel=(-m "not slow")
 [ "${SLOW:-0}" = 1 ] && sel=()
-# the second process's files: about half of the suite's time (test_env + test_export are the other half)
-second=(tests/test_evaluate.py tests/test_train_many.py tests/test_report.py tests/test_ppo.py tests/test_checkpoint.py)
+# the second process's files: about half of the suite's time (measured in a fresh clone on 2 cores: 7 min 50 s
+# for these plus test_ppo/test_checkpoint against 5 min 53 s for the rest, so those two moved over)
+second=(tests/test_evaluate.py tests/test_train_many.py tests/test_report.py)
 cores=$(nproc 2>/dev/null || echo 1)
 report() {  # rc, what
   [ "$1" -eq 5 ] && echo "make unit: pytest collected no tests ($2)" >&2
