@@ -204,6 +204,19 @@ def test_executed_notebook_kept_when_only_execution_metadata_differs(tmp_path):
     assert report.keep_notebook_if_same(new, dest) is True and "0.06" in dest.read_text()
 
 
+def test_executed_notebook_shows_no_clone_folder(tmp_path):
+    """Paths inside the checkout are written relative to it, so two clones' notebooks compare equal."""
+    dest, new = tmp_path / "dest.ipynb", tmp_path / "new.ipynb"
+    clone_a, clone_b = tmp_path / "clone_a", tmp_path / "clone_b"
+    new.write_text(json.dumps(_nb(f"[PosixPath('{clone_a}/figures/x.png')]", "2026-01-01T10:00:00Z", "")))
+    assert report.keep_notebook_if_same(new, dest, root=clone_a) is True
+    assert str(clone_a) not in dest.read_text() and "PosixPath('figures/x.png')" in dest.read_text()
+    new.write_text(json.dumps(_nb(f"[PosixPath('{clone_b}/figures/x.png')]", "2026-02-02T11:11:11Z", "")))
+    assert report.keep_notebook_if_same(new, dest, root=clone_b) is False  # same notebook, other clone
+    new.write_text(json.dumps(_nb(f"[PosixPath('{clone_b}/figures/y.png')]", "2026-02-02T11:11:11Z", "")))
+    assert report.keep_notebook_if_same(new, dest, root=clone_b) is True
+
+
 # ---- repeatability (same machine, bitwise) --------------------------------------------------------------
 def test_table_step_is_bitwise_repeatable(tmp_path):
     import jax

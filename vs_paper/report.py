@@ -76,9 +76,18 @@ def write_if_changed(path: Path, data: str | bytes, volatile_ok: bool = False) -
     return True
 
 
-def _notebook_content(path: Path) -> str:
-    """An executed notebook reduced to what it computed: no execution metadata, timings or stderr."""
-    nb = json.loads(Path(path).read_text())
+def relative_to_repo(text: str, root: str | Path = ROOT) -> str:
+    """``text`` with the absolute path of the checkout ``root`` written relative to it (``figures/x.png``,
+    ``.venv/lib/...``): an executed notebook then shows no machine's folder, and notebooks executed in two
+    clones compare equal."""
+    root = str(Path(root).resolve())
+    return text.replace(root + "/", "").replace(root, ".")
+
+
+def _notebook_content(text: str) -> str:
+    """An executed notebook (its JSON text) reduced to what it computed: no execution metadata, timings or
+    stderr."""
+    nb = json.loads(text)
     nb.get("metadata", {}).pop("papermill", None)
     for c in nb.get("cells", []):
         c.get("metadata", {}).pop("execution", None)
@@ -91,15 +100,17 @@ def _notebook_content(path: Path) -> str:
     return strip_volatile(json.dumps(nb, sort_keys=True))
 
 
-def keep_notebook_if_same(new: str | Path, dest: str | Path) -> bool:
-    """Move the executed notebook ``new`` to ``dest`` unless ``dest`` has the same content (see
-    :func:`_notebook_content`); returns True if ``dest`` was replaced."""
+def keep_notebook_if_same(new: str | Path, dest: str | Path, root: str | Path = ROOT) -> bool:
+    """Write the executed notebook ``new`` to ``dest``, with paths inside the checkout ``root`` made relative
+    (:func:`relative_to_repo`), unless ``dest`` has the same content (see :func:`_notebook_content`);
+    returns True if ``dest`` was replaced."""
     new, dest = Path(new), Path(dest)
-    if dest.is_file() and _notebook_content(dest) == _notebook_content(new):
+    text = relative_to_repo(new.read_text(), root)
+    if dest.is_file() and _notebook_content(relative_to_repo(dest.read_text(), root)) == _notebook_content(text):
         os.utime(dest)
         return False
     dest.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(new, dest)
+    dest.write_text(text)
     return True
 
 
