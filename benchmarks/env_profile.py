@@ -85,7 +85,7 @@ def main(argv=None):
     dev = jax.devices()[0]
     print(f"\ndevice: {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}; {a.num_envs} envs; "
           f"{meta['mode']} policy after {a.warm_steps} control steps (push-test DR, 0.3 m/s); solver "
-          f"{m.opt.solver} with {m.opt.iterations} iterations, {m.opt.ls_iterations} line-search; "
+          f"{getattr(m.opt.solver, 'name', m.opt.solver)} with {m.opt.iterations} iterations, {m.opt.ls_iterations} line-search; "
           f"dtype {d.qpos.dtype}; {d._impl.efc_J.shape[-2]} constraint rows, nv {m.nv}")
     print(f"\n| stage of mjx.step (alone, {a.num_envs} envs) | ms per call | ms minus a do-nothing stage "
           f"({base:.2f} ms) | share of the stages' net sum |")
