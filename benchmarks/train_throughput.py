@@ -10,7 +10,8 @@ Prints two markdown tables from one process on one device:
    ``--check-every`` iterations. ``--walk-iterations 0`` skips it.
 With ``--peer-menagerie DIR`` it then runs MuJoCo Playground's Go1 joystick PPO with Playground's defaults
 in a subprocess on the same device (``benchmarks/playground_peer.py``; DIR holds menagerie's
-``unitree_go1/``) and adds its row to the first table.
+``unitree_go1/``) and adds its row to the first table. Run it with ``XLA_PYTHON_CLIENT_PREALLOCATE=false``
+(``scripts/gpu.sh bench`` does): this process keeps the GPU memory it took, and the peer needs its own.
 """
 from __future__ import annotations
 

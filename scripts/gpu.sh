@@ -75,7 +75,8 @@ bench)
   else
     echo "no .whl/menagerie_go1.tar.xz: the Playground peer is left out (PEER=1 scripts/gpu_wheels.sh)"
   fi
-  timeout ${T_BENCH:-540} python3 benchmarks/train_throughput.py --iterations ${BENCH_IT:-20} --walk-iterations 0 \
+  # no preallocation: the peer runs in a second process on the same card after our rows
+  XLA_PYTHON_CLIENT_PREALLOCATE=false timeout ${T_BENCH:-540} python3 benchmarks/train_throughput.py --iterations ${BENCH_IT:-20} --walk-iterations 0 \
     --peer-timesteps ${PEER_STEPS:-30000000} $peer > $OUT/train_throughput.txt 2>&1
   echo "exit $?"; grep -v -i warp $OUT/train_throughput.txt | tail -25
   ;;
