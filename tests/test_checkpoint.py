@@ -110,6 +110,7 @@ def test_save_checkpoint_writes_the_committed_files_and_keys(tmp_path):
                                                     "privileged_state": (meta["privileged_size"],)},
                                   action_size=meta["action_size"])
     checkpoint.write_configs(tmp_path, env_cfg, tcfg)
+    (tmp_path / "walking_check.json").write_text('{"passes": true}')  # of earlier params: must go
     checkpoint.save_checkpoint(tmp_path, meta["iterations"], params, make_optimizer(tcfg).init(params), np.float32(1e-3),
                                jax.random.PRNGKey(0), tcfg, "PLS", sizes)
     assert {p.name for p in tmp_path.iterdir()} == {"checkpoints", *checkpoint.POLICY_FILES}

@@ -7,6 +7,8 @@ A policy folder (``data/policies/<NAME>/seed<N>/``) holds::
     meta.json           mode, iterations, env steps, seed, commit, device, observation/action sizes
     metrics.csv         one row per training iteration, columns sorted by name
     checkpoints/        ckpt_<iteration>.npz: params + optimizer state + lr + key (the two newest)
+    walking_check.json  scripts/walking_check.py's result for these params (removed when params.npz is
+                        rewritten, so a resumed policy never carries its earlier check)
 
 This module is the only one that reads or writes these files, so the format has one home. Folders
 written before a reward term existed still load (:func:`load_policy` gives the term weight 0).
@@ -178,6 +180,8 @@ def save_checkpoint(out: Path, it: int, params, opt_state, lr, key, cfg, mode: s
     for old in sorted(ck_dir.glob("ckpt_*.npz"))[:-2]:  # keep the two newest
         old.unlink()
     _write_atomically(out / "params.npz", lambda f: np.savez(f, **tree_to_arrays(params)))
+    # the check was of the previous params: the report and the export would otherwise show it for these
+    (out / "walking_check.json").unlink(missing_ok=True)
     write_json(out / "meta.json", {
         "mode": mode, "iterations": it, "env_steps": it * cfg.steps_per_iteration, "seed": cfg.seed,
         "commit": git_commit(), "device": device_name(), "obs_size": env.observation_size["state"][0],
