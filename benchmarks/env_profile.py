@@ -67,8 +67,8 @@ def main(argv=None):
         states = states.replace(pipeline_state=ps, info=info, obs={**states.obs, "state": obs})
     d = jax.jit(jax.vmap(lambda x: mjx.forward(m, x)))(states.pipeline_state)  # every field filled in
 
-    def vjit(f):
-        return jax.jit(jax.vmap(lambda x: f(m, x)))
+    def vjit(f, model=m):
+        return jax.jit(jax.vmap(lambda x: f(model, x)))
 
     stages = [
         ("kinematics", smooth.kinematics), ("com_pos", smooth.com_pos), ("camlight", smooth.camlight),
@@ -101,7 +101,7 @@ def main(argv=None):
     print("|---|---|---|")
     for it in [int(m.opt.iterations)] + [i for i in a.solver_iterations if i != m.opt.iterations]:
         mi = m.replace(opt=m.opt.replace(iterations=it))
-        t = _timer(jax.jit(jax.vmap(lambda x, mi=mi: mjx.step(mi, x))), d, a.repeats)
+        t = _timer(vjit(mjx.step, mi), d, a.repeats)
         tag = " (the env's)" if it == m.opt.iterations else ""
         print(f"| {it}{tag} | {t:.2f} | {a.num_envs / (go2.N_SUBSTEPS * t / 1e3):,.0f} |")
 
