@@ -15,7 +15,7 @@ grep -qx '/.whl/' .git/info/exclude 2>/dev/null || echo '/.whl/' >> .git/info/ex
 mkdir -p .whl
 pkgs=${WHEELS:-"mujoco==4.0.1 mujoco-core==4.0.1 mujoco-mjx==3.17.0 trimesh==5.2.4 glfw==2.11.1"}
 if [ "${PEER:-0}" = 1 ]; then
-  : "${MENAGERIE:?PEER=1 needs MENAGERIE=<folder holding menagerie's unitree_go1/>}"
+  : "${MENAGERIE:?PEER=1 needs MENAGERIE=<folder holding the menagerie unitree_go1/>}"
   [ -f "$MENAGERIE/unitree_go1/go1.xml" ] || { echo "$MENAGERIE/unitree_go1/go1.xml not found" >&2; exit 1; }
   pkgs="$pkgs brax==0.14.2 playground==0.2.0 ml_collections==1.1.0 jaxopt==0.8.5 tensorboardx==2.6.5 mediapy==1.2.7 lxml==6.2.1"
   tar -cJf .whl/menagerie_go1.tar.xz -C "$MENAGERIE" unitree_go1
