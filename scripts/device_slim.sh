@@ -23,6 +23,14 @@ travel_bytes() {
   { git ls-files -z; git ls-files -z --others --exclude-standard; } | xargs -0 -r du -cb 2>/dev/null | tail -1 | cut -f1
 }
 
+folder_bytes() { du -sb "$1" 2>/dev/null | cut -f1 || echo 0; }
+report_size() {  # a training call carries .whl; gpu.sh bench carries .whl and .whl_peer
+  local t; t=$(travel_bytes)
+  echo "would travel: $(( t + $(folder_bytes .whl) )) bytes carrying .whl (limit 67108864)"
+  [ -d .whl_peer ] && echo "would travel: $(( t + $(folder_bytes .whl) + $(folder_bytes .whl_peer) )) bytes carrying .whl and .whl_peer"
+  return 0
+}
+
 case ${1:?on, off or size} in
 on)
   shift
@@ -40,7 +48,7 @@ on)
   { echo "$BEGIN"; for p in $paths; do echo "/$p/"; done; echo "$END"; } >> "$EX"
   git rm -r -q --cached -- $paths
   echo "not shipped now:$paths"
-  echo "would travel: $(( $(travel_bytes) + $(du -sb .whl 2>/dev/null | cut -f1 || echo 0) )) bytes with .whl (limit 67108864)"
+  report_size
   ;;
 off)
   if ! grep -qx "$BEGIN" "$EX" 2>/dev/null; then echo "device_slim is not on"; exit 0; fi
@@ -51,7 +59,7 @@ off)
   git status --short -- $paths | head -5
   ;;
 size)
-  echo "would travel: $(( $(travel_bytes) + $(du -sb .whl 2>/dev/null | cut -f1 || echo 0) )) bytes with .whl (limit 67108864)"
+  report_size
   ;;
 *)
   echo "usage: $0 on [KEEP ...] | off | size" >&2; exit 2

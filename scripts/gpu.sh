@@ -8,8 +8,9 @@
 #   bash scripts/gpu.sh stop     # SIGTERM: the job checkpoints after its current iteration and exits; then collect
 #   bash scripts/unpack_gpu.sh <files_at>   # here: unpack into data/policies/ (then commit)
 #   bash scripts/gpu.sh bench    # benchmarks in one call on one card (nothing else on it): train throughput for
-#                                # 1 and 7 policies, plus the Playground peer where .whl has its wheels and
-#                                # menagerie_go1.tar.xz (PEER=1 scripts/gpu_wheels.sh); each table to $OUT
+#                                # 1 and 7 policies, plus the Playground peer where .whl_peer/ (carried too)
+#                                # has its wheels and menagerie_go1.tar.xz (PEER=1 scripts/gpu_wheels.sh);
+#                                # each table to $OUT
 #   bash scripts/gpu.sh profile  # env_profile.py and env_throughput.py at 4096 envs (needs data/policies/PLS)
 #
 # The job writes outside the repo copy ($RUN), because every device call re-copies the working tree over
@@ -70,10 +71,14 @@ stop)
 bench)
   nvidia-smi --query-gpu=name,memory.total,memory.used --format=csv,noheader
   peer=""
-  if [ -f .whl/menagerie_go1.tar.xz ]; then
-    mkdir -p $RUN/menagerie && tar -xJf .whl/menagerie_go1.tar.xz -C $RUN/menagerie && peer="--peer-menagerie $RUN/menagerie"
+  if [ -f .whl_peer/menagerie_go1.tar.xz ]; then
+    if [ ! -f $S/.peer_installed ]; then
+      python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target $S .whl_peer/*.whl \
+        && touch $S/.peer_installed || exit 1
+    fi
+    mkdir -p $RUN/menagerie && tar -xJf .whl_peer/menagerie_go1.tar.xz -C $RUN/menagerie && peer="--peer-menagerie $RUN/menagerie"
   else
-    echo "no .whl/menagerie_go1.tar.xz: the Playground peer is left out (PEER=1 scripts/gpu_wheels.sh)"
+    echo "no .whl_peer/menagerie_go1.tar.xz (carry .whl_peer, made by PEER=1 scripts/gpu_wheels.sh): the Playground peer is left out"
   fi
   # no preallocation: the peer runs in a second process on the same card after our rows
   XLA_PYTHON_CLIENT_PREALLOCATE=false timeout ${T_BENCH:-540} python3 benchmarks/train_throughput.py --iterations ${BENCH_IT:-20} --walk-iterations 0 \

@@ -5,24 +5,41 @@
 # machine's own jax + CUDA plugin stay.
 #
 #   PEER=1 MENAGERIE=/path/to/mujoco_menagerie bash scripts/gpu_wheels.sh
-# adds what the MuJoCo Playground peer benchmark needs (brax, playground and their pure-Python deps, lxml)
-# and packs menagerie's unitree_go1/ into .whl/menagerie_go1.tar.xz (Playground would otherwise git-clone
-# the menagerie on the offline GPU machine). That is ≈ 16 MB more: ship it in a call without the
-# committed policies (`scripts/device_slim.sh on`), the 64 MiB a device call carries is otherwise exceeded.
+# also fills .whl_peer/ with what the MuJoCo Playground peer benchmark needs (brax, playground and their
+# pure-Python deps, lxml) and menagerie's unitree_go1/ packed as .whl_peer/menagerie_go1.tar.xz (Playground
+# would otherwise git-clone the menagerie on the offline GPU machine). That is ≈ 16 MB in a folder of its
+# own, so that a training call (carry .whl) does not ship it: carry it (".whl", ".whl_peer") only for
+# `gpu.sh bench`, in a call without the committed policies (`scripts/device_slim.sh on data/policies`),
+# or the 64 MiB a device call carries is exceeded.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-grep -qx '/.whl/' .git/info/exclude 2>/dev/null || echo '/.whl/' >> .git/info/exclude
-mkdir -p .whl
+for d in .whl .whl_peer; do
+  grep -qx "/$d/" .git/info/exclude 2>/dev/null || echo "/$d/" >> .git/info/exclude
+done
 pkgs=${WHEELS:-"mujoco==4.0.1 mujoco-core==4.0.1 mujoco-mjx==3.17.0 trimesh==5.2.4 glfw==2.11.1"}
+peer=""
 if [ "${PEER:-0}" = 1 ]; then
   : "${MENAGERIE:?PEER=1 needs MENAGERIE=<folder holding the menagerie unitree_go1/>}"
   [ -f "$MENAGERIE/unitree_go1/go1.xml" ] || { echo "$MENAGERIE/unitree_go1/go1.xml not found" >&2; exit 1; }
-  pkgs="$pkgs brax==0.14.2 playground==0.2.0 ml_collections==1.1.0 jaxopt==0.8.5 tensorboardx==2.6.5 mediapy==1.2.7 lxml==6.2.1"
-  tar -cJf .whl/menagerie_go1.tar.xz -C "$MENAGERIE" unitree_go1
+  peer=${PEER_WHEELS:-"brax==0.14.2 playground==0.2.0 ml_collections==1.1.0 jaxopt==0.8.5 tensorboardx==2.6.5 mediapy==1.2.7 lxml==6.2.1"}
 fi
-for p in $pkgs; do
-  python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation cp \
-    --platform manylinux_2_28_x86_64 --platform manylinux_2_27_x86_64 --platform manylinux_2_17_x86_64 \
-    --platform manylinux2014_x86_64 -d .whl "$p"
+mkdir -p .whl
+download() {  # folder, packages
+  local dest=$1; shift
+  for p in "$@"; do
+    python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation cp \
+      --platform manylinux_2_28_x86_64 --platform manylinux_2_27_x86_64 --platform manylinux_2_17_x86_64 \
+      --platform manylinux2014_x86_64 -d "$dest" "$p"
+  done
+}
+download .whl $pkgs
+# peer wheels left in .whl/ by an earlier version of this script would travel with every training call
+for p in brax playground ml_collections jaxopt tensorboardx mediapy lxml menagerie_go1; do
+  for f in .whl/$p-* .whl/$p.*; do [ -e "$f" ] && mkdir -p .whl_peer && mv "$f" .whl_peer/; done
 done
-du -sh .whl
+if [ -n "$peer" ]; then
+  mkdir -p .whl_peer
+  tar -cJf .whl_peer/menagerie_go1.tar.xz -C "$MENAGERIE" unitree_go1
+  download .whl_peer $peer
+fi
+du -sh .whl .whl_peer 2>/dev/null

@@ -34,4 +34,4 @@ def test_gpu_wheels_peer_needs_a_menagerie(tmp_path, menagerie, message):
                        env=env, timeout=60)
     assert r.returncode != 0
     assert message in r.stderr
-    assert list((tmp_path / ".whl").iterdir()) == []  # refused before any download
+    assert not list(tmp_path.glob(".whl*/*"))  # refused before any download
