@@ -87,6 +87,7 @@ def test_learning_curves_explain_the_sawtooth(captured):
     plots.learning_curves({"PLS/seed0": df, "P20/seed0": df}, "unused", "policies: ...")
     fig = captured[0]
     assert "fully reset" in fig.note and "50 iterations" in fig.note
+    assert "band" not in fig.note  # one seed each: no band to explain
     assert len(fig.axes[0].lines) == 2 and len(fig.axes[0].lines[0].get_xdata()) == len(df)
 
 
@@ -116,3 +117,4 @@ def test_learning_curves_band_over_seeds(captured):
     (band,) = ax.collections
     ys = band.get_paths()[0].vertices[:, 1]
     assert ys.min() == pytest.approx(1.0) and ys.max() == pytest.approx(3.0)
+    assert "the band spans the lowest to the highest seed" in captured[-1].note

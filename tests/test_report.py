@@ -286,3 +286,32 @@ def test_tables_give_t_intervals_over_seeds():
     h = stats.t.ppf(0.975, 2) * 50.0 / np.sqrt(3)
     assert pt["seed_mean"] == pytest.approx(50.0) and pt["seed_ci_high"] == pytest.approx(50.0 + h)
     assert pt["ours"] == pytest.approx(50.0) and pt["n_trials"] == 12 and pt["n_seeds"] == 3
+
+
+def test_training_note_groups_equal_facts(tmp_path):
+    """21 policies trained in two stretches give two clauses, naming the seeds, not one per policy; a
+    policy that differs is named with its own facts, and a missing meta.json shows as unknown."""
+    modes = ("P20", "PLS", "IJS")
+
+    def put(mode, seed, steps, commit):
+        d = tmp_path / mode / f"seed{seed}"
+        d.mkdir(parents=True)
+        (d / "params.npz").write_bytes(b"")
+        if steps is not None:
+            (d / "meta.json").write_text(json.dumps({"env_steps": steps, "device": "1x GPU", "commit": commit}))
+
+    for m in modes:
+        put(m, 0, 202_500_000, "aaa")
+        put(m, 1, 121_700_000, "bbb")
+        put(m, 2, 121_700_000 if m != "IJS" else 91_600_000, "bbb" if m != "IJS" else "ccc")
+    found = report.find_policies(tmp_path, modes)
+    note = report.training_note(found)
+    assert note.split("; ") == ["seed0 of all 3 policies: 202.5 M env steps on 1x GPU at aaa",
+                                "seed1 of all 3 policies: 121.7 M env steps on 1x GPU at bbb",
+                                "seed2 of P20 PLS: 121.7 M env steps on 1x GPU at bbb",
+                                "seed2 of IJS: 91.6 M env steps on 1x GPU at ccc"]
+    (tmp_path / "IJS" / "seed2" / "meta.json").write_text(json.dumps({"env_steps": 121_700_000, "device": "1x GPU",
+                                                                    "commit": "bbb"}))
+    assert report.training_note(found).split("; ")[1:] == ["seed1, seed2 of all 3 policies: 121.7 M env steps on 1x GPU at bbb"]
+    (tmp_path / "PLS" / "seed1" / "meta.json").unlink()
+    assert "seed1 of PLS: ? env steps on ? at ?" in report.training_note(report.find_policies(tmp_path, modes))

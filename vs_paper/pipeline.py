@@ -157,13 +157,7 @@ def learning_curves(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, mode
         print(report.missing_policies_message(found, modes, policy_root))
         return None
     # provenance from the policies themselves (no drawing date): unchanged policies give an unchanged figure
-    facts = []
-    for m, dirs in found.items():
-        for d in dirs:
-            meta = json.loads((d / "meta.json").read_text())
-            facts.append(f"{m}/{d.name}: {meta['env_steps'] / 1e6:.1f} M env steps on {meta['device']} "
-                         f"at {meta['commit']}")
-    return plots.learning_curves(metrics, Path(out_dir) / "learning_curves", "; ".join(facts))
+    return plots.learning_curves(metrics, Path(out_dir) / "learning_curves", report.training_note(found))
 
 
 def tracking_and_cot(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MODES, seconds=8.0,

@@ -84,7 +84,9 @@ def learning_curves(metrics: dict[str, pd.DataFrame], path, note: str = ""):
         ax.set_title(t)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
-    return save(fig, path, SAWTOOTH_NOTE + (" | " + note if note else ""))
+    band = (" Several seeds: the line is their mean, the band spans the lowest to the highest seed, on the "
+            "iterations all of them reached." if any(len(r) > 1 for r in groups.values()) else "")
+    return save(fig, path, SAWTOOTH_NOTE + band + (" | " + note if note else ""))
 
 
 def _bars(df: pd.DataFrame, ylabel: str, path, note: str, paper_values: dict):

@@ -151,6 +151,30 @@ def policy_status(policy_dir: Path) -> dict:
             "reasons": reasons}
 
 
+def training_note(found: dict[str, list[Path]]) -> str:
+    """How the policies in ``found`` (:func:`find_policies`) were trained, one clause per set of equal
+    facts (env steps, device, commit of meta.json), e.g. ``seed0 of all 7 policies: 202.5 M env steps on
+    1x H100 at ced7495; seed1, seed2 of all 7 policies: ...`` — 21 policies in two clauses, not 21.
+    A policy folder without meta.json counts as ``? env steps on ? at ?``."""
+    names = list(found)
+    groups: dict[tuple, dict[str, list[str]]] = {}  # facts -> seed -> policies
+    for m, dirs in found.items():
+        for d in dirs:
+            meta = json.loads((d / "meta.json").read_text()) if (d / "meta.json").is_file() else {}
+            steps = meta.get("env_steps")
+            facts = (f"{steps / 1e6:.1f} M" if steps is not None else "?", meta.get("device", "?"), meta.get("commit", "?"))
+            groups.setdefault(facts, {}).setdefault(d.name, []).append(m)
+    clauses = []
+    for (steps, device, commit), by_seed in groups.items():
+        by_set: dict[tuple, list[str]] = {}  # seeds sharing the same policies are said once
+        for seed, ms in by_seed.items():
+            by_set.setdefault(tuple(ms), []).append(seed)
+        for ms, seeds in by_set.items():
+            who = f"all {len(names)} policies" if len(names) > 1 and list(ms) == names else " ".join(ms)
+            clauses.append(f"{', '.join(seeds)} of {who}: {steps} env steps on {device} at {commit}")
+    return "; ".join(clauses)
+
+
 def device_string() -> str:
     import jax
 
