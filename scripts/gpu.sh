@@ -17,7 +17,9 @@
 # the repo folder. Env: COMMIT (required: the device copy has no .git), POLICIES, SEEDS (e.g. "1 2": every
 # policy once per seed, all in one program), BUDGET [s], ITERATIONS, RESUME=1 (continue from
 # $ROOT/<name>/seed<N>/ as shipped; ROOT defaults to data/policies, runs still short of the budget live in
-# data/training), WAIT, BENCH_S (0: no env timing), EXTRA (more train flags).
+# data/training), WAIT, BENCH_S (0: no env timing), EXTRA (more train flags); for bench: WALK_IT (adds
+# the walking-check row: PLS alone for at most WALK_IT iterations, checked every 25; 305 = 60 M env steps,
+# ≈ 5 min on an H200, so leave the peer out, i.e. do not carry .whl_peer, to stay inside one call).
 set -uo pipefail
 cmd=${1:?start, collect, stop, bench or profile}
 RUN=${RUN:-/root/vs_run}
@@ -81,7 +83,7 @@ bench)
     echo "no .whl_peer/menagerie_go1.tar.xz (carry .whl_peer, made by PEER=1 scripts/gpu_wheels.sh): the Playground peer is left out"
   fi
   # no preallocation: the peer runs in a second process on the same card after our rows
-  XLA_PYTHON_CLIENT_PREALLOCATE=false timeout ${T_BENCH:-540} python3 benchmarks/train_throughput.py --iterations ${BENCH_IT:-20} --walk-iterations 0 \
+  XLA_PYTHON_CLIENT_PREALLOCATE=false timeout ${T_BENCH:-540} python3 benchmarks/train_throughput.py --iterations ${BENCH_IT:-20} --walk-iterations ${WALK_IT:-0} \
     --peer-timesteps ${PEER_STEPS:-30000000} $peer > $OUT/train_throughput.txt 2>&1
   echo "exit $?"; grep -v -i warp $OUT/train_throughput.txt | tail -25
   ;;
