@@ -118,3 +118,19 @@ def test_learning_curves_band_over_seeds(captured):
     ys = band.get_paths()[0].vertices[:, 1]
     assert ys.min() == pytest.approx(1.0) and ys.max() == pytest.approx(3.0)
     assert "the band spans the lowest to the highest seed" in captured[-1].note
+
+
+def test_interval_over_seeds_is_cut_at_zero(captured):
+    """A 95 % t interval over 3 seeds can reach below 0 for a widely spread tracking error; the bar's
+    error line stops at 0 (a tracking error or CoT is never negative), the upper end stays, and the
+    panel says what the error bars are."""
+    df = pd.DataFrame([{"mode": "P20", "speed_mps": s, "ours_mean": 0.1, "ours_sd": 0.1, "ours_ci_low": -0.15,
+                        "ours_ci_high": 0.35, "n_seeds": 3, "n_runs": 24} for s in paper.SPEEDS])
+    plots.tracking_error(df, "unused")
+    ours = captured[0].axes[1]
+    (bars,) = [c for c in ours.containers if getattr(c, "errorbar", None) is not None]
+    segs = bars.errorbar.lines[2][0].get_segments()
+    assert len(segs) == 3
+    for seg in segs:
+        assert min(seg[:, 1]) == pytest.approx(0.0) and max(seg[:, 1]) == pytest.approx(0.35)
+    assert "95 % t interval" in ours.get_title()

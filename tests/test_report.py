@@ -315,3 +315,9 @@ def test_training_note_groups_equal_facts(tmp_path):
     assert report.training_note(found).split("; ")[1:] == ["seed1, seed2 of all 3 policies: 121.7 M env steps on 1x GPU at bbb"]
     (tmp_path / "PLS" / "seed1" / "meta.json").unlink()
     assert "seed1 of PLS: ? env steps on ? at ?" in report.training_note(report.find_policies(tmp_path, modes))
+
+
+def test_provenance_says_seeds_per_mode():
+    assert "seeds: 3 per mode |" in report.provenance({"P20": 3, "PLS": 3}, 8)
+    assert "seeds: P20 3, PLS 1 |" in report.provenance({"P20": 3, "PLS": 1}, 8)
+    assert "seeds: [0] |" in report.provenance("[0]")

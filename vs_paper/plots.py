@@ -91,7 +91,8 @@ def learning_curves(metrics: dict[str, pd.DataFrame], path, note: str = ""):
 
 def _bars(df: pd.DataFrame, ylabel: str, path, note: str, paper_values: dict):
     """Left: the paper's bars for all six modes; right: ours (mean over seeds, error bar: the 95 % t
-    interval over seeds where there are several) where we have them."""
+    interval over seeds where there are several, its lower end cut at 0 since both quantities are
+    ≥ 0) where we have them."""
     speeds = list(paper.SPEEDS)
     df = report.round_speeds(df)  # float32 speeds (0.800000011920929) must find the 0.8 slot
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.4), sharey=True)
@@ -100,14 +101,16 @@ def _bars(df: pd.DataFrame, ylabel: str, path, note: str, paper_values: dict):
         axes[0].bar(np.arange(3) + i * w, paper_values[m], w, label=m, color=COLORS[m])
         g = df[df["mode"] == m].set_index("speed_mps").reindex(speeds)
         if g["ours_mean"].notna().any():
-            if "ours_ci_low" in g:  # 95 % t interval over seeds (none for one seed)
-                yerr = np.stack([(g["ours_mean"] - g["ours_ci_low"]).fillna(0).values,
+            if "ours_ci_low" in g:  # 95 % t interval over seeds (none for one seed), cut at 0: both are ≥ 0
+                yerr = np.stack([(g["ours_mean"] - g["ours_ci_low"].clip(lower=0)).fillna(0).values,
                                  (g["ours_ci_high"] - g["ours_mean"]).fillna(0).values])
             else:
                 yerr = g["ours_sd"].fillna(0).values
             axes[1].bar(np.arange(3) + i * w, g["ours_mean"].values, w, yerr=yerr, label=m, color=COLORS[m])
     missing = [m for m in paper.MODES if m not in set(df["mode"])]
-    for ax, title in ((axes[0], "paper"), (axes[1], "ours" + (f" (no policy yet: {', '.join(missing)})" if missing else ""))):
+    several = "n_seeds" in df and (df["n_seeds"] > 1).any()
+    ours = "ours" + (": mean over seeds, 95 % t interval (cut at 0)" if several else "")
+    for ax, title in ((axes[0], "paper"), (axes[1], ours + (f" (no policy yet: {', '.join(missing)})" if missing else ""))):
         ax.set_xticks(np.arange(3) + w * (len(paper.MODES) - 1) / 2, [f"{s:g} m/s" for s in speeds])
         ax.set_title(title, fontsize=9)
         ax.grid(axis="y", alpha=0.3)

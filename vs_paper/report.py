@@ -182,8 +182,14 @@ def device_string() -> str:
     return f"{getattr(d, 'device_kind', d.platform)} ({platform.node() or 'host'})"
 
 
-def provenance(n_seeds: int | str, n_trials: int | str | None = None, extra: str = "") -> str:
-    """One line saying how a figure/table was made: commit, seeds, trials, device, date."""
+def provenance(n_seeds: int | str | dict, n_trials: int | str | None = None, extra: str = "") -> str:
+    """One line saying how a figure/table was made: commit, seeds, trials, device, date.
+
+    ``n_seeds``: a count, a text, or ``{mode: seeds}`` (written "3 per mode" when all are equal)."""
+    if isinstance(n_seeds, dict):
+        counts = set(n_seeds.values())
+        n_seeds = (f"{counts.pop()} per mode" if len(counts) == 1
+                   else ", ".join(f"{m} {n}" for m, n in n_seeds.items()))
     parts = [f"vs_paper {git_commit()}", f"seeds: {n_seeds}"]
     if n_trials is not None:
         parts.append(f"trials: {n_trials}")
