@@ -321,3 +321,59 @@ def test_provenance_says_seeds_per_mode():
     assert "seeds: 3 per mode |" in report.provenance({"P20": 3, "PLS": 3}, 8)
     assert "seeds: P20 3, PLS 1 |" in report.provenance({"P20": 3, "PLS": 1}, 8)
     assert "seeds: [0] |" in report.provenance("[0]")
+
+
+def test_push_claim_over_seeds(tmp_path):
+    """Three seeds a mode: the seeds decide. A P20 whose seeds spread by 15 points makes 'every VS mode
+    beats P20' inconclusive over seeds although the pooled trials of these policies show it (PASS)."""
+    def seeded(rates, sd):
+        df = _push_df(rates)
+        return df.assign(seed_mean=df["ours"], ours_sd_over_seeds=[sd.get(m, 1.0) for m in df["mode"]], n_seeds=3)
+
+    report.write_table(seeded(VIC_GOOD, {}), "push_success", "p", tmp_path)
+    r = report.evaluate_claims(tmp_path)["vic_beats_p20_push"]
+    assert r.verdict == "PASS" and "over seeds" in r.test and r.n.startswith("3 seeds per mode")
+    assert r.these_policies.startswith("PASS (Newcombe")
+    # IJS is clearly the most robust in VIC_GOOD, over seeds as over trials
+    assert report.evaluate_claims(tmp_path)["ijs_most_robust"].verdict == "PASS"
+    report.write_table(seeded(VIC_GOOD, {"P20": 15.0}), "push_success", "p", tmp_path)
+    r = report.evaluate_claims(tmp_path)["vic_beats_p20_push"]
+    assert r.verdict == "inconclusive" and r.these_policies.startswith("PASS")
+    md = report.write_vs_paper(tmp_path / "vs_paper.md", tmp_path, tmp_path / "no_policies")
+    assert "| on these policies only |" in md and "PASS (Newcombe" in md
+
+
+def test_speed_claim_over_seeds(tmp_path):
+    """With 3 seeds the Welch interval over seeds decides and the heading-level test is given beside it:
+    PLS 0.01 ± 0.001 against the others 0.02–0.04 passes; with PLS's seeds spread widely it cannot."""
+    rng = np.random.default_rng(1)
+    base = {"PLS": 0.01, "PJS": 0.02, "IJS": 0.03, "HJLS": 0.04}
+
+    def tables(spread):
+        rows = [{"mode": m, "seed": s, "speed_mps": float(np.float32(v)), "heading_deg": 45.0 * h,
+                 "tracking_error": b + spread.get(m, 0.001) * off + 0.0005 * rng.standard_normal(), "cot": 0.6}
+                for m, b in base.items() for s, off in enumerate((-1.0, 0.0, 1.0))
+                for v in paper.SPEEDS for h in range(8)]
+        heads = pd.DataFrame(rows)
+        per_seed = heads.groupby(["mode", "seed", "speed_mps"], sort=False)["tracking_error"].mean().reset_index()
+        report.write_table(heads, "tracking_headings", "t", tmp_path)
+        report.write_table(report.speed_table(per_seed.assign(n_runs=8), "tracking_error", paper.TRACKING_ERROR),
+                           "tracking", "t", tmp_path)
+        return report.evaluate_claims(tmp_path)["pls_tracks_best"]
+
+    r = tables({})
+    assert r.verdict == "PASS" and "Welch t-interval over seeds" in r.test and r.n == "3 seed(s) per mode"
+    assert r.these_policies.startswith("PASS (paired t-interval over headings")
+    r = tables({"PLS": 0.012})  # PLS seeds at about -0.002, 0.01, 0.022: over seeds PLS is not clearly best
+    assert r.verdict == "inconclusive" and r.these_policies.startswith("PASS")
+
+
+def test_intervals_over_seeds_are_cut_to_what_the_quantity_can_be(tmp_path):
+    """A success rate's t interval over 3 spread seeds may pass 100 % and a tracking error's may go below
+    0: the page shows them cut there (the CSV keeps the interval as computed)."""
+    push = _push_df({"PLS": (1.0, 0.99, 0.97, 0.93, 0.88)}).assign(seed_mean=97.0, seed_ci_low=85.0,
+                                                                    seed_ci_high=109.0, n_seeds=3)
+    assert "97.0 [85.0, 100.0]" in report._push_md(push, with_paper=True)
+    speed = pd.DataFrame([{"mode": "P20", "speed_mps": 0.5, "paper": 0.049, "ours_mean": 0.085, "ours_ci_low": -0.151,
+                           "ours_ci_high": 0.321, "n_seeds": 3, "n_runs": 24}])
+    assert "0.0850 [0.00, 0.321]" in report._speed_md(speed)

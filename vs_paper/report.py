@@ -319,6 +319,9 @@ class ClaimResult:
     test: str = ""
     n: str = ""
     weakest: str = "—"  # the comparison closest to contradicting the claim: estimate [95 % CI]
+    #: with several seeds per mode: the verdict of the trial/heading-level test on these very policies
+    #: (training variance left out) with its weakest comparison; "" when that test is the verdict itself
+    these_policies: str = ""
 
     @property
     def ok(self) -> bool | None:
@@ -366,38 +369,46 @@ def _read(name: str, tables: Path):
 def _speed_claim(key, tables, metric, best, table_name) -> ClaimResult:
     """``best`` has the lowest ``metric`` among the variable-stiffness modes at every speed.
 
-    Uses tracking_headings.csv (per heading) when present, else the per-seed summary ``table_name``.csv.
+    With at least 2 seeds of every mode the verdict is a Welch t-interval over seeds (a seed — one
+    training run — is the unit that repeats the paper's experiment), and the paired test over headings
+    on these policies is reported beside it; with fewer seeds the per-heading test decides
+    (tracking_headings.csv), else the summary ``table_name``.csv gives no interval.
     """
     vic = paper.VARIABLE_MODES
     others = [m for m in vic if m != best]
     per_heading = _read("tracking_headings", tables)
     summary = _read(table_name, tables)  # tracking.csv / cot.csv: mean ± sd over seeds
     have = per_heading if per_heading is not None else summary
-    generic = (f"paired t-interval over the 8 headings of {metric}(X) − {metric}({best}) "
-               "(Welch t over seeds where per-heading values are missing)")
+    generic = (f"Welch t-interval over seeds of {metric}(X) − {metric}({best}) (with one seed: the paired "
+               "t-interval over the 8 headings)")
     if have is None:
         return ClaimResult(key, f"n/a ({table_name} table not generated)", vic, generic)
     if (miss := _missing(vic, have["mode"])):
         return ClaimResult(key, miss, vic, generic)
-    comps = []
+    heading = None
     if per_heading is not None:
-        test = f"paired t-interval over headings of {metric}(X) − {metric}({best}), seed-mean per heading"
+        comps = []
         for speed, g in per_heading.groupby("speed_mps"):
             piv = g.groupby(["heading_deg", "mode"])[metric].mean().unstack("mode")
             for x in others:
                 comps.append((f"{x} − {best} at {speed:g} m/s", *t_interval(piv[x] - piv[best])))
         seeds = per_heading.groupby("mode")["seed"].nunique().min()
-        n = f"{per_heading['heading_deg'].nunique()} headings (seeds per mode ≥ {seeds})"
-    else:
-        test = f"Welch t-interval over seeds of {metric}(X) − {metric}({best}) (no per-heading table)"
+        heading = (f"paired t-interval over headings of {metric}(X) − {metric}({best}), seed-mean per heading",
+                   f"{per_heading['heading_deg'].nunique()} headings (seeds per mode ≥ {seeds})", *_decide(comps))
+    seeds_min = int(summary[summary["mode"].isin(vic)]["n_seeds"].min()) if summary is not None else 0
+    if summary is not None and (seeds_min >= 2 or heading is None):
+        comps = []
         for speed, g in summary.groupby("speed_mps"):
             s = g.set_index("mode")
             for x in others:
                 comps.append((f"{x} − {best} at {speed:g} m/s",
                               *welch_interval(s.at[x, "ours_mean"], s.at[x, "ours_sd"], int(s.at[x, "n_seeds"]),
                                               s.at[best, "ours_mean"], s.at[best, "ours_sd"], int(s.at[best, "n_seeds"]))))
-        n = f"{int(summary['n_seeds'].min())} seed(s) per mode"
-    verdict, worst = _decide(comps)
+        verdict, worst = _decide(comps)
+        test = f"Welch t-interval over seeds of {metric}(X) − {metric}({best}) (each seed: its mean over the headings)"
+        also = f"{heading[2]} ({heading[0]}; {_fmt_cmp(heading[3])})" if heading else ""
+        return ClaimResult(key, verdict, vic, test, f"{seeds_min} seed(s) per mode", _fmt_cmp(worst), also)
+    test, n, verdict, worst = heading
     return ClaimResult(key, verdict, vic, test, n, _fmt_cmp(worst))
 
 
@@ -408,6 +419,21 @@ def _push_counts(ps: pd.DataFrame):
 
 
 _NEWCOMBE = "Newcombe hybrid-score 95 % CI of the success-rate difference (pooled trials)"
+_WELCH_PUSH = ("Welch t-interval over seeds of the success-rate difference (each seed: its own rate in the bin; "
+               "narrow-DR table)")
+
+
+def _push_seeds(ps: pd.DataFrame) -> dict:
+    """``{mode: (n_seeds,), (mode, bin): (n_seeds, mean, sd)}`` of the per-seed success rates (fractions)
+    from push_success.csv; modes without an sd over seeds (one seed, or an older table) count 1 seed."""
+    out = {}
+    if not {"seed_mean", "ours_sd_over_seeds", "n_seeds"} <= set(ps.columns):
+        return out
+    for _, r in ps.iterrows():
+        n = int(r["n_seeds"]) if math.isfinite(r["ours_sd_over_seeds"]) else 1
+        out[(r["mode"], r["force_bin"])] = (n, r["seed_mean"] / 100, r["ours_sd_over_seeds"] / 100)
+        out[r["mode"]] = (min(n, out.get(r["mode"], (n,))[0]),)
+    return out
 
 
 def evaluate_claims(tables: Path = TABLES) -> dict[str, ClaimResult]:
@@ -437,6 +463,17 @@ def evaluate_claims(tables: Path = TABLES) -> dict[str, ClaimResult]:
         comps = [(f"{a} − {b} at {fb} N", *newcombe_diff(*cnt[(a, fb)], *cnt[(b, fb)])) for a, b in pairs for fb in bins]
         verdict, worst = _decide(comps)
         n = f"{min(cnt[(m, bins[-1])][1] for m in need)}+ trials per mode in {bins[-1]} N"
+        seeds = _push_seeds(ps)
+        if min(seeds.get(m, (0,))[0] for m in need) >= 2:  # the seed decides; the pooled trials are these policies
+            sc = [(f"{a} − {b} at {fb} N", *welch_interval(*seeds[(a, fb)][1:], seeds[(a, fb)][0],
+                                                           *seeds[(b, fb)][1:], seeds[(b, fb)][0]))
+                  for a, b in pairs for fb in bins]
+            sv, sw = _decide(sc)
+            out[key] = ClaimResult(key, sv, need, _WELCH_PUSH,
+                                   f"{min(seeds[m][0] for m in need)} seeds per mode ({n})",
+                                   _fmt_cmp(sw, 100, " pp", ".1f"),
+                                   f"{verdict} ({_NEWCOMBE}; {_fmt_cmp(worst, 100, ' pp', '.1f')})")
+            continue
         out[key] = ClaimResult(key, verdict, need, _NEWCOMBE + " (narrow-DR table)", n,
                                _fmt_cmp(worst, 100, " pp", ".1f"))
     pay = _read("payload_stiffness", tables)
@@ -479,12 +516,14 @@ def _speed(s: float) -> str:
 
 def _speed_md(df: pd.DataFrame) -> str:
     """Tracking error or CoT rows, 3 significant digits (what repeats across machines)."""
-    lines = ["| mode | speed [m/s] | paper | ours: mean over seeds [t 95 % CI over seeds] | n seeds × runs per seed "
+    lines = ["| mode | speed [m/s] | paper | ours: mean over seeds [t 95 % CI over seeds, cut at 0] | n seeds × runs per seed "
              "| Δ ours − paper |",
              "|---|---|---|---|---|---|"]
     for _, r in df.iterrows():
         lo, hi = r.get("ours_ci_low", math.nan), r.get("ours_ci_high", math.nan)
-        ci = f" [{_num(lo, 'sig3')}, {_num(hi, 'sig3')}]" if math.isfinite(lo) and math.isfinite(hi) else " (1 seed: no CI)"
+        # both quantities are ≥ 0; a t interval over 3 widely spread seeds can reach below (the CSV keeps it)
+        ci = (f" [{_num(max(lo, 0.0), 'sig3')}, {_num(hi, 'sig3')}]" if math.isfinite(lo) and math.isfinite(hi)
+              else " (1 seed: no CI)")
         lines.append(f"| {r['mode']} | {_speed(r['speed_mps'])} | {_num(r['paper'], '.4g')} | "
                      f"{_num(r['ours_mean'], 'sig3')}{ci} | {r['n_seeds']} × {int(r['n_runs'] // max(r['n_seeds'], 1))} | "
                      f"{_num(r['ours_mean'] - r['paper'], '+sig3')} |")
@@ -494,12 +533,12 @@ def _speed_md(df: pd.DataFrame) -> str:
 def _push_md(df: pd.DataFrame, with_paper: bool) -> str:
     """Push success rows in %, 1 decimal; the paper column and Δ only where the paper has the number."""
     lines = ["| mode | force bin [N] | paper | ours, pooled [Wilson 95 % CI over trials] | "
-             "mean of seeds [t 95 % CI over seeds] | n trials (seeds) | Δ ours − paper [pp] |",
+             "mean of seeds [t 95 % CI over seeds, cut to 0–100] | n trials (seeds) | Δ ours − paper [pp] |",
              "|---|---|---|---|---|---|---|"]
     for _, r in df.iterrows():
         p = r["paper"] if with_paper else math.nan
         lo, hi = r.get("seed_ci_low", math.nan), r.get("seed_ci_high", math.nan)
-        seeds = (f"{r['seed_mean']:.1f} [{lo:.1f}, {hi:.1f}]" if math.isfinite(lo) and math.isfinite(hi)
+        seeds = (f"{r['seed_mean']:.1f} [{max(lo, 0.0):.1f}, {min(hi, 100.0):.1f}]" if math.isfinite(lo) and math.isfinite(hi)
                  else "1 seed: no CI")
         lines.append(f"| {r['mode']} | {r['force_bin']} | {_num(p, '.2f')} | {r['ours']:.1f} "
                      f"[{r['ci_low']:.1f}, {r['ci_high']:.1f}] | {seeds} | {int(r['n_trials'])} ({int(r['n_seeds'])}) | "
@@ -607,12 +646,15 @@ def write_vs_paper(path: Path = FIGURES / "vs_paper.md", tables: Path = TABLES,
               "PASS: every comparison the claim makes has its 95 % interval on the claimed side of 0; FAIL: some "
               "interval lies on the other side; inconclusive: neither (overlapping intervals, or too few units "
               "for an interval). Intervals are per comparison, without multiplicity correction; the column "
-              "'weakest comparison' shows the one closest to contradicting the claim.", "",
-              "| claim | modes | test | n | weakest comparison: estimate [95 % CI] | verdict |",
-              "|---|---|---|---|---|---|"]
+              "'weakest comparison' shows the one closest to contradicting the claim. With several seeds per "
+              "mode the verdict is decided over seeds (a seed is one training run, the unit that repeats the "
+              "paper's experiment); the last column gives the trial- or heading-level test on these very "
+              "policies, which leaves the variance between training runs out.", "",
+              "| claim | modes | test | n | weakest comparison: estimate [95 % CI] | verdict | on these policies only |",
+              "|---|---|---|---|---|---|---|"]
     for k, r in evaluate_claims(tables).items():
         parts.append(f"| {paper.CLAIMS[k]} | {', '.join(r.modes)} | {r.test or '—'} | {r.n or '—'} | {r.weakest} | "
-                     f"**{r.verdict}** |")
+                     f"**{r.verdict}** | {r.these_policies or '—'} |")
     parts += ["", REPEATABILITY]
     text = "\n".join(parts)
     path = Path(path)
