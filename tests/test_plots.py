@@ -50,6 +50,13 @@ def test_payload_bars(captured):
     plots.payload_stiffness(df, "unused")
     axes = captured[0].axes
     assert sum(_finite_bars(ax) for ax in axes) == 2 * len(df)
+    # three seeds: the bars are the means over seeds, every seed a dot on them
+    seeds = pd.concat([df.assign(seed=s, kp_5kg=df["kp_5kg"] + s) for s in range(3)])
+    plots.payload_stiffness(seeds, "unused")
+    ax = captured[1].axes[0]
+    heights = sorted(p.get_height() for p in ax.patches)
+    np.testing.assert_allclose(heights, sorted([20.0, 21.0, 22.0, 24.0, 25.0, 26.0]))  # 23 + mean(0, 1, 2) = 24
+    assert sum(len(c.get_offsets()) for c in ax.collections) == 2 * 3 * 3 and "3 seeds" in ax.get_title()
 
 
 def test_push_polar_draws_every_trial_and_labels_newtons(captured):

@@ -162,7 +162,7 @@ def test_policy_section_flags_under_trained(tmp_path):
     assert "| 1x H100 | abc1234 |" in rows["P20/seed0"] and rows["P20/seed0"].rstrip().endswith("| ok |")
     assert "no walking check" in rows["IJS/seed0"]
     assert "Not trained yet: P50, PJS, HJLS, PLS_blind." in text
-    assert "| PLS | rough | 1 / 1 | 6.88 | 0.0861 |" in text  # the sim-to-sim table is in the report
+    assert "| PLS | rough | 1 / 1 (1) | 6.88 | 0.0861 |" in text  # the sim-to-sim table is in the report
 
 
 # ---- rewrite only on change ------------------------------------------------------------------------------
@@ -377,3 +377,26 @@ def test_intervals_over_seeds_are_cut_to_what_the_quantity_can_be(tmp_path):
     speed = pd.DataFrame([{"mode": "P20", "speed_mps": 0.5, "paper": 0.049, "ours_mean": 0.085, "ours_ci_low": -0.151,
                            "ours_ci_high": 0.321, "n_seeds": 3, "n_runs": 24}])
     assert "0.0850 [0.00, 0.321]" in report._speed_md(speed)
+
+
+def test_sim2sim_and_payload_over_seeds(tmp_path):
+    """Three seeds a mode: the page sums the falls and averages the rest over seeds, and the payload
+    claim takes each trained policy (mode × seed) as one unit."""
+    sims = pd.DataFrame([{"mode": "PLS", "seed": s, "scenario": "push", "falls": int(s == 2), "trials": 1,
+                          "fall_time_s": 4.0 if s == 2 else math.nan, "tracking_error": 0.01 * (s + 1)}
+                         for s in range(3)])
+    report.write_table(sims, "sim2sim", "p", tmp_path)
+    deltas = {"PJS": (2.0, 3.0, 4.0), "PLS": (1.0, 2.0, 3.0), "IJS": (2.0, 2.5, 3.0), "HJLS": (0.5, 1.0, 1.5)}
+    pay = pd.DataFrame([{"mode": m, "seed": s, "group": g, "kp_0kg": 20.0, "kp_5kg": 20.0 + d[s],
+                         "fell_0kg": False, "fell_5kg": s == 0 and m == "PLS"}
+                        for m, d in deltas.items() for s in range(3) for g in ("hip", "thigh", "calf")])
+    report.write_table(pay, "payload_stiffness", "p", tmp_path)
+    text = report.write_vs_paper(tmp_path / "vs_paper.md", tmp_path, tmp_path / "no_policies")
+    assert "| PLS | push | 1 / 3 (3) | 4.00 | 0.0200 |" in text
+    assert "| PLS | hip | 20.0 | 22.0 | +2.00 | 0 / 1 (3) |" in text
+    r = report.evaluate_claims(tmp_path)["payload_raises_stiffness"]
+    assert r.verdict == "PASS" and "mode × seed" in r.test and r.n.startswith("12 policies (4 modes × 3 seed(s))")
+    # half of the policies lower their stiffness: no longer a supported claim
+    pay2 = pay.assign(kp_5kg=np.where(pay["seed"] == 0, 17.0, pay["kp_5kg"]))
+    report.write_table(pay2, "payload_stiffness", "p", tmp_path)
+    assert report.evaluate_claims(tmp_path)["payload_raises_stiffness"].verdict == "inconclusive"

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import tempfile
 import types
 from pathlib import Path
 
@@ -258,34 +259,42 @@ def push(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MOD
 
 def sim2real(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, export_root=Path("data/export"),
              modes=paper.POLICIES, seconds=8.0, scenarios=None, video=True):
-    """Export every seed-0 policy to ONNX + deploy.json, run sim2sim scenarios, payload figure, video."""
+    """Export every mode's first seed (seed 0) to ONNX + deploy.json under ``export_root`` (the hardware
+    artifact), the other seeds to a scratch folder, run the sim2sim scenarios and the payload rollouts
+    for every seed, write their tables (one row per mode, seed, scenario / joint group), the payload
+    figure and the video."""
     from vs_paper import export, sim2sim
 
     out_dir, export_root = Path(out_dir), Path(export_root)
     found = _policies(policy_root, modes)
     scenarios = scenarios or sim2sim.SCENARIOS
     rows, pay, blind = [], [], []
-    for mode, dirs in tqdm(list(found.items()), desc="export + sim2sim"):
-        dest = export_root / mode
-        deployed = export.export_policy(dirs[0], dest)
-        if deployed["observation"]["blind"]:
-            blind.append(dest)
-        for sc in scenarios:
-            r = sim2sim.run(dest, sc, seconds=seconds)
-            rows.append({"mode": mode, "scenario": sc, "falls": int(r["fell"]), "trials": 1,
-                         "fall_time_s": r["fall_time"], "tracking_error": r["tracking_error"]})
-        if stiffness.get_mode(deployed["mode"]).variable:
-            r0 = sim2sim.run(dest, "flat", seconds=seconds)
-            r5 = sim2sim.run(dest, "payload", seconds=seconds)
-            skip = min(50, len(r0["kp"]) // 2, len(r5["kp"]) // 2)  # leave out the 1 s start transient
-            k0, k5 = r0["kp"][skip:].mean(axis=0), r5["kp"][skip:].mean(axis=0)
-            for g, name in enumerate(go2.JOINT_GROUPS):
-                pay.append({"mode": mode, "group": name, "kp_0kg": float(k0[g::3].mean()),
-                            "kp_5kg": float(k5[g::3].mean()), "fell_0kg": r0["fell"], "fell_5kg": r5["fell"]})
+    with tempfile.TemporaryDirectory() as scratch:
+        jobs = [(mode, i, d) for mode, dirs in found.items() for i, d in enumerate(dirs)]
+        for mode, i, d in tqdm(jobs, desc="export + sim2sim"):
+            seed = int(d.name.removeprefix("seed"))
+            dest = export_root / mode if i == 0 else Path(scratch) / mode / d.name
+            deployed = export.export_policy(d, dest)
+            if i == 0 and deployed["observation"]["blind"]:
+                blind.append(dest)
+            for sc in scenarios:
+                r = sim2sim.run(dest, sc, seconds=seconds)
+                rows.append({"mode": mode, "seed": seed, "scenario": sc, "falls": int(r["fell"]), "trials": 1,
+                             "fall_time_s": r["fall_time"], "tracking_error": r["tracking_error"]})
+            if stiffness.get_mode(deployed["mode"]).variable:
+                r0 = sim2sim.run(dest, "flat", seconds=seconds)
+                r5 = sim2sim.run(dest, "payload", seconds=seconds)
+                skip = min(50, len(r0["kp"]) // 2, len(r5["kp"]) // 2)  # leave out the 1 s start transient
+                k0, k5 = r0["kp"][skip:].mean(axis=0), r5["kp"][skip:].mean(axis=0)
+                for g, name in enumerate(go2.JOINT_GROUPS):
+                    pay.append({"mode": mode, "seed": seed, "group": name, "kp_0kg": float(k0[g::3].mean()),
+                                "kp_5kg": float(k5[g::3].mean()), "fell_0kg": r0["fell"], "fell_5kg": r5["fell"]})
     if not rows:
         return None
     tables = out_dir / "tables"
-    note = report.provenance(1, 1, "plain MuJoCo (C), ONNX via onnxruntime, 0.5 m/s forward command")
+    n_seeds = {m: len(dirs) for m, dirs in found.items()}
+    note = report.provenance(n_seeds, "1 per mode, seed and scenario",
+                             "plain MuJoCo (C), ONNX via onnxruntime, 0.5 m/s forward command")
     report.write_table(pd.DataFrame(rows), "sim2sim", note, tables)
     if pay:
         df = pd.DataFrame(pay)

@@ -184,16 +184,26 @@ def stiffness_push(traces: dict[str, dict], path, push_t: float = 3.0, note: str
 
 
 def payload_stiffness(df: pd.DataFrame, path, note: str = ""):
-    """Mean commanded Kp per joint group with 0 vs 5 kg payload, per variable-stiffness mode."""
+    """Mean commanded Kp per joint group with 0 vs 5 kg payload, per variable-stiffness mode.
+
+    With a ``seed`` column and several seeds a bar is the mean over seeds and each seed is a dot on it."""
     modes = list(dict.fromkeys(df["mode"]))
+    if "seed" not in df:
+        df = df.assign(seed=0)
     fig, axes = plt.subplots(1, len(modes), figsize=(3.2 * len(modes), 3.2), sharey=True, squeeze=False)
     for ax, m in zip(axes[0], modes):
         g = df[df["mode"] == m]
-        x = np.arange(len(g))
-        ax.bar(x - 0.2, g["kp_0kg"], 0.4, label="0 kg", color="0.6")
-        ax.bar(x + 0.2, g["kp_5kg"], 0.4, label="+5 kg", color=COLORS.get(m.split("_")[0], "C0"))
-        ax.set_xticks(x, g["group"], rotation=45, fontsize=7)
-        ax.set_title(m)
+        groups = list(dict.fromkeys(g["group"]))
+        mean = g.groupby("group", sort=False)[["kp_0kg", "kp_5kg"]].mean().reindex(groups)
+        x = np.arange(len(groups))
+        ax.bar(x - 0.2, mean["kp_0kg"], 0.4, label="0 kg", color="0.6")
+        ax.bar(x + 0.2, mean["kp_5kg"], 0.4, label="+5 kg", color=COLORS.get(m.split("_")[0], "C0"))
+        if g["seed"].nunique() > 1:
+            xi = g["group"].map({n: i for i, n in enumerate(groups)}).to_numpy()
+            ax.scatter(xi - 0.2, g["kp_0kg"], s=8, color="k", zorder=3, label="one seed")
+            ax.scatter(xi + 0.2, g["kp_5kg"], s=8, color="k", zorder=3)
+        ax.set_xticks(x, groups, rotation=45, fontsize=7)
+        ax.set_title(m + (f" ({g['seed'].nunique()} seeds)" if g["seed"].nunique() > 1 else ""))
         ax.grid(axis="y", alpha=0.3)
     axes[0][0].set_ylabel("mean commanded Kp [N·m/rad]")
     axes[0][0].legend(fontsize=7)

@@ -478,18 +478,25 @@ def evaluate_claims(tables: Path = TABLES) -> dict[str, ClaimResult]:
                                _fmt_cmp(worst, 100, " pp", ".1f"))
     pay = _read("payload_stiffness", tables)
     key = "payload_raises_stiffness"
-    test = "one-sample t-interval over modes of mean Kp(+5 kg) − mean Kp(0 kg) (one sim2sim rollout each)"
+    test = ("one-sample t-interval over the trained policies (mode × seed) of mean Kp(+5 kg) − mean Kp(0 kg) "
+            "(one sim2sim rollout each)")
     if pay is None:
         out[key] = ClaimResult(key, "n/a (payload table not generated)", vic, test)
     else:
-        d = {m: float(g["kp_5kg"].mean() - g["kp_0kg"].mean()) for m, g in pay.groupby("mode") if m in vic}
+        pay = pay if "seed" in pay else pay.assign(seed=0)  # tables written before seeds were kept
+        runs = {(m, s): float(g["kp_5kg"].mean() - g["kp_0kg"].mean())
+                for (m, s), g in pay.groupby(["mode", "seed"]) if m in vic}
+        d = {m: float(np.mean([v for (mm, _), v in runs.items() if mm == m])) for m, _ in runs}
         if (miss := _missing(vic, d)):
             part = "; ".join(f"{m}: {v:+.3g} N·m/rad" for m, v in d.items())
             out[key] = ClaimResult(key, miss, vic, test, f"{len(d)} mode(s)",
                                    (part + " (one rollout, no interval)") if part else "—")
         else:
-            verdict, worst = _decide([("mean over modes", *t_interval(list(d.values())))])
-            out[key] = ClaimResult(key, verdict, vic, test, f"{len(d)} modes × 1 rollout",
+            verdict, worst = _decide([("mean over policies", *t_interval(list(runs.values())))])
+            seeds = pay[pay["mode"].isin(vic)].groupby("mode")["seed"].nunique()
+            out[key] = ClaimResult(key, verdict, vic, test,
+                                   f"{len(runs)} policies ({len(d)} modes × {seeds.min()}"
+                                   f"{'' if seeds.min() == seeds.max() else f'–{seeds.max()}'} seed(s)) × 1 rollout",
                                    _fmt_cmp(worst, 1, " N·m/rad"))
     return {k: out[k] for k in paper.CLAIMS}
 
@@ -578,24 +585,31 @@ def _policies_md(policy_root: Path) -> list[str]:
 
 
 def _sim2sim_md(tables: Path) -> list[str]:
+    """The sim2sim and payload tables, one row per mode and scenario (joint group), summed (falls) or
+    averaged (the rest) over seeds."""
     out = ["## Sim-to-sim: exported policy in plain MuJoCo (paper §IV-E has no numbers)", ""]
     s = _read("sim2sim", tables)
     if s is None:
         return out + ["_not generated yet (notebook 05)_", ""]
-    out += [_meta_line(tables, "sim2sim"), "", "| mode | scenario | falls / trials | fall time [s] | tracking error [m/s] |",
+    s = s if "seed" in s else s.assign(seed=0)
+    out += [_meta_line(tables, "sim2sim"), "",
+            "| mode | scenario | falls / trials (seeds) | fall time [s], mean of falls | tracking error [m/s], mean over seeds |",
             "|---|---|---|---|---|"]
-    for _, r in s.iterrows():
-        out.append(f"| {r['mode']} | {r['scenario']} | {int(r['falls'])} / {int(r['trials'])} | "
-                   f"{_num(r['fall_time_s'], '.2f')} | {_num(r['tracking_error'], 'sig3')} |")
+    for (mode, sc), g in s.groupby(["mode", "scenario"], sort=False):
+        ft = g["fall_time_s"].dropna()
+        out.append(f"| {mode} | {sc} | {int(g['falls'].sum())} / {int(g['trials'].sum())} ({g['seed'].nunique()}) | "
+                   f"{_num(float(ft.mean()) if len(ft) else math.nan, '.2f')} | {_num(float(g['tracking_error'].mean()), 'sig3')} |")
     p = _read("payload_stiffness", tables)
     out += ["", "Mean commanded Kp [N·m/rad] per joint group, flat ground, 0 vs +5 kg on the trunk "
-            "(after the first second):", ""]
+            "(after the first second), mean over seeds:", ""]
     if p is None:
         return out + ["_no variable-stiffness policy exported yet_", ""]
-    out += ["| mode | group | Kp 0 kg | Kp +5 kg | Δ | fell (0 kg / 5 kg) |", "|---|---|---|---|---|---|"]
-    for _, r in p.iterrows():
-        out.append(f"| {r['mode']} | {r['group']} | {_num(r['kp_0kg'], 'sig3')} | {_num(r['kp_5kg'], 'sig3')} | "
-                   f"{_num(r['kp_5kg'] - r['kp_0kg'], '+sig3')} | {r['fell_0kg']} / {r['fell_5kg']} |")
+    p = p if "seed" in p else p.assign(seed=0)
+    out += ["| mode | group | Kp 0 kg | Kp +5 kg | Δ | falls 0 kg / 5 kg (seeds) |", "|---|---|---|---|---|---|"]
+    for (mode, grp), g in p.groupby(["mode", "group"], sort=False):
+        k0, k5 = float(g["kp_0kg"].mean()), float(g["kp_5kg"].mean())
+        out.append(f"| {mode} | {grp} | {_num(k0, 'sig3')} | {_num(k5, 'sig3')} | {_num(k5 - k0, '+sig3')} | "
+                   f"{int(g['fell_0kg'].sum())} / {int(g['fell_5kg'].sum())} ({g['seed'].nunique()}) |")
     return out + [""]
 
 
