@@ -30,9 +30,8 @@ import numpy as np
 
 def main(argv=None):
     from vs_paper import evaluate
-    from vs_paper.env import EnvConfig
     from vs_paper.paper import POLICIES as PAPER_POLICIES
-    from vs_paper.train import TrainConfig, train, train_many
+    from vs_paper.train import train, train_many
 
     p = argparse.ArgumentParser()
     p.add_argument("--num-envs", type=int, default=4096, help="per policy")
@@ -41,7 +40,11 @@ def main(argv=None):
     p.add_argument("--check-every", type=int, default=25)
     p.add_argument("--peer-menagerie", default=None, help="run the Playground peer too (menagerie folder)")
     p.add_argument("--peer-timesteps", type=int, default=30_000_000)
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD=VALUE",
+                   help="TrainConfig / EnvConfig field for every row and the walking-check run (as in "
+                        "python -m vs_paper.train), e.g. --set unroll_length=24 to try a sample-efficiency lever")
     a = p.parse_args(argv)
+    env_cfg, cfg = configs(a.num_envs, a.iterations, a.overrides)
     if a.peer_menagerie:  # fail now, not after the throughput rows
         sys.path.insert(0, str(Path(__file__).parent))
         from playground_peer import check_menagerie
@@ -50,17 +53,17 @@ def main(argv=None):
             check_menagerie(a.peer_menagerie)
         except ValueError as e:
             raise SystemExit(str(e)) from None
-    cfg = TrainConfig(num_envs=a.num_envs, num_iterations=a.iterations, checkpoint_every=10**9)
     rows = []
     for names in (("PLS",), PAPER_POLICIES):
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.time()
-            res = train_many(names, EnvConfig(), cfg, tmp, progress=False)
+            res = train_many(names, env_cfg, cfg, tmp, progress=False)
             m = next(iter(res.values())).metrics
             sps = float(np.median([r["steps_per_s"] for r in m[1:]])) if len(m) > 1 else float("nan")
             rows.append((len(names), a.num_envs * len(names), sps, sps * len(names), m[0]["wall_s"], time.time() - t0))
     dev = jax.devices()[0]
-    print(f"\ndevice: {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}; {a.iterations} iterations a row")
+    print(f"\ndevice: {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}; {a.iterations} iterations a row"
+          + (f"; overrides: {' '.join(a.overrides)}" if a.overrides else "; default TrainConfig and EnvConfig"))
     print("| policies in the program | envs | env steps/s per policy | env steps/s, all | first iteration (compile) [s] | row wall [s] |")
     print("|---|---|---|---|---|---|")
     for n, envs, sps, tot, first, wall in rows:
@@ -75,9 +78,9 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:
         while it_done < a.walk_iterations and walked is None:
             it_done = min(a.walk_iterations, it_done + a.check_every)
-            r = train("PLS", EnvConfig(), dataclasses.replace(wcfg, num_iterations=it_done), out_dir=tmp,
+            r = train("PLS", env_cfg, dataclasses.replace(wcfg, num_iterations=it_done), out_dir=tmp,
                       resume=it_done > a.check_every, progress=False)
-            chk = evaluate.walking_check("PLS", r.params)
+            chk = evaluate.walking_check("PLS", r.params, base_config=env_cfg)
             print(f"it {it_done}: {r.env_steps / 1e6:.1f} M steps, {time.time() - t0:.0f} s, walking check {chk}")
             if chk["vel_error"] <= 0.05 and not chk["fell"]:
                 walked = (r.env_steps, time.time() - t0)
@@ -85,6 +88,24 @@ def main(argv=None):
     print("|---|---|---|")
     w = f"{walked[0] / 1e6:.1f} | {walked[1]:.0f}" if walked else f"not within {it_done} iterations | -"
     print(f"| {a.num_envs} envs | {w} |")
+
+
+def configs(num_envs: int, iterations: int, overrides=()):
+    """``(EnvConfig, TrainConfig)`` of the benchmark: ``num_envs`` per policy, ``iterations`` a row, no
+    checkpoints, then the ``FIELD=VALUE`` overrides (``--set``); a bad one exits with the reason."""
+    from vs_paper import config
+    from vs_paper.train import configs_from
+
+    over = {"num_envs": num_envs, "num_iterations": iterations, "checkpoint_every": 10**9}
+    for item in overrides:
+        key, eq, value = item.partition("=")
+        if not eq:
+            raise SystemExit(f"--set {item!r}: write FIELD=VALUE")
+        over[key.strip()] = config.parse_value(value)
+    try:
+        return configs_from(over)
+    except (TypeError, ValueError) as e:
+        raise SystemExit(f"--set: {e}") from None
 
 
 def _peer_row(menagerie, timesteps: int) -> str:

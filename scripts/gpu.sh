@@ -19,7 +19,8 @@
 # $ROOT/<name>/seed<N>/ as shipped; ROOT defaults to data/policies, runs still short of the budget live in
 # data/training), WAIT, BENCH_S (0: no env timing), EXTRA (more train flags); for bench: WALK_IT (adds
 # the walking-check row: PLS alone for at most WALK_IT iterations, checked every 25; 305 = 60 M env steps,
-# ≈ 5 min on an H200, so leave the peer out, i.e. do not carry .whl_peer, to stay inside one call).
+# ≈ 5 min on an H200, so leave the peer out, i.e. do not carry .whl_peer, to stay inside one call) and
+# BENCH_SET (config overrides for every row, e.g. BENCH_SET="--set unroll_length=24").
 set -uo pipefail
 cmd=${1:?start, collect, stop, bench or profile}
 RUN=${RUN:-/root/vs_run}
@@ -84,7 +85,7 @@ bench)
   fi
   # no preallocation: the peer runs in a second process on the same card after our rows
   XLA_PYTHON_CLIENT_PREALLOCATE=false timeout ${T_BENCH:-540} python3 benchmarks/train_throughput.py --iterations ${BENCH_IT:-20} --walk-iterations ${WALK_IT:-0} \
-    --peer-timesteps ${PEER_STEPS:-30000000} $peer > $OUT/train_throughput.txt 2>&1
+    --peer-timesteps ${PEER_STEPS:-30000000} $peer ${BENCH_SET:-} > $OUT/train_throughput.txt 2>&1
   echo "exit $?"; grep -v -i warp $OUT/train_throughput.txt | tail -25
   ;;
 profile)
