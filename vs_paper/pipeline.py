@@ -277,13 +277,13 @@ def sim2real(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, export_root
             deployed = export.export_policy(d, dest)
             if i == 0 and deployed["observation"]["blind"]:
                 blind.append(dest)
-            for sc in scenarios:
-                r = sim2sim.run(dest, sc, seconds=seconds)
+            runs = {sc: sim2sim.run(dest, sc, seconds=seconds) for sc in scenarios}
+            for sc, r in runs.items():
                 rows.append({"mode": mode, "seed": seed, "scenario": sc, "falls": int(r["fell"]), "trials": 1,
                              "fall_time_s": r["fall_time"], "tracking_error": r["tracking_error"]})
             if stiffness.get_mode(deployed["mode"]).variable:
-                r0 = sim2sim.run(dest, "flat", seconds=seconds)
-                r5 = sim2sim.run(dest, "payload", seconds=seconds)
+                # the same (deterministic) rollouts as the scenarios' where those ran, not a second copy
+                r0, r5 = (runs[sc] if sc in runs else sim2sim.run(dest, sc, seconds=seconds) for sc in ("flat", "payload"))
                 skip = min(50, len(r0["kp"]) // 2, len(r5["kp"]) // 2)  # leave out the 1 s start transient
                 k0, k5 = r0["kp"][skip:].mean(axis=0), r5["kp"][skip:].mean(axis=0)
                 for g, name in enumerate(go2.JOINT_GROUPS):

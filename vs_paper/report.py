@@ -424,16 +424,13 @@ _WELCH_PUSH = ("Welch t-interval over seeds of the success-rate difference (each
 
 
 def _push_seeds(ps: pd.DataFrame) -> dict:
-    """``{mode: (n_seeds,), (mode, bin): (n_seeds, mean, sd)}`` of the per-seed success rates (fractions)
-    from push_success.csv; modes without an sd over seeds (one seed, or an older table) count 1 seed."""
-    out = {}
+    """``{(mode, bin): (n_seeds, mean, sd)}`` of the per-seed success rates (fractions) from
+    push_success.csv; a row without an sd over seeds (one seed, or an older table) counts 1 seed."""
     if not {"seed_mean", "ours_sd_over_seeds", "n_seeds"} <= set(ps.columns):
-        return out
-    for _, r in ps.iterrows():
-        n = int(r["n_seeds"]) if math.isfinite(r["ours_sd_over_seeds"]) else 1
-        out[(r["mode"], r["force_bin"])] = (n, r["seed_mean"] / 100, r["ours_sd_over_seeds"] / 100)
-        out[r["mode"]] = (min(n, out.get(r["mode"], (n,))[0]),)
-    return out
+        return {}
+    return {(r["mode"], r["force_bin"]): (int(r["n_seeds"]) if math.isfinite(r["ours_sd_over_seeds"]) else 1,
+                                          r["seed_mean"] / 100, r["ours_sd_over_seeds"] / 100)
+            for _, r in ps.iterrows()}
 
 
 def evaluate_claims(tables: Path = TABLES) -> dict[str, ClaimResult]:
@@ -464,13 +461,14 @@ def evaluate_claims(tables: Path = TABLES) -> dict[str, ClaimResult]:
         verdict, worst = _decide(comps)
         n = f"{min(cnt[(m, bins[-1])][1] for m in need)}+ trials per mode in {bins[-1]} N"
         seeds = _push_seeds(ps)
-        if min(seeds.get(m, (0,))[0] for m in need) >= 2:  # the seed decides; the pooled trials are these policies
+        n_seeds = min((v[0] for (m, _), v in seeds.items() if m in need), default=0)
+        if n_seeds >= 2:  # the seed decides; the pooled trials are these policies
             sc = [(f"{a} − {b} at {fb} N", *welch_interval(*seeds[(a, fb)][1:], seeds[(a, fb)][0],
                                                            *seeds[(b, fb)][1:], seeds[(b, fb)][0]))
                   for a, b in pairs for fb in bins]
             sv, sw = _decide(sc)
             out[key] = ClaimResult(key, sv, need, _WELCH_PUSH,
-                                   f"{min(seeds[m][0] for m in need)} seeds per mode ({n})",
+                                   f"{n_seeds} seeds per mode ({n})",
                                    _fmt_cmp(sw, 100, " pp", ".1f"),
                                    f"{verdict} ({_NEWCOMBE}; {_fmt_cmp(worst, 100, ' pp', '.1f')})")
             continue
