@@ -19,7 +19,8 @@
 # $ROOT/<name>/seed<N>/ as shipped; ROOT defaults to data/policies, runs still short of the budget live in
 # data/training), WAIT, BENCH_S (0: no env timing), EXTRA (more train flags); for bench: WALK_IT (adds
 # the walking-check row: PLS alone for at most WALK_IT iterations, checked every 25; 305 = 60 M env steps,
-# ≈ 5 min on an H200, so leave the peer out, i.e. do not carry .whl_peer, to stay inside one call) and
+# ≈ 3 min of training at the 325 k env steps/s measured on an H200, plus compiles and checks (not timed
+# yet), so leave the peer out, i.e. do not carry .whl_peer, to stay inside one call) and
 # BENCH_SET (config overrides for every row, e.g. BENCH_SET="--set unroll_length=24").
 set -uo pipefail
 cmd=${1:?start, collect, stop, bench or profile}
