@@ -5,9 +5,12 @@
 Prints two markdown tables from one process on one device:
 1. env steps/s of ``train_many`` with 1 policy (PLS) and with the 7 paper policies side by side (median
    over iterations after the first, which compiles), per policy and all together;
-2. for PLS alone: the env steps and wall time (compile included) at which the walking check first
-   passes (8 s at 0.5 m/s forward, DR off: |mean v_x − 0.5| ≤ 0.05 m/s and no fall), checked every
-   ``--check-every`` iterations. ``--walk-iterations 0`` skips it.
+2. for PLS alone, trained from scratch in one run: the env steps and training wall time (compile
+   included, the checks' own time apart) at which the walking check first passes (8 s at 0.5 m/s
+   forward, DR off: |mean v_x − 0.5| ≤ 0.05 m/s and no fall), checked every ``--check-every``
+   iterations; one row for the configs of table 1 and one per ``--walk-variant`` (config overrides on
+   top, e.g. ``--walk-variant 'unroll_length=24'``), so a lever is measured beside its baseline in the
+   same process. ``--walk-iterations 0`` skips it.
 With ``--peer-menagerie DIR`` it then runs MuJoCo Playground's Go1 joystick PPO with Playground's defaults
 in a subprocess on the same device (``benchmarks/playground_peer.py``; DIR holds menagerie's
 ``unitree_go1/``) and adds its row to the first table. Run it with ``XLA_PYTHON_CLIENT_PREALLOCATE=false``
@@ -16,7 +19,6 @@ in a subprocess on the same device (``benchmarks/playground_peer.py``; DIR holds
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import subprocess
 import sys
@@ -38,6 +40,9 @@ def main(argv=None):
     p.add_argument("--iterations", type=int, default=20, help="iterations timed per throughput row")
     p.add_argument("--walk-iterations", type=int, default=300)
     p.add_argument("--check-every", type=int, default=25)
+    p.add_argument("--walk-variant", dest="walk_variants", action="append", default=[], metavar="'F=V [F=V ...]'",
+                   help="one more walking-check row with these config overrides on top of --set (repeatable), "
+                        "e.g. --walk-variant 'unroll_length=24': a sample-efficiency lever beside its baseline")
     p.add_argument("--peer-menagerie", default=None, help="run the Playground peer too (menagerie folder)")
     p.add_argument("--peer-timesteps", type=int, default=30_000_000)
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD=VALUE",
@@ -45,6 +50,8 @@ def main(argv=None):
                         "python -m vs_paper.train), e.g. --set unroll_length=24 to try a sample-efficiency lever")
     a = p.parse_args(argv)
     env_cfg, cfg = configs(a.num_envs, a.iterations, a.overrides)
+    for v in a.walk_variants:  # fail now, not after the throughput rows
+        configs(a.num_envs, a.walk_iterations, [*a.overrides, *v.split()])
     if a.peer_menagerie:  # fail now, not after the throughput rows
         sys.path.insert(0, str(Path(__file__).parent))
         from playground_peer import check_menagerie
@@ -72,22 +79,49 @@ def main(argv=None):
         print(_peer_row(a.peer_menagerie, a.peer_timesteps))
     if a.walk_iterations <= 0:
         return
-    walked, it_done = None, 0
-    wcfg = dataclasses.replace(cfg, num_iterations=0, checkpoint_every=a.check_every)
+    print(f"\nPLS alone, trained once (one compiled program) for at most {a.walk_iterations} iterations, the walking "
+          f"check (8 s at 0.5 m/s, DR off) after every {a.check_every}; first row: the configs above, then each "
+          "--walk-variant on top of them", flush=True)
+    table = ["| PLS alone | walking check first passed at [M env steps] | training wall to it [s, compile included] "
+             "| checks [s] | errors at the checks [m/s] |", "|---|---|---|---|---|"]
+    for label in ["configs above", *a.walk_variants]:
+        extra = [] if label == "configs above" else label.split()
+        w_env, w_cfg = configs(a.num_envs, a.walk_iterations, [*a.overrides, *extra])
+        r = walk_row(train, evaluate.walking_check, w_env, w_cfg, a.check_every)
+        steps = f"{r['env_steps'] / 1e6:.1f}" if r["passed"] else f"not within {r['env_steps'] / 1e6:.1f}"
+        table.append(f"| {label} | {steps} | {r['train_s']:.0f} | {r['check_s']:.0f} | "
+                     + " ".join(f"{e:.3f}" for e in r["errors"]) + " |")
+        print(f"{label}: {steps} M env steps, {r['train_s']:.0f} s training, {r['check_s']:.0f} s checks", flush=True)
+    print("\n".join(table))
+
+
+def walk_row(train, walking_check, env_cfg, cfg, check_every: int) -> dict:
+    """Train PLS from scratch in one run (no resumes) and stop at the first passing walking check.
+
+    ``train`` and ``walking_check`` are ``vs_paper.train.train`` and ``vs_paper.evaluate.walking_check``
+    (passed in so a test can run this on a toy env). Returns ``passed``, ``env_steps`` (at the first pass,
+    else at the end), ``train_s`` (wall from the call to the pass, compile included, checks excluded),
+    ``check_s`` (the checks' wall) and ``errors`` (|mean v_x − 0.5| [m/s] at every check)."""
+    out = {"passed": False, "env_steps": 0, "train_s": 0.0, "check_s": 0.0, "errors": []}
     t0 = time.time()
-    with tempfile.TemporaryDirectory() as tmp:
-        while it_done < a.walk_iterations and walked is None:
-            it_done = min(a.walk_iterations, it_done + a.check_every)
-            r = train("PLS", env_cfg, dataclasses.replace(wcfg, num_iterations=it_done), out_dir=tmp,
-                      resume=it_done > a.check_every, progress=False)
-            chk = evaluate.walking_check("PLS", r.params, base_config=env_cfg)
-            print(f"it {it_done}: {r.env_steps / 1e6:.1f} M steps, {time.time() - t0:.0f} s, walking check {chk}")
-            if chk["vel_error"] <= 0.05 and not chk["fell"]:
-                walked = (r.env_steps, time.time() - t0)
-    print("| PLS alone | walking check first passed at [M env steps] | at [s wall, compile and checks included] |")
-    print("|---|---|---|")
-    w = f"{walked[0] / 1e6:.1f} | {walked[1]:.0f}" if walked else f"not within {it_done} iterations | -"
-    print(f"| {a.num_envs} envs | {w} |")
+
+    def on_iteration(it, params):
+        if it % check_every:
+            return False
+        t = time.time()
+        chk = walking_check("PLS", params, base_config=env_cfg)
+        out["check_s"] += time.time() - t
+        out["errors"].append(chk["vel_error"])
+        out["env_steps"] = it * cfg.steps_per_iteration
+        out["passed"] = chk["vel_error"] <= 0.05 and not chk["fell"]
+        out["train_s"] = time.time() - t0 - out["check_s"]
+        return out["passed"]
+
+    r = train("PLS", env_cfg, cfg, out_dir=None, progress=False, on_iteration=on_iteration)
+    if not out["passed"]:
+        out["env_steps"] = r.env_steps
+        out["train_s"] = time.time() - t0 - out["check_s"]
+    return out
 
 
 def configs(num_envs: int, iterations: int, overrides=()):

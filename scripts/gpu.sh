@@ -10,7 +10,8 @@
 #   bash scripts/gpu.sh bench    # benchmarks in one call on one card (nothing else on it): train throughput for
 #                                # 1 and 7 policies, plus the Playground peer where .whl_peer/ (carried too)
 #                                # has its wheels and menagerie_go1.tar.xz (PEER=1 scripts/gpu_wheels.sh);
-#                                # each table to $OUT
+#                                # each table to $OUT. DETACH=1: the same as a detached job (one process,
+#                                # one card, longer than a call may run); collect brings its table back
 #   bash scripts/gpu.sh profile  # env_profile.py and env_throughput.py at 4096 envs (needs data/policies/PLS)
 #
 # The job writes outside the repo copy ($RUN), because every device call re-copies the working tree over
@@ -18,10 +19,12 @@
 # policy once per seed, all in one program), BUDGET [s], ITERATIONS, RESUME=1 (continue from
 # $ROOT/<name>/seed<N>/ as shipped; ROOT defaults to data/policies, runs still short of the budget live in
 # data/training), WAIT, BENCH_S (0: no env timing), EXTRA (more train flags); for bench: WALK_IT (adds
-# the walking-check row: PLS alone for at most WALK_IT iterations, checked every 25; 305 = 60 M env steps,
-# ≈ 3 min of training at the 325 k env steps/s measured on an H200, plus compiles and checks (not timed
-# yet), so leave the peer out, i.e. do not carry .whl_peer, to stay inside one call) and
-# BENCH_SET (config overrides for every row, e.g. BENCH_SET="--set unroll_length=24").
+# the walking-check rows: PLS alone, trained once for at most WALK_IT iterations, checked every 25; 305 =
+# 60 M env steps, ≈ 3 min of training at the 325 k env steps/s measured on an H200, plus compile and
+# checks: with the peer as well that is more than one call, so use DETACH=1), WALK_VARIANTS (more walking
+# rows, each with its overrides on top, separated by ';', e.g. WALK_VARIANTS="unroll_length=24;
+# num_minibatches=8 unroll_length=24") and BENCH_SET (config overrides for every row, e.g.
+# BENCH_SET="--set unroll_length=24").
 set -uo pipefail
 cmd=${1:?start, collect, stop, bench or profile}
 RUN=${RUN:-/root/vs_run}
@@ -84,10 +87,27 @@ bench)
   else
     echo "no .whl_peer/menagerie_go1.tar.xz (carry .whl_peer, made by PEER=1 scripts/gpu_wheels.sh): the Playground peer is left out"
   fi
+  variants=()
+  if [ -n "${WALK_VARIANTS:-}" ]; then
+    IFS=';' read -ra vs <<< "$WALK_VARIANTS"
+    for v in "${vs[@]}"; do variants+=(--walk-variant "$v"); done
+  fi
   # no preallocation: the peer runs in a second process on the same card after our rows
-  XLA_PYTHON_CLIENT_PREALLOCATE=false timeout ${T_BENCH:-540} python3 benchmarks/train_throughput.py --iterations ${BENCH_IT:-20} --walk-iterations ${WALK_IT:-0} \
-    --peer-timesteps ${PEER_STEPS:-30000000} $peer ${BENCH_SET:-} > $OUT/train_throughput.txt 2>&1
-  echo "exit $?"; grep -v -i warp $OUT/train_throughput.txt | tail -25
+  bench=(python3 benchmarks/train_throughput.py --iterations ${BENCH_IT:-20} --walk-iterations ${WALK_IT:-0}
+         --peer-timesteps ${PEER_STEPS:-30000000} $peer ${BENCH_SET:-} "${variants[@]}")
+  if [ "${DETACH:-0}" = 1 ]; then
+    if [ -f $RUN/pid ] && kill -0 "$(cat $RUN/pid)" 2>/dev/null; then echo "a job is running already: stop it first"; exit 1; fi
+    mkdir -p $RUN
+    XLA_PYTHON_CLIENT_PREALLOCATE=false setsid nohup timeout ${T_BENCH:-1500} "${bench[@]}" \
+      > $RUN/train_throughput.txt 2>&1 < /dev/null &
+    echo $! > $RUN/pid
+    echo "bench pid $(cat $RUN/pid) detached: bring its table back with collect (it copies train_throughput.txt)"
+    sleep ${WAIT:-20}
+    grep -v -i warp $RUN/train_throughput.txt | tail -8
+  else
+    XLA_PYTHON_CLIENT_PREALLOCATE=false timeout ${T_BENCH:-540} "${bench[@]}" > $OUT/train_throughput.txt 2>&1
+    echo "exit $?"; grep -v -i warp $OUT/train_throughput.txt | tail -25
+  fi
   ;;
 profile)
   nvidia-smi --query-gpu=name,memory.total,memory.used --format=csv,noheader
@@ -108,7 +128,8 @@ collect)
     for s in $seeds; do [ -f $RUN/policies/$n/seed$s/params.npz ] && dirs="$dirs $n/seed$s"; done
     [ -n "$dirs" ] && tar czf "$OUT/$n.tgz" -C $RUN/policies --exclude=checkpoints --exclude='*.tmp' $dirs
   done
-  tail -c 200000 $RUN/train.log > "$OUT/train.log"
+  [ -f $RUN/train.log ] && tail -c 200000 $RUN/train.log > "$OUT/train.log"
+  [ -f $RUN/train_throughput.txt ] && cp $RUN/train_throughput.txt "$OUT/" && grep -v -i warp $RUN/train_throughput.txt | tail -25
   ls -la "$OUT"
   ;;
 esac

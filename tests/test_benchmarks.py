@@ -60,3 +60,36 @@ def test_train_throughput_overrides():
         _throughput().configs(4096, 20, ["unrol_length=24"])
     with pytest.raises(SystemExit, match="FIELD=VALUE"):
         _throughput().configs(4096, 20, ["unroll_length"])
+
+
+def test_walk_row_stops_at_the_first_passing_check(tmp_path):
+    """The walking-check row trains once and stops at the first check that passes; training time and
+    check time are kept apart; a run that never passes says so with the steps it had."""
+    import functools
+
+    from test_ppo import ReachEnv
+    from vs_paper.train import TrainConfig, train
+
+    tt = _throughput()
+    cfg = TrainConfig(num_envs=4, unroll_length=4, num_iterations=40, num_minibatches=2, hidden=8, n_blocks=1,
+                      checkpoint_every=10**9)
+    errors = iter([0.3, 0.2, 0.04, 0.01])
+    calls = []
+
+    def fake_check(mode, params, base_config=None):
+        calls.append(mode)
+        return {"vel_error": next(errors), "fell": False}
+
+    r = tt.walk_row(functools.partial(train, env=ReachEnv()), fake_check, None, cfg, check_every=5)
+    assert r["passed"] and r["env_steps"] == 15 * cfg.steps_per_iteration
+    assert r["errors"] == [0.3, 0.2, 0.04] and calls == ["PLS"] * 3
+    assert r["train_s"] > 0 and r["check_s"] >= 0
+
+    never = tt.walk_row(functools.partial(train, env=ReachEnv()), lambda *a, **k: {"vel_error": 0.01, "fell": True},
+                        None, cfg, check_every=10)
+    assert not never["passed"] and never["env_steps"] == 40 * cfg.steps_per_iteration and len(never["errors"]) == 4
+
+
+def test_train_throughput_refuses_a_bad_walk_variant_before_training():
+    with pytest.raises(SystemExit, match="unknown config fields"):
+        _throughput().main(["--walk-variant", "unroll_length=24 num_minibatchs=8"])

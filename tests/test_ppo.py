@@ -151,3 +151,23 @@ def test_sigterm_checkpoints_and_stops(tmp_path):
     assert (tmp_path / "checkpoints" / "ckpt_000001.npz").is_file()
     assert json.loads((tmp_path / "meta.json").read_text())["iterations"] == 1
     assert signal.getsignal(signal.SIGTERM) is before  # the handler is the caller's again
+
+
+def test_on_iteration_sees_each_iteration_and_can_stop_the_run(tmp_path):
+    """The callback gets every iteration's count and the current params; True stops the run after that
+    iteration with a checkpoint, like the time budget (the walking-check benchmark stops this way)."""
+    cfg = TrainConfig(num_envs=4, unroll_length=4, num_iterations=50, num_minibatches=2, hidden=8, n_blocks=1,
+                      checkpoint_every=100)
+    seen = []
+
+    def on_iteration(it, params):
+        seen.append((it, np.asarray(params["std"]).copy()))
+        return it == 3
+
+    res = train("toy", None, cfg, out_dir=tmp_path, progress=False, env=ReachEnv(), on_iteration=on_iteration)
+    assert [it for it, _ in seen] == [1, 2, 3]
+    np.testing.assert_array_equal(seen[-1][1], np.asarray(res.params["std"]))  # the current params, not stale
+    assert not np.array_equal(seen[0][1], seen[-1][1])
+    assert res.iterations == 3 and len(res.metrics) == 3 and res.env_steps == 3 * 16
+    assert (tmp_path / "checkpoints" / "ckpt_000003.npz").is_file()
+    assert json.loads((tmp_path / "meta.json").read_text())["iterations"] == 3

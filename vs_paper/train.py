@@ -14,7 +14,7 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import jax
 import jax.numpy as jnp
@@ -233,8 +233,12 @@ class TrainResult:
 
 def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig | None = None,
           out_dir: str | os.PathLike | None = None, resume: bool = False, progress: bool = True,
-          env: Any = None) -> TrainResult:
-    """Train ``mode`` with PPO. ``env`` may be any env with the same interface (tests use a toy env)."""
+          env: Any = None, on_iteration: Callable[[int, Any], bool] | None = None) -> TrainResult:
+    """Train ``mode`` with PPO. ``env`` may be any env with the same interface (tests use a toy env).
+
+    ``on_iteration(it, params)``, if given, runs after every iteration (``it`` counted across resumes,
+    ``params`` the current ones); returning True stops the run there, with a checkpoint as for the time
+    budget. Its own wall time counts in the metrics' ``wall_s``, not in the next ``steps_per_s``."""
     cfg = train_config or TrainConfig()
     env_config = env_config or EnvConfig()
     mode_spec, mode = mode, getattr(mode, "name", mode)  # a StiffnessMode object or a registered name
@@ -292,6 +296,9 @@ def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig |
                                 ep_rew=f"{m['episode_return']:.2f}", ep_len=f"{m['episode_length']:.0f}",
                                 vel_err=f"{m['vel_error']:.2f}")
             over_time = (cfg.time_budget_s is not None and now - t0 > cfg.time_budget_s) or stop.set
+            if on_iteration is not None:
+                over_time = bool(on_iteration(it, params)) or over_time
+                t_last = time.time()  # the callback's time is not the next iteration's
             if out is not None and (it % cfg.checkpoint_every == 0 or it == cfg.num_iterations or over_time):
                 checkpoint.save_checkpoint(out, it, params, opt_state, lr, key, cfg, mode, env)
             if over_time:
