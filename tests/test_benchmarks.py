@@ -93,3 +93,41 @@ def test_walk_row_stops_at_the_first_passing_check(tmp_path):
 def test_train_throughput_refuses_a_bad_walk_variant_before_training():
     with pytest.raises(SystemExit, match="unknown config fields"):
         _throughput().main(["--walk-variant", "unroll_length=24 num_minibatchs=8"])
+
+
+def _sample_efficiency():
+    path = _PEER.with_name("sample_efficiency.py")
+    spec = importlib.util.spec_from_file_location("sample_efficiency", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_sample_efficiency_reads_a_policy_as_committed(tmp_path, monkeypatch):
+    """REV:DIR brings back the policy files exactly as committed at REV, not as they are now; a bad
+    folder or revision is an error naming it; the targets are 2 × the paper's error + 0.01 m/s."""
+    import subprocess
+
+    se = _sample_efficiency()
+    repo = tmp_path / "repo"
+    (repo / "pol").mkdir(parents=True)
+    names = ("params.npz", "env_config.json", "train_config.json", "meta.json")
+    for n in names:
+        (repo / "pol" / n).write_bytes(f"old {n}".encode())
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t", "-C", str(repo)]
+    subprocess.run(["git", "init", "-q", str(repo)], check=True)
+    subprocess.run([*git, "add", "."], check=True)
+    subprocess.run([*git, "commit", "-qm", "old"], check=True)
+    (repo / "pol" / "params.npz").write_bytes(b"new")
+    monkeypatch.chdir(repo)
+    out, rev = se.materialize("HEAD:pol", tmp_path / "out")
+    assert rev == "HEAD" and {p.name for p in out.iterdir()} == set(names)
+    assert (out / "params.npz").read_bytes() == b"old params.npz"
+    assert se.materialize("pol", tmp_path / "out2") == (Path("pol"), "working tree")
+    with pytest.raises(SystemExit, match="git show HEAD:nope/params.npz"):
+        se.materialize("HEAD:nope", tmp_path / "out3")
+    with pytest.raises(SystemExit, match="no such policy folder"):
+        se.materialize("nope", tmp_path / "out4")
+    np.testing.assert_allclose(se.targets("PLS"), (0.0364, 0.03896, 0.0482))
+    with pytest.raises(SystemExit, match="no tracking error"):
+        se.targets("PLS_blind")
