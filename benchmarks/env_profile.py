@@ -17,6 +17,7 @@ markdown tables:
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import time
 
@@ -53,6 +54,8 @@ def main(argv=None):
     p.add_argument("--warm-steps", type=int, default=100, help="control steps walked before timing")
     p.add_argument("--repeats", type=int, default=15)
     p.add_argument("--solver-iterations", type=int, nargs="*", default=[4, 2, 1])
+    p.add_argument("--jacobian", nargs="*", default=["dense"], choices=["dense", "sparse"],
+                   help="mjx.step with this mass-matrix layout too (same physics, same states)")
     a = p.parse_args(argv)
     if a.num_envs < 1 or a.warm_steps < 0 or a.repeats < 1:
         raise SystemExit("--num-envs and --repeats must be >= 1, --warm-steps >= 0")
@@ -104,6 +107,26 @@ def main(argv=None):
         t = _timer(vjit(mjx.step, mi), d, a.repeats)
         tag = " (the env's)" if it == m.opt.iterations else ""
         print(f"| {it}{tag} | {t:.2f} | {a.num_envs / (go2.N_SUBSTEPS * t / 1e3):,.0f} |")
+
+    if a.jacobian:
+        import mujoco
+
+        print(f"\n| mjx.step, jacobian (matrix layout) | ms per physics step | {a.num_envs}-env ctrl steps/s "
+              f"({go2.N_SUBSTEPS} substeps) |")
+        print("|---|---|---|")
+        layouts = {"dense": mujoco.mjtJacobian.mjJAC_DENSE, "sparse": mujoco.mjtJacobian.mjJAC_SPARSE}
+        own = [k for k, v in layouts.items() if v == env.mj_model.opt.jacobian]
+        for jac in own + [j for j in a.jacobian if j not in own]:
+            mj = copy.copy(env.mj_model)
+            mj.opt.jacobian = layouts[jac]
+            mjac = mjx.put_model(mj)
+            init = mjx.put_data(mj, mujoco.MjData(mj))
+            # the same states, re-laid out: copy the state and let forward() rebuild M in this layout
+            dj = jax.jit(jax.vmap(lambda x: mjx.forward(mjac, init.replace(
+                qpos=x.qpos, qvel=x.qvel, ctrl=x.ctrl, act=x.act, xfrc_applied=x.xfrc_applied, time=x.time))))(d)
+            t = _timer(vjit(mjx.step, mjac), dj, a.repeats)
+            tag = " (the env's)" if jac in own else ""
+            print(f"| {jac}{tag} | {t:.2f} | {a.num_envs / (go2.N_SUBSTEPS * t / 1e3):,.0f} |")
 
     pp = pe.params(params)
     step = jax.jit(jax.vmap(lambda s, act: env.step(s, act, pe.task)))

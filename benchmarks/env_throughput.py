@@ -41,13 +41,17 @@ def main(argv=None):
     p.add_argument("--tasks", type=int, default=0, help="also step the first N paper policies side by side")
     p.add_argument("--steps", type=int, default=50, help="control steps timed per measurement")
     p.add_argument("--solver", nargs="*", default=[], help="extra Newton iterations,ls_iterations pairs, e.g. 3,4")
+    p.add_argument("--jacobian", nargs="*", default=[], choices=["dense", "sparse"],
+                   help="extra rows with EnvConfig.jacobian set (same physics, other matrix layout)")
     a = p.parse_args(argv)
-    solvers = [None] + [tuple(int(x) for x in s.split(",")) for s in a.solver]
+    variants = [("MJCF (6, 6), MJCF's jacobian (sparse)", {})]
+    variants += [(f"{s}", {"solver_iterations": int(s.split(",")[0]), "ls_iterations": int(s.split(",")[1])})
+                 for s in a.solver]
+    variants += [(f"MJCF (6, 6), jacobian {j}", {"jacobian": j}) for j in a.jacobian]
     rows = []
     for n in a.num_envs:
-        for sol in solvers:
-            cfg = EnvConfig() if sol is None else EnvConfig(solver_iterations=sol[0], ls_iterations=sol[1])
-            tag = "MJCF (6, 6)" if sol is None else f"{sol}"
+        for tag, kw in variants:
+            cfg = EnvConfig(**kw)
             env0 = make_env(a.modes[0], cfg)
             sys = env0.sys
             data = jax.vmap(lambda _: env0._init_data)(jnp.arange(n))
@@ -74,7 +78,7 @@ def main(argv=None):
                 rows.append((f"{len(names)} policies side by side", len(names) * n, tag, env_sps, float("nan")))
     dev = jax.devices()[0]
     print(f"\ndevice: {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}")
-    print("| env | envs | solver (iterations, ls) | full env ctrl steps/s | raw physics ctrl steps/s | env / raw |")
+    print("| env | envs | physics settings (solver iterations, ls; jacobian) | full env ctrl steps/s | raw physics ctrl steps/s | env / raw |")
     print("|---|---|---|---|---|---|")
     for mode, n, tag, e, r in rows:
         rs = f"{r:,.0f}" if r == r else "—"

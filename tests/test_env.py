@@ -117,6 +117,28 @@ def test_mjx_matches_plain_mujoco(get_env):
     np.testing.assert_allclose(np.asarray(s.pipeline_state.qvel), d.qvel, atol=5e-2)
 
 
+
+def test_dense_jacobian_is_the_same_physics(get_env):
+    """EnvConfig.jacobian="dense" changes only how MJX lays out the mass matrix: 25 control steps of the
+    same actions agree with the MJCF's sparse layout to float rounding."""
+    from vs_paper.env import eval_config
+
+    sparse = get_env("PLS", "eval")
+    dense = make_env("PLS", dataclasses.replace(eval_config(), jacobian="dense"))
+    assert sparse.mj_model.opt.jacobian == mujoco.mjtJacobian.mjJAC_SPARSE
+    assert dense.mj_model.opt.jacobian == mujoco.mjtJacobian.mjJAC_DENSE
+    actions = 0.3 * np.random.default_rng(0).standard_normal((25, sparse.action_size)).astype(np.float32)
+    out = {}
+    for name, env in (("sparse", sparse), ("dense", dense)):
+        s, step = _one(env)
+        for a in actions:
+            s = step(s, jnp.asarray(a))
+        out[name] = np.asarray(s.pipeline_state.qpos)
+    assert np.abs(out["sparse"][7:] - go2.DEFAULT_QPOS[7:]).max() > 0.05  # it moved: not a trivial comparison
+    np.testing.assert_allclose(out["dense"], out["sparse"], atol=1e-4)
+    with pytest.raises(ValueError, match="valid choices"):
+        EnvConfig(jacobian="Dense")
+
 def test_foot_velocity_matches_mujoco(get_env):
     env = get_env("PLS", "eval")
     s, _ = _one(env)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 from dataclasses import dataclass, field
-from typing import Mapping, NamedTuple
+from typing import Literal, Mapping, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -57,6 +57,9 @@ class EnvConfig:
     """MJX Newton iterations; None = the MJCF's (6, authors' code)."""
     ls_iterations: int | None = None
     """MJX line-search iterations; None = the MJCF's (6)."""
+    jacobian: Literal["mjcf", "dense", "sparse"] = "mjcf"
+    """Layout of the mass matrix and Jacobians MJX computes with; "mjcf" = the MJCF's ("sparse", authors'
+    code). "dense" is the same physics up to float rounding (MJX's own choice on GPUs for nv < 60)."""
 
     def __post_init__(self):
         check_choices(self)
@@ -113,6 +116,10 @@ class Go2Env:
             m.opt.iterations = int(config.solver_iterations)
         if config.ls_iterations is not None:
             m.opt.ls_iterations = int(config.ls_iterations)
+        if config.jacobian != "mjcf":
+            import mujoco
+
+            m.opt.jacobian = {"dense": mujoco.mjtJacobian.mjJAC_DENSE, "sparse": mujoco.mjtJacobian.mjJAC_SPARSE}[config.jacobian]
         self.sys = mjx.put_model(m)
         self._trunk = int(go2.ids(m, "body", [go2.TRUNK_BODY])[0])
         self._hips = jnp.asarray(go2.ids(m, "body", go2.HIP_BODIES))
