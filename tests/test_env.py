@@ -118,24 +118,26 @@ def test_mjx_matches_plain_mujoco(get_env):
 
 
 
-def test_dense_jacobian_is_the_same_physics(get_env):
-    """EnvConfig.jacobian="dense" changes only how MJX lays out the mass matrix: 25 control steps of the
-    same actions agree with the MJCF's sparse layout to float rounding."""
-    from vs_paper.env import eval_config
+def test_dense_jacobian_is_the_same_physics():
+    """EnvConfig.jacobian="dense" changes only how MJX lays out the mass matrix: 100 physics steps of the
+    robot driven by a PD law towards a crouch agree with the MJCF's sparse layout to float rounding."""
+    from mujoco import mjx
 
-    sparse = get_env("PLS", "eval")
-    dense = make_env("PLS", dataclasses.replace(eval_config(), jacobian="dense"))
-    assert sparse.mj_model.opt.jacobian == mujoco.mjtJacobian.mjJAC_SPARSE
-    assert dense.mj_model.opt.jacobian == mujoco.mjtJacobian.mjJAC_DENSE
-    actions = 0.3 * np.random.default_rng(0).standard_normal((25, sparse.action_size)).astype(np.float32)
     out = {}
-    for name, env in (("sparse", sparse), ("dense", dense)):
-        s, step = _one(env)
-        for a in actions:
-            s = step(s, jnp.asarray(a))
-        out[name] = np.asarray(s.pipeline_state.qpos)
-    assert np.abs(out["sparse"][7:] - go2.DEFAULT_QPOS[7:]).max() > 0.05  # it moved: not a trivial comparison
-    np.testing.assert_allclose(out["dense"], out["sparse"], atol=1e-4)
+    for jac in ("mjcf", "dense"):
+        env = make_env("PLS", EnvConfig(jacobian=jac))
+        want = mujoco.mjtJacobian.mjJAC_SPARSE if jac == "mjcf" else mujoco.mjtJacobian.mjJAC_DENSE
+        assert env.mj_model.opt.jacobian == want and env.sys.opt.jacobian == want
+        target = jnp.asarray(go2.DEFAULT_QPOS[7:]) + 0.3 * jnp.tile(jnp.array([0.0, 1.0, -1.0]), 4)
+
+        def substep(_, d, m=env.sys):
+            tau = 40.0 * (target - d.qpos[7:]) - 1.0 * d.qvel[6:]
+            return mjx.step(m, d.replace(ctrl=jnp.zeros(m.nu).at[:12].set(tau)))
+
+        d = jax.jit(lambda d: jax.lax.fori_loop(0, 100, substep, d))(env._init_data)
+        out[jac] = np.asarray(d.qpos)
+    assert np.abs(out["mjcf"][7:] - go2.DEFAULT_QPOS[7:]).max() > 0.1  # it moved: not a trivial comparison
+    np.testing.assert_allclose(out["dense"], out["mjcf"], atol=1e-4)
     with pytest.raises(ValueError, match="valid choices"):
         EnvConfig(jacobian="Dense")
 
