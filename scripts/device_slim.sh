@@ -5,7 +5,8 @@
 #
 #   bash scripts/device_slim.sh on [KEEP ...]  # take figures/, data/export/, data/policies/, data/training/
 #                                              # (minus each KEEP path: what the job resumes, e.g.
-#                                              # data/training for seeds 1-2, data/policies for seed 0) out
+#                                              # data/training for seeds 1-2, data/policies for seed 0, or
+#                                              # a folder below them, e.g. data/policies/PLS/seed0) out
 #                                              # of the index and ignore them in .git/info/exclude: they
 #                                              # stay on disk and are not shipped
 #   bash scripts/device_slim.sh size           # bytes that would travel (tracked + untracked-not-ignored + .whl)
@@ -38,14 +39,31 @@ on)
   if ! git diff --quiet HEAD -- $DEFAULT; then
     echo "uncommitted changes under $DEFAULT: commit them first" >&2; exit 1
   fi
-  paths=""
-  for p in $DEFAULT; do
-    keep=0
-    for k in "$@"; do [ "${k%/}" = "$p" ] && keep=1; done
-    [ $keep = 1 ] || paths="$paths $p"
+  keeps=()
+  for k in "$@"; do
+    k=${k%/}
+    under=0
+    for p in $DEFAULT; do [ "$k" = "$p" ] || [ "${k#"$p"/}" != "$k" ] && under=1; done
+    [ $under = 1 ] || { echo "KEEP $k is not under one of: $DEFAULT (only those are left out)" >&2; exit 2; }
+    [ -e "$k" ] || { echo "KEEP $k does not exist" >&2; exit 2; }
+    keeps+=("$k")
   done
+  paths=""
+  # leave out $1 unless a KEEP path is $1 or below it; if below, go one level down (committed entries)
+  slim() {
+    local p=$1 k below=0
+    [ -n "$(git ls-tree HEAD -- "$p")" ] || return 0  # not committed: nothing to leave out
+    for k in "${keeps[@]}"; do
+      [ "$k" = "$p" ] && return 0
+      [ "${k#"$p"/}" != "$k" ] && below=1
+    done
+    if [ $below = 0 ]; then paths="$paths $p"; return 0; fi
+    local c
+    while IFS= read -r c; do slim "$c"; done < <(git ls-tree --name-only HEAD -- "$p/")
+  }
+  for p in $DEFAULT; do slim "$p"; done
   mkdir -p "$(dirname "$EX")"
-  { echo "$BEGIN"; for p in $paths; do echo "/$p/"; done; echo "$END"; } >> "$EX"
+  { echo "$BEGIN"; for p in $paths; do if [ -d "$p" ]; then echo "/$p/"; else echo "/$p"; fi; done; echo "$END"; } >> "$EX"
   git rm -r -q --cached -- $paths
   echo "not shipped now:$paths"
   report_size

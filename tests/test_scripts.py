@@ -35,3 +35,38 @@ def test_gpu_wheels_peer_needs_a_menagerie(tmp_path, menagerie, message):
     assert r.returncode != 0
     assert message in r.stderr
     assert not list(tmp_path.glob(".whl*/*"))  # refused before any download
+
+
+def test_device_slim_keeps_a_folder_below_a_results_folder(tmp_path):
+    """`device_slim.sh on data/policies/PLS/seed0` ships that one policy and leaves the rest of
+    data/policies out; `off` puts the index back as committed; a KEEP path it cannot honour is refused."""
+    repo = tmp_path / "repo"
+    (repo / "scripts").mkdir(parents=True)
+    shutil.copy(Path(__file__).parents[1] / "scripts" / "device_slim.sh", repo / "scripts")
+    files = ["data/policies/PLS/seed0/params.npz", "data/policies/PLS/seed1/params.npz",
+             "data/policies/P20/seed0/params.npz", "data/policies/README.md", "data/training/PLS/seed1/params.npz",
+             "figures/a.png", "vs_paper/x.py"]
+    for f in files:
+        (repo / f).parent.mkdir(parents=True, exist_ok=True)
+        (repo / f).write_text(f)
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t", "-C", str(repo)]
+    subprocess.run(["git", "init", "-q", str(repo)], check=True)
+    subprocess.run([*git, "add", "."], check=True)
+    subprocess.run([*git, "commit", "-qm", "c"], check=True)
+
+    def slim(*args):
+        return subprocess.run(["bash", str(repo / "scripts" / "device_slim.sh"), *args], capture_output=True,
+                              text=True, timeout=60)
+
+    r = slim("on", "data/policies/PLS/seed0")
+    assert r.returncode == 0, r.stderr
+    shipped = set(subprocess.run([*git, "ls-files"], capture_output=True, text=True).stdout.split())
+    shipped |= set(subprocess.run([*git, "ls-files", "--others", "--exclude-standard"], capture_output=True,
+                                  text=True).stdout.split())
+    assert shipped == {"data/policies/PLS/seed0/params.npz", "scripts/device_slim.sh", "vs_paper/x.py"}
+    assert slim("off").returncode == 0
+    assert subprocess.run([*git, "status", "--porcelain"], capture_output=True, text=True).stdout == ""
+    for bad, message in [("data/policies/PLS/seed9", "does not exist"), ("vs_paper", "is not under one of")]:
+        r = slim("on", bad)
+        assert r.returncode == 2 and message in r.stderr
+    assert subprocess.run([*git, "status", "--porcelain"], capture_output=True, text=True).stdout == ""
