@@ -9,9 +9,11 @@ PY=${PY:-.venv/bin/python}
 sel=(-m "not slow")
 [ "${SLOW:-0}" = 1 ] && sel=()
 # the second process's files: about half of the suite's time (fresh clone, 2 cores, c9c4474: 9 min 21 s for
-# these plus test_report.py against 7 min 40 s for the rest, so test_report.py, ≈ 1 min, moved over; at 0cb95b4
-# the first gained ≈ 45 s of new tests, so test_checkpoint.py, ≈ 11 s, moved to the second)
-second=(tests/test_evaluate.py tests/test_train_many.py tests/test_checkpoint.py)
+# these plus test_report.py against 7 min 40 s for the rest, so test_report.py, ≈ 1 min, moved over; at 4e2d1e5,
+# fresh clone on a slower day: 9 min 44 s for the rest against 9 min 56 s for these plus test_checkpoint.py,
+# after which test_env.py traced env.step once per env instead of once per test, ≈ 1 min less in the rest,
+# so test_checkpoint.py is back with the rest)
+second=(tests/test_evaluate.py tests/test_train_many.py)
 cores=$(nproc 2>/dev/null || echo 1)
 report() {  # rc, what
   [ "$1" -eq 5 ] && echo "make unit: pytest collected no tests ($2)" >&2

@@ -1,5 +1,6 @@
 """The MJX env: every mode steps under jit+vmap; terminations; NaN guard; MJX vs plain MuJoCo."""
 import dataclasses
+import weakref
 
 import jax
 import jax.numpy as jnp
@@ -37,8 +38,14 @@ def test_every_mode_steps_finite_under_jit_vmap(get_env, mode):
     assert np.isfinite(np.asarray(state.pipeline_state.qpos)).all()
 
 
+_JITTED = weakref.WeakKeyDictionary()  # env -> (jit(reset), jit(step)): traced once per env, not per test
+
+
 def _one(env):
-    return jax.jit(env.reset)(jax.random.PRNGKey(0)), jax.jit(env.step)
+    if env not in _JITTED:
+        _JITTED[env] = (jax.jit(env.reset), jax.jit(env.step))
+    reset, step = _JITTED[env]
+    return reset(jax.random.PRNGKey(0)), step
 
 
 def test_upside_down_terminates(get_env):
