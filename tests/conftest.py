@@ -4,6 +4,7 @@ os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
 import functools  # noqa: E402
+import weakref  # noqa: E402
 
 import pytest  # noqa: E402
 
@@ -31,3 +32,16 @@ def _env(mode: str, kind: str):
 def get_env():
     """get_env(mode, kind='train'|'eval') -> cached env (building one costs seconds on CPU)."""
     return _env
+
+
+_JITTED = weakref.WeakKeyDictionary()
+
+
+def jitted(env):
+    """``(jax.jit(env.reset), jax.jit(env.step))`` for this env object, traced once for the whole session
+    (a new ``jax.jit`` of a bound method per test traces and compiles the env step again, ≈ 10 s on CPU)."""
+    import jax
+
+    if env not in _JITTED:
+        _JITTED[env] = (jax.jit(env.reset), jax.jit(env.step))
+    return _JITTED[env]

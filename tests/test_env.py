@@ -1,12 +1,12 @@
 """The MJX env: every mode steps under jit+vmap; terminations; NaN guard; MJX vs plain MuJoCo."""
 import dataclasses
-import weakref
 
 import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from conftest import jitted
 
 from vs_paper import go2
 from vs_paper.env import EnvConfig, make_env
@@ -38,13 +38,8 @@ def test_every_mode_steps_finite_under_jit_vmap(get_env, mode):
     assert np.isfinite(np.asarray(state.pipeline_state.qpos)).all()
 
 
-_JITTED = weakref.WeakKeyDictionary()  # env -> (jit(reset), jit(step)): traced once per env, not per test
-
-
 def _one(env):
-    if env not in _JITTED:
-        _JITTED[env] = (jax.jit(env.reset), jax.jit(env.step))
-    reset, step = _JITTED[env]
+    reset, step = jitted(env)  # traced once per env for the session, not once per test
     return reset(jax.random.PRNGKey(0)), step
 
 

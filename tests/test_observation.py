@@ -3,6 +3,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import jitted
 
 from vs_paper import export, go2, observation, stiffness
 
@@ -42,8 +43,8 @@ def test_observe_matches_the_hand_written_layout(get_env, blind):
     from vs_paper.env import _quat_to_mat
 
     env = get_env("PLS", "eval")
-    s = jax.jit(env.reset)(jax.random.PRNGKey(3))
-    step = jax.jit(env.step)  # one jit: a new jax.jit of a bound method per call compiles again
+    reset, step = jitted(env)  # traced once per env for the session: a new jax.jit would compile again
+    s = reset(jax.random.PRNGKey(3))
     for k in range(3):
         s = step(s, 0.5 * jax.random.normal(jax.random.PRNGKey(k), (env.action_size,)))
     d, info = s.pipeline_state, dict(s.info, push_applied=jnp.array([30.0, -70.0]))

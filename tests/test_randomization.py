@@ -5,6 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import jitted
 
 from vs_paper import randomization as R
 from vs_paper.observation import noise_half_widths
@@ -76,9 +77,10 @@ def test_push_sampling_training_and_test():
 
 def test_env_pushes_follow_the_schedule(get_env):
     env = get_env("PLS", "train")
-    s = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    reset, step = jitted(env)
+    s = reset(jax.random.PRNGKey(0))
     assert int(s.info["push_at"]) == 300
     s = s.replace(info={**s.info, "step": jnp.int32(300), "push_at": jnp.int32(300)})
-    out = jax.jit(env.step)(s, jnp.zeros(env.action_size))
+    out = step(s, jnp.zeros(env.action_size))
     assert float(jnp.linalg.norm(out.info["push_applied"])) >= 50.0  # push starts at step 300
     assert int(out.info["push_at"]) == 600  # next one 6 s later
