@@ -57,7 +57,7 @@ def evaluate_snapshot(folder: Path) -> dict:
     params, env_cfg, _, meta = load_policy(folder)
     chk = evaluate.walking_check(meta["mode"], params, base_config=env_cfg)
     tr = evaluate.tracking(meta["mode"], params, SPEEDS, base_config=env_cfg)
-    return {"meta": meta, "walk_error": chk["vel_error"], "walks": chk["vel_error"] <= 0.05 and not chk["fell"],
+    return {"meta": meta, "walk_error": chk["vel_error"], "walks": chk["passes"],
             "tracking": [r["tracking_error"] for r in tr], "falls": sum(r["falls"] for r in tr)}
 
 

@@ -113,7 +113,7 @@ def walk_row(train, walking_check, env_cfg, cfg, check_every: int) -> dict:
         out["check_s"] += time.time() - t
         out["errors"].append(chk["vel_error"])
         out["env_steps"] = it * cfg.steps_per_iteration
-        out["passed"] = chk["vel_error"] <= 0.05 and not chk["fell"]
+        out["passed"] = chk["passes"]
         out["train_s"] = time.time() - t0 - out["check_s"]
         return out["passed"]
 

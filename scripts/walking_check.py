@@ -10,13 +10,10 @@ from pathlib import Path
 from vs_paper import evaluate
 from vs_paper.checkpoint import load_policy
 
-TOLERANCE = 0.05  # [m/s]
-
 rows = []
 for d in map(Path, sys.argv[1:]):
     params, env_cfg, _, meta = load_policy(d)
     chk = evaluate.walking_check(meta["mode"], params, base_config=env_cfg)
-    chk["passes"] = chk["vel_error"] <= TOLERANCE and not chk["fell"]
     (d / "walking_check.json").write_text(json.dumps(chk, indent=2, sort_keys=True) + "\n")
     rows.append((d, meta, chk))
 print("| policy | env steps | device | commit | mean v_x [m/s] | error [m/s] | fell | passes |")

@@ -45,3 +45,15 @@ def jitted(env):
     if env not in _JITTED:
         _JITTED[env] = (jax.jit(env.reset), jax.jit(env.step))
     return _JITTED[env]
+
+
+def scratch_repo(repo) -> list[str]:
+    """``git init`` the folder ``repo``, commit everything in it, and return the git command prefix that
+    runs there (``[*git, "status"]``), with a throwaway author so it runs without a git config."""
+    import subprocess
+
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t", "-C", str(repo)]
+    subprocess.run(["git", "init", "-q", str(repo)], check=True)
+    subprocess.run([*git, "add", "."], check=True)
+    subprocess.run([*git, "commit", "-qm", "scratch"], check=True)
+    return git

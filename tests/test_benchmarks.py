@@ -6,15 +6,21 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import scratch_repo
 
-_PEER = Path(__file__).resolve().parent.parent / "benchmarks" / "playground_peer.py"
+_BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
 
 
-def _peer():
-    spec = importlib.util.spec_from_file_location("playground_peer", _PEER)
+def _script(name: str):
+    """benchmarks/<name>.py as a module (the folder is not a package)."""
+    spec = importlib.util.spec_from_file_location(name, _BENCHMARKS / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
+
+
+def _peer():
+    return _script("playground_peer")
 
 
 def test_device_put_replicated_stacks_one_copy_per_device():
@@ -43,11 +49,7 @@ def test_menagerie_check_says_what_is_missing(tmp_path):
 
 
 def _throughput():
-    path = _PEER.with_name("train_throughput.py")
-    spec = importlib.util.spec_from_file_location("train_throughput", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return _script("train_throughput")
 
 
 def test_train_throughput_overrides():
@@ -78,14 +80,15 @@ def test_walk_row_stops_at_the_first_passing_check(tmp_path):
 
     def fake_check(mode, params, base_config=None):
         calls.append(mode)
-        return {"vel_error": next(errors), "fell": False}
+        e = next(errors)
+        return {"vel_error": e, "fell": False, "passes": e <= 0.05}
 
     r = tt.walk_row(functools.partial(train, env=ReachEnv()), fake_check, None, cfg, check_every=5)
     assert r["passed"] and r["env_steps"] == 15 * cfg.steps_per_iteration
     assert r["errors"] == [0.3, 0.2, 0.04] and calls == ["PLS"] * 3
     assert r["train_s"] > 0 and r["check_s"] >= 0
 
-    never = tt.walk_row(functools.partial(train, env=ReachEnv()), lambda *a, **k: {"vel_error": 0.01, "fell": True},
+    never = tt.walk_row(functools.partial(train, env=ReachEnv()), lambda *a, **k: {"vel_error": 0.01, "fell": True, "passes": False},
                         None, cfg, check_every=10)
     assert not never["passed"] and never["env_steps"] == 40 * cfg.steps_per_iteration and len(never["errors"]) == 4
 
@@ -96,28 +99,19 @@ def test_train_throughput_refuses_a_bad_walk_variant_before_training():
 
 
 def _sample_efficiency():
-    path = _PEER.with_name("sample_efficiency.py")
-    spec = importlib.util.spec_from_file_location("sample_efficiency", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return _script("sample_efficiency")
 
 
 def test_sample_efficiency_reads_a_policy_as_committed(tmp_path, monkeypatch):
     """REV:DIR brings back the policy files exactly as committed at REV, not as they are now; a bad
     folder or revision is an error naming it; the targets are 2 × the paper's error + 0.01 m/s."""
-    import subprocess
-
     se = _sample_efficiency()
     repo = tmp_path / "repo"
     (repo / "pol").mkdir(parents=True)
     names = ("params.npz", "env_config.json", "train_config.json", "meta.json")
     for n in names:
         (repo / "pol" / n).write_bytes(f"old {n}".encode())
-    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t", "-C", str(repo)]
-    subprocess.run(["git", "init", "-q", str(repo)], check=True)
-    subprocess.run([*git, "add", "."], check=True)
-    subprocess.run([*git, "commit", "-qm", "old"], check=True)
+    scratch_repo(repo)
     (repo / "pol" / "params.npz").write_bytes(b"new")
     monkeypatch.chdir(repo)
     out, rev = se.materialize("HEAD:pol", tmp_path / "out")

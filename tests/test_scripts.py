@@ -6,6 +6,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from conftest import scratch_repo
 
 SCRIPTS = sorted((Path(__file__).parents[1] / "scripts").glob("*.sh"))
 
@@ -49,10 +50,7 @@ def test_device_slim_keeps_a_folder_below_a_results_folder(tmp_path):
     for f in files:
         (repo / f).parent.mkdir(parents=True, exist_ok=True)
         (repo / f).write_text(f)
-    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t", "-C", str(repo)]
-    subprocess.run(["git", "init", "-q", str(repo)], check=True)
-    subprocess.run([*git, "add", "."], check=True)
-    subprocess.run([*git, "commit", "-qm", "c"], check=True)
+    git = scratch_repo(repo)
 
     def slim(*args):
         return subprocess.run(["bash", str(repo / "scripts" / "device_slim.sh"), *args], capture_output=True,

@@ -444,19 +444,25 @@ def push_rollout(mode: str, params, force: float = 200.0, angle_deg: float = 90.
             "fall_time": math.nan if fall is None else float(t[fall])}
 
 
+#: [m/s] the walking check passes at |mean v_x − c| ≤ this, without a fall
+WALK_TOLERANCE = 0.05
+
+
 def walking_check(mode: str, params, speed: float = 0.5, seconds: float = 8.0,
                   base_config: EnvConfig | None = None) -> dict:
     """Issue check: 8 s at 0.5 m/s forward, DR off.
 
-    Returns ``vel_error`` = |mean v_x − c| [m/s] (the pass criterion, ≤ 0.05), ``speed_error`` =
-    |mean ‖v‖ − c| (the paper's metric), ``vx_abs_error`` = mean |v_x − c| (includes the start) and ``fell``.
+    Returns ``vel_error`` = |mean v_x − c| [m/s] (the pass criterion, ≤ WALK_TOLERANCE), ``speed_error`` =
+    |mean ‖v‖ − c| (the paper's metric), ``vx_abs_error`` = mean |v_x − c| (includes the start), ``fell``
+    and ``passes`` (``vel_error`` ≤ WALK_TOLERANCE and no fall).
     """
     env = _env_for(mode, base_config, command=(speed, 0.0, 0.0))
     steps = int(round(seconds / env.dt))
     states = _reset(env, 1, 0)
     _, rec = env.run(steps, ("v_body", "terminated"))(params, states)
     v = np.asarray(rec["v_body"])[:, 0]
-    return {"mode": mode, "vx_mean": float(v[:, 0].mean()), "vel_error": float(abs(v[:, 0].mean() - speed)),
+    vel_error, fell = float(abs(v[:, 0].mean() - speed)), bool(np.asarray(rec["terminated"]).any())
+    return {"mode": mode, "vx_mean": float(v[:, 0].mean()), "vel_error": vel_error,
             "vx_abs_error": float(np.abs(v[:, 0] - speed).mean()),
             "speed_error": float(abs(np.linalg.norm(v, axis=-1).mean() - speed)),
-            "fell": bool(np.asarray(rec["terminated"]).any())}
+            "fell": fell, "passes": vel_error <= WALK_TOLERANCE and not fell}
