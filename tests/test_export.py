@@ -215,7 +215,7 @@ def test_blind_export_is_hardware_ready_and_non_blind_says_why(tmp_path):
     (pol / "walking_check.json").write_text(json.dumps({**chk, "passes": False, "vel_error": 0.19}))
     failing = export.export_policy(pol, tmp_path / "PLS_blind_failing")
     assert failing["hardware_ready"] is False
-    assert any("walking check" in r for r in failing["hardware_not_ready_because"])
+    assert any("walking check" in r and "0.190 m/s > 0.05" in r for r in failing["hardware_not_ready_because"])
     # both robot-side loops zero the block
     pol_rt = export.DeployedPolicy(tmp_path / "PLS_blind")
     parts = {"base_lin_vel": [1.0, 2.0, 3.0], "base_ang_vel": [0.1, 0.2, 0.3], "projected_gravity": [0, 0, -1.0],

@@ -127,9 +127,11 @@ def hardware_readiness(env_config, walking_check: dict | None = None) -> tuple[l
     if not env_config.domain_rand.enabled:
         reasons.append("trained without domain randomization (no delay, observation noise or model ranges)")
     if walking_check is not None and not walking_check.get("passes", True):
+        from vs_paper.evaluate import WALK_TOLERANCE
+
         # a policy that does not walk in simulation has no business on a robot
         reasons.append(f"the policy fails the 0.5 m/s walking check in simulation (|mean v_x - 0.5| = "
-                       f"{walking_check.get('vel_error', float('nan')):.3f} m/s > 0.05, fell: "
+                       f"{walking_check.get('vel_error', float('nan')):.3f} m/s > {WALK_TOLERANCE:g}, fell: "
                        f"{walking_check.get('fell')}; walking_check.json): train it longer")
     warnings.append("tested in simulation only (MJX training, plain-MuJoCo sim2sim); first runs on a robot "
                     "should be hung or on a gantry")

@@ -552,6 +552,8 @@ def _push_md(df: pd.DataFrame, with_paper: bool) -> str:
 
 
 def _policies_md(policy_root: Path) -> list[str]:
+    from vs_paper.evaluate import WALK_TOLERANCE
+
     found = find_policies(policy_root, paper.POLICIES)
     out = ["## Policies these numbers come from", ""]
     if not found:
@@ -565,7 +567,7 @@ def _policies_md(policy_root: Path) -> list[str]:
             wc = s["walking_check"]
             wtxt = ("not run" if wc is None else
                     f"mean v_x {_num(wc['vx_mean'], 'sig3')} m/s, error {_num(wc['vel_error'], 'sig3')} m/s "
-                    "(≤ 0.05 to pass), "
+                    f"(≤ {WALK_TOLERANCE:g} to pass), "
                     f"{'fell' if wc.get('fell') else 'no fall'}: **{'pass' if wc.get('passes') else 'FAIL'}**")
             status = ("**under-trained**: " + "; ".join(s["reasons"])) if s["under_trained"] else "ok"
             flagged += s["under_trained"]
