@@ -77,7 +77,16 @@ figures/vs_paper.md: $(NB)/06_report.py $(wildcard figures/tables/*.csv) figures
 	$(MAKE) --no-print-directory $(EXEC)/06_report.ipynb -B
 
 # ---- tests ------------------------------------------------------------------------------------------
-test: unit smoke
+# Tests and the smoke pipeline run tiny batches, so XLA's compile time is most of their time: they compile
+# with LLVM at -O0 (2-core VM, empty compilation cache, 2874976: 13 min 23 s for `make test`
+# against 18 min 7 s at the default -O2, both before the smoke pipeline ran beside the tests). Same results (no fast-math either way), slower code, which tiny batches don't notice.
+# `make paper`, training and the benchmarks keep XLA's default. Another level: XLA_FLAGS=--xla_backend_optimization_level=2
+TEST_XLA_FLAGS := $(strip $(if $(findstring xla_backend_optimization_level,$(XLA_FLAGS)),$(XLA_FLAGS),--xla_backend_optimization_level=0 $(XLA_FLAGS)))
+test unit smoke: export XLA_FLAGS := $(TEST_XLA_FLAGS)
+
+# the unit tests in two pytest processes, and the smoke pipeline after the shorter one, beside the other
+test: $(STAMP)
+	PY=$(PY) SLOW=$(SLOW) AFTER_FIRST="$(MAKE) --no-print-directory smoke" bash scripts/unit.sh
 
 # two pytest processes side by side on a machine with 2+ cores; tests marked slow only with SLOW=1
 # (`make test SLOW=1`); pytest's exit 5 (no tests collected) is a failure (a broken tests/ must not pass)

@@ -25,7 +25,9 @@ SCRIPT = textwrap.dedent("""
 
 
 def test_two_devices_match_one():
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    # the caller's XLA flags too (make test compiles at LLVM -O0), plus two host devices
+    flags = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2").strip()
+    env = dict(os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu")
     code = SCRIPT.format(root=str(ROOT), tests=str(ROOT / "tests"))
     res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]
