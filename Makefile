@@ -79,7 +79,8 @@ figures/vs_paper.md: $(NB)/06_report.py $(wildcard figures/tables/*.csv) figures
 # ---- tests ------------------------------------------------------------------------------------------
 # Tests and the smoke pipeline run tiny batches, so XLA's compile time is most of their time: they compile
 # with LLVM at -O0 (2-core VM, empty compilation cache, 2874976: 13 min 23 s for `make test`
-# against 18 min 7 s at the default -O2, both before the smoke pipeline ran beside the tests). Same results (no fast-math either way), slower code, which tiny batches don't notice.
+# against 18 min 7 s at the default -O2, both before the smoke pipeline ran beside the tests). The tests pass
+# at either level (no fast-math at either); -O0 code runs slower, which tiny batches don't notice.
 # `make paper`, training and the benchmarks keep XLA's default. Another level: XLA_FLAGS=--xla_backend_optimization_level=2
 TEST_XLA_FLAGS := $(strip $(if $(findstring xla_backend_optimization_level,$(XLA_FLAGS)),$(XLA_FLAGS),--xla_backend_optimization_level=0 $(XLA_FLAGS)))
 test unit smoke: export XLA_FLAGS := $(TEST_XLA_FLAGS)
