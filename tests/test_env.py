@@ -222,8 +222,8 @@ def test_padded_env_and_tasks_match_each_mode_alone(get_env):
     for i, (m, blind) in enumerate(names):
         own = get_env(m, "train") if not blind else make_env(m, EnvConfig(blind=True))
         n = own.action_size
-        so = jax.jit(own.reset)(keys[i])
-        own_step = jax.jit(own.step)  # one jit (a new jax.jit per call would compile every step again)
+        own_reset, own_step = jitted(own)
+        so = own_reset(keys[i])
         for t in range(6):
             so = own_step(so, acts[t, i, :n])
         np.testing.assert_allclose(s.pipeline_state.qpos[i], so.pipeline_state.qpos, atol=1e-5)
