@@ -303,13 +303,13 @@ def test_training_note_groups_equal_facts(tmp_path):
     for m in modes:
         put(m, 0, 202_500_000, "aaa")
         put(m, 1, 121_700_000, "bbb")
-        put(m, 2, 121_700_000 if m != "IJS" else 91_600_000, "bbb" if m != "IJS" else "ccc")
+        put(m, 2, 121_700_000 if m != "IJS" else 91_600_000, "bbb" if m != "IJS" else "c" * 40)
     found = report.find_policies(tmp_path, modes)
     note = report.training_note(found)
     assert note.split("; ") == ["seed0 of all 3 policies: 202.5 M env steps on 1x GPU at aaa",
                                 "seed1 of all 3 policies: 121.7 M env steps on 1x GPU at bbb",
                                 "seed2 of P20 PLS: 121.7 M env steps on 1x GPU at bbb",
-                                "seed2 of IJS: 91.6 M env steps on 1x GPU at ccc"]
+                                "seed2 of IJS: 91.6 M env steps on 1x GPU at ccccccc"]  # full SHA shown short
     (tmp_path / "IJS" / "seed2" / "meta.json").write_text(json.dumps({"env_steps": 121_700_000, "device": "1x GPU",
                                                                     "commit": "bbb"}))
     assert report.training_note(found).split("; ")[1:] == ["seed1, seed2 of all 3 policies: 121.7 M env steps on 1x GPU at bbb"]
@@ -400,3 +400,12 @@ def test_sim2sim_and_payload_over_seeds(tmp_path):
     pay2 = pay.assign(kp_5kg=np.where(pay["seed"] == 0, 17.0, pay["kp_5kg"]))
     report.write_table(pay2, "payload_stiffness", "p", tmp_path)
     assert report.evaluate_claims(tmp_path)["payload_raises_stiffness"].verdict == "inconclusive"
+
+
+def test_short_commit_shortens_only_full_shas():
+    """A GPU job's meta.json holds the full SHA passed in with COMMIT; tables show git's 7 characters,
+    and leave short SHAs, dirty markers and unknowns as they are."""
+    sha = "0c024573cbe9b702e83a329b1df90a6faf9271db"
+    assert report.short_commit(sha) == "0c02457"
+    for kept in ("ced7495", "ced7495+dirty", "?", "unknown", sha + "+dirty"):
+        assert report.short_commit(kept) == kept

@@ -38,6 +38,13 @@ def git_commit() -> str:
     return _gc()
 
 
+def short_commit(commit: str) -> str:
+    """``commit`` as shown in tables: a full 40-hex SHA (what a GPU job records, passed in from outside
+    the device copy, which has no .git) shortened to git's 7 characters, like the locally trained
+    policies' ``git rev-parse --short``; anything else (short SHA, ``+dirty``, ``?``) unchanged."""
+    return commit[:7] if re.fullmatch(r"[0-9a-f]{40}", commit or "") else commit
+
+
 # ---- rewriting only what changed ---------------------------------------------------------------------
 #: commit hashes and dates/times inside generated text: they change on every run, the numbers need not
 _VOLATILE = re.compile(
@@ -147,7 +154,7 @@ def policy_status(policy_dir: Path) -> dict:
     if steps is None or steps < MIN_ENV_STEPS:
         reasons.append(f"{(steps or 0) / 1e6:.1f} M < {MIN_ENV_STEPS / 1e6:.0f} M env steps")
     return {"policy": f"{d.parent.name}/{d.name}", "env_steps": steps, "device": meta.get("device", "?"),
-            "commit": meta.get("commit", "?"), "walking_check": wc, "under_trained": bool(reasons),
+            "commit": short_commit(meta.get("commit", "?")), "walking_check": wc, "under_trained": bool(reasons),
             "reasons": reasons}
 
 
@@ -162,7 +169,8 @@ def training_note(found: dict[str, list[Path]]) -> str:
         for d in dirs:
             meta = json.loads((d / "meta.json").read_text()) if (d / "meta.json").is_file() else {}
             steps = meta.get("env_steps")
-            facts = (f"{steps / 1e6:.1f} M" if steps is not None else "?", meta.get("device", "?"), meta.get("commit", "?"))
+            facts = (f"{steps / 1e6:.1f} M" if steps is not None else "?", meta.get("device", "?"),
+                     short_commit(meta.get("commit", "?")))
             groups.setdefault(facts, {}).setdefault(d.name, []).append(m)
     clauses = []
     for (steps, device, commit), by_seed in groups.items():
