@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from vs_paper import evaluate
+from vs_paper import evaluate, report
 from vs_paper.checkpoint import load_policy
 
 rows = []
@@ -19,5 +19,6 @@ for d in map(Path, sys.argv[1:]):
 print("| policy | env steps | device | commit | mean v_x [m/s] | error [m/s] | fell | passes |")
 print("|---|---|---|---|---|---|---|---|")
 for d, meta, c in rows:
-    print(f"| {d.parent.name}/{d.name} | {meta['env_steps'] / 1e6:.1f} M | {meta['device']} | {meta['commit']} | "
+    commit = report.short_commit(meta["commit"])  # a GPU job records the full SHA
+    print(f"| {d.parent.name}/{d.name} | {meta['env_steps'] / 1e6:.1f} M | {meta['device']} | {commit} | "
           f"{c['vx_mean']:.3f} | {c['vel_error']:.3f} | {c['fell']} | {'yes' if c['passes'] else 'NO'} |")
