@@ -13,7 +13,8 @@
 #                                # each table to $OUT. DETACH=1: the same as a detached job (one process,
 #                                # one card, longer than a call may run); collect brings its table back
 #   bash scripts/gpu.sh profile  # env_profile.py and env_throughput.py at 4096 envs, each also with the dense
-#                                # jacobian layout (EnvConfig.jacobian) beside the MJCF's sparse (needs data/policies/PLS)
+#                                # jacobian layout (EnvConfig.jacobian) beside the MJCF's sparse (needs data/policies/PLS/seed0,
+#                                # or PROFILE_POLICY=<folder> where device_slim.sh left seed0 out)
 #
 # The job writes outside the repo copy ($RUN), because every device call re-copies the working tree over
 # the repo folder. Env: COMMIT (required: the device copy has no .git), POLICIES, SEEDS (e.g. "1 2": every
@@ -112,7 +113,7 @@ bench)
   ;;
 profile)
   nvidia-smi --query-gpu=name,memory.total,memory.used --format=csv,noheader
-  timeout ${T_PROFILE:-300} python3 benchmarks/env_profile.py --num-envs ${ENVS:-4096} > $OUT/env_profile.txt 2>&1
+  timeout ${T_PROFILE:-300} python3 benchmarks/env_profile.py --num-envs ${ENVS:-4096} --policy ${PROFILE_POLICY:-data/policies/PLS/seed0} > $OUT/env_profile.txt 2>&1
   echo "exit $?"; grep -v -i warp $OUT/env_profile.txt | tail -40
   timeout ${T_ENV:-240} python3 benchmarks/env_throughput.py --num-envs 4096 --modes PLS --tasks 7 --steps 40 --jacobian dense \
     > $OUT/env_throughput.txt 2>&1
