@@ -113,7 +113,7 @@ bench)
   ;;
 profile)
   nvidia-smi --query-gpu=name,memory.total,memory.used --format=csv,noheader
-  timeout ${T_PROFILE:-300} python3 benchmarks/env_profile.py --num-envs ${ENVS:-4096} --policy ${PROFILE_POLICY:-data/policies/PLS/seed0} > $OUT/env_profile.txt 2>&1
+  timeout ${T_PROFILE:-300} python3 benchmarks/env_profile.py --num-envs ${ENVS:-4096} ${PROFILE_POLICY:+--policy $PROFILE_POLICY} > $OUT/env_profile.txt 2>&1
   echo "exit $?"; grep -v -i warp $OUT/env_profile.txt | tail -40
   timeout ${T_ENV:-240} python3 benchmarks/env_throughput.py --num-envs 4096 --modes PLS --tasks 7 --steps 40 --jacobian dense \
     > $OUT/env_throughput.txt 2>&1
