@@ -79,6 +79,56 @@ def test_nan_physics_ends_episode_without_poisoning(get_env):
     assert np.isfinite(np.asarray(out.pipeline_state.qvel)).all()
 
 
+def _stiffness_action(env, value):
+    a = np.zeros(env.action_size, np.float32)
+    a[12] = value  # PLS: the FR leg's stiffness component
+    return jnp.asarray(a)
+
+
+def test_unclipped_kp_reaches_the_pd_law_and_kp_at_or_below_zero_terminates():
+    """clip_kp=False (the authors' code): Kp below 20 N·m/rad drives the physics and costs the limit
+    penalty in N·m/rad; a Kp <= 0 ends the episode with reward 0, the start state and no NaN."""
+    from vs_paper.env import eval_config
+    from vs_paper.rewards import RewardParams
+
+    cfg = eval_config(clip_kp=False, reward_params=RewardParams(kp_limit_units="nm_per_rad"))
+    env = make_env("PLS", cfg)
+    s, step = _one(env)
+    out = step(s, _stiffness_action(env, -1.6))  # Kp = 40·(1 − 0.8) = 8 on the FR joints
+    np.testing.assert_allclose(out.info["kp"][:3], 8.0, rtol=1e-6)
+    np.testing.assert_allclose(out.info["kp"][3:], 40.0, rtol=1e-6)
+    assert float(out.done) == 0.0 and float(out.metrics["kp_nonpositive"]) == 0.0
+    # the FR joints' Kp is 12 below the range: 36 N·m/rad of excess, at weight −0.02 and dt 0.02
+    assert float(out.metrics["reward/limits"]) == pytest.approx(-0.02 * 0.02 * 36.0, rel=1e-4)
+
+    out = step(s, _stiffness_action(env, -2.5))  # Kp = −10
+    assert float(out.done) == 1.0 and float(out.metrics["terminated"]) == 1.0
+    assert float(out.metrics["kp_nonpositive"]) == 1.0 and float(out.metrics["nan"]) == 0.0
+    assert float(out.reward) == 0.0
+    np.testing.assert_allclose(out.pipeline_state.qpos, go2.DEFAULT_QPOS, atol=1e-6)
+    assert np.isfinite(np.asarray(out.obs["state"])).all() and np.isfinite(np.asarray(out.pipeline_state.qvel)).all()
+
+
+def test_kp_clip_and_limit_units_are_per_task(get_env):
+    """The default env clips Kp to [20, 60] and charges the excess per p_gain; a task built from another
+    config (what train_many gives each policy of one program) gets that config's clip and units."""
+    from vs_paper.env import eval_config
+    from vs_paper.rewards import RewardParams
+
+    env = get_env("PLS", "eval")
+    s, step = _one(env)
+    out = step(s, _stiffness_action(env, -2.5))
+    np.testing.assert_allclose(out.info["kp"][:3], 20.0, rtol=1e-6)
+    assert float(out.done) == 0.0
+    assert float(out.metrics["reward/limits"]) == pytest.approx(-0.02 * 0.02 * 3 * 30.0 / 40.0, rel=1e-4)
+    task = env.task_for("PLS", config=eval_config(clip_kp=False, reward_params=RewardParams(kp_limit_units="nm_per_rad")))
+    out = step(s, _stiffness_action(env, -1.6), task)
+    np.testing.assert_allclose(out.info["kp"][:3], 8.0, rtol=1e-6)
+    assert float(out.metrics["reward/limits"]) == pytest.approx(-0.02 * 0.02 * 36.0, rel=1e-4)
+    out = step(s, _stiffness_action(env, -2.5), task)
+    assert float(out.done) == 1.0 and float(out.reward) == 0.0
+
+
 def test_time_out_is_truncation_not_termination(get_env):
     env = get_env("PLS", "eval")
     s, step = _one(env)

@@ -15,7 +15,8 @@ def inputs(**kw):
         joint_pos=jnp.asarray(go2.DEFAULT_JOINT_POS), joint_vel=jnp.zeros(12), last_joint_vel=jnp.zeros(12),
         torque=jnp.zeros(12), action=jnp.zeros(16), last_action=jnp.zeros(16),
         target=jnp.asarray(go2.DEFAULT_JOINT_POS), target_unclipped=jnp.asarray(go2.DEFAULT_JOINT_POS),
-        soft_limits=jnp.asarray(go2.SOFT_LIMITS), kp_factor_raw=jnp.ones(12), kp_factor_range=jnp.array([0.5, 1.5]),
+        soft_limits=jnp.asarray(go2.SOFT_LIMITS), kp_raw=jnp.full(12, 40.0), kp_range=jnp.array([20.0, 60.0]),
+        kp_limit_scale=jnp.float32(1.0 / 40.0),
         default_joint_pos=jnp.asarray(go2.DEFAULT_JOINT_POS),
         foot_pos=jnp.array([[0.2, -0.1, 0.0], [0.2, 0.1, 0.0], [-0.2, -0.1, 0.0], [-0.2, 0.1, 0.0]]),
         foot_floor_dist=jnp.zeros(4),
@@ -99,9 +100,30 @@ def test_hip_collision_termination_standstill_limits():
     assert f("stand_still", joint_pos=q, command=[0.3, 0, 0]) == 0.0
     tu = np.asarray(go2.DEFAULT_JOINT_POS).copy()
     tu[2] = go2.SOFT_LIMITS[2, 1] + 0.2
-    kf = np.ones(12)
-    kf[0] = 1.7
-    assert f("limits", target_unclipped=tu, kp_factor_raw=kf) == pytest.approx(0.2 + 0.2, rel=1e-4)
+    kp = np.full(12, 40.0)
+    kp[0] = 68.0  # Kp/p_gain 1.7: 0.2 above the range in units of p_gain
+    assert f("limits", target_unclipped=tu, kp_raw=kp) == pytest.approx(0.2 + 0.2, rel=1e-4)
+
+
+def _authors_stiff_limits(kp, p_gain):
+    """The authors' Kp part of rew_limits, written out: Σ_j violation of Kp_j outside [0.5, 1.5]·p_gain [N·m/rad]."""
+    lo, hi = 0.5 * p_gain, 1.5 * p_gain
+    return sum(max(lo - k, 0.0) + max(k - hi, 0.0) for k in kp)
+
+
+def test_limits_kp_part_at_the_authors_scale():
+    """A hand-built Kp vector (below, inside and above [20, 60], and negative): the "nm_per_rad" scale is the
+    authors' formula, the "p_gain" scale that divided by p_gain (1/40 of it), and the env's scale factor
+    follows RewardParams.kp_limit_units."""
+    kp = np.array([10.0, 20.0, 65.0, 40.0, -5.0, 60.0, 59.0, 19.5, 100.0, 40.0, 40.0, 40.0])
+    authors = _authors_stiff_limits(kp, 40.0)
+    assert authors == pytest.approx(10 + 5 + 25 + 0.5 + 40)
+    at = lambda scale: f("limits", kp_raw=kp, kp_limit_scale=scale)  # noqa: E731
+    assert at(1.0) == pytest.approx(authors, rel=1e-6)
+    assert at(1.0 / 40.0) == pytest.approx(authors / 40.0, rel=1e-6)
+    assert R.RewardParams(kp_limit_units="nm_per_rad").kp_limit_units == "nm_per_rad"
+    with pytest.raises(ValueError, match="kp_limit_units"):
+        R.RewardParams(kp_limit_units="N/m")
 
 
 def test_weights_validated_and_total_clipped():

@@ -100,3 +100,28 @@ def test_mode_as_arrays_matches_mode_functions(name):
         assert float(np.sum(np.asarray(mp.act_mask))) == m.action_size
     with pytest.raises(ValueError, match="size >= 24"):
         S.mode_params("IJS", 16)
+
+
+@pytest.mark.parametrize("mode", ["P20", "P50"])
+def test_fixed_modes_pay_no_kp_limit_at_either_scale(mode):
+    """P20/P50 set no stiffness: their raw Kp is the fixed Kp, inside their (point) range, so the limit
+    penalty's Kp part is 0 at the authors' scale and at ours, whatever the (padded) action holds."""
+    from vs_paper import rewards
+
+    mp = S.mode_params(mode, 24)
+    a = 3.0 * np.random.default_rng(0).normal(size=(64, 24)).astype(np.float32)
+    raw = np.asarray(S.raw_kp_params(mp, a))
+    assert np.all(raw == float(mp.fixed_kp))
+    lo, hi = np.asarray(mp.kp_range)
+    excess = np.maximum(lo - raw, 0) + np.maximum(raw - hi, 0)
+    assert np.all(excess == 0.0)  # so the Kp part is 0 at any scale (1 or 1/p_gain)
+
+
+def test_unclipped_gains_keep_kd_finite():
+    """clip=False: Kp follows the action below 20 and above 60; Kp <= 0 gets Kd 0 instead of NaN."""
+    a = act("PLS", [-1.6, -2.5, 1.5, 3.0])
+    kp, kd = (np.asarray(x) for x in S.stiffness_from_action("PLS", a, clip=False))
+    np.testing.assert_allclose(kp[::3], [8.0, -10.0, 70.0, 100.0], rtol=1e-6)
+    np.testing.assert_allclose(kd[::3], [0.2 * np.sqrt(8.0), 0.0, 0.2 * np.sqrt(70.0), 2.0], rtol=1e-6)
+    kp_c, _ = S.stiffness_from_action("PLS", a)
+    np.testing.assert_allclose(np.asarray(kp_c)[::3], [20.0, 20.0, 60.0, 60.0])

@@ -86,12 +86,26 @@ def write_configs(out: Path, env_config, train_config) -> None:
     write_json(out / "train_config.json", config_to_dict(train_config))
 
 
+#: EnvConfig fields added since policies were first saved -> the value that the code before them ran with.
+#: A saved env_config.json without the field gets this value, not today's default, so that it keeps meaning
+#: what it meant when it was written.
+LEGACY_ENV_FIELDS = {"clip_kp": True, "reward_params.kp_limit_units": "p_gain"}
+
+
 def _env_config_from_dict(d: dict, where: str):
-    """The saved EnvConfig; reward terms added to the code since it was saved get weight 0 (and a warning)."""
+    """The saved EnvConfig; reward terms added to the code since it was saved get weight 0 (and a warning),
+    fields added since then their :data:`LEGACY_ENV_FIELDS` value."""
     from vs_paper import rewards
     from vs_paper.env import EnvConfig
 
-    d = dict(d)
+    d = json.loads(json.dumps(d))  # a deep copy: the caller's dict stays as read
+    for path, value in LEGACY_ENV_FIELDS.items():
+        *parents, name = path.split(".")
+        node = d
+        for key in parents:
+            node = node.setdefault(key, {}) if isinstance(node, dict) else None
+        if isinstance(node, dict):
+            node.setdefault(name, value)
     if "reward_weights" in d:
         w = dict(d["reward_weights"])
         unknown = sorted(set(w) - set(rewards.REGISTRY))

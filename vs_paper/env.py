@@ -57,6 +57,11 @@ class EnvConfig:
     """MJX Newton iterations; None = the MJCF's (6, authors' code)."""
     ls_iterations: int | None = None
     """MJX line-search iterations; None = the MJCF's (6)."""
+    clip_kp: bool = True
+    """Clip a variable mode's Kp to its range ([20, 60] N·m/rad) before the PD law (ours, docs/model.md §12
+    #35). False = the authors' code: Kp unclipped, so a Gaussian action sample can take it outside the
+    range, and a Kp ≤ 0 ends the episode as a termination with that step's reward 0 and the robot back at
+    the start state (their NaN path, made explicit: no NaN enters the state; metric ``kp_nonpositive``)."""
     jacobian: Literal["mjcf", "dense", "sparse"] = "mjcf"
     """Layout of the mass matrix and Jacobians MJX computes with; "mjcf" = the MJCF's ("sparse", authors'
     code). "dense" is the same physics up to float rounding (MJX's own choice on GPUs for nv < 60)."""
@@ -73,6 +78,12 @@ class Task(NamedTuple):
 
     mode: stiffness.ModeParams  # the stiffness mode as arrays, padded to the env's action size
     blind: jax.Array  # [] 1.0: the base linear velocity observation is zeroed
+    clip_kp: jax.Array  # [] 1.0: Kp clipped to the mode's range; 0.0: unclipped, Kp <= 0 terminates
+    kp_limit_scale: jax.Array  # [] factor on the Kp excess [N·m/rad] in the limits term
+
+
+#: EnvConfig fields that a :class:`Task` carries, so that they may differ between the policies of one program
+PER_TASK_FIELDS = ("blind", "clip_kp", "reward_params.kp_limit_units")
 
 
 try:  # brax's State when brax is installed, so brax's wrappers accept our states unchanged
@@ -155,10 +166,15 @@ class Go2Env:
         ``(actor [obs], critic [privileged])``; the padded last-action dims are left out."""
         return observation.index(action_size, self._action_size)
 
-    def task_for(self, mode: str | stiffness.StiffnessMode, blind: bool | None = None) -> Task:
-        """The :class:`Task` of ``mode`` (and ``blind``, default the config's) at this env's action size."""
-        blind = self.config.blind if blind is None else blind
-        return Task(mode=stiffness.mode_params(mode, self._action_size), blind=jnp.float32(bool(blind)))
+    def task_for(self, mode: str | stiffness.StiffnessMode, blind: bool | None = None,
+                 config: EnvConfig | None = None) -> Task:
+        """The :class:`Task` of ``mode`` at this env's action size, with the :data:`PER_TASK_FIELDS` of
+        ``config`` (default: the env's own); ``blind`` overrides the config's."""
+        c = self.config if config is None else config
+        mp = stiffness.mode_params(mode, self._action_size)
+        scale = 1.0 if c.reward_params.kp_limit_units == "nm_per_rad" else 1.0 / float(mp.p_gain)
+        return Task(mode=mp, blind=jnp.float32(bool(c.blind if blind is None else blind)),
+                    clip_kp=jnp.float32(bool(c.clip_kp)), kp_limit_scale=jnp.float32(scale))
 
     # ---- brax Env interface -------------------------------------------------------------------
     @property
@@ -185,6 +201,8 @@ class Go2Env:
         zero = jnp.zeros(())
         metrics = {f"reward/{k}": zero for k, w in self._weights.items() if w != 0.0}
         metrics.update({k: zero for k in ("terminated", "truncated", "nan", "vel_error")})
+        if not self.config.clip_kp:
+            metrics["kp_nonpositive"] = zero
         return State(pipeline_state=data, obs=obs, reward=zero, done=zero, metrics=metrics, info=info)
 
     def step(self, state, action, task: Task | None = None):
@@ -200,14 +218,17 @@ class Go2Env:
 
         push_vec, push_left, info = self._push_schedule(info, step_idx, k_push)
         ctrl_push = jnp.where(push_left > 0, push_vec, jnp.zeros(2))
-        data, new_cmd, nan = self._physics(state.pipeline_state, action, last_action, ctrl_push, info, mp, k_delay)
+        data, new_cmd, kp_raw, nan, bad_kp = self._physics(state.pipeline_state, action, last_action, ctrl_push,
+                                                          info, task, k_delay)
+        nan = nan | bad_kp  # the step is void either way: start state, reward 0, terminated
         data = self._kick(data, step_idx, k_kick)
         step_idx = step_idx + 1
 
         k = self._kinematics(data)
         contact, filt, first, air = self._foot_contacts(k, info)
         terminated = self._termination(k, data, nan)
-        x = self._reward_inputs(k, data, info, action, last_action, new_cmd, mp, filt, first, air, terminated)
+        x = self._reward_inputs(k, data, info, action, last_action, new_cmd, kp_raw, task, filt, first, air,
+                                terminated)
         terms, reward = self._reward(x, nan)
 
         truncated = (step_idx >= cfg.episode_length) & ~terminated
@@ -225,8 +246,10 @@ class Go2Env:
         metrics = {f"reward/{n}": v for n, v in terms.items()}
         metrics.update(
             terminated=terminated.astype(jnp.float32), truncated=truncated.astype(jnp.float32),
-            nan=nan.astype(jnp.float32), vel_error=vel_error,
+            nan=(nan & ~bad_kp).astype(jnp.float32), vel_error=vel_error,
         )
+        if not cfg.clip_kp:
+            metrics["kp_nonpositive"] = bad_kp.astype(jnp.float32)
         if cfg.auto_reset:
             info, data = self._auto_reset(info, data, done, k_reset)
         obs = self._observe(data, info, k_noise, task)
@@ -234,17 +257,19 @@ class Go2Env:
                              metrics=metrics, info=info)
 
     # ---- the steps of step() ---------------------------------------------------------------------
-    def _physics(self, data0, action, last_action, ctrl_push, info, mp: stiffness.ModeParams, key):
+    def _physics(self, data0, action, last_action, ctrl_push, info, task: Task, key):
         """The physics substeps of one control step under the action delay, with this episode's DR model.
 
-        Returns ``(data, (target [12] [rad], Kp [12], Kd [12]) of ``action``, nan [] bool)``; a physics
-        NaN puts the robot back at the start state (the step then terminates)."""
+        Returns ``(data, (target [12] [rad], Kp [12], Kd [12]) of ``action``, raw Kp [12] of ``action``
+        [N·m/rad], nan [] bool, bad_kp [] bool)``. A physics NaN, or (an unclipped task) a Kp ≤ 0 in the
+        substeps' gains, puts the robot back at the start state (the step then terminates)."""
         cfg = self.config
         sys = randomization.apply_model_params(self.sys, info["dr"], cfg.domain_rand, self._trunk, self._hips)
         # the delay holds the whole previous action for the first substeps: targets, gains and push force
         delay = randomization.sample_delay(key, cfg.domain_rand)
-        new_cmd = (*self._control_terms(action, info["dr"], mp), ctrl_push)
-        old_cmd = (*self._control_terms(last_action, info["dr"], mp), info["last_push"])
+        *new_gains, kp_raw = self._control_terms(action, info["dr"], task)
+        *old_gains, _ = self._control_terms(last_action, info["dr"], task)
+        new_cmd, old_cmd = (*new_gains, ctrl_push), (*old_gains, info["last_push"])
 
         def substep(k, data):
             use_old = k < delay
@@ -255,8 +280,9 @@ class Go2Env:
         data = jax.lax.fori_loop(0, go2.N_SUBSTEPS, substep, data0)
 
         nan = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
-        data = jax.tree.map(lambda a, b: jnp.where(nan, a, b), self._init_data, data)
-        return data, new_cmd[:3], nan
+        bad_kp = (task.clip_kp == 0) & (jnp.any(new_cmd[1] <= 0) | jnp.any(old_cmd[1] <= 0))
+        data = jax.tree.map(lambda a, b: jnp.where(nan | bad_kp, a, b), self._init_data, data)
+        return data, new_cmd[:3], kp_raw, nan, bad_kp
 
     def _kick(self, data, step_idx, key):
         """Velocity kicks (authors' code) at steps 0, 25, 50, ... of an episode; added after the physics
@@ -288,19 +314,18 @@ class Go2Env:
             | nan
         )
 
-    def _reward_inputs(self, k: dict, data, info, action, last_action, cmd, mp: stiffness.ModeParams, filt, first,
-                       air, terminated) -> rewards.RewardInputs:
+    def _reward_inputs(self, k: dict, data, info, action, last_action, cmd, kp_raw, task: Task, filt, first, air,
+                       terminated) -> rewards.RewardInputs:
         """The :class:`~vs_paper.rewards.RewardInputs` of this step (state t+1; ``cmd`` = the action's
-        (target, Kp, Kd))."""
-        kp_raw = stiffness.raw_kp_params(mp, action)
+        (target, Kp, Kd), ``kp_raw`` its Kp before clipping [N·m/rad])."""
         return rewards.RewardInputs(
             command=info["command"], lin_vel_body=k["v_body"], ang_vel_body=k["w_body"],
             lin_vel_world=k["v_world"], ang_vel_world=k["w_world"], gravity_body=k["g_body"],
             base_height=data.qpos[2], joint_pos=data.qpos[7:], joint_vel=data.qvel[6:], last_joint_vel=info["last_qvel"],
             torque=data.ctrl[:12], action=action, last_action=last_action,
             target=cmd[0], target_unclipped=control.unclipped_targets(action),
-            soft_limits=jnp.asarray(go2.SOFT_LIMITS), kp_factor_raw=kp_raw / mp.p_gain,
-            kp_factor_range=mp.kp_range / mp.p_gain,
+            soft_limits=jnp.asarray(go2.SOFT_LIMITS), kp_raw=kp_raw, kp_range=task.mode.kp_range,
+            kp_limit_scale=task.kp_limit_scale,
             default_joint_pos=jnp.asarray(go2.DEFAULT_JOINT_POS), foot_pos=k["foot_pos"],
             foot_floor_dist=k["foot_dist"], foot_vel=k["foot_vel"],
             foot_contact=filt.astype(jnp.float32), first_contact=first.astype(jnp.float32), air_time=air,
@@ -389,17 +414,18 @@ class Go2Env:
         info["push_left"] = jnp.maximum(left - 1, 0)
         return info["push_vec"], left, info
 
-    def _control_terms(self, action, dr, mp: stiffness.ModeParams):
-        """(clipped target [12], Kp [12], Kd [12]) for an action, with DR gain factors."""
+    def _control_terms(self, action, dr, task: Task):
+        """(clipped target [12] [rad], Kp [12], Kd [12] with DR gain factors, raw Kp [12] [N·m/rad]) for an action."""
+        mp = task.mode
         q_t = control.joint_targets(action)
-        kp, kd = stiffness.stiffness_from_params(mp, action)
+        raw = stiffness.raw_kp_params(mp, action)
+        kp, kd = stiffness.gains_from_raw(mp, raw, task.clip_kp)
         dcfg = self.config.domain_rand
         if dcfg.enabled:
-            fixed = (mp.grouped + mp.outer) == 0
-            apply = fixed | (not dcfg.gain_factors_fixed_only)
+            apply = (mp.variable == 0) | (not dcfg.gain_factors_fixed_only)
             kp = jnp.where(apply, kp * dr["kp_factor"], kp)
             kd = jnp.where(apply, kd * dr["kd_factor"], kd)
-        return q_t, kp, kd
+        return q_t, kp, kd, raw
 
     def _kinematics(self, data) -> dict:
         # [3, 3] body -> world from the current quaternion: after mjx.step, xmat still holds the

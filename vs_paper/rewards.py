@@ -8,10 +8,12 @@ registry keys differ. The total is ``Σ w_i·r_i·dt``, clipped at 0 like the au
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Mapping, NamedTuple
+from typing import Callable, Literal, Mapping, NamedTuple
 
 import jax
 import jax.numpy as jnp
+
+from vs_paper.config import check_choices
 
 
 class RewardInputs(NamedTuple):
@@ -33,8 +35,9 @@ class RewardInputs(NamedTuple):
     target: jax.Array  # [12] soft-limit-clipped joint target [rad]
     target_unclipped: jax.Array  # [12] [rad]
     soft_limits: jax.Array  # [12, 2] [rad]
-    kp_factor_raw: jax.Array  # [12] Kp / p_gain before clipping (1 for fixed modes)
-    kp_factor_range: jax.Array  # [2] allowed Kp / p_gain
+    kp_raw: jax.Array  # [12] Kp of the action before any clipping [N·m/rad] (fixed modes: their Kp)
+    kp_range: jax.Array  # [2] the mode's Kp range [N·m/rad] (fixed modes: [Kp, Kp])
+    kp_limit_scale: jax.Array  # [] factor on the Kp excess [N·m/rad] in `limits` (RewardParams.kp_limit_units)
     default_joint_pos: jax.Array  # [12] [rad]
     foot_pos: jax.Array  # [4, 3] world [m]
     foot_floor_dist: jax.Array  # [4] foot sphere to floor distance (centre height − radius) [m]
@@ -70,6 +73,14 @@ class RewardParams:
     """[m] proximity counted as a collision (docs/model.md §6 #17)"""
     foot_slip_height: float = 0.01
     """[m] foot–floor distance below which a foot counts as on the floor"""
+    kp_limit_units: Literal["nm_per_rad", "p_gain"] = "p_gain"
+    """Units of the Kp part of ``limits``: "nm_per_rad" = Kp's excess over its range in N·m/rad, as the
+    authors' code charges it; "p_gain" = that excess divided by p_gain (1/40 of theirs for p_gain 40),
+    what the committed policies were trained with (docs/model.md §12 #36). The env turns it into
+    ``RewardInputs.kp_limit_scale`` (1 or 1/p_gain) per policy, so that one program can train both."""
+
+    def __post_init__(self):
+        check_choices(self)
 
 
 def _moving(x: RewardInputs, p: RewardParams):
@@ -179,13 +190,13 @@ def stand_still(x: RewardInputs, p: RewardParams):
 
 
 def limits(x: RewardInputs, p: RewardParams):
-    """Penalize unclipped targets beyond the soft limits [rad] and Kp/p_gain beyond its range."""
+    """Penalize unclipped targets beyond the soft limits [rad], plus the unclipped Kp's excess over the
+    mode's range [N·m/rad] times ``kp_limit_scale`` (1: the authors' scale; 1/p_gain: ours before)."""
     lo, hi = x.soft_limits[:, 0], x.soft_limits[:, 1]
     q = x.target_unclipped
     pos = jnp.sum(jnp.maximum(lo - q, 0.0) + jnp.maximum(q - hi, 0.0))
-    f = x.kp_factor_raw
-    kp = jnp.sum(jnp.maximum(x.kp_factor_range[0] - f, 0.0) + jnp.maximum(f - x.kp_factor_range[1], 0.0))
-    return pos + kp
+    kp = jnp.sum(jnp.maximum(x.kp_range[0] - x.kp_raw, 0.0) + jnp.maximum(x.kp_raw - x.kp_range[1], 0.0))
+    return pos + x.kp_limit_scale * kp
 
 
 #: term name -> function(RewardInputs, RewardParams) -> [] unweighted value

@@ -9,9 +9,11 @@ An action is ``a ∈ R^(12 + k)``: 12 joint-target components (see :mod:`vs_pape
 * outer product (HJLS): groups over legs (rows) and over joint types (columns), each joint in one
   row and one column; l, c = 0.5·a + 0.5 ∈ [0, 1] and Kp_j = p_gain · (0.5 + l_row(j)·c_col(j)).
 
-Variable modes use p_gain = 40 so Kp spans [20, 60] (paper; docs/model.md §3.3), clipped to that range for
-the physics (an unclipped Gaussian sample could give Kp < 0 and NaN damping, docs/model.md §13.3);
-Kd = 0.2·√Kp (paper Eq. 4).
+Variable modes use p_gain = 40 so Kp spans [20, 60] for actions in [−1, 1] (paper; docs/model.md §3.3).
+A Gaussian training sample can leave that range: by default Kp is clipped to it for the physics; the
+authors' code does not clip (``EnvConfig.clip_kp``, docs/model.md §12 #35, §13.3). Kd = 0.2·√Kp (paper Eq. 4).
+:func:`raw_kp_params` is the one Kp law; everything else (:func:`raw_kp`, :func:`stiffness_from_action`,
+the env) goes through it.
 
 Define a new grouping in a few lines::
 
@@ -57,7 +59,8 @@ class StiffnessMode:
     p_gain: float = P_GAIN_VIC
     """[N·m/rad] centre of a variable mode's Kp range."""
     kp_range: tuple[float, float] = KP_RANGE
-    """[N·m/rad] Kp of a variable mode is clipped to this range."""
+    """[N·m/rad] Kp range of a variable mode: the limit penalty charges Kp outside it, and the physics clips
+    Kp to it unless ``EnvConfig.clip_kp`` is False."""
 
     def __post_init__(self):
         check_choices(self)
@@ -150,36 +153,26 @@ def get_mode(mode: str | StiffnessMode) -> StiffnessMode:
 def raw_kp(mode: str | StiffnessMode, action):
     """Kp before clipping to the mode's range, ``[..., 12]`` [N·m/rad]; used by the limit penalty."""
     m = get_mode(mode)
-    action = jnp.asarray(action)
+    action = jnp.asarray(action, jnp.float32)
     if action.shape[-1] != m.action_size:
         raise ValueError(f"mode {m.name} takes actions of size {m.action_size} (12 targets + "
                          f"{m.num_stiffness} stiffness), got shape {action.shape}")
-    if m.kind == "fixed":
-        return jnp.full(action.shape[:-1] + (NUM_JOINTS,), m.fixed_kp, action.dtype)
-    s = action[..., NUM_JOINTS:]
-    w = jnp.asarray(m.membership, action.dtype)
-    if m.kind == "grouped":
-        return m.p_gain * (1.0 + 0.5 * (s @ w))
-    rows = (0.5 * s[..., : m.n_rows] + 0.5) @ w[: m.n_rows]
-    cols = (0.5 * s[..., m.n_rows:] + 0.5) @ w[m.n_rows:]
-    return m.p_gain * (0.5 + rows * cols)
+    return raw_kp_params(mode_params(m), action)
 
 
-def stiffness_from_action(mode: str | StiffnessMode, action):
+def stiffness_from_action(mode: str | StiffnessMode, action, clip: bool = True):
     """Joint gains from a raw policy action.
 
     Args:
       mode: mode name (see :data:`MODES`) or a :class:`StiffnessMode`.
       action: ``[..., 12 + k]`` raw action (targets first, stiffness last).
+      clip: clip a variable mode's Kp to its ``kp_range`` (ours); False = the authors' unclipped Kp
+        (see :func:`gains_from_raw`).
     Returns:
       ``(kp, kd)``, each ``[..., 12]`` in joint order: Kp [N·m/rad], Kd [N·m·s/rad].
     """
     m = get_mode(mode)
-    kp = raw_kp(m, action)
-    if m.kind == "fixed":
-        return kp, jnp.full_like(kp, m.fixed_kd)
-    kp = jnp.clip(kp, *m.kp_range)
-    return kp, KD_FACTOR * jnp.sqrt(kp)
+    return gains_from_raw(mode_params(m), raw_kp(m, action), clip)
 
 
 # ---- a mode as arrays: one program can step several modes side by side (vmap over modes) ----------
@@ -195,6 +188,7 @@ class ModeParams(NamedTuple):
     act_mask: jax.Array  # [12 + S] 1 for the mode's own action components
     grouped: jax.Array  # [] 1 for grouped modes
     outer: jax.Array  # [] 1 for outer-product modes
+    variable: jax.Array  # [] 1 for modes whose actions set Kp (grouped or outer), 0 for fixed gains
     fixed_kp: jax.Array  # [] [N·m/rad] (fixed modes)
     fixed_kd: jax.Array  # [] [N·m·s/rad] (fixed modes)
     p_gain: jax.Array  # [] [N·m/rad] (fixed modes: = fixed_kp, so Kp / p_gain = 1)
@@ -219,26 +213,36 @@ def mode_params(mode: str | StiffnessMode, action_size: int | None = None) -> Mo
     rng = (m.fixed_kp, m.fixed_kp) if fixed else m.kp_range
     f = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
     return ModeParams(membership=f(w), row=f(row), act_mask=f(mask), grouped=f(m.kind == "grouped"),
-                      outer=f(m.kind == "outer"), fixed_kp=f(m.fixed_kp), fixed_kd=f(m.fixed_kd), p_gain=f(p_gain),
+                      outer=f(m.kind == "outer"), variable=f(m.variable), fixed_kp=f(m.fixed_kp), fixed_kd=f(m.fixed_kd), p_gain=f(p_gain),
                       kp_range=f(rng))
 
 
 def raw_kp_params(mp: ModeParams, action):
-    """:func:`raw_kp` for a mode given as :class:`ModeParams`; ``action`` ``[12 + S]`` -> ``[12]`` [N·m/rad]."""
-    s = action[NUM_JOINTS:] * mp.act_mask[NUM_JOINTS:]
+    """Kp of ``action`` ``[..., 12 + S]`` before any clipping, ``[..., 12]`` [N·m/rad]: the one Kp law
+    (grouped, outer product or fixed), for a mode given as :class:`ModeParams`."""
+    s = action[..., NUM_JOINTS:] * mp.act_mask[NUM_JOINTS:]
     grouped = mp.p_gain * (1.0 + 0.5 * (s @ mp.membership))
     u = 0.5 * s + 0.5
     rows = (u * mp.row) @ mp.membership
     cols = (u * (1.0 - mp.row) * mp.act_mask[NUM_JOINTS:]) @ mp.membership
     outer_kp = mp.p_gain * (0.5 + rows * cols)
-    fixed = jnp.full((NUM_JOINTS,), mp.fixed_kp)
+    fixed = jnp.broadcast_to(mp.fixed_kp, grouped.shape)
     return jnp.where(mp.grouped > 0, grouped, jnp.where(mp.outer > 0, outer_kp, fixed))
 
 
-def stiffness_from_params(mp: ModeParams, action):
-    """:func:`stiffness_from_action` for a mode given as :class:`ModeParams`: ``(kp, kd)``, each ``[12]``."""
-    raw = raw_kp_params(mp, action)
-    variable = (mp.grouped + mp.outer) > 0
-    kp = jnp.where(variable, jnp.clip(raw, mp.kp_range[0], mp.kp_range[1]), raw)
-    kd = jnp.where(variable, KD_FACTOR * jnp.sqrt(kp), mp.fixed_kd)
+def gains_from_raw(mp: ModeParams, raw, clip: bool | jax.Array = True):
+    """``(kp, kd)``, each ``[..., 12]``, from the raw Kp ``[..., 12]`` [N·m/rad] of :func:`raw_kp_params`.
+
+    Variable modes: Kp clipped to ``kp_range`` when ``clip`` (ours, docs/model.md §12 #35), and
+    Kd = 0.2·√max(Kp, 0). Unclipped (the authors' code), a Kp ≤ 0 gets Kd 0 here instead of their NaN;
+    the env ends such an episode (``EnvConfig.clip_kp``). Fixed modes: the mode's Kp and Kd. ``clip``: a
+    bool, or a ``[]`` array (1 clips; the env's per-policy ``Task.clip_kp``)."""
+    variable = mp.variable > 0
+    kp = jnp.where(variable & (jnp.asarray(clip) > 0), jnp.clip(raw, mp.kp_range[0], mp.kp_range[1]), raw)
+    kd = jnp.where(variable, KD_FACTOR * jnp.sqrt(jnp.maximum(kp, 0.0)), mp.fixed_kd)
     return kp, kd
+
+
+def stiffness_from_params(mp: ModeParams, action, clip: bool = True):
+    """:func:`stiffness_from_action` for a mode given as :class:`ModeParams`: ``(kp, kd)``, each ``[..., 12]``."""
+    return gains_from_raw(mp, raw_kp_params(mp, action), clip)
