@@ -12,6 +12,11 @@
 #                                # has its wheels and menagerie_go1.tar.xz (PEER=1 scripts/gpu_wheels.sh);
 #                                # each table to $OUT. DETACH=1: the same as a detached job (one process,
 #                                # one card, longer than a call may run); collect brings its table back
+#   bash scripts/gpu.sh experiment          # the stiffness-limit experiment, detached (scripts/stiffness_experiment.sh:
+#                                           # PHASES, QUICK_IT, SCRATCH_IT, *_S budgets); needs data/policies/{PLS,IJS}/seed0
+#                                           # and {P20,P50}/seed{1,2} shipped (device_slim.sh on those)
+#   bash scripts/gpu.sh experiment-collect  # wait WAIT s (or until it ends), then each phase's policies to $OUT/*.tgz
+#                                           # (unpack here into data/training/stiffness/)
 #   bash scripts/gpu.sh profile  # env_profile.py and env_throughput.py at 4096 envs, each also with the dense
 #                                # jacobian layout (EnvConfig.jacobian) beside the MJCF's sparse (needs data/policies/PLS/seed0,
 #                                # or PROFILE_POLICY=<folder> where device_slim.sh left seed0 out)
@@ -28,7 +33,7 @@
 # num_minibatches=8 unroll_length=24") and BENCH_SET (config overrides for every row, e.g.
 # BENCH_SET="--set unroll_length=24").
 set -uo pipefail
-cmd=${1:?start, collect, stop, bench or profile}
+cmd=${1:?start, collect, stop, bench, profile, experiment or experiment-collect}
 RUN=${RUN:-/root/vs_run}
 POLICIES=${POLICIES:-"P20 P50 PJS PLS IJS HJLS PLS_blind"}
 SEEDS=${SEEDS:-${SEED:-0}}
@@ -68,6 +73,35 @@ start)
   tail -c 1500 $RUN/train.log | tr '\r' '\n' | tail -5
   [ -f $RUN/bench_env.txt ] && cp $RUN/bench_env.txt "$OUT/"
   kill -0 "$(cat $RUN/pid)" 2>/dev/null || { echo "the job exited already: see the log above" >&2; exit 1; }
+  ;;
+experiment)
+  : "${COMMIT:?set COMMIT to the commit this tree was made from}"
+  nvidia-smi --query-gpu=name,memory.total,memory.used --format=csv,noheader
+  if [ -f $RUN/pid ] && kill -0 "$(cat $RUN/pid)" 2>/dev/null; then echo "a job is running already"; exit 0; fi
+  mkdir -p $RUN
+  echo "$COMMIT" > $RUN/commit
+  COMMIT=$COMMIT RUN=$RUN setsid nohup bash scripts/stiffness_experiment.sh > $RUN/experiment.log 2>&1 < /dev/null &
+  echo $! > $RUN/pid
+  echo "experiment pid $(cat $RUN/pid), phases ${PHASES:-quick finish scratch}"
+  sleep ${WAIT:-20}
+  cat $RUN/phases.log 2>/dev/null; for f in $RUN/*.log; do echo "-- $f"; tail -c 600 $f | tr '\r' '\n' | tail -3; done
+  ;;
+experiment-collect)
+  end=$(( $(date +%s) + ${WAIT:-240} ))
+  while [ $(date +%s) -lt $end ] && kill -0 "$(cat $RUN/pid 2>/dev/null)" 2>/dev/null; do sleep 5; done
+  kill -0 "$(cat $RUN/pid 2>/dev/null)" 2>/dev/null && echo "job running" || echo "job ended"
+  cat $RUN/phases.log 2>/dev/null
+  logs=()
+  for ph in quick finish scratch; do
+    [ -f $RUN/$ph.log ] && { echo "-- $ph"; tail -c 1500 $RUN/$ph.log | tr '\r' '\n' | grep -v '^$' | tail -4; logs+=($ph.log); }
+  done
+  # one tarball per phase (scratch: per arm, so each stays well under 16 MiB); no optimizer checkpoints
+  for d in quick finish scratch/control scratch/A scratch/B; do
+    [ -n "$(find $RUN/$d -name params.npz 2>/dev/null | head -1)" ] && \
+      tar czf "$OUT/${d//\//_}.tgz" -C $RUN --exclude=checkpoints --exclude='*.tmp' $d
+  done
+  [ ${#logs[@]} -gt 0 ] && tar czf "$OUT/logs.tgz" -C $RUN phases.log "${logs[@]}" 2>/dev/null
+  ls -la "$OUT"
   ;;
 stop)
   pid=$(cat $RUN/pid 2>/dev/null)

@@ -26,12 +26,23 @@ def test_every_committed_policy_loads():
 
 @pytest.mark.parametrize("name", ["PLS", "P20", "PLS_blind"])
 def test_rewritten_folder_is_byte_identical(tmp_path, name):
-    """Configs written by this code are the committed files byte for byte; params.npz has the same keys/arrays."""
+    """Configs written by this code are the committed files byte for byte, but for the fields added since
+    (checkpoint.LEGACY_ENV_FIELDS), which are written at the values the policy ran with; params.npz has the
+    same keys/arrays."""
     d = POLICIES / name / "seed0"
     params, env_cfg, tcfg, meta = checkpoint.load_policy(d)
     checkpoint.write_configs(tmp_path, env_cfg, tcfg)
-    for f in ("env_config.json", "train_config.json"):
-        assert (tmp_path / f).read_bytes() == (d / f).read_bytes(), f
+    assert (tmp_path / "train_config.json").read_bytes() == (d / "train_config.json").read_bytes()
+    written = json.loads((tmp_path / "env_config.json").read_text())
+    committed = json.loads((d / "env_config.json").read_text())
+    for path, value in checkpoint.LEGACY_ENV_FIELDS.items():
+        *parents, key = path.split(".")
+        w, c = written, committed
+        for p in parents:
+            w, c = w[p], c[p]
+        if key not in c:
+            assert w.pop(key) == value, path
+    assert (json.dumps(written, indent=2, sort_keys=True) + "\n").encode() == (d / "env_config.json").read_bytes()
     np.savez(tmp_path / "params.npz", **checkpoint.tree_to_arrays(params))
     old, new = np.load(d / "params.npz"), np.load(tmp_path / "params.npz")
     assert sorted(old.files) == sorted(new.files)
@@ -62,6 +73,37 @@ def test_policy_saved_before_a_reward_term_existed_loads_with_weight_zero(tmp_pa
     saved = json.loads((d / "env_config.json").read_text())["reward_weights"]
     assert list(env_cfg.reward_weights)[:-1] == list(saved)
     assert all(env_cfg.reward_weights[k] == v for k, v in saved.items())
+
+
+def test_policy_saved_before_the_kp_options_loads_as_it_was_trained(tmp_path, monkeypatch):
+    """A saved env_config.json without clip_kp or reward_params.kp_limit_units (every policy saved before
+    they existed) loads with the values its code ran with, whatever today's defaults are."""
+    import dataclasses
+
+    import vs_paper.env as E
+
+    d = _copy(tmp_path)
+    _edit_env_config(d, lambda c: (c.pop("clip_kp", None), c["reward_params"].pop("kp_limit_units", None)))
+    # today's defaults moved to the authors' arm: the old file must not follow them
+    new_rp = dataclasses.replace(rewards.RewardParams(), kp_limit_units="nm_per_rad")
+    monkeypatch.setattr(E, "EnvConfig", dataclasses.make_dataclass(
+        "EnvConfig", [("clip_kp", bool, dataclasses.field(default=False)),
+                      ("reward_params", rewards.RewardParams, dataclasses.field(default=new_rp))],
+        bases=(E.EnvConfig,), frozen=True))
+    _, env_cfg, _, _ = checkpoint.load_policy(d)
+    assert env_cfg.clip_kp is True and env_cfg.reward_params.kp_limit_units == "p_gain"
+    assert E.EnvConfig().clip_kp is False  # the stand-in defaults were in force
+
+
+def test_metrics_csv_takes_a_new_metric_on_resume(tmp_path):
+    """A resumed run that logs a metric the file has no column for (kp_nonpositive of an unclipped arm)
+    rewrites the file with the column added, instead of writing the row under the wrong header."""
+    checkpoint.append_metrics(tmp_path, {"iteration": 1, "loss": 0.5}, first=True)
+    checkpoint.append_metrics(tmp_path, {"iteration": 2, "loss": 0.25, "kp_nonpositive": 0.125}, first=False)
+    rows = checkpoint.metrics_until(tmp_path, 2)
+    assert rows[1] == {"iteration": 2, "loss": 0.25, "kp_nonpositive": 0.125}
+    assert rows[0]["loss"] == 0.5 and np.isnan(rows[0]["kp_nonpositive"])
+    assert (tmp_path / "metrics.csv").read_text().splitlines()[0] == "iteration,kp_nonpositive,loss"
 
 
 def test_reward_term_the_code_no_longer_has_is_a_clear_error(tmp_path):

@@ -68,3 +68,40 @@ def test_device_slim_keeps_a_folder_below_a_results_folder(tmp_path):
         r = slim("on", bad)
         assert r.returncode == 2 and message in r.stderr
     assert subprocess.run([*git, "status", "--porcelain"], capture_output=True, text=True).stdout == ""
+
+
+def test_stiffness_experiment_runs_its_phases_in_order(tmp_path):
+    """The experiment job, with a stand-in python3 that records its arguments: the quick look resumes copies
+    of the shipped seed-0 PLS/IJS policies under arms A and B, the finish phase P20/P50 seeds 1-2 to 1030
+    iterations, and the scratch phase trains control, A and B (B with the unclipped Kp and init std 1.0)."""
+    repo = tmp_path / "repo"
+    (repo / "scripts").mkdir(parents=True)
+    shutil.copy(Path(__file__).parents[1] / "scripts" / "stiffness_experiment.sh", repo / "scripts")
+    for n, s in [("PLS", 0), ("IJS", 0), ("P20", 1), ("P20", 2), ("P50", 1), ("P50", 2)]:
+        (repo / "data" / "policies" / n / f"seed{s}").mkdir(parents=True)
+        (repo / "data" / "policies" / n / f"seed{s}" / "params.npz").write_text(n)
+    bin_ = tmp_path / "bin"
+    bin_.mkdir()
+    (bin_ / "python3").write_text('#!/bin/sh\necho "$VS_PAPER_COMMIT $*" >> "$RUN/calls"\n')
+    (bin_ / "python3").chmod(0o755)
+    run = tmp_path / "run"
+    env = {"PATH": f"{bin_}:/usr/bin:/bin", "RUN": str(run), "COMMIT": "abc123"}
+    r = subprocess.run(["bash", "scripts/stiffness_experiment.sh"], cwd=repo, env=env, capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0, r.stderr
+    quick, finish, scratch = (run / "calls").read_text().splitlines()
+    assert quick.startswith("abc123 -m vs_paper.train --out-root") and f"{run}/quick" in quick
+    assert "--policies PLS IJS --seeds 0 --resume --iterations 1284" in quick
+    assert "--arm A reward_params.kp_limit_units=nm_per_rad --arm B reward_params.kp_limit_units=nm_per_rad clip_kp=false" in quick
+    for arm in ("A", "B"):
+        for n in ("PLS", "IJS"):
+            assert (run / "quick" / arm / n / "seed0" / "params.npz").read_text() == n
+    assert "--policies P20 P50 --seeds 1 2 --resume --iterations 1030" in finish
+    assert (run / "finish" / "P50" / "seed2" / "params.npz").is_file()
+    assert "--iterations 509" in scratch and "--resume" not in scratch
+    assert "--arm control --arm A reward_params.kp_limit_units=nm_per_rad --arm B" in scratch
+    assert scratch.endswith("clip_kp=false init_std=1.0")
+    assert (run / "phases.log").read_text().count(" exit 0 ") == 3
+    r = subprocess.run(["bash", "scripts/stiffness_experiment.sh"], cwd=repo, env={**env, "COMMIT": ""},
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode != 0 and "COMMIT" in r.stderr

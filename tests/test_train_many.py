@@ -117,3 +117,47 @@ def test_train_many_seeds_are_the_single_seed_runs(tmp_path):
                    progress=False, seeds=(0, 1))
     with pytest.raises(ValueError, match="distinct"):
         train_many(["P20"], EnvConfig(), cfg, tmp_path / "x", progress=False, seeds=(1, 1))
+
+
+_ARM_B = {"reward_params.kp_limit_units": "nm_per_rad", "clip_kp": False, "init_std": 1.0}
+
+
+def _tiny(**kw):
+    return TrainConfig(num_envs=4, unroll_length=4, num_iterations=1, num_epochs=1, num_minibatches=2, hidden=16,
+                       n_blocks=1, checkpoint_every=1, full_reset_every=0, **kw)
+
+
+def test_train_many_arms_write_each_arms_configs(tmp_path):
+    """Two arms of one policy in one program: a folder per arm with that arm's configs and meta.json; the
+    unclipped arm logs kp_nonpositive; an arm that changes a field the program shares is refused before
+    any folder is made."""
+    res = train_many(["PLS"], EnvConfig(), _tiny(), tmp_path / "arms", progress=False,
+                     arms={"control": {}, "B": _ARM_B})
+    assert set(res) == {("control", "PLS", 0), ("B", "PLS", 0)}
+    _, e, t, meta = load_policy(tmp_path / "arms" / "B" / "PLS" / "seed0")
+    assert (e.clip_kp, e.reward_params.kp_limit_units, t.init_std) == (False, "nm_per_rad", 1.0)
+    assert meta["arm"] == "B" and meta["arm_overrides"] == _ARM_B and meta["program_arms"] == ["control", "B"]
+    _, e, t, meta = load_policy(tmp_path / "arms" / "control" / "PLS" / "seed0")
+    assert (e.clip_kp, e.reward_params.kp_limit_units, t.init_std) == (True, "p_gain", TrainConfig().init_std)
+    header = (tmp_path / "arms" / "B" / "PLS" / "seed0" / "metrics.csv").read_text().splitlines()[0]
+    assert "kp_nonpositive" in header.split(",")
+    for bad, field in (({"num_envs": 8}, "num_envs"), ({"push.enabled": False}, "push.enabled")):
+        with pytest.raises(ValueError, match=field):
+            train_many(["PLS"], EnvConfig(), _tiny(), tmp_path / "bad", progress=False, arms={"x": bad})
+    with pytest.raises(ValueError, match="arm name"):
+        train_many(["PLS"], EnvConfig(), _tiny(), tmp_path / "bad", progress=False, arms={"../x": {}})
+    assert not (tmp_path / "bad").exists()
+
+
+@pytest.mark.slow
+def test_train_many_arm_is_the_run_of_its_configs_alone(tmp_path):
+    """An arm's member learns what a run with the arm's configs alone learns (same keys: arms of one
+    policy and seed share their random streams, a paired comparison)."""
+    from vs_paper.rewards import RewardParams
+
+    both = train_many(["PLS"], EnvConfig(), _tiny(), tmp_path / "both", progress=False,
+                      arms={"control": {}, "B": _ARM_B})
+    alone = train_many(["PLS"], EnvConfig(clip_kp=False, reward_params=RewardParams(kp_limit_units="nm_per_rad")),
+                       _tiny(init_std=1.0), tmp_path / "alone", progress=False)
+    jax.tree.map(lambda u, v: np.testing.assert_allclose(u, v, rtol=1e-4, atol=1e-6),
+                 both[("B", "PLS", 0)].params, alone["PLS"].params)

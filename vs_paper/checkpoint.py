@@ -18,6 +18,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
+import math
 import os
 import subprocess
 import time
@@ -252,7 +253,7 @@ def metrics_until(out: Path, iteration: int) -> list[dict]:
     if not path.exists():
         return []
     with open(path) as f:
-        rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+        rows = [{k: float(v) if v != "" else math.nan for k, v in r.items()} for r in csv.DictReader(f)]
     rows = [r for r in rows if r["iteration"] <= iteration]
     for i, r in enumerate(rows):
         _append_csv(path, r, first=(i == 0))
@@ -262,6 +263,25 @@ def metrics_until(out: Path, iteration: int) -> list[dict]:
 def _append_csv(path: Path, row: dict, first: bool) -> None:
     keys = sorted(row)
     new = first or not path.exists()
+    if not new:
+        with open(path, newline="") as f:
+            header = next(csv.reader(f), [])
+        if header != keys:  # a metric added or dropped since the file began (e.g. a resumed run's new arm)
+            with open(path, newline="") as f:
+                rows = list(csv.DictReader(f))
+            keys = sorted(set(header) | set(row))
+
+            def write(f):
+                import io
+
+                text = io.StringIO()
+                w = csv.DictWriter(text, fieldnames=keys, restval="")
+                w.writeheader()
+                w.writerows(rows + [row])
+                f.write(text.getvalue().encode())
+
+            _write_atomically(path, write)
+            return
     with open(path, "w" if first else "a", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys)
         if new:

@@ -396,6 +396,37 @@ def _index(tree, i):
     return jax.tree.map(lambda x: x[i], tree)
 
 
+#: TrainConfig fields besides ``seed`` that may differ between the members of one program (each member's
+#: parameters are initialized on their own)
+PER_MEMBER_TRAIN_FIELDS = ("init_std",)
+
+
+def arm_configs(arms: Mapping[str, Mapping[str, Any]] | None, env_config: EnvConfig,
+                train_config: TrainConfig) -> dict[str | None, tuple[EnvConfig, TrainConfig, dict]]:
+    """``{arm: (EnvConfig, TrainConfig, overrides)}`` of :func:`train_many`'s ``arms``, each arm's overrides
+    (as :func:`configs_from` takes them) applied to the run's configs; ``{None: (env_config, train_config,
+    {})}`` without arms. One program steps every member with one env and one PPO, so an arm may change
+    only :data:`vs_paper.env.PER_TASK_FIELDS` and :data:`PER_MEMBER_TRAIN_FIELDS`; anything else raises,
+    naming the arm and the field."""
+    from vs_paper.env import PER_TASK_FIELDS
+
+    if not arms:
+        return {None: (env_config, train_config, {})}
+    out = {}
+    allowed = set(PER_TASK_FIELDS) | set(PER_MEMBER_TRAIN_FIELDS)
+    for arm, over in arms.items():
+        if not arm or not str(arm).replace("_", "").replace("-", "").isalnum():
+            raise ValueError(f"arm name {arm!r}: use letters, digits, '_' and '-' (it names a folder)")
+        over = dict(over or {})
+        bad = sorted(k for k in over if k not in allowed)
+        if bad:
+            raise ValueError(f"arm {arm!r} sets {bad}, which one program cannot vary between its policies; "
+                             f"an arm may set {sorted(allowed)} (run other changes as separate programs)")
+        e, t = configs_from(over, env_config=env_config, train_config=train_config)
+        out[str(arm)] = (e, t, over)
+    return out
+
+
 @dataclass
 class _Member:
     name: str
@@ -406,7 +437,9 @@ class _Member:
     sizes: Any  # observation_size / action_size of the policy's own (unpadded) env
     start_it: int
     rows: list
-    cfg: TrainConfig  # the run's config with this member's seed
+    cfg: TrainConfig  # the run's config with this member's seed (and arm)
+    arm: str | None = None
+    arm_overrides: dict | None = None
 
 
 class _TermFlag:
@@ -437,7 +470,8 @@ class _TermFlag:
 
 def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
                train_config: TrainConfig | None = None, out_root: str | os.PathLike = "data/policies",
-               resume: bool = False, progress: bool = True, seeds=None) -> dict:
+               resume: bool = False, progress: bool = True, seeds=None,
+               arms: Mapping[str, Mapping[str, Any]] | None = None) -> dict:
     """Train several policies (e.g. every stiffness mode) side by side in one jitted program.
 
     Each policy gets ``train_config.num_envs`` envs; actions are padded to the largest mode's size and
@@ -450,6 +484,11 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     exactly as it would be with ``train_config.seed`` set to that seed (same keys, same folder
     ``<name>/seed<N>/``, its own ``train_config.json``). Default: ``(train_config.seed,)``. Returns
     ``{name: TrainResult}`` for one seed, ``{(name, seed): TrainResult}`` for several.
+
+    ``arms`` (e.g. ``{"control": {}, "A": {"reward_params.kp_limit_units": "nm_per_rad"}}``): train every
+    policy and seed once per arm, each with the arm's config overrides (see :func:`arm_configs` for what an
+    arm may change), into ``out_root/<arm>/<name>/seed<N>/``; meta.json records the arm and its overrides.
+    The results are then keyed ``(arm, name, seed)``.
 
     SIGTERM (e.g. ``kill <pid>`` of a detached job) checkpoints every policy after the current iteration
     and returns, as the time budget does.
@@ -469,27 +508,34 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     if not seeds or len(set(seeds)) != len(seeds) or not all(isinstance(x, int) and x >= 0 for x in seeds):
         raise ValueError(f"seeds must be distinct integers >= 0, got {seeds}")
     names = list(policies)
-    policies = [n for _ in seeds for n in names]  # one member per (seed, policy), seed-major
-    member_seeds = [x for x in seeds for _ in names]
+    arm_cfgs = arm_configs(arms, base_cfg, cfg)
+    # one member per (seed, arm, policy), seed-major
+    combos = [(x, arm, n) for x in seeds for arm in arm_cfgs for n in names]
+    policies = [n for _, _, n in combos]
+    member_seeds = [x for x, _, _ in combos]
+    member_arms = [arm for _, arm, _ in combos]
     specs = [policy_spec(n) for n in policies]
     pad = max(stiffness.get_mode(m).action_size for m, _ in specs)
-    env = make_env(specs[0][0], dataclasses.replace(base_cfg, blind=False), action_size=pad)
-    tasks = _stack([env.task_for(m, b) for m, b in specs])
+    # the program's env reports kp_nonpositive when any member runs unclipped
+    clip_all = all(e.clip_kp for e, _, _ in arm_cfgs.values())
+    env = make_env(specs[0][0], dataclasses.replace(base_cfg, blind=False, clip_kp=clip_all), action_size=pad)
+    tasks = _stack([env.task_for(m, b, arm_cfgs[arm][0]) for (m, b), arm in zip(specs, member_arms)])
     tx = make_optimizer(cfg)
     obs_p, priv_p = env.observation_size["state"][0], env.observation_size["privileged_state"][0]
     members, params_l, opt_l, lr_l, key_l = [], [], [], [], []
-    for name, (mode, blind), seed in zip(policies, specs, member_seeds):
-        cfg_m = dataclasses.replace(cfg, seed=seed)
+    for name, (mode, blind), seed, arm in zip(policies, specs, member_seeds, member_arms):
+        env_cfg_a, cfg_a, arm_over = arm_cfgs[arm]
+        cfg_m = dataclasses.replace(cfg_a, seed=seed)
         a = stiffness.get_mode(mode).action_size
         obs_idx, priv_idx = env.observation_index(a)
         # a stream per policy: seed 0 of two modes must not share noise
         key = jax.random.fold_in(jax.random.PRNGKey(seed), zlib.crc32(name.encode()) & 0x7FFFFFFF)
         key, k_init = jax.random.split(key)
-        own = ppo.init_params(k_init, len(obs_idx), len(priv_idx), a, cfg.hidden, cfg.n_blocks, cfg.init_std,
+        own = ppo.init_params(k_init, len(obs_idx), len(priv_idx), a, cfg.hidden, cfg.n_blocks, cfg_m.init_std,
                               cfg.actor_out_scale)
-        out = Path(out_root) / name / f"seed{seed}"
+        out = Path(out_root) / (arm or "") / name / f"seed{seed}"
         own, opt, lr, key, start_it, rows = _start_state(out, own, tx, cfg_m, key, resume,
-                                                         dataclasses.replace(base_cfg, blind=blind))
+                                                         dataclasses.replace(env_cfg_a, blind=blind))
         template = ppo.init_params(k_init, obs_p, priv_p, pad, cfg.hidden, cfg.n_blocks, cfg.init_std,
                                    cfg.actor_out_scale)
         params_l.append(pad_params(own, template, obs_idx, priv_idx, a))
@@ -499,7 +545,7 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
         key_l.append(jax.random.fold_in(key, start_it))  # as train() does: a resumed run draws new noise
         sizes = types.SimpleNamespace(observation_size={"state": (len(obs_idx),), "privileged_state": (len(priv_idx),)},
                                       action_size=a)
-        members.append(_Member(name, mode, out, obs_idx, priv_idx, sizes, start_it, rows, cfg_m))
+        members.append(_Member(name, mode, out, obs_idx, priv_idx, sizes, start_it, rows, cfg_m, arm, arm_over))
     params, opt_state, lr, keys = _stack(params_l), _stack(opt_l), jnp.stack(lr_l), jnp.stack(key_l)
 
     P = len(policies)
@@ -514,7 +560,7 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     if len({m.start_it for m in members}) > 1:
         # one program advances all members together; mixed starts would overrun num_iterations
         raise ValueError("resumed policies are at different iterations ("
-                         + ", ".join(f"{m.name}/seed{m.cfg.seed}: {m.start_it}" for m in members)
+                         + ", ".join(f"{m.out}: {m.start_it}" for m in members)
                          + "); resume them in separate train_many calls")
     start = members[0].start_it
     todo = cfg.num_iterations - start
@@ -553,7 +599,9 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
                     checkpoint.save_checkpoint(mem.out, mem.start_it + done_it, cut(_index(params, i)),
                                     _map_params(cut, _index(opt_state, i)), lr[i], keys[i], mem.cfg, mem.mode, mem.sizes,
                                     extra={"program": names, "program_seeds": list(seeds), "blind": policy_spec(mem.name)[1],
-                                           "started_at_iteration": mem.start_it})
+                                           "started_at_iteration": mem.start_it,
+                                           **({"arm": mem.arm, "arm_overrides": mem.arm_overrides,
+                                               "program_arms": list(arm_cfgs)} if mem.arm else {})})
             if over_time:
                 break
     if bar is not None:
@@ -562,7 +610,8 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     out = {}
     for i, mem in enumerate(members):
         it = mem.start_it + done_it
-        out[mem.name if len(seeds) == 1 else (mem.name, mem.cfg.seed)] = TrainResult(params=unpad_params(_index(params, i), mem.obs_idx, mem.priv_idx,
+        res_key = (mem.arm, mem.name, mem.cfg.seed) if arms else mem.name if len(seeds) == 1 else (mem.name, mem.cfg.seed)
+        out[res_key] = TrainResult(params=unpad_params(_index(params, i), mem.obs_idx, mem.priv_idx,
                                                         mem.sizes.action_size),
                                     metrics=mem.rows, out_dir=mem.out, iterations=it,
                                     env_steps=it * cfg.steps_per_iteration, wall_s=wall)
@@ -595,10 +644,28 @@ def main(argv=None) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD=VALUE",
                    help="any TrainConfig / EnvConfig field, nested ones dotted (domain_rand.enabled=false)")
     p.add_argument("--seeds", type=int, nargs="+", help="with --policies: every policy once per seed, in one program")
+    p.add_argument("--arm", dest="arms", nargs="+", action="append", metavar=("NAME", "FIELD=VALUE"),
+                   help="with --policies: also train every policy under the arm NAME with these overrides (repeat "
+                        "for more arms; a bare NAME is the run's own config), into <out-root>/NAME/<policy>/seed<N>/, "
+                        "e.g. --arm control --arm A reward_params.kp_limit_units=nm_per_rad")
     p.add_argument("--resume", action="store_true")
     a = p.parse_args(argv)
     if a.seeds is not None and a.policies is None:
         p.error("--seeds needs --policies (one policy, one seed: --seed)")
+    arms = None
+    if a.arms:
+        if a.policies is None:
+            p.error("--arm needs --policies")
+        arms = {}
+        for name, *items in a.arms:
+            if name in arms:
+                p.error(f"--arm {name} given twice")
+            arms[name] = {}
+            for item in items:
+                key, eq, value = item.partition("=")
+                if not eq:
+                    p.error(f"--arm {name} {item!r}: write FIELD=VALUE")
+                arms[name][key.strip()] = config.parse_value(value)
     if a.seeds is not None and a.seed is not None:
         p.error("give --seed or --seeds, not both")
     if (a.policies is None) == (a.mode is None) or (a.mode is not None and a.out is None):
@@ -626,12 +693,12 @@ def main(argv=None) -> None:
             except ValueError as e:
                 p.error(f"--policies {name}: {e}")
         try:
-            results = train_many(a.policies, env_cfg, cfg, a.out_root, resume=a.resume, seeds=a.seeds)
+            results = train_many(a.policies, env_cfg, cfg, a.out_root, resume=a.resume, seeds=a.seeds, arms=arms)
         except (ValueError, FileExistsError) as e:
             p.error(str(e))
         for name, r in results.items():
             last = r.metrics[-1] if r.metrics else {}
-            name = name if isinstance(name, str) else f"{name[0]}/seed{name[1]}"
+            name = name if isinstance(name, str) else "/".join(f"seed{x}" if isinstance(x, int) else x for x in name)
             print(f"done {name}: {r.iterations} it, {r.env_steps/1e6:.1f} M steps, {r.wall_s:.0f} s, "
                   f"vel_error {float(last.get('vel_error', float('nan'))):.3f}")
         return
