@@ -105,3 +105,33 @@ def test_stiffness_experiment_runs_its_phases_in_order(tmp_path):
     r = subprocess.run(["bash", "scripts/stiffness_experiment.sh"], cwd=repo, env={**env, "COMMIT": ""},
                        capture_output=True, text=True, timeout=60)
     assert r.returncode != 0 and "COMMIT" in r.stderr
+
+
+def _stiffness_table():
+    import importlib.util
+
+    path = Path(__file__).parents[1] / "scripts" / "stiffness_table.py"
+    spec = importlib.util.spec_from_file_location("stiffness_table", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_stiffness_table_rows_and_bad_folders(tmp_path, capsys):
+    """One measured row becomes one markdown row with its groups' mean and range, CoT, push bins, stds and
+    the walking check; a folder that holds no policy is refused before anything is measured."""
+    t = _stiffness_table()
+    row = {"mode": "PLS", "arm": "A", "commit": "abc1234", "env_steps": 252_000_000,
+           "kp_groups": {"0.5": [20.0, 30.0, 40.0, 50.0], "1.0": [40.0, 40.0, 40.0, 40.0]},
+           "cot": {"0.5": 0.61, "0.8": 0.66, "1": 0.7}, "stiffness_std": [0.4, 0.6, 0.5, 0.5],
+           "target_std_mean": 0.25,
+           "push": {"<200": {"ours": 97.5}, "<250": {"ours": 92.0}, "<300": {"ours": 85.25}},
+           "walking_check": {"passes": True, "vx_mean": 0.481, "fell": False}}
+    md = t.markdown([row], 2000).splitlines()
+    assert md[2] == ("| PLS | A | abc1234 | 252.0 M | 35.0 [20.0–50.0] | 40.0 [40.0–40.0] | 0.610 / 0.660 / 0.700 | "
+                     "97.5 / 92.0 / 85.2 | 0.50 [0.40–0.60] | 0.25 | passes (0.481 m/s) |")
+    assert md[1].count("---") == md[0].count("|") - 1
+    assert "PLS CoT 0.654 / 0.689 / 0.717" in md[-1]
+    with pytest.raises(SystemExit):
+        t.main([str(tmp_path)])
+    assert "not a policy folder" in capsys.readouterr().err

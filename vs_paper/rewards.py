@@ -76,7 +76,7 @@ class RewardParams:
     kp_limit_units: Literal["nm_per_rad", "p_gain"] = "p_gain"
     """Units of the Kp part of ``limits``: "nm_per_rad" = Kp's excess over its range in N·m/rad, as the
     authors' code charges it; "p_gain" = that excess divided by p_gain (1/40 of theirs for p_gain 40),
-    what the committed policies were trained with (docs/model.md §12 #36). The env turns it into
+    what the committed policies were trained with (docs/model.md §12 #39). The env turns it into
     ``RewardInputs.kp_limit_scale`` (1 or 1/p_gain) per policy, so that one program can train both."""
 
     def __post_init__(self):
