@@ -24,7 +24,7 @@ LIB := $(wildcard vs_paper/*.py)
 POLICIES := $(wildcard data/policies/*/seed*/params.npz)
 MODES ?= P20 P50 PJS PLS IJS HJLS
 
-.PHONY: paper test unit smoke lab train clean-smoke venv
+.PHONY: paper test unit smoke lab train clean-smoke venv web-deps demo
 venv: $(STAMP)
 $(LOCKED): environment.lock
 	rm -rf .venv
@@ -86,12 +86,12 @@ TEST_XLA_FLAGS := $(strip $(if $(findstring xla_backend_optimization_level,$(XLA
 test unit smoke: export XLA_FLAGS := $(TEST_XLA_FLAGS)
 
 # the unit tests in two pytest processes, and the smoke pipeline after the shorter one, beside the other
-test: $(STAMP)
+test: $(STAMP) web-deps
 	PY=$(PY) SLOW=$(SLOW) AFTER_FIRST="$(MAKE) --no-print-directory smoke" bash scripts/unit.sh
 
 # two pytest processes side by side on a machine with 2+ cores; tests marked slow only with SLOW=1
 # (`make test SLOW=1`); pytest's exit 5 (no tests collected) is a failure (a broken tests/ must not pass)
-unit: $(STAMP)
+unit: $(STAMP) web-deps
 	PY=$(PY) SLOW=$(SLOW) bash scripts/unit.sh
 
 # every notebook, in pipeline order, on tiny sizes; outputs go to out/smoke/ (never figures/)
@@ -106,6 +106,22 @@ smoke: $(STAMP) clean-smoke
 
 clean-smoke:
 	rm -rf out/smoke
+
+# ---- the page in the browser (web/) -----------------------------------------------------------------
+# node packages from the committed lock (npm ci), installed again when the lock changes
+WEB_NPM := web/node_modules/.installed
+$(WEB_NPM): web/package.json web/package-lock.json
+	@command -v npm >/dev/null || { echo "make: web/ needs Node.js >= 20 with npm (Debian: apt-get install -y nodejs npm)" >&2; exit 1; }
+	cd web && npm ci --no-audit --no-fund
+	touch $@
+# the browser test's needs: the node packages, Node.js >= 20, Debian's Chromium (apt-get as root if missing)
+web-deps: $(WEB_NPM)
+	@bash web/deps.sh
+# build web/dist (the page, its libraries, the exports and tables) and serve it locally; Ctrl-C stops
+PORT ?= 8000
+demo: $(WEB_NPM)
+	node web/build.mjs
+	node web/serve.mjs --port $(PORT)
 
 # jupyter refuses to run as root without --allow-root (containers, CI images)
 LAB_ARGS ?=

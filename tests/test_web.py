@@ -1,0 +1,316 @@
+"""The page in web/ in a real browser (headless Debian Chromium through playwright-core): every export
+walks, PLS takes a push, the page agrees with vs_paper.sim2sim on the same scenario, its numbers are the
+committed tables', and a bad export says what is wrong.
+
+``make test`` installs what this needs first (``make web-deps``: ``npm ci`` in web/, Chromium). The page
+runs MuJoCo's WebAssembly build (mujoco-js; its MuJoCo version is in the page footer and in
+``results.json``), which need not be the Python ``mujoco`` of environment.lock: both are plain MuJoCo on
+the same MJCF, and the comparison below measures how far apart they and the two ONNX runtimes land.
+Screenshots and the page's raw numbers go to out/web/ (git-ignored).
+"""
+import json
+import math
+import os
+import shutil
+import subprocess
+from pathlib import Path
+from types import SimpleNamespace
+
+import mujoco
+import numpy as np
+import pytest
+
+from vs_paper import sim2sim
+from vs_paper.export import DeployedPolicy
+
+ROOT = Path(__file__).resolve().parent.parent
+WEB = ROOT / "web"
+OUT = ROOT / "out" / "web"
+EXPORTS = ROOT / "data" / "export"
+TABLES = ROOT / "figures" / "tables"
+COMMAND = (0.5, 0.0, 0.0)
+SECONDS = 8.0
+MODES = sorted(p.parent.name for p in EXPORTS.glob("*/deploy.json"))
+
+# How close the page must come to vs_paper.sim2sim on the same scenario. The two loops do the same
+# arithmetic (the page rounds to float32 where the Python clients compute in float32), so the first
+# observation is identical bit for bit. The two ONNX runtimes (native vs WebAssembly kernels) then differ
+# in the last bits of the action (measured: ≤ 5e-7 on the first tick, all seven exports), and walking is
+# chaotic: that difference grows about e-fold every 0.25 s (qpos: ≤ 8e-7 over the first 0.5 s, ~1e-4
+# to 1e-2 by 2 s, up to a few cm by 8 s as the gait phases drift apart). So the trajectory is compared
+# over the first 0.5 s, 10× above what was measured; any difference in the control law (a scale, a gain,
+# a substep, the torque clip, the contacts) shows there at 1e-4 or more. Over the whole 8 s the outcome
+# must agree: the same fall or no fall, and mean forward velocity within 0.02 m/s (measured ≤ 3e-3, P20).
+EARLY_S = 0.5
+QPOS_TOL = 1e-5      # [m, rad] first EARLY_S
+ACTION_TOL = 1e-4    # [-] first EARLY_S
+KP_TOL = 1e-3        # [N·m/rad] first EARLY_S
+VX_TOL = 0.02        # [m/s] mean over the episode
+PUSH_DV_TOL = 0.01   # [m/s] the push's change of trunk y velocity (a tick more or less: ≈ 0.13)
+WALK_TOL = 0.1       # [m/s] |mean v_x - command| for "it walks"
+
+BAD = {  # case -> what the page's message must name
+    "missing_policy": ["export/PLS/policy.onnx", "not found"],
+    "missing_deploy": ["export/PLS/deploy.json", "not found"],
+    "wrong_sha256": ["export/PLS/policy.onnx", "policy_sha256"],
+    "mixed_export": ["48 observations to 12 actions", "observation.size 52, action.size 16"],
+    "wrong_action_size": ["export/PLS/deploy.json", "action.size 12"],
+    "other_model": ["assets/go2.xml", "model.sha256"],
+    "unknown_mode": ['"NOPE"', "PLS"],
+}
+
+
+def _need_tools() -> tuple[str, str]:
+    node = shutil.which("node")
+    if node is None:
+        pytest.fail("the browser test needs Node.js >= 20 (apt-get install -y nodejs npm); `make test` checks it")
+    if not (WEB / "node_modules" / "playwright-core").is_dir():
+        pytest.fail("web/node_modules is missing: run `make web-deps` (npm ci in web/, from web/package-lock.json)")
+    chromium = os.environ.get("CHROMIUM", "/usr/bin/chromium")
+    if not Path(chromium).exists():
+        pytest.fail(f"no Chromium at {chromium}: apt-get install -y chromium (as root `make web-deps` does it), "
+                    "or set CHROMIUM=/path/to/chromium")
+    return node, chromium
+
+
+@pytest.fixture(scope="module")
+def dist(tmp_path_factory):
+    node, _ = _need_tools()
+    out = tmp_path_factory.mktemp("web") / "dist"
+    p = subprocess.run([node, str(WEB / "build.mjs"), "--out", str(out)], cwd=ROOT, capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 0, f"web/build.mjs failed:\n{p.stdout}\n{p.stderr}"
+    return out
+
+
+@pytest.fixture(scope="module")
+def page(dist):
+    """What drive.mjs measured in the browser (its results.json)."""
+    node, chromium = _need_tools()
+    shutil.rmtree(OUT, ignore_errors=True)
+    p = subprocess.run([node, str(WEB / "test" / "drive.mjs"), "--dist", str(dist), "--out", str(OUT),
+                        "--seconds", str(SECONDS)], cwd=ROOT, capture_output=True, text=True, timeout=900,
+                       env={**os.environ, "CHROMIUM": chromium})
+    assert p.returncode == 0, f"web/test/drive.mjs failed (rc {p.returncode}):\n{p.stdout}\n{p.stderr[-4000:]}"
+    return json.loads((OUT / "results.json").read_text())
+
+
+def _first_obs(export_dir, command) -> np.ndarray:
+    """sim2sim's observation at its first control step (start state, zero last action)."""
+    pol = DeployedPolicy(export_dir)
+    m = sim2sim.load_scenario_model("flat")
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:] = pol.cfg["start"]["sim_qpos"], pol.cfg["start"]["sim_qvel"]
+    mujoco.mj_forward(m, d)
+    return pol.build_obs(sim2sim._obs_parts(m, d, command))
+
+
+def _vx_mean(qpos, qvel) -> float:
+    """Mean forward velocity in the trunk frame over the episode [m/s], as the page computes it."""
+    vx = []
+    for p, v in zip(qpos, qvel):
+        rot = np.empty(9)
+        mujoco.mju_quat2Mat(rot, p[3:7])
+        vx.append((rot.reshape(3, 3).T @ v[:3])[0])
+    return float(np.mean(vx))
+
+
+@pytest.fixture(scope="module")
+def reference():
+    """vs_paper.sim2sim on the page's scenarios: each export 8 s at 0.5 m/s; PLS with its 'push' scenario."""
+    runs = {m: sim2sim.run(EXPORTS / m, "flat", command=COMMAND, seconds=SECONDS) for m in MODES}
+    runs["push"] = sim2sim.run(EXPORTS / "PLS", "push", command=COMMAND, seconds=SECONDS)
+    for r in runs.values():
+        r["vx_mean"] = _vx_mean(r["qpos"], r["qvel"])
+    return runs
+
+
+@pytest.fixture(scope="module")
+def comparison(page, reference):
+    """The page's numbers beside sim2sim's, also written to out/web/comparison.json for the record."""
+    rows = {}
+    for key in [*MODES, "push"]:
+        w = page["push_sim2sim"] if key == "push" else page["walks"][key]
+        ref = reference[key]
+        n = min(len(w["qpos"]), len(ref["qpos"]))
+        early = int(round(EARLY_S / 0.02))
+        rows[key] = {
+            "page_vx": w["vx_mean"], "sim2sim_vx": ref["vx_mean"], "page_fell": w["fell"], "sim2sim_fell": ref["fell"],
+            "qpos_early": float(np.abs(np.array(w["qpos"][:early]) - ref["qpos"][:early]).max()),
+            "action_early": float(np.abs(np.array(w["action"][:early]) - ref["action"][:early]).max()),
+            "kp_early": float(np.abs(np.array(w["kp"][:early]) - ref["kp"][:early]).max()),
+            "qpos_end": float(np.abs(np.array(w["qpos"][n - 1]) - ref["qpos"][n - 1]).max()),
+        }
+    (OUT / "comparison.json").write_text(json.dumps({"page_mujoco": page["info"]["mujoco"],
+                                                     "python_mujoco": mujoco.__version__, "rows": rows}, indent=1))
+    return rows
+
+
+def _random_cases(cfg, rng, n):
+    """Robot states and actions well beyond a walk's, so every clip in the law is reached."""
+    start, size = np.asarray(cfg["start"]["sim_qpos"]), cfg["action"]["size"]
+    cases = []
+    for _ in range(n):
+        qpos = start.copy()
+        qpos[2] += rng.normal(0.0, 0.1)
+        quat = rng.normal(size=4) if rng.random() < 0.3 else np.array([1.0, *rng.normal(0.0, 0.2, 3)])
+        qpos[3:7] = quat / np.linalg.norm(quat)
+        qpos[7:] += rng.normal(0.0, 0.6, 12)
+        cases.append({"qpos": qpos.tolist(), "qvel": rng.normal(0.0, 3.0, 18).tolist(),
+                      "command": rng.uniform(-1.0, 1.0, 3).tolist(),
+                      "last_action": rng.normal(0.0, 2.0, size).astype(np.float32).tolist(),
+                      "action": rng.normal(0.0, 2.0, size).astype(np.float32).tolist()})
+    return cases
+
+
+def test_control_law_matches_the_python_clients():
+    """src/deploy.js (the page's law, run by node) against DeployedPolicy + sim2sim's observation and PD, case by
+    case: observation, q_target, kp, kd bit for bit (float32), torques exactly (float64), the fall test."""
+    node, _ = _need_tools()
+    rng = np.random.default_rng(30)
+    inputs = {m: {"cfg": json.loads((EXPORTS / m / "deploy.json").read_text()),
+                  "cases": None} for m in MODES}
+    for m in MODES:
+        inputs[m]["cases"] = _random_cases(inputs[m]["cfg"], rng, 150)
+    p = subprocess.run([node, str(WEB / "test" / "conformance.mjs")], input=json.dumps(inputs), capture_output=True,
+                       text=True, timeout=120, cwd=ROOT)
+    assert p.returncode == 0, p.stderr
+    page = json.loads(p.stdout)
+    clipped = {"target": 0, "kp": 0, "tau": 0, "fallen": 0}
+    for m in MODES:
+        cfg = inputs[m]["cfg"]
+        pol = DeployedPolicy(EXPORTS / m)
+        lim, soft = np.asarray(cfg["torque_limits"]), np.asarray(cfg["soft_joint_limits"], np.float32)
+        for case, got in zip(inputs[m]["cases"], page[m]):
+            qpos, qvel = np.asarray(case["qpos"]), np.asarray(case["qvel"])
+            pol.last_action = np.asarray(case["last_action"], np.float32)
+            obs = pol.build_obs(sim2sim._obs_parts(None, SimpleNamespace(qpos=qpos, qvel=qvel), case["command"]))
+            q_t, kp, kd = pol.gains_and_targets(np.asarray(case["action"], np.float32))
+            tau = np.clip(kp * (q_t - qpos[7:]) - kd * qvel[6:], -lim, lim)
+            np.testing.assert_array_equal(np.asarray(got["obs"], np.float32), obs, err_msg=f"{m}: observation")
+            np.testing.assert_array_equal(np.asarray(got["q_target"], np.float32), q_t, err_msg=f"{m}: q_target")
+            np.testing.assert_array_equal(np.asarray(got["kp"], np.float32), kp, err_msg=f"{m}: kp")
+            np.testing.assert_array_equal(np.asarray(got["kd"], np.float32), kd, err_msg=f"{m}: kd")
+            np.testing.assert_array_equal(np.asarray(got["tau"]), tau, err_msg=f"{m}: torque")
+            rot = np.empty(9)
+            mujoco.mju_quat2Mat(rot, qpos[3:7])
+            assert got["fallen"] == bool(rot[8] < 0.3 or qpos[2] < 0.12)
+            clipped["target"] += int(np.isin(q_t, soft).sum())
+            clipped["kp"] += int(np.isin(kp, cfg["action"]["stiffness"].get("kp_range", [])).sum())
+            clipped["tau"] += int((np.abs(tau) == lim).sum())
+            clipped["fallen"] += got["fallen"]
+    assert min(clipped.values()) > 50, f"the cases do not reach every clip: {clipped}"
+
+
+def test_page_reports_its_versions(page):
+    info = page["info"]
+    assert info["manifest"]["modes"] and set(info["manifest"]["modes"]) == set(MODES)
+    assert info["mujoco"] and info["mujoco"][0].isdigit()  # mj_versionString() of the WebAssembly build
+    assert info["manifest"]["versions"]["mujoco-js"] and page["chromium"]
+    assert page["first_state"]["ready"] and page["first_state"]["mode"] == "PLS" and page["first_state"]["error"] is None
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_every_export_walks_in_the_browser(page, mode):
+    w = page["walks"][mode]
+    assert "load_error" not in w, w.get("load_error")
+    assert not w["fell"], f"{mode} fell at {w['fall_time']} s"
+    assert w["ticks"] == int(round(SECONDS / 0.02))
+    assert abs(w["vx_mean"] - COMMAND[0]) <= WALK_TOL, f"{mode}: mean v_x {w['vx_mean']:.3f} m/s"
+    assert w["page"]["status"] == "walking" and w["page"]["error_box"] is None
+    # live Kp bars: one per joint, showing the last tick's Kp
+    bars = sorted(w["kp_bars"], key=lambda b: b["index"])
+    assert [b["text"] for b in bars] == [f"{k:.1f}" for k in w["kp"][-1]]
+    assert (OUT / f"walk_{mode}.png").stat().st_size > 20_000
+
+
+def test_pls_recovers_from_a_150_newton_push(page):
+    r = page["push_sim2sim"]  # 150 N toward -y for 0.1 s at t = 3 s, then 5 s more
+    assert r["push_window"] == [150, 155]
+    assert not r["fell"] and r["ticks"] == 400
+    # the same through the page's controls: keys for 0.5 m/s, the push form and button, the indicator
+    ui = page["ui_push"]
+    assert ui["before"]["command"] == [0.5, 0, 0] and ui["before"]["status"] == "walking"
+    assert ui["during"]["pushing"] and ui["during"]["status"] == "pushed" and "150 N" in ui["during"]["status_box"]
+    after = ui["after"]
+    assert after["status"] == "recovered" and not after["fell"], after["status_box"]
+    assert after["status_box"].startswith("recovered from the 150 N push")
+    # it kept walking forward through the push, not standing or sliding sideways only
+    assert after["qpos"][0] - ui["before"]["qpos"][0] > 0.5
+
+
+@pytest.mark.parametrize("key", [*MODES, "push"])
+def test_page_matches_sim2sim(page, reference, comparison, key):
+    w = page["push_sim2sim"] if key == "push" else page["walks"][key]
+    mode = "PLS" if key == "push" else key
+    np.testing.assert_array_equal(np.asarray(w["first_obs"], np.float32), _first_obs(EXPORTS / mode, COMMAND),
+                                  err_msg=f"{key}: the first observation differs from sim2sim's")
+    c = comparison[key]
+    assert c["qpos_early"] <= QPOS_TOL, c
+    assert c["action_early"] <= ACTION_TOL, c
+    assert c["kp_early"] <= KP_TOL, c
+    assert w["fell"] == reference[key]["fell"]
+    assert abs(c["page_vx"] - c["sim2sim_vx"]) <= VX_TOL, c
+    if key == "push":  # the push itself: same ticks, direction and size (≈ -0.63 m/s in y; measured 1e-3 apart)
+        dv_page = w["qvel"][154][1] - w["qvel"][149][1]
+        dv_ref = reference[key]["qvel"][154, 1] - reference[key]["qvel"][149, 1]
+        assert dv_ref < -0.4 and abs(dv_page - dv_ref) <= PUSH_DV_TOL, (dv_page, dv_ref)
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_export_shows_a_clear_message(page, case):
+    b = page["bad"][case]
+    assert b["error_box"], f"{case}: no message on the page"
+    for s in BAD[case]:
+        assert s in b["error_box"], f"{case}: {s!r} not in {b['error_box']!r}"
+    assert b["overlay"] and b["error_box"] in b["overlay"]  # over the canvas too, not a frozen picture
+    assert b["status_kind"] == "error" and not b["ready"] and not b["running"]
+    assert b["page_errors"] == []  # handled, not an uncaught exception
+    if case != "other_model":  # the page stays usable: another export loads and runs
+        assert b["recover"]["ok"] and b["recover"]["state"]["ticks"] == 25 and b["recover"]["state"]["error"] is None
+
+
+def _csv(name):
+    import csv
+
+    with open(TABLES / f"{name}.csv") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_page_shows_the_papers_numbers_and_ours(page, dist, mode):
+    for t in ("tracking", "push_success", "cot", "sim2sim"):  # copied, not retyped
+        assert (dist / "tables" / f"{t}.csv").read_bytes() == (TABLES / f"{t}.csv").read_bytes()
+    shown = {}
+    for row in page["walks"][mode]["numbers"]:
+        shown.setdefault(row["section"], []).append(row["cells"])
+    tracking = [r for r in _csv("tracking") if r["mode"] == mode]
+    push = [r for r in _csv("push_success") if r["mode"] == mode]
+    cot = [r for r in _csv("cot") if r["mode"] == mode]
+    assert [c[1] for c in shown.get("tracking error [m/s]", [])] == [f"{float(r['paper']):.3f}" for r in tracking]
+    assert [c[2].split(" ± ")[0] for c in shown.get("tracking error [m/s]", [])] == \
+        [f"{float(r['ours_mean']):.3f}" for r in tracking]
+    assert [c[1:] for c in shown.get("push success [%]", [])] == \
+        [[f"{float(r['paper']):.1f}", f"{float(r['ours']):.1f}"] for r in push]
+    assert [c[1] for c in shown.get("cost of transport", [])] == [f"{float(r['paper']):.3f}" for r in cot]
+    falls = {}
+    for r in _csv("sim2sim"):
+        if r["mode"] == mode:
+            f, n = falls.get(r["scenario"], (0, 0))
+            falls[r["scenario"]] = (f + int(r["falls"]), n + int(r["trials"]))
+    assert {c[0]: c[2] for c in shown["plain MuJoCo (sim2sim), falls"]} == {s: f"{f} / {n}" for s, (f, n) in falls.items()}
+    if mode in {r["mode"] for r in _csv("tracking")}:
+        assert tracking and push and cot
+    else:  # not a mode of the paper: ours only, and the page says so
+        assert not tracking and "tracking error [m/s]" not in shown
+
+
+def test_screenshots_show_the_robot(page):
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(OUT / "push_PLS.png")[..., :3]
+    assert img.shape[0] >= 800 and img.shape[1] >= 1200
+    canvas = img[130:640, 40:900]  # the 3D view: floor, robot and push arrow, not one flat colour
+    assert canvas.std() > 0.05 and not math.isnan(float(canvas.std()))
+    red = (canvas[..., 0] > 0.7) & (canvas[..., 1] < 0.3) & (canvas[..., 2] < 0.3)
+    assert red.sum() > 200, "no push arrow in the screenshot taken while the push acts"

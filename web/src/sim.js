@@ -1,0 +1,94 @@
+// Plain MuJoCo (the official WebAssembly build) standing in for the Go2, run the way deploy.json says
+// and vs_paper.sim2sim does: every collision sphere touches the floor, the PD law at the physics rate with
+// the torque clip, physics_substeps steps per control tick, pushes as a world-frame force on the trunk.
+
+import { ExportError, fallen, pdTorques, readState } from "./deploy.js";
+
+/** sha256 of bytes (ArrayBuffer or view) as lowercase hex (Web Crypto: https or localhost only). */
+export async function sha256Hex(bytes) {
+  const subtle = globalThis.crypto?.subtle;
+  if (!subtle) throw new ExportError("this page needs Web Crypto (serve it over https or from localhost) to check the export's sha256");
+  const h = new Uint8Array(await subtle.digest("SHA-256", bytes));
+  return Array.from(h, (b) => b.toString(16).padStart(2, "0")).join("");
+}
+
+export class Sim {
+  /**
+   * `mujoco`: the loaded mujoco-js module; `xml`: the MJCF text (assets/go2.xml); `cfg`: a checked
+   * deploy.json. Throws ExportError if the model is not the one deploy.json was trained on.
+   */
+  constructor(mujoco, xml, cfg, xmlName = "go2.xml") {
+    this.mj = mujoco;
+    this.cfg = cfg;
+    const dir = "/vs_paper";
+    if (!mujoco.FS.analyzePath(dir).exists) mujoco.FS.mkdir(dir);
+    const path = `${dir}/${xmlName}`;
+    mujoco.FS.writeFile(path, xml);
+    try {
+      this.m = mujoco.MjModel.loadFromXML(path);
+    } catch (e) {
+      throw new ExportError(`${xmlName}: MuJoCo could not load it (${e?.message ?? e})`);
+    }
+    const m = this.m;
+    if (Math.abs(m.opt.timestep - cfg.sim_physics_dt) > 1e-12) {
+      throw new ExportError(`${xmlName}: timestep ${m.opt.timestep} s but deploy.json sim_physics_dt is ${cfg.sim_physics_dt} s`);
+    }
+    if (m.nq !== cfg.model.nq || m.nv !== cfg.model.nv || m.nu !== cfg.model.nu) {
+      throw new ExportError(`${xmlName}: nq/nv/nu ${m.nq}/${m.nv}/${m.nu}, deploy.json model says ${cfg.model.nq}/${cfg.model.nv}/${cfg.model.nu}`);
+    }
+    this.d = new mujoco.MjData(m);
+    this.trunk = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY.value, "trunk");
+    if (this.trunk < 0) throw new ExportError(`${xmlName}: no body named "trunk" to push`);
+    this.act = cfg.model.joint_motors.map((j) => j.index);
+    this.simOnly = cfg.model.sim_only_actuators.map((a) => a.index);
+    this.reset();
+  }
+
+  /** Back to deploy.json start.sim_qpos / sim_qvel at rest (fresh solver warm start, no applied force). */
+  reset() {
+    const { mj, m, d, cfg } = this;
+    mj.mj_resetData(m, d);
+    d.qpos.set(cfg.start.sim_qpos);
+    d.qvel.set(cfg.start.sim_qvel);
+    mj.mj_forward(m, d);
+    this.time = 0;
+  }
+
+  state() {
+    return readState(this.cfg, this.d.qpos, this.d.qvel);
+  }
+
+  /**
+   * One control tick: hold (qTarget, kp, kd) for physics_substeps steps, PD + torque clip at every step;
+   * `force` [fx, fy, fz] N in the world frame acts on the trunk's centre of mass for the whole tick.
+   */
+  tick(qTarget, kp, kd, force = null) {
+    const { mj, m, d, cfg } = this;
+    const xfrc = d.xfrc_applied, base = 6 * this.trunk;
+    for (let i = 0; i < 3; i++) xfrc[base + i] = force ? force[i] : 0;
+    const ctrl = d.ctrl;
+    for (const i of this.simOnly) ctrl[i] = 0;
+    const motors = cfg.model.joint_motors;
+    for (let s = 0; s < cfg.physics_substeps; s++) {
+      const qpos = d.qpos, qvel = d.qvel;
+      const tau = pdTorques(cfg, qTarget, kp, kd, motors.map((j) => qpos[j.qpos_index]), motors.map((j) => qvel[j.qvel_index]));
+      const c = d.ctrl;
+      for (let j = 0; j < 12; j++) c[this.act[j]] = tau[j];
+      mj.mj_step(m, d);
+    }
+    this.time += cfg.control_dt;
+    const qpos = d.qpos;
+    for (let i = 0; i < qpos.length; i++) {
+      if (!Number.isFinite(qpos[i])) throw new Error(`MuJoCo state became NaN at t = ${this.time.toFixed(2)} s`);
+    }
+  }
+
+  fallen() {
+    return fallen(this.state());
+  }
+
+  dispose() {
+    this.d?.delete();
+    this.m?.delete();
+  }
+}
