@@ -12,7 +12,7 @@ import { View } from "./view.js";
 
 const $ = (id) => document.getElementById(id);
 const RECOVER_S = 2.0;  // [s] after a push ends without a fall, the indicator says "recovered"
-const MAX_TICKS_PER_FRAME = 4;  // a slow machine runs slower than real time instead of stalling
+const TICK_BUDGET_MS = 40;  // per frame: catch up with real time, but a slow machine runs slower instead of stalling
 
 const app = {
   mujoco: null, xml: null, xmlSha: null, manifest: null, tables: {}, view: null,
@@ -157,8 +157,9 @@ function updateStatus() {
   setStatus(...statusNow());
   const t = app.k * app.cfg.control_dt;
   const vx = app.vxHistory.length ? app.vxHistory.reduce((a, b) => a + b, 0) / app.vxHistory.length : 0;
+  const speed = app.running && app.speed?.factor != null ? ` · ${app.speed.factor.toFixed(2)}× real time` : "";
   $("clock").textContent = `t = ${t.toFixed(2)} s · v_x (last 1 s) = ${vx.toFixed(2)} m/s · command ` +
-    `(${app.command.map((c) => c.toFixed(2)).join(", ")})`;
+    `(${app.command.map((c) => c.toFixed(2)).join(", ")})${speed}`;
   const kp = app.last?.kp;
   document.querySelectorAll(".kp-bar").forEach((el) => {
     const v = kp ? kp[Number(el.dataset.index)] : NaN;
@@ -176,6 +177,7 @@ function start() {
   if (!app.sim || app.running) return;
   app.running = true;
   app.lag = 0;
+  app.speed = null;
   app.lastFrame = null;
   $("pause").textContent = "Pause (P)";
   requestAnimationFrame(frame);
@@ -188,18 +190,23 @@ function pause() {
 
 async function frame(now) {
   if (!app.running) return;
+  // wall time accrues on every frame, also those that find the previous frame's ticks still running
+  app.lag += app.lastFrame === null ? 0 : Math.min(now - app.lastFrame, 250);
+  app.lastFrame = now;
   if (!app.busy && app.sim) {
     app.busy = true;
     try {
       const dtMs = app.cfg.control_dt * 1000;
-      app.lag += app.lastFrame === null ? dtMs : Math.min(now - app.lastFrame, 100);
-      let n = 0;
-      while (app.lag >= dtMs && n < MAX_TICKS_PER_FRAME) {
+      const t0 = performance.now();
+      while (app.lag >= dtMs && performance.now() - t0 < TICK_BUDGET_MS) {
         await advance();
         app.lag -= dtMs;
-        n++;
       }
-      if (n === MAX_TICKS_PER_FRAME) app.lag = 0;
+      if (app.lag >= dtMs) app.lag = 0;  // behind: drop the backlog rather than spiral
+      if (!app.speed || now - app.speed.wall >= 1000) {  // sim seconds per wall second, over about 1 s
+        if (app.speed) app.speed.factor = ((app.k - app.speed.k) * app.cfg.control_dt * 1000) / (now - app.speed.wall);
+        app.speed = { wall: now, k: app.k, factor: app.speed?.factor ?? null };
+      }
       updateStatus();
       draw();
     } catch (e) {
@@ -209,7 +216,6 @@ async function frame(now) {
       app.busy = false;
     }
   }
-  app.lastFrame = now;
   if (app.running) requestAnimationFrame(frame);
 }
 

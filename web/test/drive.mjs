@@ -16,6 +16,7 @@ import { serve } from "../serve.mjs";
 const FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
   "--disable-background-networking", "--disable-component-update", "--disable-sync"];
 const COMMAND = [0.5, 0, 0];
+const VIEWPORT = { width: 1400, height: 980 };  // the whole page, for the screenshots
 // vs_paper.sim2sim's "push" scenario: 150 N toward world -y for 0.1 s from t = 3 s
 const SIM2SIM_PUSH = { start_s: 3.0, duration_s: 0.1, force_n: 150, angle_deg: -90, frame: "world" };
 
@@ -31,7 +32,7 @@ function opts() {
 
 async function openPage(ctx, base, query, log) {
   const page = await ctx.newPage();
-  await page.setViewportSize({ width: 1400, height: 900 });
+  await page.setViewportSize(VIEWPORT);
   page.on("console", (m) => { if (m.type() === "error" || m.type() === "warning") log.push(`${m.type()}: ${m.text()}`); });
   page.on("pageerror", (e) => log.push(`pageerror: ${e.message}`));
   await page.goto(`${base}/index.html?${query}`);
@@ -153,7 +154,7 @@ async function main() {
         p = await ctx.newPage();
         await addRoutes(p, base, c.routes);
         p.on("pageerror", (e) => errors.push(`pageerror: ${e.message}`));
-        await p.setViewportSize({ width: 1400, height: 900 });
+        await p.setViewportSize(VIEWPORT);
         await p.goto(`${base}/index.html?mode=${c.mode}`);
         await p.waitForFunction(() => window.vsDemo?.ready !== undefined);
         await p.evaluate(() => window.vsDemo.ready);
