@@ -202,6 +202,39 @@ def test_control_law_matches_the_python_clients():
     assert min(clipped.values()) > 50, f"the cases do not reach every clip: {clipped}"
 
 
+def test_mujoco_wasm_matches_python_mujoco():
+    """The physics alone, no policy: the page's Sim (MuJoCo WebAssembly) and Python's mujoco on assets/go2.xml,
+    PD toward the same sinusoidal joint targets, then a 150 N push that topples it onto its trunk spheres, 8 s.
+    The two MuJoCo versions may differ (mujoco-js vs environment.lock); on this scenario they agree to ≈ 1e-15
+    until the push and to ≈ 2e-8 after the fall (each contact change amplifies rounding), so 1e-6 allows
+    for that and not for a different step."""
+    node, _ = _need_tools()
+    cfg = json.loads((EXPORTS / "PLS" / "deploy.json").read_text())
+    spec = {"deploy": cfg, "ticks": 400, "kp": 40.0, "kd": 1.26, "amplitude": 0.15,
+            "push": {"start": 150, "stop": 155, "force": [0.0, -150.0, 0.0]}}
+    p = subprocess.run([node, str(WEB / "test" / "physics.mjs")], input=json.dumps(spec), capture_output=True,
+                       text=True, timeout=120, cwd=ROOT)
+    assert p.returncode == 0, p.stderr
+    page = json.loads(p.stdout)
+    m = sim2sim.load_scenario_model("flat")
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:] = cfg["start"]["sim_qpos"], cfg["start"]["sim_qvel"]
+    mujoco.mj_forward(m, d)
+    q0, lim, trunk = np.asarray(cfg["default_joint_pos"]), np.asarray(cfg["torque_limits"]), m.body("trunk").id
+    ref = []
+    for k in range(spec["ticks"]):
+        target = q0 + spec["amplitude"] * np.sin(0.05 * k + np.arange(12))
+        d.xfrc_applied[trunk, :3] = spec["push"]["force"] if 150 <= k < 155 else 0.0
+        for _ in range(cfg["physics_substeps"]):
+            d.ctrl[:12] = np.clip(spec["kp"] * (target - d.qpos[7:]) - spec["kd"] * d.qvel[6:], -lim, lim)
+            mujoco.mj_step(m, d)
+        ref.append(d.qpos.copy())
+    ref = np.asarray(ref)
+    assert abs(ref[160, 1] - ref[149, 1]) > 0.02 and ref[-1, 2] < 0.1  # pushed sideways, then down
+    err = np.abs(np.asarray(page["qpos"]) - ref).max(axis=1)
+    assert err[:150].max() < 1e-12 and err.max() < 1e-6, (page["version"], mujoco.__version__, err.max())
+
+
 def test_page_reports_its_versions(page):
     info = page["info"]
     assert info["manifest"]["modes"] and set(info["manifest"]["modes"]) == set(MODES)
