@@ -241,6 +241,8 @@ def test_page_reports_its_versions(page):
     assert info["mujoco"] and info["mujoco"][0].isdigit()  # mj_versionString() of the WebAssembly build
     assert info["manifest"]["versions"]["mujoco-js"] and page["chromium"]
     assert page["first_state"]["ready"] and page["first_state"]["mode"] == "PLS" and page["first_state"]["error"] is None
+    # no uncaught exception and no failed request on the good page (WebGL performance notes are fine)
+    assert not [c for c in page["console_good"] if c.startswith(("pageerror", "error"))], page["console_good"]
 
 
 @pytest.mark.parametrize("mode", MODES)
@@ -270,6 +272,10 @@ def test_pls_recovers_from_a_150_newton_push(page):
     assert after["status_box"].startswith("recovered from the 150 N push")
     # it kept walking forward through the push, not standing or sliding sideways only
     assert after["qpos"][0] - ui["before"]["qpos"][0] > 0.5
+    # then 500 N for 0.3 s (Space key): it falls, the indicator says so, the robot lies damped (kp = 0)
+    fell = ui["fell"]
+    assert fell["status"] == "fell" and fell["fell"] and fell["status_box"].startswith("fell at t = "), fell["status_box"]
+    assert fell["kp"] == [0] * 12 and all(math.isfinite(q) for q in fell["qpos"])
 
 
 @pytest.mark.parametrize("key", [*MODES, "push"])

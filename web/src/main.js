@@ -7,7 +7,8 @@ import { ExportError, checkDeploy, toBody } from "./deploy.js";
 import { Policy } from "./policy.js";
 import { pushSchedule, runScenario } from "./scenario.js";
 import { Sim, sha256Hex } from "./sim.js";
-import { modeRows, parseCsv } from "./tables.js";
+import { buildKpBars, indicator, modeNote, renderNumbers, setStatus, showError, updateKpBars } from "./panels.js";
+import { parseCsv } from "./tables.js";
 import { View } from "./view.js";
 
 const $ = (id) => document.getElementById(id);
@@ -32,22 +33,10 @@ async function fetchOk(url, what) {
   return r;
 }
 
-// ---- errors on the page ----------------------------------------------------------------------------------
-function showError(msg) {
+/** Show `msg` (or clear it: null) on the page and remember it for getState(). */
+function fail(msg) {
   app.error = msg;
-  const box = $("error");
-  box.textContent = msg;
-  box.hidden = false;
-  const ov = $("overlay");
-  ov.textContent = `Not running: ${msg}`;
-  ov.hidden = false;
-  setStatus("error", "not running: see the message above");
-}
-
-function clearError() {
-  app.error = null;
-  $("error").hidden = true;
-  $("overlay").hidden = true;
+  showError(msg);
 }
 
 // ---- loading ------------------------------------------------------------------------------------------
@@ -58,7 +47,7 @@ async function loadMode(mode) {
   app.sim = app.policy = app.cfg = null;
   app.mode = mode;
   $("mode").value = mode;
-  clearError();
+  fail(null);
   setStatus("loading", `loading ${mode}…`);
   const where = `export/${mode}`;
   try {
@@ -73,17 +62,16 @@ async function loadMode(mode) {
     const sim = new Sim(app.mujoco, app.xml, cfg);
     Object.assign(app, { cfg, policy, sim });
   } catch (e) {
-    showError(e instanceof ExportError ? e.message : `${where}: ${e?.message ?? e}`);
-    $("mode-note").textContent = `${mode}: no export loaded.`;
-    $("kp").innerHTML = "";
+    fail(e instanceof ExportError ? e.message : `${where}: ${e?.message ?? e}`);
+    modeNote(mode, null);
     $("clock").textContent = "not running";
-    renderNumbers(mode);
+    renderNumbers(app.tables, mode, app.manifest);
     return { ok: false, error: app.error };
   }
   setupCommandSliders();
-  renderKpAxis();
-  renderNumbers(mode);
-  renderModeNote();
+  buildKpBars(app.cfg.joint_order, app.manifest.kp_axis_max);
+  renderNumbers(app.tables, mode, app.manifest);
+  modeNote(mode, app.cfg);
   resetEpisode();
   const u = new URL(location.href);
   u.searchParams.set("mode", mode);
@@ -132,24 +120,8 @@ async function advance() {
 }
 
 function statusNow() {
-  const dt = app.cfg.control_dt;
-  if (app.fell) return ["fell", `fell at t = ${app.fallTime.toFixed(2)} s — press Reset (R)`];
-  const p = app.push?.info ?? app.lastPushInfo;
-  if (p) {
-    const end = app.push ? app.push.sched.stop : app.lastPushInfo.endTick;
-    const left = end + Math.round(RECOVER_S / dt) - app.k;
-    const what = `${p.force_n} N push at t = ${p.t.toFixed(2)} s`;
-    if (app.push) return ["pushed", `pushing: ${what}`];
-    if (left > 0) return ["pushed", `recovering from the ${what}…`];
-    return ["recovered", `recovered from the ${what}`];
-  }
-  return ["walking", "walking"];
-}
-
-function setStatus(kind, text) {
-  const el = $("status");
-  el.dataset.kind = kind;
-  el.textContent = text;
+  return indicator({ k: app.k, dt: app.cfg.control_dt, fell: app.fell, fallTime: app.fallTime, push: app.push,
+    lastPush: app.lastPushInfo }, RECOVER_S);
 }
 
 function updateStatus() {
@@ -160,12 +132,7 @@ function updateStatus() {
   const speed = app.running && app.speed?.factor != null ? ` · ${app.speed.factor.toFixed(2)}× real time` : "";
   $("clock").textContent = `t = ${t.toFixed(2)} s · v_x (last 1 s) = ${vx.toFixed(2)} m/s · command ` +
     `(${app.command.map((c) => c.toFixed(2)).join(", ")})${speed}`;
-  const kp = app.last?.kp;
-  document.querySelectorAll(".kp-bar").forEach((el) => {
-    const v = kp ? kp[Number(el.dataset.index)] : NaN;
-    el.querySelector(".fill").style.width = `${Number.isFinite(v) ? Math.min(100, (100 * v) / app.manifest.kp_axis_max) : 0}%`;
-    el.querySelector(".val").textContent = Number.isFinite(v) ? v.toFixed(1) : "–";
-  });
+  updateKpBars(app.last?.kp ?? null, app.manifest.kp_axis_max);
 }
 
 function draw() {
@@ -210,7 +177,7 @@ async function frame(now) {
       updateStatus();
       draw();
     } catch (e) {
-      showError(`simulation stopped: ${e?.message ?? e}`);
+      fail(`simulation stopped: ${e?.message ?? e}`);
       app.running = false;
     } finally {
       app.busy = false;
@@ -251,65 +218,6 @@ function setCommand(c) {
     $(`cmd-${id}`).value = app.command[i];
     $(`cmd-${id}-val`).textContent = app.command[i].toFixed(2);
   });
-}
-
-function renderKpAxis() {
-  const names = app.cfg.joint_order;
-  const box = $("kp");
-  box.innerHTML = "";
-  const legs = [...new Set(names.map((n) => n.split("_")[0]))];
-  for (const leg of legs) {
-    const col = document.createElement("div");
-    col.className = "kp-leg";
-    col.innerHTML = `<div class="leg-name">${leg}</div>`;
-    names.forEach((n) => {
-      if (!n.startsWith(`${leg}_`)) return;
-      const bar = document.createElement("div");
-      bar.className = "kp-bar";
-      bar.dataset.joint = n;
-      bar.innerHTML = `<span class="jn">${n.split("_")[1]}</span><span class="track"><span class="fill"></span></span><span class="val">–</span>`;
-      col.appendChild(bar);
-    });
-    box.appendChild(col);
-  }
-  names.forEach((n, j) => { box.querySelector(`.kp-bar[data-joint="${n}"]`).dataset.index = j; });
-  $("kp-axis").textContent = `0 – ${app.manifest.kp_axis_max} N·m/rad`;
-}
-
-function renderModeNote() {
-  const st = app.cfg.action.stiffness;
-  const rule = st.kind === "fixed" ? `fixed gains: Kp = ${st.kp} N·m/rad, Kd = ${st.kd} N·m·s/rad`
-    : `${st.formula}; ${st.kd_rule}`;
-  $("mode-note").textContent = `${app.cfg.observation.blind ? "blind policy (no base-velocity input). " : ""}` +
-    `Action ${app.cfg.action.size}, observation ${app.cfg.observation.size}. Stiffness: ${rule}.`;
-}
-
-function renderNumbers(mode) {
-  const { rows, inPaper } = modeRows(app.tables, mode);
-  const box = $("numbers");
-  box.innerHTML = "";
-  const bySection = new Map();
-  for (const r of rows) {
-    if (!bySection.has(r.section)) bySection.set(r.section, []);
-    bySection.get(r.section).push(r);
-  }
-  for (const [section, list] of bySection) {
-    const t = document.createElement("table");
-    t.dataset.section = section;
-    t.createCaption().textContent = section;
-    const h = t.createTHead().insertRow();
-    for (const v of ["", "paper", "ours"]) h.appendChild(document.createElement("th")).textContent = v;
-    const tb = t.createTBody();
-    for (const r of list) {
-      const tr = tb.insertRow();
-      tr.title = r.note;
-      for (const v of [r.what, r.paper, r.ours]) tr.insertCell().textContent = v;
-    }
-    box.appendChild(t);
-  }
-  const prov = app.manifest.tables_provenance;
-  $("numbers-note").textContent = (inPaper ? "" : `${mode} is not in the paper (ours only). `) +
-    `Ours, from figures/tables/: ${app.manifest.tables.filter((t) => prov[t]).map((t) => `${t}: ${prov[t]}`).join("; ")}.`;
 }
 
 function bindControls() {
@@ -419,7 +327,7 @@ async function main() {
     $("versions").textContent = `MuJoCo ${mujoco.mj_versionString()} (WebAssembly, mujoco-js ${manifest.versions["mujoco-js"]}) · ` +
       `ONNX Runtime Web ${manifest.versions["onnxruntime-web"]} · three.js ${manifest.versions.three} · built from ${manifest.commit}`;
   } catch (e) {
-    showError(e instanceof ExportError ? e.message : `start-up failed: ${e?.message ?? e}`);
+    fail(e instanceof ExportError ? e.message : `start-up failed: ${e?.message ?? e}`);
     return;
   }
   const sel = $("mode");
@@ -436,7 +344,7 @@ async function main() {
   }
   if (!app.manifest.modes.includes(first)) {
     sel.value = "";
-    showError(`mode "${first}" has no export in this build (modes: ${app.manifest.modes.join(", ")}); pick one above`);
+    fail(`mode "${first}" has no export in this build (modes: ${app.manifest.modes.join(", ")}); pick one above`);
     return;
   }
   await loadMode(first);

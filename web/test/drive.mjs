@@ -145,9 +145,17 @@ async function main() {
       await page.screenshot({ path: path.join(o.out, "push_PLS.png") });
       const after = await page.evaluate(() => window.vsDemo.step(2 + 50 + 60)).then(() => pageState(page));
       await page.screenshot({ path: path.join(o.out, "recovered_PLS.png") });
-      res.ui_push = { before: walk, during, after };
+      // a push no policy takes: the indicator must say "fell", and the robot lies damped (kp = 0)
+      await page.fill("#push-force", "500");
+      await page.fill("#push-duration", "0.3");
+      await page.click("#view");  // focus off the form: keys typed into it are not commands
+      await page.keyboard.press(" ");
+      const fell = await page.evaluate(() => window.vsDemo.step(100)).then(() => pageState(page));
+      await page.screenshot({ path: path.join(o.out, "fell_PLS.png") });
+      res.ui_push = { before: walk, during, after, fell };
     }
 
+    res.console_good = [...log];  // before the bad exports below make their own 404s on this page
     for (const [name, c] of Object.entries(badInputs(o.dist))) {
       let p = page, errors = [];
       if (c.fresh) {
