@@ -55,7 +55,7 @@ def measure(folder: Path, trials: int) -> dict:
     std = np.abs(np.asarray(params["std"]))
     t0 = time.time()
     out = {
-        "folder": str(folder), "mode": mode, "arm": meta.get("arm", "committed"), "commit": short_commit(meta["commit"]),
+        "folder": str(folder), "mode": mode, "arm": meta.get("arm", "control"), "commit": short_commit(meta["commit"]),
         "env_steps": int(meta["env_steps"]), "iterations": int(meta["iterations"]),
         "clip_kp": env_cfg.clip_kp, "kp_limit_units": env_cfg.reward_params.kp_limit_units,
         "stiffness_std": [float(x) for x in std[12:]], "target_std_mean": float(std[:12].mean()),
