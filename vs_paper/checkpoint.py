@@ -30,6 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from vs_paper import ppo
+from vs_paper.config import TrainConfig
 
 POLICY_FILES = ("params.npz", "env_config.json", "train_config.json", "meta.json")
 
@@ -219,8 +220,6 @@ def load_policy(policy_dir: str | os.PathLike, env=None):
 
     With ``env`` given, checks that the policy's mode and observation/action sizes match it.
     """
-    from vs_paper.train import TrainConfig  # train imports this module
-
     d = Path(policy_dir)
     missing = [n for n in POLICY_FILES if not (d / n).is_file()]
     if missing:

@@ -1,9 +1,12 @@
-"""Frozen config dataclasses: checked choices and typed overrides by field name.
+"""Frozen config dataclasses: checked choices and typed overrides by field name, and the PPO settings.
 
 Every config (EnvConfig, TrainConfig, DomainRandConfig, ...) is a frozen dataclass changed only with
 ``dataclasses.replace``. :func:`replace` does that from ``{"field": value}`` or nested
 ``{"domain_rand.enabled": False}`` overrides, checking names and types, so the notebooks, the CLI's
 ``--set field=value`` and scripts all change configs the same way.
+
+:class:`TrainConfig` (the PPO settings) and :data:`SMOKE` live here, not in :mod:`vs_paper.train`, so
+that the policy-folder reader (:mod:`vs_paper.checkpoint`) needs no training code.
 """
 from __future__ import annotations
 
@@ -172,3 +175,68 @@ def field_docs(cls) -> dict[str, str]:
                 and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str)):
             out[node.target.id] = inspect.cleandoc(nxt.value.value)
     return out
+
+
+# ---- the PPO settings ------------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """PPO settings (docs/model.md §9). Defaults are the paper's except where noted."""
+
+    num_envs: int = 4096
+    """Parallel envs (per policy in train_many)."""
+    unroll_length: int = 48
+    """[steps] rollout length per env per iteration."""
+    num_iterations: int = 2000
+    """PPO iterations (rollout + update) of the whole run, counted across resumes."""
+    num_epochs: int = 5
+    """Passes over each rollout batch."""
+    num_minibatches: int = 16
+    """Minibatches per epoch. Ours; paper 4 (more gradient steps per sample for short device budgets)."""
+    gamma: float = 0.99
+    """Discount per control step."""
+    gae_lambda: float = 0.95
+    """GAE λ."""
+    clip: float = 0.2
+    """PPO ratio clip ε."""
+    value_clip: float = 0.2
+    """Clip of the value change per update (in return units)."""
+    vf_coef: float = 1.0
+    """Weight of the value loss."""
+    ent_coef: float = 0.01
+    """Weight of the entropy bonus."""
+    learning_rate: float = 1e-4
+    """Initial learning rate; then KL-adaptive (docs/model.md §9.3)."""
+    lr_min: float = 1e-5
+    """Lower bound of the adaptive learning rate."""
+    lr_max: float = 1e-2
+    """Upper bound of the adaptive learning rate."""
+    desired_kl: float = 0.01
+    """KL target of the adaptive learning rate rule."""
+    max_grad_norm: float = 1.0
+    """Global gradient-norm clip."""
+    init_std: float = 0.5
+    """Initial action standard deviation. Ours; paper 1.0."""
+    hidden: int = 256
+    """Width of the actor and critic layers."""
+    n_blocks: int = 2
+    """Residual blocks: 2 -> 6 linear layers."""
+    actor_out_scale: float = 0.01
+    """Scale of the actor's last layer at init. Ours: small, so training starts at the default pose."""
+    seed: int = 0
+    """Seed of parameters, env resets and rollouts."""
+    checkpoint_every: int = 50
+    """[iterations] between checkpoints (and at the end)."""
+    full_reset_every: int = 50
+    """[iterations] between resets of all envs (authors' loop, docs/model.md §9.4); 0 = never."""
+    time_budget_s: float | None = None
+    """[s] stop (and checkpoint) after this much wall time; None = no limit."""
+    devices: int = 1
+    """Local devices to shard the env batch over; 0 = all."""
+
+    @property
+    def steps_per_iteration(self) -> int:
+        return self.num_envs * self.unroll_length
+
+
+#: the smoke run (make test, CI): a few tiny iterations that exercise every code path on a CPU
+SMOKE = {"num_envs": 16, "unroll_length": 8, "num_iterations": 3, "checkpoint_every": 3}
