@@ -1,5 +1,10 @@
-"""The package's shape: its modules import each other without a circle."""
+"""The package's shape: its modules import each other without a circle, and the light ones import
+without MuJoCo."""
 import ast
+import os
+import subprocess
+import sys
+import textwrap
 from pathlib import Path
 
 PKG = Path(__file__).resolve().parent.parent / "vs_paper"
@@ -7,7 +12,8 @@ PKG = Path(__file__).resolve().parent.parent / "vs_paper"
 
 def import_graph(pkg: Path = PKG) -> dict[str, set[str]]:
     """``{module: vs_paper modules it imports}`` from the AST of ``pkg/*.py``, imports inside functions
-    (lazy ones) included. The package ``__init__`` is left out: every submodule import runs it."""
+    (lazy ones) included. The package ``__init__`` is left out: every submodule import runs it, so its
+    own imports are checked by :func:`test_package_init_imports_nothing_heavy` instead."""
     mods = {p.stem for p in pkg.glob("*.py")} - {"__init__"}
     graph = {}
     for path in sorted(pkg.glob("*.py")):
@@ -67,3 +73,58 @@ def test_vs_paper_import_graph_has_no_cycle():
     assert {"train", "checkpoint", "report", "pipeline", "config"} <= set(g)  # it read the real package
     assert "checkpoint" in g["train"] and "config" in g["checkpoint"]
     assert find_cycle(g) is None, f"import circle: {' -> '.join(find_cycle(g))}"
+
+
+_BLOCK_MUJOCO = textwrap.dedent("""
+    import sys
+
+    class NoMujoco:
+        def find_spec(self, name, path=None, target=None):
+            if name == "mujoco" or name.startswith(("mujoco.", "mujoco_")):
+                raise ModuleNotFoundError(f"No module named {name!r} (blocked by the test)")
+            return None
+
+    sys.meta_path.insert(0, NoMujoco())
+""")
+
+
+def _run(code: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(PKG.parent), "JAX_PLATFORMS": "cpu"}
+    return subprocess.run([sys.executable, "-c", _BLOCK_MUJOCO + textwrap.dedent(code)], env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_package_init_imports_nothing_heavy():
+    """``import vs_paper.paper`` (the paper's numbers) needs neither MuJoCo nor JAX; the package's
+    convenience names still resolve on first use, and the blocker really blocks."""
+    r = _run("""
+        import vs_paper.paper, vs_paper.config
+        assert vs_paper.paper.MODES[0] == "P20"
+        heavy = sorted(m for m in sys.modules if m.split(".")[0] in ("mujoco", "jax") or m == "vs_paper.env")
+        assert not heavy, heavy
+        import vs_paper
+        assert "MODES" in dir(vs_paper)
+        assert vs_paper.MODES["PLS"] == 16  # lazy: imports vs_paper.stiffness (JAX, no MuJoCo) now
+        try:
+            vs_paper.no_such_name
+        except AttributeError as e:
+            assert "no_such_name" in str(e)
+        else:
+            raise SystemExit("vs_paper.no_such_name resolved")
+        try:
+            import mujoco
+        except ModuleNotFoundError:
+            print("ok")
+    """)
+    assert r.returncode == 0 and r.stdout.strip().endswith("ok"), r.stdout + r.stderr[-3000:]
+
+
+def test_report_modules_import_without_mujoco():
+    """Tables, statistics, claims and the report (figures/vs_paper.md) are pandas and SciPy only."""
+    r = _run("""
+        from vs_paper import claims, outputs, policies, provenance, report, stats, tables
+        assert report.keep_notebook_if_same and stats.wilson(5, 10)[0] < 0.5 < stats.wilson(5, 10)[1]
+        assert not [m for m in sys.modules if m.split(".")[0] == "mujoco"]
+        print("ok")
+    """)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stdout + r.stderr[-3000:]

@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vs_paper import checkpoint, rewards
+from vs_paper import checkpoint, provenance, rewards
 from vs_paper.env import EnvConfig
-from vs_paper.train import TrainConfig
+from vs_paper.config import TrainConfig
 
 POLICIES = Path(__file__).resolve().parent.parent / "data" / "policies"
 COMMITTED = sorted(POLICIES.glob("*/seed0"))
@@ -135,7 +135,7 @@ def test_metrics_until_cuts_rows_after_the_checkpoint(tmp_path):
 
 def test_commit_override(monkeypatch):
     monkeypatch.setenv("VS_PAPER_COMMIT", "abc1234")
-    assert checkpoint.git_commit() == "abc1234"
+    assert provenance.git_commit() == "abc1234"
 
 
 def test_save_checkpoint_writes_the_committed_files_and_keys(tmp_path):

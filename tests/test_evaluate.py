@@ -5,7 +5,7 @@ import jax
 import numpy as np
 import pytest
 
-from vs_paper import evaluate, ppo, report
+from vs_paper import evaluate, paper, ppo, report, stats
 
 
 @pytest.fixture(scope="module")
@@ -29,22 +29,11 @@ def test_push_trials_and_table(standing):
     again = evaluate.push_trials("PLS", standing, n_trials=6, batch=3, domain_rand=False)
     np.testing.assert_array_equal(t["success"], again["success"])  # deterministic for a seed
     np.testing.assert_allclose(t["force"], again["force"])
-    rows = evaluate.push_table(t)  # the paper's cumulative "< F" bins, from these very trials
-    assert [r["n_trials"] for r in rows] == [int((t["force"] < b).sum()) for b in evaluate.FORCE_BINS]
-    for r, b in zip(rows, evaluate.FORCE_BINS):
+    rows = stats.push_table(t)  # the paper's cumulative "< F" bins, from these very trials
+    assert [r["n_trials"] for r in rows] == [int((t["force"] < b).sum()) for b in paper.FORCE_BINS]
+    for r, b in zip(rows, paper.FORCE_BINS):
         if r["n_trials"]:
             assert r["ours"] == pytest.approx(100.0 * t["success"][t["force"] < b].mean())
-
-
-def test_push_table_bins_are_cumulative():
-    trials = {"force": np.array([60.0, 120, 180, 240, 290, 299]), "angle": np.zeros(6),
-              "success": np.array([True, True, True, False, True, False])}
-    rows = evaluate.push_table(trials)
-    assert [r["n_trials"] for r in rows] == [1, 2, 3, 4, 6]
-    assert rows[-1]["ours"] == pytest.approx(400 / 6)
-    assert rows[0]["ci_low"] < 100 and rows[0]["ci_high"] == pytest.approx(100)
-    lo, hi = evaluate.wilson(90, 100)
-    assert lo == pytest.approx(0.8256, abs=1e-3) and hi == pytest.approx(0.9448, abs=1e-3)
 
 
 def test_svm_boundary_follows_the_data():

@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 from vs_paper import paper, report
-from vs_paper.evaluate import wilson
+from vs_paper.stats import wilson
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -30,7 +30,7 @@ def test_float32_speeds_are_rounded_where_tables_are_made_and_read(tmp_path):
     assert list(tr["speed_mps"]) == [0.5, 0.8, 1.0]  # exact, so reindex/isin on paper.SPEEDS finds them
     assert tr["paper"].tolist() == list(paper.TRACKING_ERROR["PLS"])
     report.write_table(_raw({"PLS": 0.05}), "tracking_raw", "test", tmp_path)
-    assert report._read("tracking_raw", tmp_path)["speed_mps"].tolist() == [0.5, 0.8, 1.0]
+    assert report.read_table("tracking_raw", tmp_path)["speed_mps"].tolist() == [0.5, 0.8, 1.0]
 
 
 def _push_df(rates: dict, n=2000, with_paper=True):
@@ -70,19 +70,6 @@ def test_report_rounds_to_stable_digits(tmp_path):
     assert "| PLS | 0.8 | 0.01448 | 0.0598 (1 seed: no CI) |" in text  # 3 significant digits for errors
     assert re.search(r"\| PLS \| <300 \| 85.65 \| 61\.2 \[\d+\.\d, \d+\.\d\]", text)  # 1 decimal for %
     assert "4th significant digit" in text and "11 of 2,000" in text
-
-
-# ---- statistics ----------------------------------------------------------------------------------
-def test_newcombe_interval_matches_the_published_example():
-    # Newcombe (1998), Stat. Med. 17:873, method 10: 56/70 vs 48/80 -> 0.2000 (0.0524, 0.3339)
-    d, lo, hi = report.newcombe_diff(56, 70, 48, 80)
-    assert d == pytest.approx(0.2) and lo == pytest.approx(0.0524, abs=1e-4) and hi == pytest.approx(0.3339, abs=1e-4)
-
-
-def test_t_interval():
-    m, lo, hi = report.t_interval([1.0, 2.0, 3.0])
-    assert m == 2.0 and hi - m == pytest.approx(4.303 * 1 / math.sqrt(3), rel=1e-3)
-    assert math.isnan(report.t_interval([1.0])[1])
 
 
 VIC_GOOD = {"PJS": (1, .99, .97, .93, .88), "PLS": (1, .99, .97, .93, .88), "IJS": (1, .99, .99, .98, .97),

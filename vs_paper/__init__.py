@@ -1,27 +1,27 @@
-"""vs_paper: variable-stiffness locomotion for the Unitree Go2 in MuJoCo MJX (see README.md, docs/model.md)."""
-import contextlib as _contextlib
-import io as _io
+"""vs_paper: variable-stiffness locomotion for the Unitree Go2 in MuJoCo MJX (see README.md, docs/model.md).
+
+Importing the package imports no submodule: ``import vs_paper.paper`` (the paper's numbers) or the report
+modules need neither MuJoCo nor JAX. The names below are imported on first use (``vs_paper.make_env``).
+"""
+import importlib as _importlib
 import logging as _logging
 
 _logging.getLogger("mujoco").setLevel(_logging.ERROR)
 
-#: lines mujoco.mjx prints (with print, not logging or warnings) when the optional warp-lang GPU backend
-#: is absent; vs_paper uses the JAX backend only, so they are noise in every log and executed notebook
-_WARP_NOISE = ("Failed to import warp:", "Failed to import mujoco_warp:")
+#: name -> the submodule that defines it
+_LAZY = {"EnvConfig": "env", "eval_config": "env", "make_env": "env", "MODES": "stiffness",
+         "stiffness_from_action": "stiffness"}
+
+__all__ = sorted(_LAZY)
 
 
-def _import_mjx_quietly() -> None:
-    buf = _io.StringIO()
-    with _contextlib.redirect_stdout(buf):
-        import mujoco.mjx  # noqa: F401  (mujoco/mjx/warp/__init__.py prints the lines above)
-    for line in buf.getvalue().splitlines():  # anything else mjx prints still reaches the user
-        if not line.startswith(_WARP_NOISE):
-            print(line)
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(_importlib.import_module(f"vs_paper.{_LAZY[name]}"), name)
+        globals()[name] = value  # later lookups skip this function
+        return value
+    raise AttributeError(f"module 'vs_paper' has no attribute {name!r}")
 
 
-_import_mjx_quietly()
-
-from vs_paper.env import EnvConfig, eval_config, make_env  # noqa: E402
-from vs_paper.stiffness import MODES, stiffness_from_action  # noqa: E402
-
-__all__ = ["EnvConfig", "MODES", "eval_config", "make_env", "stiffness_from_action"]
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

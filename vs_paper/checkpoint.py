@@ -20,7 +20,6 @@ import dataclasses
 import json
 import math
 import os
-import subprocess
 import time
 import warnings
 from pathlib import Path
@@ -31,6 +30,7 @@ import numpy as np
 
 from vs_paper import ppo
 from vs_paper.config import TrainConfig
+from vs_paper.provenance import device_name, git_commit
 
 POLICY_FILES = ("params.npz", "env_config.json", "train_config.json", "meta.json")
 
@@ -122,29 +122,6 @@ def _env_config_from_dict(d: dict, where: str):
                 w[name] = 0.0  # appended: the saved order is the summation order of the reward
         d["reward_weights"] = w
     return config_from_dict(EnvConfig, d, where)
-
-
-# ---- provenance ---------------------------------------------------------------------------------------
-def git_commit() -> str:
-    """Short commit of the code, ``+dirty`` if tracked code differs from it. ``VS_PAPER_COMMIT`` overrides
-    (a copy of the tree without ``.git``, e.g. on a GPU machine: pass the commit the copy was made from)."""
-    if os.environ.get("VS_PAPER_COMMIT"):
-        return os.environ["VS_PAPER_COMMIT"]
-    try:
-        root = Path(__file__).resolve().parent.parent
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True, timeout=5)
-        # generated outputs (figures, exports) don't make the code dirty: make paper rewrites them as it runs
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":!figures",
-                                ":!data/export"], cwd=root, capture_output=True, text=True, timeout=5).stdout.strip()
-        return (out.stdout.strip() or "unknown") + ("+dirty" if dirty else "")
-    except Exception:  # noqa: BLE001 - not a git checkout
-        return "unknown"
-
-
-def device_name() -> str:
-    """``"<count>x <device kind>"`` of the visible JAX devices, e.g. ``"1x NVIDIA H100 80GB HBM3"``."""
-    d = jax.devices()[0]
-    return f"{len(jax.devices())}x {getattr(d, 'device_kind', d.platform)}"
 
 
 # ---- parameter trees <-> npz ------------------------------------------------------------------------

@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 
 from vs_paper import go2, stiffness
+from vs_paper.policies import split_policy_name
 
 PANEL = (240, 180)  # [px] width, height of one mode's panel
 HEADER = 20  # [px] caption strip above the grid
@@ -41,7 +42,7 @@ def check_modes(modes: Sequence[str]) -> tuple[str, ...]:
     modes = (modes,) if isinstance(modes, str) else tuple(modes)
     if not modes:
         raise ValueError("no modes given for the push clip")
-    bad = [m for m in modes if not isinstance(m, str) or m.removesuffix("_blind") not in stiffness.MODES]
+    bad = [m for m in modes if not isinstance(m, str) or split_policy_name(m)[0] not in stiffness.MODES]
     if bad:
         raise ValueError(f"unknown mode(s) {bad}; valid: {sorted(stiffness.MODES)} (optionally with '_blind')")
     return modes

@@ -111,8 +111,7 @@ class Go2Env:
                  action_size: int | None = None):
         """``action_size``: pad actions (and the last-action observation) to this size, so that tasks of
         several modes (:meth:`task_for`) run in one program; default the mode's own size."""
-        from mujoco import mjx
-
+        mjx = go2.import_mjx()
         self.mode = stiffness.get_mode(mode)
         self._action_size = int(action_size or self.mode.action_size)
         self.config = config = config or EnvConfig()

@@ -9,7 +9,8 @@ padded with zeros, so the padded dims act on nothing and a process compiles each
 * :func:`tracking` — 8 headings × 8 s at each speed, DR off; tracking error |c − mean‖v‖| averaged
   over headings (docs/model.md §10.1) and cost of transport (mean of per-step |P/(M g ‖v‖)|).
 * :func:`push_trials` — walk at 0.3 m/s, one 0.1 s push of 50-300 N from a random direction at
-  t ∈ [2.5, 3.5] s, success = no termination within 5 s (docs/model.md §10.2); :func:`push_table` bins them.
+  t ∈ [2.5, 3.5] s, success = no termination within 5 s (docs/model.md §10.2); binned by
+  :func:`vs_paper.stats.push_table`.
 * :func:`push_boundary` — RBF-SVM on (force, direction) → success, 90 % contour (docs/model.md §10.3).
 * :func:`stiffness_trace` — commanded Kp over time for one push (docs/model.md §10.4).
 * :func:`push_rollout` — the state of every step around one push, for the push clips (docs/model.md §10.6).
@@ -29,7 +30,6 @@ from vs_paper import go2, paper, ppo, randomization, stiffness
 from vs_paper.env import EnvConfig, Go2Env, Task, eval_config, make_env
 
 GRAVITY = 9.81
-FORCE_BINS = (100, 150, 200, 250, 300)  # [N] cumulative "< F" bins of the paper's table
 NO_SCHEDULE = 10**9  # command resampling / time-out disabled during protocols
 
 
@@ -193,7 +193,7 @@ def _reset(env, n: int, seed: int):
     return jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(seed), n))
 
 
-def tracking(mode: str, params, speeds: Sequence[float] = (0.5, 0.8, 1.0), n_headings: int = 8,
+def tracking(mode: str, params, speeds: Sequence[float] = paper.SPEEDS, n_headings: int = 8,
              seconds: float = 8.0, base_config: EnvConfig | None = None, seed: int = 0) -> list[dict]:
     """Heading test (docs/model.md §10.1). DR off, so one env per (speed, heading) is exact.
 
@@ -318,29 +318,6 @@ def _walk_then_push(env, params, steps: int):
         return ps_f, info_f, obs_f, fell | walk_fell
 
     return finish
-
-
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """95 % Wilson score interval for k successes in n trials, as fractions."""
-    if n == 0:
-        return (math.nan, math.nan)
-    p = k / n
-    den = 1 + z * z / n
-    mid = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (mid - half, mid + half)
-
-
-def push_table(trials: dict, bins: Sequence[float] = FORCE_BINS) -> list[dict]:
-    """Success rate [%] over trials with force below each bin edge (cumulative, as in the paper)."""
-    rows = []
-    for b in bins:
-        sel = trials["force"] < b
-        n, k = int(sel.sum()), int(trials["success"][sel].sum())
-        lo, hi = wilson(k, n)
-        rows.append({"force_bin": f"<{b:g}", "ours": 100.0 * k / max(n, 1), "n_trials": n,
-                     "ci_low": 100 * lo, "ci_high": 100 * hi})
-    return rows
 
 
 def push_boundary(trials: dict, level: float = 0.9, n_grid: int = 100, seed: int = 0):

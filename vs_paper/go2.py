@@ -134,3 +134,25 @@ def ids(model, kind: str, names) -> np.ndarray:
             raise ValueError(f"no {kind} named {n!r} in the model")
         out.append(i)
     return np.array(out, dtype=np.int32)
+
+
+#: lines mujoco.mjx prints (with print, not logging or warnings) when the optional warp-lang GPU backend
+#: is absent; vs_paper uses the JAX backend only, so they are noise in every log and executed notebook
+_WARP_NOISE = ("Failed to import warp:", "Failed to import mujoco_warp:")
+
+
+def import_mjx():
+    """``mujoco.mjx``, imported without the warp notice it prints (:data:`_WARP_NOISE`); anything else it
+    prints still reaches the user."""
+    import contextlib
+    import io
+    import sys
+
+    if "mujoco.mjx" not in sys.modules:
+        buf = io.StringIO()
+        with contextlib.redirect_stdout(buf):
+            import mujoco.mjx  # noqa: F401  (mujoco/mjx/warp/__init__.py prints the lines above)
+        for line in buf.getvalue().splitlines():
+            if not line.startswith(_WARP_NOISE):
+                print(line)
+    return sys.modules["mujoco.mjx"]

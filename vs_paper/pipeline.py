@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from vs_paper import evaluate, go2, paper, plots, report, stiffness
+from vs_paper import evaluate, go2, paper, plots, policies, report, stiffness
 from vs_paper.checkpoint import load_policy
 
 #: each notebook's parameters: (full run, smoke run). A parameter a notebook leaves at None takes the
@@ -140,7 +140,7 @@ def train_policy(mode: str, env_config, train_config, out=None, resume: bool = T
     from vs_paper.train import train
 
     seed = train_config.seed
-    name = mode + ("_blind" if env_config.blind else "")  # the folder name; blind itself is in env_config.json
+    name = policies.policy_name(mode, env_config.blind)  # blind itself is in env_config.json
     out = Path(out) if out else Path(policy_root) / name / f"seed{seed}"
     res = train(mode, env_config, train_config, out_dir=out, resume=resume and Path(out, "params.npz").exists())
     df = pd.read_csv(out / "metrics.csv")

@@ -18,7 +18,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from vs_paper import go2, paper, report  # noqa: E402
+from vs_paper import go2, paper  # noqa: E402
+from vs_paper.outputs import write_if_changed  # noqa: E402
+from vs_paper.policies import split_policy_name  # noqa: E402
+from vs_paper.tables import round_speeds  # noqa: E402
 
 COLORS = {"P20": "#7f7f7f", "P50": "#2b2b2b", "PJS": "#1f77b4", "PLS": "#d62728", "IJS": "#2ca02c",
           "HJLS": "#9467bd", "PLS_blind": "#ff9896"}
@@ -37,7 +40,7 @@ def save(fig, path: str | Path, note: str = "") -> list[Path]:
         # no CreationDate: the same figure gives the same bytes, so unchanged figures stay unchanged in git
         fig.savefig(buf, format=ext[1:], dpi=150, bbox_inches="tight",
                     metadata={"CreationDate": None} if ext == ".pdf" else None)
-        report.write_if_changed(p, buf.getvalue())
+        write_if_changed(p, buf.getvalue())
         out.append(p)
     plt.close(fig)
     return out
@@ -94,7 +97,7 @@ def _bars(df: pd.DataFrame, ylabel: str, path, note: str, paper_values: dict):
     interval over seeds where there are several, its lower end cut at 0 since both quantities are
     ≥ 0) where we have them."""
     speeds = list(paper.SPEEDS)
-    df = report.round_speeds(df)  # float32 speeds (0.800000011920929) must find the 0.8 slot
+    df = round_speeds(df)  # float32 speeds (0.800000011920929) must find the 0.8 slot
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.4), sharey=True)
     w = 0.8 / len(paper.MODES)
     for i, m in enumerate(paper.MODES):
@@ -197,7 +200,7 @@ def payload_stiffness(df: pd.DataFrame, path, note: str = ""):
         mean = g.groupby("group", sort=False)[["kp_0kg", "kp_5kg"]].mean().reindex(groups)
         x = np.arange(len(groups))
         ax.bar(x - 0.2, mean["kp_0kg"], 0.4, label="0 kg", color="0.6")
-        ax.bar(x + 0.2, mean["kp_5kg"], 0.4, label="+5 kg", color=COLORS.get(m.split("_")[0], "C0"))
+        ax.bar(x + 0.2, mean["kp_5kg"], 0.4, label="+5 kg", color=COLORS.get(split_policy_name(m)[0], "C0"))
         if g["seed"].nunique() > 1:
             xi = g["group"].map({n: i for i, n in enumerate(groups)}).to_numpy()
             ax.scatter(xi - 0.2, g["kp_0kg"], s=8, color="k", zorder=3, label="one seed")

@@ -23,6 +23,7 @@ import optax
 
 from vs_paper import checkpoint, config, paper, ppo
 from vs_paper.config import SMOKE, TrainConfig  # noqa: F401  (their home is config.py)
+from vs_paper.policies import policy_spec
 from vs_paper.env import EnvConfig, make_env
 
 
@@ -285,15 +286,6 @@ def _start_state(out: Path | None, params, tx, cfg: TrainConfig, key, resume: bo
 
 
 # ---- several policies in one program ---------------------------------------------------------------
-def policy_spec(name: str) -> tuple[str, bool]:
-    """``"PLS_blind"`` -> ``("PLS", True)``; ``"HJLS"`` -> ``("HJLS", False)``. Raises for unknown modes."""
-    from vs_paper.stiffness import get_mode
-
-    mode, blind = (name[: -len("_blind")], True) if name.endswith("_blind") else (name, False)
-    get_mode(mode)
-    return mode, blind
-
-
 def _is_params(x) -> bool:
     return isinstance(x, dict) and set(x) == {"actor", "critic", "std"}
 
