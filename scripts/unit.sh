@@ -18,9 +18,10 @@ sel=(-m "not slow")
 # for these against 8 min 27 s for the rest, and `make test` runs the smoke pipeline, ≈ 4.5 min, after the
 # rest, so test_export.py and test_multidevice.py, ≈ 1.5 min, moved over; at 6cd46b3, fresh clone, this VM:
 # 6 min 0 s for the rest plus 4 min 40 s of smoke against 8 min 24 s for these, so test_report.py, ≈ 1 min,
-# moved over again; tests/test_web.py, the page in headless Chromium, ≈ 1 min, joined these)
+# moved over again; tests/test_web.py, the page in headless Chromium, ≈ 1 min, joined these, and then
+# test_custom_mode.py, ≈ 3.5 CPU-min on an empty cache: a training run, every evaluation step, two workers)
 second=(tests/test_evaluate.py tests/test_train_many.py tests/test_export.py tests/test_multidevice.py
-        tests/test_report.py tests/test_web.py)
+        tests/test_report.py tests/test_web.py tests/test_custom_mode.py)
 cores=$(nproc 2>/dev/null || echo 1)
 report() {  # rc, what
   [ "$1" -eq 5 ] && echo "make unit: pytest collected no tests ($2)" >&2

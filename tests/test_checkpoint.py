@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vs_paper import checkpoint, provenance, rewards
+from vs_paper import checkpoint, provenance, rewards, stiffness
 from vs_paper.env import EnvConfig
 from vs_paper.config import TrainConfig
 
@@ -157,7 +157,9 @@ def test_save_checkpoint_writes_the_committed_files_and_keys(tmp_path):
                                jax.random.PRNGKey(0), tcfg, "PLS", sizes)
     assert {p.name for p in tmp_path.iterdir()} == {"checkpoints", *checkpoint.POLICY_FILES}
     new = checkpoint.read_meta(tmp_path)
-    assert set(new) == set(meta) - {"program", "program_seeds", "blind", "started_at_iteration"}
+    # the committed folders predate mode_definition (they load by the mode's name)
+    assert set(new) == set(meta) - {"program", "program_seeds", "blind", "started_at_iteration"} | {"mode_definition"}
+    assert new["mode_definition"] == stiffness.definition("PLS")
     assert all(new[k] == meta[k] for k in ("mode", "iterations", "env_steps", "seed", "obs_size", "action_size"))
     assert sorted(np.load(tmp_path / "params.npz").files) == sorted(np.load(d / "params.npz").files)
     (ck,) = (tmp_path / "checkpoints").glob("ckpt_*.npz")

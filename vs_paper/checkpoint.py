@@ -4,14 +4,16 @@ A policy folder (``data/policies/<NAME>/seed<N>/``) holds::
 
     params.npz          actor, critic and std (flattened parameter tree, keys = jax keystr paths)
     env_config.json     the EnvConfig, train_config.json the TrainConfig (dataclasses.asdict as JSON)
-    meta.json           mode, iterations, env steps, seed, commit, device, observation/action sizes
+    meta.json           mode (its name and definition), iterations, env steps, seed, commit, device,
+                        observation/action sizes
     metrics.csv         one row per training iteration, columns sorted by name
     checkpoints/        ckpt_<iteration>.npz: params + optimizer state + lr + key (the two newest)
     walking_check.json  scripts/walking_check.py's result for these params (removed when params.npz is
                         rewritten, so a resumed policy never carries its earlier check)
 
 This module is the only one that reads or writes these files, so the format has one home. Folders
-written before a reward term existed still load (:func:`load_policy` gives the term weight 0).
+written before a reward term existed still load (:func:`load_policy` gives the term weight 0), and so do
+folders whose meta.json names its mode only (written before it held the definition).
 """
 from __future__ import annotations
 
@@ -28,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from vs_paper import ppo
+from vs_paper import ppo, stiffness
 from vs_paper.config import TrainConfig
 from vs_paper.provenance import device_name, git_commit
 
@@ -159,12 +161,13 @@ def load_checkpoint(path: Path, template: dict) -> tuple[dict, int]:
     return arrays_to_tree(template, saved, f"checkpoint {path}"), int(saved["iteration"])
 
 
-def save_checkpoint(out: Path, it: int, params, opt_state, lr, key, cfg, mode: str, env,
+def save_checkpoint(out: Path, it: int, params, opt_state, lr, key, cfg, mode, env,
                     extra: dict | None = None) -> None:
     """Write the resumable checkpoint, the policy's ``params.npz`` and ``meta.json``.
 
-    ``cfg``: the TrainConfig; ``env``: anything with the policy's ``observation_size`` and ``action_size``;
-    ``extra``: more meta."""
+    ``cfg``: the TrainConfig; ``mode``: a StiffnessMode or a registered mode's name (meta.json then holds
+    its definition, :func:`mode_definition`; any other name, e.g. a test's toy env, only the name);
+    ``env``: anything with the policy's ``observation_size`` and ``action_size``; ``extra``: more meta."""
     out = Path(out)
     ck_dir = out / "checkpoints"
     ck_dir.mkdir(exist_ok=True)
@@ -176,11 +179,20 @@ def save_checkpoint(out: Path, it: int, params, opt_state, lr, key, cfg, mode: s
     # the check was of the previous params: the report and the export would otherwise show it for these
     (out / "walking_check.json").unlink(missing_ok=True)
     write_json(out / "meta.json", {
-        "mode": mode, "iterations": it, "env_steps": it * cfg.steps_per_iteration, "seed": cfg.seed,
+        "mode": getattr(mode, "name", mode), **mode_definition(mode), "iterations": it, "env_steps": it * cfg.steps_per_iteration, "seed": cfg.seed,
         "commit": git_commit(), "device": device_name(), "obs_size": env.observation_size["state"][0],
         "privileged_size": env.observation_size["privileged_state"][0], "action_size": env.action_size,
         "saved_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), **(extra or {}),
     })
+
+
+def mode_definition(mode) -> dict:
+    """``{"mode_definition": ...}`` (:func:`vs_paper.stiffness.definition`) for meta.json, so that the policy
+    loads where its mode is not registered (a grouping of a user's own script); ``{}`` for a name that is
+    not a registered mode."""
+    if isinstance(mode, stiffness.StiffnessMode) or mode in stiffness.MODES:
+        return {"mode_definition": stiffness.definition(mode)}
+    return {}
 
 
 def load_params(out: Path, template: dict) -> dict:
@@ -195,7 +207,10 @@ def read_meta(out: Path) -> dict:
 def load_policy(policy_dir: str | os.PathLike, env=None):
     """Load a trained policy directory. Returns ``(params, env_config, train_config, meta)``.
 
-    With ``env`` given, checks that the policy's mode and observation/action sizes match it.
+    A mode that meta.json defines (``mode_definition``) and this process has not registered is registered
+    now, so ``make_env(meta["mode"])`` and the evaluation find it; a registered mode of the same name must
+    be the same definition. With ``env`` given, checks that the policy's mode and observation/action sizes
+    match it.
     """
     d = Path(policy_dir)
     missing = [n for n in POLICY_FILES if not (d / n).is_file()]
@@ -203,6 +218,8 @@ def load_policy(policy_dir: str | os.PathLike, env=None):
         raise FileNotFoundError(f"{d} is not a policy directory (missing {missing}); policies live in "
                                 "data/policies/<MODE>/seed<N>/ or are written by vs_paper.train.train")
     meta = read_meta(d)
+    if "mode_definition" in meta:  # older folders (all committed ones) name a mode of the registry only
+        stiffness.ensure_registered(meta["mode_definition"], str(d / "meta.json"))
     env_cfg = _env_config_from_dict(json.loads((d / "env_config.json").read_text()), str(d / "env_config.json"))
     tcfg = config_from_dict(TrainConfig, json.loads((d / "train_config.json").read_text()), str(d / "train_config.json"))
     if env is not None:

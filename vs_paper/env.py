@@ -87,6 +87,7 @@ PER_TASK_FIELDS = ("blind", "clip_kp", "reward_params.kp_limit_units")
 
 
 try:  # brax's State when brax is installed, so brax's wrappers accept our states unchanged
+    go2.import_mjx()  # first, quietly: brax imports mujoco.mjx, which prints a notice about warp
     from brax.envs.base import State
 except ImportError:  # e.g. a GPU machine with jax only: the same fields, as a plain pytree
 
@@ -111,7 +112,8 @@ class Go2Env:
                  action_size: int | None = None):
         """``action_size``: pad actions (and the last-action observation) to this size, so that tasks of
         several modes (:meth:`task_for`) run in one program; default the mode's own size."""
-        mjx = go2.import_mjx()
+        from mujoco import mjx
+
         self.mode = stiffness.get_mode(mode)
         self._action_size = int(action_size or self.mode.action_size)
         self.config = config = config or EnvConfig()

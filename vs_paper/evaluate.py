@@ -74,11 +74,9 @@ class ProtocolEnv:
             raise ValueError(f"policy with {w_in.shape[0]} observations and {w_out.shape[1]} actions does not fit "
                              f"this mode ({len(obs_idx)} observations, {self.action_size} actions): wrong mode?")
         pad = self.env.action_size
-        return {"actor": {**actor,
-                          "inp": {"w": jnp.zeros((self.env.obs_size, w_in.shape[1]), w_in.dtype).at[obs_idx].set(w_in),
-                                  "b": actor["inp"]["b"]},
-                          "out": {"w": jnp.zeros((w_out.shape[0], pad), w_out.dtype).at[:, :self.action_size].set(w_out),
-                                  "b": jnp.zeros((pad,), b_out.dtype).at[:self.action_size].set(b_out)}}}
+        zeros = {"inp": {"w": jnp.zeros((self.env.obs_size, w_in.shape[1]), w_in.dtype)},
+                 "out": {"w": jnp.zeros((w_out.shape[0], pad), w_out.dtype), "b": jnp.zeros((pad,), b_out.dtype)}}
+        return {"actor": ppo.pad_network(actor, zeros, obs_idx, self.action_size)}
 
     def run(self, steps: int, record: tuple):
         """``(params, states) -> (final_carry, records)`` of :func:`_lean_rollout` (see :func:`_compiled`)."""

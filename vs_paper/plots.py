@@ -9,6 +9,7 @@ from __future__ import annotations
 import io
 import math
 import textwrap
+import zlib
 from pathlib import Path
 
 import matplotlib
@@ -25,6 +26,16 @@ from vs_paper.tables import round_speeds  # noqa: E402
 
 COLORS = {"P20": "#7f7f7f", "P50": "#2b2b2b", "PJS": "#1f77b4", "PLS": "#d62728", "IJS": "#2ca02c",
           "HJLS": "#9467bd", "PLS_blind": "#ff9896"}
+#: colours of modes not in :data:`COLORS` (a grouping of one's own), picked by name so they stay put
+OTHER_COLORS = ("#ff7f0e", "#8c564b", "#e377c2", "#bcbd22", "#17becf", "#aec7e8", "#98df8a", "#c5b0d5")
+
+
+def color(mode: str) -> str:
+    """The colour of ``mode`` (or policy name) in every figure: :data:`COLORS`, else one of
+    :data:`OTHER_COLORS` by a hash of the name (the same in every figure and run)."""
+    if mode in COLORS:
+        return COLORS[mode]
+    return OTHER_COLORS[zlib.crc32(mode.encode()) % len(OTHER_COLORS)]
 
 
 def save(fig, path: str | Path, note: str = "") -> list[Path]:
@@ -67,7 +78,7 @@ def learning_curves(metrics: dict[str, pd.DataFrame], path, note: str = ""):
     sm = lambda s: s.rolling(10, min_periods=1).mean()  # noqa: E731
     cols = ("episode_return", "reward_per_step", "vel_error")
     for policy, runs in groups.items():
-        c = COLORS.get(policy)
+        c = color(policy)
         if len(runs) == 1:
             name, df = runs[0]
             x = df["env_steps"] / 1e6
@@ -93,15 +104,17 @@ def learning_curves(metrics: dict[str, pd.DataFrame], path, note: str = ""):
 
 
 def _bars(df: pd.DataFrame, ylabel: str, path, note: str, paper_values: dict):
-    """Left: the paper's bars for all six modes; right: ours (mean over seeds, error bar: the 95 % t
-    interval over seeds where there are several, its lower end cut at 0 since both quantities are
-    ≥ 0) where we have them."""
+    """Left: the paper's bars for the modes it has numbers for; right: ours (mean over seeds, error bar:
+    the 95 % t interval over seeds where there are several, its lower end cut at 0 since both quantities
+    are ≥ 0) for every mode we have, the paper's six first, then others (a grouping of one's own)."""
     speeds = list(paper.SPEEDS)
     df = round_speeds(df)  # float32 speeds (0.800000011920929) must find the 0.8 slot
+    modes = list(paper.MODES) + [m for m in dict.fromkeys(df["mode"]) if m not in paper.MODES]
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.4), sharey=True)
-    w = 0.8 / len(paper.MODES)
-    for i, m in enumerate(paper.MODES):
-        axes[0].bar(np.arange(3) + i * w, paper_values[m], w, label=m, color=COLORS[m])
+    w = 0.8 / len(modes)
+    for i, m in enumerate(modes):
+        if m in paper_values:
+            axes[0].bar(np.arange(3) + i * w, paper_values[m], w, label=m, color=color(m))
         g = df[df["mode"] == m].set_index("speed_mps").reindex(speeds)
         if g["ours_mean"].notna().any():
             if "ours_ci_low" in g:  # 95 % t interval over seeds (none for one seed), cut at 0: both are ≥ 0
@@ -109,17 +122,19 @@ def _bars(df: pd.DataFrame, ylabel: str, path, note: str, paper_values: dict):
                                  (g["ours_ci_high"] - g["ours_mean"]).fillna(0).values])
             else:
                 yerr = g["ours_sd"].fillna(0).values
-            axes[1].bar(np.arange(3) + i * w, g["ours_mean"].values, w, yerr=yerr, label=m, color=COLORS[m])
+            axes[1].bar(np.arange(3) + i * w, g["ours_mean"].values, w, yerr=yerr, label=m, color=color(m))
     missing = [m for m in paper.MODES if m not in set(df["mode"])]
     several = "n_seeds" in df and (df["n_seeds"] > 1).any()
     ours = "ours" + (": mean over seeds, 95 % t interval (cut at 0)" if several else "")
     for ax, title in ((axes[0], "paper"), (axes[1], ours + (f" (no policy yet: {', '.join(missing)})" if missing else ""))):
-        ax.set_xticks(np.arange(3) + w * (len(paper.MODES) - 1) / 2, [f"{s:g} m/s" for s in speeds])
+        ax.set_xticks(np.arange(3) + w * (len(modes) - 1) / 2, [f"{s:g} m/s" for s in speeds])
         ax.set_title(title, fontsize=9)
         ax.grid(axis="y", alpha=0.3)
     axes[1].set_xlim(axes[0].get_xlim())
     axes[0].set_ylabel(ylabel)
     axes[0].legend(fontsize=7, ncol=3)
+    if len(modes) > len(paper.MODES):  # modes the paper has no numbers for: their legend is on our side
+        axes[1].legend(fontsize=7, ncol=3)
     return save(fig, path, note)
 
 
@@ -156,7 +171,7 @@ def push_boundaries(trials: dict[str, dict], boundaries: dict[str, tuple], path,
         for other in ("P20", "P50"):
             if other in boundaries and other != m:
                 ax.plot(*boundaries[other], color=COLORS[other], lw=1, ls="--", label=f"{other} 90 %")
-        ax.set_title(m, color=COLORS.get(m, "k"), fontsize=10)
+        ax.set_title(m, color=color(m), fontsize=10)
         ax.set_rlim(0, 300)
         ax.set_rticks([100, 200, 300], labels=["100 N", "200 N", "300 N"])  # the radius is a force
         ax.set_rlabel_position(67.5)
@@ -175,7 +190,7 @@ def stiffness_push(traces: dict[str, dict], path, push_t: float = 3.0, note: str
     for leg, ax in enumerate(axes):
         for m, tr in traces.items():
             lab = m + (f" (fell at {tr['fall_time']:.2f} s)" if tr["fell"] else "")
-            ax.plot(tr["t"], tr["kp"][:, 3 * leg], label=lab, color=COLORS.get(m), lw=1.2)
+            ax.plot(tr["t"], tr["kp"][:, 3 * leg], label=lab, color=color(m), lw=1.2)
         ax.axvspan(push_t, push_t + 0.1, color="orange", alpha=0.3)
         ax.set_title(f"{go2.LEGS[leg]} leg (hip joint)")
         ax.set_xlabel("t [s]")
@@ -200,7 +215,7 @@ def payload_stiffness(df: pd.DataFrame, path, note: str = ""):
         mean = g.groupby("group", sort=False)[["kp_0kg", "kp_5kg"]].mean().reindex(groups)
         x = np.arange(len(groups))
         ax.bar(x - 0.2, mean["kp_0kg"], 0.4, label="0 kg", color="0.6")
-        ax.bar(x + 0.2, mean["kp_5kg"], 0.4, label="+5 kg", color=COLORS.get(split_policy_name(m)[0], "C0"))
+        ax.bar(x + 0.2, mean["kp_5kg"], 0.4, label="+5 kg", color=color(split_policy_name(m)[0]))
         if g["seed"].nunique() > 1:
             xi = g["group"].map({n: i for i, n in enumerate(groups)}).to_numpy()
             ax.scatter(xi - 0.2, g["kp_0kg"], s=8, color="k", zorder=3, label="one seed")

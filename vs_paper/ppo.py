@@ -71,6 +71,43 @@ def value(params: dict, privileged_obs):
     return apply_mlp(params["critic"], privileged_obs)[..., 0]
 
 
+# ---- a policy inside a larger (padded) observation and action ----------------------------------------------
+# Several stiffness modes run in one program at the largest mode's action size (train_many, the evaluation
+# protocols): a policy's own input rows and outputs sit at known indices of the padded network.
+def pad_network(net: dict, template: dict, in_idx, out_size: int | None = None) -> dict:
+    """``net`` (an actor or critic, :func:`init_mlp`) inside the padded ``template``: input rows ``in_idx``
+    and, with ``out_size``, the first ``out_size`` outputs are ``net``'s, the other entries ``template``'s
+    (it needs only ``inp.w``, and ``out`` when ``out_size`` is given); hidden layers are ``net``'s."""
+    out = {**net, "inp": {"w": template["inp"]["w"].at[in_idx].set(net["inp"]["w"]), "b": net["inp"]["b"]}}
+    if out_size is not None:
+        out["out"] = {"w": template["out"]["w"].at[:, :out_size].set(net["out"]["w"]),
+                      "b": template["out"]["b"].at[:out_size].set(net["out"]["b"])}
+    return out
+
+
+def unpad_network(net: dict, in_idx, out_size: int | None = None) -> dict:
+    """Inverse of :func:`pad_network`: the input rows ``in_idx`` and the first ``out_size`` outputs."""
+    out = {**net, "inp": {"w": net["inp"]["w"][in_idx], "b": net["inp"]["b"]}}
+    if out_size is not None:
+        out["out"] = {"w": net["out"]["w"][:, :out_size], "b": net["out"]["b"][:out_size]}
+    return out
+
+
+def pad_params(p: dict, template: dict, obs_idx, priv_idx, action_size: int) -> dict:
+    """Policy parameters ``p`` written into the padded ``template`` (:func:`pad_network` for the actor and
+    the critic; the first ``action_size`` entries of ``std``)."""
+    return {"actor": pad_network(p["actor"], template["actor"], obs_idx, action_size),
+            "critic": pad_network(p["critic"], template["critic"], priv_idx),
+            "std": template["std"].at[:action_size].set(p["std"])}
+
+
+def unpad_params(p: dict, obs_idx, priv_idx, action_size: int) -> dict:
+    """Inverse of :func:`pad_params`: a policy trained at a padded size cut to its own sizes (see
+    ``Go2Env.observation_index``)."""
+    return {"actor": unpad_network(p["actor"], obs_idx, action_size), "critic": unpad_network(p["critic"], priv_idx),
+            "std": p["std"][:action_size]}
+
+
 # ``mask`` ([A] 0/1, optional): action dims that exist. Several stiffness modes trained in one program
 # share a padded action size; a padded dim is always 0 and counts in no density, entropy or KL.
 def _msum(x, mask):

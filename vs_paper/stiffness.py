@@ -22,6 +22,7 @@ Define a new grouping in a few lines::
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Literal, Mapping, NamedTuple, Sequence
 
@@ -113,6 +114,64 @@ def outer(name: str, rows: Mapping[str, Sequence[str]], cols: Mapping[str, Seque
     cn, cw = _membership(cols, f"{name} columns")
     return StiffnessMode(name=name, kind="outer", group_names=rn + cn, membership=np.concatenate([rw, cw]),
                          n_rows=len(rn), p_gain=p_gain, kp_range=(0.5 * p_gain, 1.5 * p_gain))
+
+
+#: the fields of a mode's definition (:func:`definition`): what meta.json stores of the mode it was trained with
+DEFINITION_FIELDS = ("name", "kind", "group_names", "membership", "n_rows", "fixed_kp", "fixed_kd", "p_gain", "kp_range")
+
+
+def definition(mode: str | StiffnessMode) -> dict:
+    """``mode`` in JSON types (membership as 0/1 lists): what a policy's meta.json records, so that the
+    policy loads in a process where the mode is not registered (:func:`from_definition`)."""
+    m = get_mode(mode)
+    return {"name": m.name, "kind": m.kind, "group_names": list(m.group_names),
+            "membership": np.asarray(m.membership).astype(int).tolist(), "n_rows": int(m.n_rows),
+            "fixed_kp": float(m.fixed_kp), "fixed_kd": float(m.fixed_kd), "p_gain": float(m.p_gain),
+            "kp_range": [float(x) for x in m.kp_range]}
+
+
+def from_definition(d: dict, where: str = "mode definition") -> StiffnessMode:
+    """The :class:`StiffnessMode` of a :func:`definition`, checked as :func:`fixed`, :func:`grouped` and
+    :func:`outer` check a new grouping; a missing or malformed field raises ValueError naming ``where``."""
+    missing = [k for k in DEFINITION_FIELDS if k not in d]
+    if missing:
+        raise ValueError(f"{where}: the stiffness mode definition lacks {missing}; it has {sorted(d)}")
+    name, kind, k, n_rows = d["name"], d["kind"], len(d["group_names"]), d["n_rows"]
+    try:
+        w = np.asarray(d["membership"], np.float32) if k else np.zeros((0, NUM_JOINTS), np.float32)
+    except (TypeError, ValueError):  # ragged or not numbers
+        w = np.zeros((0,))
+    if (w.shape != (k, NUM_JOINTS) or not np.isin(w, (0.0, 1.0)).all() or not isinstance(n_rows, int)
+            or not 0 <= n_rows <= k):
+        raise ValueError(f"{where}: mode {name!r} has {k} group names, a {w.shape[0]}-row membership and n_rows "
+                         f"{n_rows!r}; want one 0/1 row of {NUM_JOINTS} joints per group and 0 <= n_rows <= groups")
+    groups = lambda rows, names: {g: [JOINT_NAMES[j] for j in np.flatnonzero(r)] for g, r in zip(names, rows)}  # noqa: E731
+    names = tuple(d["group_names"])
+    if kind == "fixed":
+        if k:
+            raise ValueError(f"{where}: fixed mode {name!r} has stiffness groups {list(names)}")
+        m = fixed(name, d["fixed_kp"], d["fixed_kd"])
+    elif kind == "grouped":
+        m = grouped(name, groups(w, names), d["p_gain"])
+    elif kind == "outer":
+        m = outer(name, groups(w[:n_rows], names[:n_rows]), groups(w[n_rows:], names[n_rows:]), d["p_gain"])
+    else:
+        raise ValueError(f"{where}: mode {name!r} has kind {kind!r}; valid: fixed, grouped, outer")
+    return dataclasses.replace(m, fixed_kp=float(d["fixed_kp"]), fixed_kd=float(d["fixed_kd"]),
+                               p_gain=float(d["p_gain"]), kp_range=tuple(float(x) for x in d["kp_range"]))
+
+
+def ensure_registered(d: dict, where: str = "mode definition") -> StiffnessMode:
+    """The mode of the :func:`definition` ``d``: registered now if its name is not; if a mode of that name
+    is registered, it must be this very definition (else ValueError naming ``where``)."""
+    m = from_definition(d, where)
+    if m.name not in _REGISTRY:
+        return register(m)
+    if definition(_REGISTRY[m.name]) != definition(m):
+        raise ValueError(f"{where}: mode {m.name!r} differs from the registered mode of that name "
+                         f"(saved {definition(m)}, registered {definition(_REGISTRY[m.name])}); register the "
+                         "saved one under another name, or load in a process that does not register its own")
+    return _REGISTRY[m.name]
 
 
 _BY_LEG = {leg: [f"{leg}_{g}" for g in JOINT_GROUPS] for leg in LEGS}

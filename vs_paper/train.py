@@ -24,6 +24,7 @@ import optax
 from vs_paper import checkpoint, config, paper, ppo
 from vs_paper.config import SMOKE, TrainConfig  # noqa: F401  (their home is config.py)
 from vs_paper.policies import policy_spec
+from vs_paper.ppo import pad_params, unpad_params
 from vs_paper.env import EnvConfig, make_env
 
 
@@ -240,7 +241,9 @@ def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig |
                 over_time = bool(on_iteration(it, params)) or over_time
                 t_last = time.time()  # the callback's time is not the next iteration's
             if out is not None and (it % cfg.checkpoint_every == 0 or it == cfg.num_iterations or over_time):
-                checkpoint.save_checkpoint(out, it, params, opt_state, lr, key, cfg, mode, env)
+                # the env's StiffnessMode: meta.json records its definition, registered or not
+                checkpoint.save_checkpoint(out, it, params, opt_state, lr, key, cfg, getattr(env, "mode", mode_spec),
+                                           env)
             if over_time:
                 break
     if bar is not None:
@@ -293,30 +296,6 @@ def _is_params(x) -> bool:
 def _map_params(fn, tree):
     """Apply ``fn`` to every parameter-shaped dict in ``tree`` (the params, Adam's moments)."""
     return jax.tree.map(lambda x: fn(x) if _is_params(x) else x, tree, is_leaf=_is_params)
-
-
-def unpad_params(p: dict, obs_idx, priv_idx, action_size: int) -> dict:
-    """A policy trained at a padded action size, cut to its own sizes (see ``Go2Env.observation_index``)."""
-    p = jax.tree.map(lambda x: x, p)  # copy the containers
-    p["actor"]["inp"] = {"w": p["actor"]["inp"]["w"][obs_idx], "b": p["actor"]["inp"]["b"]}
-    p["critic"]["inp"] = {"w": p["critic"]["inp"]["w"][priv_idx], "b": p["critic"]["inp"]["b"]}
-    p["actor"]["out"] = {"w": p["actor"]["out"]["w"][:, :action_size], "b": p["actor"]["out"]["b"][:action_size]}
-    p["std"] = p["std"][:action_size]
-    return p
-
-
-def pad_params(p: dict, template: dict, obs_idx, priv_idx, action_size: int) -> dict:
-    """Inverse of :func:`unpad_params`: ``p``'s entries written into a padded ``template``."""
-    t = jax.tree.map(lambda x: x, template)
-    t["actor"]["inp"]["w"] = t["actor"]["inp"]["w"].at[obs_idx].set(p["actor"]["inp"]["w"])
-    t["critic"]["inp"]["w"] = t["critic"]["inp"]["w"].at[priv_idx].set(p["critic"]["inp"]["w"])
-    t["actor"]["out"]["w"] = t["actor"]["out"]["w"].at[:, :action_size].set(p["actor"]["out"]["w"])
-    t["actor"]["out"]["b"] = t["actor"]["out"]["b"].at[:action_size].set(p["actor"]["out"]["b"])
-    t["std"] = t["std"].at[:action_size].set(p["std"])
-    t["actor"]["blocks"], t["critic"]["blocks"] = p["actor"]["blocks"], p["critic"]["blocks"]
-    t["actor"]["inp"]["b"], t["critic"]["inp"]["b"] = p["actor"]["inp"]["b"], p["critic"]["inp"]["b"]
-    t["critic"]["out"] = p["critic"]["out"]
-    return t
 
 
 def _stack(trees):
