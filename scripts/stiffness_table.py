@@ -46,7 +46,7 @@ def group_kp(mode: str, params, speed: float, seconds: float = 8.0, skip_s: floa
 
 
 def measure(folder: Path, trials: int) -> dict:
-    from vs_paper import evaluate
+    from vs_paper import evaluate, stats
     from vs_paper.checkpoint import load_policy
     from vs_paper.report import short_commit
 
@@ -64,7 +64,7 @@ def measure(folder: Path, trials: int) -> dict:
     }
     tr = evaluate.push_trials(mode, params, n_trials=trials, domain_rand=True)
     out["push"] = {r["force_bin"]: {k: r[k] for k in ("ours", "n_trials", "ci_low", "ci_high")}
-                   for r in evaluate.push_table(tr, BINS)}
+                   for r in stats.push_table(tr, BINS)}
     out["walking_check"] = evaluate.walking_check(mode, params)
     out["eval_s"] = time.time() - t0
     return out

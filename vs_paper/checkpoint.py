@@ -179,7 +179,8 @@ def save_checkpoint(out: Path, it: int, params, opt_state, lr, key, cfg, mode, e
     # the check was of the previous params: the report and the export would otherwise show it for these
     (out / "walking_check.json").unlink(missing_ok=True)
     write_json(out / "meta.json", {
-        "mode": getattr(mode, "name", mode), **mode_definition(mode), "iterations": it, "env_steps": it * cfg.steps_per_iteration, "seed": cfg.seed,
+        "mode": getattr(mode, "name", mode), **mode_definition(mode),
+        "iterations": it, "env_steps": it * cfg.steps_per_iteration, "seed": cfg.seed,
         "commit": git_commit(), "device": device_name(), "obs_size": env.observation_size["state"][0],
         "privileged_size": env.observation_size["privileged_state"][0], "action_size": env.action_size,
         "saved_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), **(extra or {}),

@@ -23,9 +23,9 @@ import optax
 
 from vs_paper import checkpoint, config, paper, ppo
 from vs_paper.config import SMOKE, TrainConfig  # noqa: F401  (their home is config.py)
+from vs_paper.env import EnvConfig, make_env
 from vs_paper.policies import policy_spec
 from vs_paper.ppo import pad_params, unpad_params
-from vs_paper.env import EnvConfig, make_env
 
 
 # ---- building the configs: one way for the notebook, the CLI and scripts ---------------------------------
