@@ -130,7 +130,37 @@ def test_metrics_until_cuts_rows_after_the_checkpoint(tmp_path):
         checkpoint.append_metrics(tmp_path, {"iteration": i, "loss": 0.5 * i}, first=(i == 1))
     rows = checkpoint.metrics_until(tmp_path, 2)
     assert [r["iteration"] for r in rows] == [1.0, 2.0]
-    assert (tmp_path / "metrics.csv").read_text().splitlines() == ["iteration,loss", "1.0,0.5", "2.0,1.0"]
+    # the kept rows keep their text: an int stays an int
+    assert (tmp_path / "metrics.csv").read_text().splitlines() == ["iteration,loss", "1,0.5", "2,1.0"]
+
+
+def test_a_resume_leaves_a_committed_metrics_file_byte_for_byte(tmp_path):
+    """No row is dropped, so the file is not touched: no 179699712 -> 179699712.0 rewrite (236 lines of
+    PLS_blind/seed0 changed that way before); with one dropped, the others are kept byte for byte."""
+    d = _copy(tmp_path, "PLS_blind")
+    before = (d / "metrics.csv").read_bytes()
+    assert b",179699712," in before
+    rows = checkpoint.metrics_until(d, 1030)
+    assert len(rows) == 1030 and (d / "metrics.csv").read_bytes() == before
+    checkpoint.metrics_until(d, 1029)
+    kept = before[: before.rstrip(b"\r\n").rindex(b"\n") + 1]
+    assert (d / "metrics.csv").read_bytes() == kept
+    # a new row is appended after the old bytes, which are not parsed and written again
+    row = {k: v for k, v in rows[-1].items()}
+    row["iteration"], row["env_steps"] = 1030, 202506240
+    checkpoint.append_metrics(d, row, first=False)
+    after = (d / "metrics.csv").read_bytes()
+    assert after.startswith(kept) and after.endswith(b"\r\n") and after.count(b"\n") == before.count(b"\n")
+    assert checkpoint.read_metrics(d)[-1] == {**rows[-1], "iteration": 1030.0, "env_steps": 202506240.0}
+    assert not [p for p in d.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_a_new_metric_column_keeps_the_old_rows_text(tmp_path):
+    checkpoint.append_metrics(tmp_path, {"iteration": 1, "loss": 0.25}, first=True)
+    checkpoint.append_metrics(tmp_path, {"iteration": 2, "loss": 0.5, "new": 3.0}, first=False)
+    assert (tmp_path / "metrics.csv").read_text().splitlines() == ["iteration,loss,new", "1,0.25,", "2,0.5,3.0"]
+    rows = checkpoint.read_metrics(tmp_path)
+    assert np.isnan(rows[0]["new"]) and rows[1]["new"] == 3.0
 
 
 def test_commit_override(monkeypatch):

@@ -8,29 +8,41 @@ A policy folder (``data/policies/<NAME>/seed<N>/``) holds::
                         observation/action sizes
     metrics.csv         one row per training iteration, columns sorted by name
     checkpoints/        ckpt_<iteration>.npz: params + optimizer state + lr + key (the two newest)
-    walking_check.json  scripts/walking_check.py's result for these params (removed when params.npz is
-                        rewritten, so a resumed policy never carries its earlier check)
+    walking_check.json  scripts/walking_check.py's result for these params, with the sha256 of the
+                        params.npz and env_config.json it checked (removed when params.npz is rewritten,
+                        so a resumed policy never carries its earlier check)
 
 This module is the only one that reads or writes these files, so the format has one home. Folders
 written before a reward term existed still load (:func:`load_policy` gives the term weight 0), and so do
 folders whose meta.json names its mode only (written before it held the definition).
+
+Every file here is written atomically (a temporary file beside it, then a rename): a reader, an
+interrupted run or a copy of a running job's folder sees the old file or the new one, never part of one.
+metrics.csv grows by one row per iteration the same way (its bytes so far copied, the row added, then
+renamed over it), so the rows already written are never re-formatted. A file that does not parse is a
+ValueError naming the file and what is wrong.
 """
 from __future__ import annotations
 
 import csv
 import dataclasses
+import hashlib
+import io
 import json
 import math
 import os
+import tempfile
 import time
 import warnings
+import zipfile
+import zlib
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from vs_paper import ppo, stiffness
+from vs_paper import config, ppo, stiffness
 from vs_paper.config import TrainConfig
 from vs_paper.provenance import device_name, git_commit
 
@@ -47,22 +59,37 @@ def config_from_dict(cls, d: dict, where: str = ""):
     """Rebuild a (nested) frozen config dataclass from :func:`config_to_dict` output.
 
     Fields missing from ``d`` take their defaults (a field added since the file was written); a key
-    that is not a field raises, naming it and ``where`` (the file)."""
+    that is not a field, a value of the wrong type or one the config refuses raises ValueError, naming
+    the field and ``where`` (the file). Values are kept as written (an int in a float field stays an
+    int), so a config read and written again is the same file."""
+    where = where or cls.__name__
+    if not isinstance(d, dict):
+        raise ValueError(f"{where}: expected a JSON object of {cls.__name__} fields, got {type(d).__name__}")
     kwargs = {}
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(d) - names)
     if unknown:
-        raise ValueError(f"{where or cls.__name__}: unknown {cls.__name__} fields {unknown}: the file was written by "
+        raise ValueError(f"{where}: unknown {cls.__name__} fields {unknown}: the file was written by "
                          f"another vs_paper version. Delete these keys from the file if the code dropped them on "
                          f"purpose, or check out the commit in meta.json. Known fields: {sorted(names)}")
     proto = cls()
+    hints = config.type_hints(cls)
     for k, v in d.items():
         default = getattr(proto, k)
-        if dataclasses.is_dataclass(default) and isinstance(v, dict):
-            kwargs[k] = config_from_dict(type(default), v, f"{where}: {k}" if where else k)
-        else:
-            kwargs[k] = _tuplify(v) if isinstance(v, list) else v
-    return cls(**kwargs)
+        if dataclasses.is_dataclass(default):
+            if not isinstance(v, dict):
+                raise ValueError(f"{where}: {k} must be an object of {type(default).__name__} fields, got {v!r}")
+            kwargs[k] = config_from_dict(type(default), v, f"{where}: {k}")
+            continue
+        try:
+            config.coerce(v, hints[k], f"{where}: {k}")
+        except TypeError as e:
+            raise ValueError(str(e)) from None
+        kwargs[k] = _tuplify(v) if isinstance(v, list) else v
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{where}: {e}") from None
 
 
 def _tuplify(v):
@@ -71,12 +98,24 @@ def _tuplify(v):
 
 def _write_atomically(path: Path, write) -> None:
     """``write(file)`` into a temporary file beside ``path``, then replace ``path`` with it: a reader (e.g.
-    ``gpu.sh collect`` copying a running job's folder) sees the old or the new file, never part of one."""
+    ``gpu.sh collect`` copying a running job's folder) or an interrupted run sees the old or the new
+    file, never part of one. The temporary file is removed if ``write`` fails or is interrupted."""
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
-        write(f)
-    os.replace(tmp, path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path``, atomically."""
+    _write_atomically(path, lambda f: f.write(data))
 
 
 def write_json(path: Path, obj) -> None:
@@ -111,6 +150,8 @@ def _env_config_from_dict(d: dict, where: str):
         if isinstance(node, dict):
             node.setdefault(name, value)
     if "reward_weights" in d:
+        if not isinstance(d["reward_weights"], dict):
+            raise ValueError(f"{where}: reward_weights must be an object of term weights, got {d['reward_weights']!r}")
         w = dict(d["reward_weights"])
         unknown = sorted(set(w) - set(rewards.REGISTRY))
         if unknown:
@@ -155,9 +196,27 @@ def latest_checkpoint(out: Path) -> Path | None:
     return ck[-1] if ck else None
 
 
+def read_npz(path: Path) -> dict[str, np.ndarray]:
+    """Every array of the ``.npz`` file ``path``; a file that is not one (truncated, corrupt, not a zip,
+    holding pickled objects) is a ValueError naming it."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError) as e:
+        if isinstance(e, FileNotFoundError):
+            raise
+        size = path.stat().st_size if path.is_file() else 0
+        raise ValueError(f"{path}: not a readable .npz file ({type(e).__name__}: {e}; {size} bytes). It is "
+                         "truncated or corrupt: copy it again from where it was trained (compare sizes and "
+                         "sha256) or retrain") from None
+
+
 def load_checkpoint(path: Path, template: dict) -> tuple[dict, int]:
     """``(state, iteration)``: ``template`` = ``{"params", "opt", "lr", "key"}`` filled from ``path``."""
-    saved = dict(np.load(path))
+    saved = read_npz(path)
+    if "iteration" not in saved or saved["iteration"].shape != ():
+        raise ValueError(f"{path}: no scalar 'iteration' entry; not a checkpoint written by vs_paper.train")
     return arrays_to_tree(template, saved, f"checkpoint {path}"), int(saved["iteration"])
 
 
@@ -172,12 +231,12 @@ def save_checkpoint(out: Path, it: int, params, opt_state, lr, key, cfg, mode, e
     ck_dir = out / "checkpoints"
     ck_dir.mkdir(exist_ok=True)
     arrays = tree_to_arrays({"params": params, "opt": opt_state, "lr": lr, "key": key})
-    np.savez(ck_dir / f"ckpt_{it:06d}.npz", iteration=np.int64(it), **arrays)
+    _write_atomically(ck_dir / f"ckpt_{it:06d}.npz", lambda f: np.savez(f, iteration=np.int64(it), **arrays))
     for old in sorted(ck_dir.glob("ckpt_*.npz"))[:-2]:  # keep the two newest
         old.unlink()
-    _write_atomically(out / "params.npz", lambda f: np.savez(f, **tree_to_arrays(params)))
     # the check was of the previous params: the report and the export would otherwise show it for these
     (out / "walking_check.json").unlink(missing_ok=True)
+    _write_atomically(out / "params.npz", lambda f: np.savez(f, **tree_to_arrays(params)))
     write_json(out / "meta.json", {
         "mode": getattr(mode, "name", mode), **mode_definition(mode),
         "iterations": it, "env_steps": it * cfg.steps_per_iteration, "seed": cfg.seed,
@@ -197,12 +256,48 @@ def mode_definition(mode) -> dict:
 
 
 def load_params(out: Path, template: dict) -> dict:
-    """``out/params.npz`` into ``template``'s structure."""
-    return arrays_to_tree(template, dict(np.load(Path(out) / "params.npz")), f"policy {out}")
+    """``out/params.npz`` into ``template``'s structure; non-finite parameters are a ValueError."""
+    path = Path(out) / "params.npz"
+    arrays = read_npz(path)
+    bad = [k for k, a in arrays.items() if np.issubdtype(a.dtype, np.floating) and not np.all(np.isfinite(a))]
+    if bad:
+        raise ValueError(f"{path}: non-finite values (NaN/inf) in {bad}: the run diverged before it was saved; "
+                         "resume from an earlier checkpoint or retrain")
+    return arrays_to_tree(template, arrays, f"policy {path}")
+
+
+def read_json(path: Path, what: str = "object") -> dict:
+    """The JSON object in ``path``; invalid JSON or another top-level type is a ValueError naming the file
+    (and the line and column)."""
+    path = Path(path)
+    try:
+        obj = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}: not valid JSON ({e.msg} at line {e.lineno}, column {e.colno})") from None
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{path}: not a text file ({e})") from None
+    if not isinstance(obj, dict):
+        raise ValueError(f"{path}: expected a JSON {what}, got a {type(obj).__name__}")
+    return obj
+
+
+#: meta.json entries every reader needs, with their types
+META_FIELDS = {"mode": str, "iterations": int, "env_steps": int, "seed": int, "obs_size": int,
+               "privileged_size": int, "action_size": int}
 
 
 def read_meta(out: Path) -> dict:
-    return json.loads((Path(out) / "meta.json").read_text())
+    """``out/meta.json``, checked for the entries of :data:`META_FIELDS`."""
+    path = Path(out) / "meta.json"
+    meta = read_json(path)
+    missing = [k for k in META_FIELDS if k not in meta]
+    if missing:
+        raise ValueError(f"{path}: missing {missing}; a policy's meta.json is written by vs_paper.train")
+    for k, t in META_FIELDS.items():
+        if not isinstance(meta[k], t) or isinstance(meta[k], bool) or (t is int and meta[k] < 0):
+            raise ValueError(f"{path}: {k} = {meta[k]!r}, expected a{'n' if t is int else ''} "
+                             f"{'integer >= 0' if t is int else t.__name__}")
+    return meta
 
 
 def load_policy(policy_dir: str | os.PathLike, env=None):
@@ -211,7 +306,7 @@ def load_policy(policy_dir: str | os.PathLike, env=None):
     A mode that meta.json defines (``mode_definition``) and this process has not registered is registered
     now, so ``make_env(meta["mode"])`` and the evaluation find it; a registered mode of the same name must
     be the same definition. With ``env`` given, checks that the policy's mode and observation/action sizes
-    match it.
+    match it. A file that is missing, does not parse or does not fit the others is an error naming it.
     """
     d = Path(policy_dir)
     missing = [n for n in POLICY_FILES if not (d / n).is_file()]
@@ -221,8 +316,14 @@ def load_policy(policy_dir: str | os.PathLike, env=None):
     meta = read_meta(d)
     if "mode_definition" in meta:  # older folders (all committed ones) name a mode of the registry only
         stiffness.ensure_registered(meta["mode_definition"], str(d / "meta.json"))
-    env_cfg = _env_config_from_dict(json.loads((d / "env_config.json").read_text()), str(d / "env_config.json"))
-    tcfg = config_from_dict(TrainConfig, json.loads((d / "train_config.json").read_text()), str(d / "train_config.json"))
+    env_cfg, tcfg = read_configs(d)
+    try:
+        mode = stiffness.get_mode(meta["mode"])
+    except (KeyError, ValueError) as e:
+        raise ValueError(f"{d / 'meta.json'}: mode {meta['mode']!r}: {e}") from None
+    if mode.action_size != meta["action_size"]:
+        raise ValueError(f"{d / 'meta.json'}: action_size {meta['action_size']} but mode {mode.name} has "
+                         f"{mode.action_size} action components")
     if env is not None:
         want = (env.mode.name, env.observation_size["state"][0], env.action_size)
         have = (meta["mode"], meta["obs_size"], meta["action_size"])
@@ -234,50 +335,141 @@ def load_policy(policy_dir: str | os.PathLike, env=None):
     return load_params(d, template), env_cfg, tcfg, meta
 
 
+def read_configs(out: Path):
+    """``(EnvConfig, TrainConfig)`` saved in ``out`` (env_config.json, train_config.json)."""
+    out = Path(out)
+    env_cfg = _env_config_from_dict(read_json(out / "env_config.json"), str(out / "env_config.json"))
+    tcfg = config_from_dict(TrainConfig, read_json(out / "train_config.json"), str(out / "train_config.json"))
+    return env_cfg, tcfg
+
+
+# ---- the walking check of a policy's params --------------------------------------------------------
+def file_sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def policy_fingerprint(out: Path) -> dict:
+    """What a walking check checked: sha256 of ``params.npz`` and of ``env_config.json`` (the observation
+    and the model the params were run with)."""
+    out = Path(out)
+    return {"params_sha256": file_sha256(out / "params.npz"), "env_config_sha256": file_sha256(out / "env_config.json")}
+
+
+def write_walking_check(out: Path, result: dict) -> dict:
+    """Write ``out/walking_check.json``: ``result`` (:func:`vs_paper.evaluate.walking_check`) with the
+    fingerprint of the files it checked. Returns what was written."""
+    rec = {**result, **policy_fingerprint(out)}
+    write_json(Path(out) / "walking_check.json", rec)
+    return rec
+
+
+def read_walking_check(out: Path) -> tuple[dict | None, str]:
+    """``(check, "")`` when ``out/walking_check.json`` is a check of the params and env config in ``out``
+    now; ``(None, why not)`` when there is none, it does not parse, or it checked other files."""
+    path = Path(out) / "walking_check.json"
+    if not path.is_file():
+        return None, f"no walking check of these params ({path.name} missing)"
+    try:
+        chk = read_json(path)
+    except ValueError as e:
+        return None, str(e)
+    if not isinstance(chk.get("passes"), bool):
+        return None, f"{path}: no boolean 'passes' entry"
+    now = policy_fingerprint(out)
+    stale = [k for k, v in now.items() if chk.get(k) != v]
+    if stale:
+        what = " and ".join({"params_sha256": "params.npz", "env_config_sha256": "env_config.json"}[k] for k in stale)
+        return None, (f"{path} is not a check of the {what} in {Path(out)} now "
+                      f"({'no sha256 recorded' if all(k not in chk for k in stale) else 'sha256 differs'})")
+    return chk, ""
+
+
 # ---- metrics.csv ------------------------------------------------------------------------------------------
+def _csv_line(values) -> str:
+    buf = io.StringIO()
+    csv.writer(buf).writerow(values)  # the csv module's \r\n line ends, as every metrics.csv so far
+    return buf.getvalue()
+
+
 def append_metrics(out: Path, row: dict, first: bool) -> None:
-    """Append one iteration's row to ``out/metrics.csv`` (``first``: start the file, with its header)."""
-    _append_csv(Path(out) / "metrics.csv", row, first)
+    """Add one iteration's row to ``out/metrics.csv`` (``first``: start the file, with its header), atomically.
+
+    The rows already in the file are copied byte for byte (never parsed and written again); a metric the
+    file has that the row lacks is an empty cell. A row with a metric the file has no column for (e.g. a
+    resumed run's new arm) rewrites the file once with the columns of both, sorted, each old cell's text
+    as it was and the new cells empty."""
+    path = Path(out) / "metrics.csv"
+    if first or not path.exists():
+        keys = sorted(row)
+        write_bytes(path, (_csv_line(keys) + _csv_line([row[k] for k in keys])).encode())
+        return
+    header, lines = _metrics_lines(path)
+    line = _csv_line([row.get(k, "") for k in header])  # str(float) is its shortest round-trip repr
+    if set(row) <= set(header):
+        old = path.read_bytes()
+        write_bytes(path, old + (b"" if old.endswith(b"\n") else b"\n") + line.encode())
+        return
+    cols = sorted(set(header) | set(row))
+    text = [_csv_line(cols)]
+    for cells in lines:
+        old_row = dict(zip(header, cells))
+        text.append(_csv_line([old_row.get(c, "") for c in cols]))
+    text.append(_csv_line([row.get(c, "") for c in cols]))
+    write_bytes(path, "".join(text).encode())
+
+
+def _metrics_lines(path: Path) -> tuple[list[str], list[list[str]]]:
+    """``(header, rows as their text cells)`` of a metrics.csv, checked: every row has the header's
+    columns, every cell is a number (or empty: a metric the row's iteration did not have) and the
+    ``iteration`` column rises. Anything else is a ValueError naming the file and the line."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{path}: not a text file ({e})") from None
+    if not text.strip():
+        raise ValueError(f"{path}: empty (no header); delete it to start the metrics afresh")
+    rows = list(csv.reader(text.splitlines()))
+    header = rows[0]
+    if "iteration" not in header or len(set(header)) != len(header):
+        raise ValueError(f"{path}: line 1 is not a metrics.csv header (it needs an 'iteration' column and "
+                         f"distinct names): {','.join(header)[:200]}")
+    it_col, last = header.index("iteration"), -math.inf
+    for n, cells in enumerate(rows[1:], start=2):
+        if len(cells) != len(header):
+            raise ValueError(f"{path}: line {n} has {len(cells)} fields, the header {len(header)} (a row cut "
+                             "off mid-write?); delete that line and the ones after it")
+        for name, c in zip(header, cells):
+            try:
+                if c != "" or name == "iteration":
+                    float(c)
+            except ValueError:
+                raise ValueError(f"{path}: line {n}, column {name!r}: {c!r} is not a number") from None
+        it = float(cells[it_col])
+        if it <= last:
+            raise ValueError(f"{path}: line {n}: iteration {cells[it_col]} after {last:g}; the iterations must rise")
+        last = it
+    return header, rows[1:]
+
+
+def read_metrics(out: Path) -> list[dict]:
+    """The rows of ``out/metrics.csv`` as ``{column: float}`` (an empty cell is NaN), checked as
+    :func:`append_metrics` writes it."""
+    header, rows = _metrics_lines(Path(out) / "metrics.csv")
+    return [{k: float(v) if v != "" else math.nan for k, v in zip(header, cells)} for cells in rows]
 
 
 def metrics_until(out: Path, iteration: int) -> list[dict]:
-    """Rows of ``out/metrics.csv`` up to ``iteration``; rewrites the file without later rows (a run cut
-    off between writing metrics and its next checkpoint)."""
+    """Rows of ``out/metrics.csv`` up to ``iteration``. Rows after it (a run cut off between writing
+    metrics and its next checkpoint) are dropped from the file, atomically, the others kept byte for byte;
+    with none to drop the file is not touched."""
     path = Path(out) / "metrics.csv"
     if not path.exists():
         return []
-    with open(path) as f:
-        rows = [{k: float(v) if v != "" else math.nan for k, v in r.items()} for r in csv.DictReader(f)]
-    rows = [r for r in rows if r["iteration"] <= iteration]
-    for i, r in enumerate(rows):
-        _append_csv(path, r, first=(i == 0))
-    return rows
-
-
-def _append_csv(path: Path, row: dict, first: bool) -> None:
-    keys = sorted(row)
-    new = first or not path.exists()
-    if not new:
-        with open(path, newline="") as f:
-            header = next(csv.reader(f), [])
-        if header != keys:  # a metric added or dropped since the file began (e.g. a resumed run's new arm)
-            with open(path, newline="") as f:
-                rows = list(csv.DictReader(f))
-            keys = sorted(set(header) | set(row))
-
-            def write(f):
-                import io
-
-                text = io.StringIO()
-                w = csv.DictWriter(text, fieldnames=keys, restval="")
-                w.writeheader()
-                w.writerows(rows + [row])
-                f.write(text.getvalue().encode())
-
-            _write_atomically(path, write)
-            return
-    with open(path, "w" if first else "a", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        if new:
-            w.writeheader()
-        w.writerow(row)
+    header, rows = _metrics_lines(path)
+    it_col = header.index("iteration")
+    keep = [cells for cells in rows if float(cells[it_col]) <= iteration]
+    if len(keep) < len(rows):
+        lines = path.read_bytes().splitlines(keepends=True)
+        write_bytes(path, b"".join(lines[:1 + len(keep)]))  # the rows rise: the kept ones come first
+    return [{k: float(v) if v != "" else math.nan for k, v in zip(header, cells)} for cells in keep]

@@ -24,6 +24,11 @@ def _hints(cls) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
 
+def type_hints(cls) -> dict[str, Any]:
+    """``{field: type}`` of a config dataclass (string annotations resolved)."""
+    return _hints(cls)
+
+
 def check_choices(cfg) -> None:
     """Raise unless every ``Literal``-typed field of the dataclass ``cfg`` holds one of its choices
     (call from ``__post_init__``)."""
@@ -82,6 +87,10 @@ def coerce(value, hint, where: str):
         if isinstance(value, str):
             return value
         raise bad
+    if origin is list or hint is list:
+        if not isinstance(value, (list, tuple)):
+            raise bad
+        return [coerce(v, args[0], where) for v in value] if args else list(value)
     if origin is tuple:
         if not isinstance(value, (list, tuple)):
             raise bad
