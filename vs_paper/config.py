@@ -14,6 +14,7 @@ import ast
 import collections.abc
 import dataclasses
 import functools
+import math
 import types
 import typing
 from typing import Any, Literal, Mapping, Union
@@ -242,9 +243,47 @@ class TrainConfig:
     devices: int = 1
     """Local devices to shard the env batch over; 0 = all."""
 
+    def __post_init__(self):
+        bad = [f"{k}={getattr(self, k)!r} ({why})" for k, ok, why in _TRAIN_CHECKS if not ok(getattr(self, k))]
+        if bad:
+            raise ValueError("TrainConfig: impossible settings: " + "; ".join(bad))
+
+    def check(self) -> "TrainConfig":
+        """Raise ValueError for settings that do not fit together (each field alone is checked when the
+        config is made; these are checked once all overrides are in, before a run creates anything)."""
+        if self.lr_min > self.lr_max:
+            raise ValueError(f"TrainConfig: lr_min={self.lr_min:g} > lr_max={self.lr_max:g}")
+        if (self.num_envs * self.unroll_length) % self.num_minibatches:
+            raise ValueError(f"TrainConfig: num_envs·unroll_length = {self.num_envs * self.unroll_length} is not "
+                             f"divisible by num_minibatches={self.num_minibatches}")
+        return self
+
     @property
     def steps_per_iteration(self) -> int:
         return self.num_envs * self.unroll_length
+
+
+def _real(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _count(lo: int):
+    return lambda x: isinstance(x, int) and not isinstance(x, bool) and x >= lo
+
+
+# (field, test, what it must be): checked when a TrainConfig is made, so a run is refused before it
+# creates its folder or compiles anything
+_TRAIN_CHECKS = [
+    *((k, _count(1), "an integer >= 1") for k in ("num_envs", "unroll_length", "num_iterations", "num_epochs",
+                                                  "num_minibatches", "hidden", "checkpoint_every")),
+    *((k, _count(0), "an integer >= 0") for k in ("n_blocks", "seed", "full_reset_every", "devices")),
+    *((k, lambda x: _real(x) and x > 0, "a number > 0") for k in ("learning_rate", "lr_min", "lr_max", "desired_kl",
+                                                                  "max_grad_norm", "init_std", "clip")),
+    *((k, lambda x: _real(x) and x >= 0, "a number >= 0") for k in ("value_clip", "vf_coef", "ent_coef",
+                                                                   "actor_out_scale")),
+    *((k, lambda x: _real(x) and 0 < x <= 1, "in (0, 1]") for k in ("gamma", "gae_lambda")),
+    ("time_budget_s", lambda x: x is None or (_real(x) and x >= 0), "None or a number of seconds >= 0"),
+]
 
 
 #: the smoke run (make test, CI): a few tiny iterations that exercise every code path on a CPU

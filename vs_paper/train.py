@@ -14,7 +14,7 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -26,6 +26,8 @@ from vs_paper.config import SMOKE, TrainConfig  # noqa: F401  (their home is con
 from vs_paper.env import EnvConfig, make_env
 from vs_paper.policies import policy_spec
 from vs_paper.ppo import pad_params, unpad_params
+
+
 
 
 # ---- building the configs: one way for the notebook, the CLI and scripts ---------------------------------
@@ -174,13 +176,19 @@ class TrainResult:
 
 def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig | None = None,
           out_dir: str | os.PathLike | None = None, resume: bool = False, progress: bool = True,
-          env: Any = None, on_iteration: Callable[[int, Any], bool] | None = None) -> TrainResult:
+          env: Any = None, on_iteration: Callable[[int, Any], bool] | None = None,
+          override: Sequence[str] = ()) -> TrainResult:
     """Train ``mode`` with PPO. ``env`` may be any env with the same interface (tests use a toy env).
+
+    ``resume=True`` continues the run in ``out_dir`` with its saved configs: a config given now that
+    differs from them is a ValueError naming the fields, except the :data:`RUN_CONTROL` ones and those
+    named in ``override`` (dotted names as ``--set``), which meta.json records (``resume_overrides``).
+    SIGTERM or SIGINT checkpoints after the current iteration and returns, as the time budget does.
 
     ``on_iteration(it, params)``, if given, runs after every iteration (``it`` counted across resumes,
     ``params`` the current ones); returning True stops the run there, with a checkpoint as for the time
     budget. Its own wall time counts in the metrics' ``wall_s``, not in the next ``steps_per_s``."""
-    cfg = train_config or TrainConfig()
+    cfg = (train_config or TrainConfig()).check()
     env_config = env_config or EnvConfig()
     mode_spec, mode = mode, getattr(mode, "name", mode)  # a StiffnessMode object or a registered name
     env = env or make_env(mode_spec, env_config)
@@ -197,7 +205,8 @@ def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig |
     priv_size = env.observation_size["privileged_state"][0]
     params = ppo.init_params(k_init, obs_size, priv_size, env.action_size, cfg.hidden, cfg.n_blocks, cfg.init_std,
                              cfg.actor_out_scale)
-    params, opt_state, lr, key, start_it, rows = _start_state(out, params, tx, cfg, key, resume, env_config)
+    params, opt_state, lr, key, start_it, rows, overrides = _start_state(out, params, tx, cfg, key, resume,
+                                                                         env_config, override)
     task = getattr(env, "task", None)
 
     iteration = jax.jit(make_iteration(env, cfg, tx), donate_argnums=(3,))
@@ -212,7 +221,7 @@ def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig |
     t0 = time.time()
     bar = None
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.std import tqdm  # text on stderr: tqdm.auto warns in a kernel without ipywidgets
 
         bar = tqdm(total=cfg.num_iterations, initial=start_it, desc=f"train {mode}", unit="it")
     it = start_it
@@ -243,7 +252,7 @@ def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig |
             if out is not None and (it % cfg.checkpoint_every == 0 or it == cfg.num_iterations or over_time):
                 # the env's StiffnessMode: meta.json records its definition, registered or not
                 checkpoint.save_checkpoint(out, it, params, opt_state, lr, key, cfg, getattr(env, "mode", mode_spec),
-                                           env)
+                                           env, extra={"resume_overrides": overrides} if overrides else None)
             if over_time:
                 break
     if bar is not None:
@@ -262,30 +271,97 @@ def _metrics_row(m: dict, it: int, cfg: TrainConfig, wall_s: float, dt: float, n
     return m
 
 
-def _start_state(out: Path | None, params, tx, cfg: TrainConfig, key, resume: bool, env_config):
-    """(params, opt_state, lr, key, start iteration, metrics rows) for a run writing into ``out``: fresh,
-    from the newest checkpoint, or from a committed ``params.npz`` (fresh Adam state). Writes the configs."""
+#: TrainConfig fields a resume may change without naming them: how long and how the run is driven, not
+#: what it learns (gpu.sh passes its own --iterations, --time-budget and --checkpoint-every each time)
+RUN_CONTROL = ("num_iterations", "time_budget_s", "checkpoint_every", "devices")
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[prefix + k] = v
+    return out
+
+
+def config_changes(saved, given) -> dict[str, tuple]:
+    """``{dotted field: (saved value, given value)}`` where two configs (or tuples of configs, e.g.
+    ``(EnvConfig, TrainConfig)``) differ, in the names of ``--set`` (``domain_rand.enabled``,
+    ``reward_weights.power``)."""
+    def flat(cs):
+        out = {}
+        for c in cs if isinstance(cs, tuple) else (cs,):
+            out.update(_flat(checkpoint.config_to_dict(c)))
+        return out
+
+    a, b = flat(saved), flat(given)
+    return {k: (a.get(k), b.get(k)) for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)}
+
+
+class ConfigMismatchError(ValueError):
+    """A resume given settings that contradict the run's saved configs."""
+
+
+def _check_resume(out: Path, env_config, cfg: TrainConfig, override) -> list[dict]:
+    """The saved run's configs against the ones given now: a difference is a ValueError naming the field,
+    unless the field is in :data:`RUN_CONTROL` or in ``override`` (changed on purpose). Returns the
+    overridden fields as meta.json records them."""
+    if not ((out / "env_config.json").is_file() and (out / "train_config.json").is_file()):
+        return []
+    saved = checkpoint.read_configs(out)
+    changes = config_changes(saved, (env_config, cfg))
+    refused = {k: v for k, v in changes.items() if k not in RUN_CONTROL and k not in override}
+    if refused:
+        files = {k: "train_config.json" if k.split(".")[0] in {f.name for f in dataclasses.fields(TrainConfig)}
+                 else "env_config.json" for k in refused}
+        raise ConfigMismatchError(
+            f"resuming {out} with settings that contradict the saved run: "
+            + "; ".join(f"{k} is {a!r} in {files[k]}, {b!r} now" for k, (a, b) in refused.items())
+            + ". A resume keeps the run's saved configs: leave these settings out, or change them on purpose "
+            "(recorded in meta.json) with " + " ".join(f"--set {k}={b!r}" for k, (a, b) in refused.items())
+            + f" (train(..., override={sorted(refused)}))")
+    return [{"field": k, "saved": a, "now": b} for k, (a, b) in changes.items() if k in override]
+
+
+def _start_state(out: Path | None, params, tx, cfg: TrainConfig, key, resume: bool, env_config, override=()):
+    """(params, opt_state, lr, key, start iteration, metrics rows, resume overrides) for a run writing into
+    ``out``: fresh, from the newest checkpoint, or from a committed ``params.npz`` (fresh Adam state).
+
+    A resume keeps the saved configs (:func:`_check_resume`); the overrides returned are every resume's
+    so far, for meta.json. Writes the configs unless the saved ones are the same."""
     opt_state = tx.init(params)
     lr = jnp.float32(cfg.learning_rate)
-    start_it, rows = 0, []
+    start_it, rows, overrides = 0, [], []
     if out is None:
-        return params, opt_state, lr, key, start_it, rows
-    out.mkdir(parents=True, exist_ok=True)
-    if resume and (ck := checkpoint.latest_checkpoint(out)) is not None:
-        state, start_it = checkpoint.load_checkpoint(ck, {"params": params, "opt": opt_state, "lr": lr, "key": key})
-        params, opt_state, lr, key = state["params"], state["opt"], state["lr"], state["key"]
-        rows = checkpoint.metrics_until(out, start_it)
-    elif resume and (out / "params.npz").is_file() and (out / "meta.json").is_file():
-        # a committed policy (params only, no optimizer state): continue with a fresh Adam state
-        params = checkpoint.load_params(out, params)
-        start_it = int(checkpoint.read_meta(out)["iterations"])
-        rows = checkpoint.metrics_until(out, start_it)
-        if rows:
-            lr = jnp.float32(float(rows[-1]["lr"]))
-    elif not resume and (checkpoint.latest_checkpoint(out) is not None or (out / "params.npz").is_file()):
+        return params, opt_state, lr, key, start_it, rows, overrides
+    unknown = sorted(k for k in override if k not in override_names())
+    if unknown:
+        raise ConfigMismatchError(f"override {unknown}: not config fields; valid: {override_names()}")
+    ck = checkpoint.latest_checkpoint(out)
+    committed = (out / "params.npz").is_file() and (out / "meta.json").is_file()
+    if not resume and (ck is not None or (out / "params.npz").is_file()):
         raise FileExistsError(f"{out} already holds a policy or checkpoints; pass resume=True to continue or pick a new out_dir")
-    checkpoint.write_configs(out, env_config, cfg)
-    return params, opt_state, lr, key, start_it, rows
+    if resume and (ck is not None or committed):
+        changed = _check_resume(out, env_config, cfg, set(override))  # before any state is loaded
+        if ck is not None:
+            state, start_it = checkpoint.load_checkpoint(ck, {"params": params, "opt": opt_state, "lr": lr, "key": key})
+            params, opt_state, lr, key = state["params"], state["opt"], state["lr"], state["key"]
+        else:  # a committed policy (params only, no optimizer state): continue with a fresh Adam state
+            params = checkpoint.load_params(out, params)
+            start_it = int(checkpoint.read_meta(out)["iterations"])
+        rows = checkpoint.metrics_until(out, start_it)
+        if ck is None and rows:
+            lr = jnp.float32(float(rows[-1]["lr"]))
+        prior = checkpoint.read_meta(out).get("resume_overrides", []) if (out / "meta.json").is_file() else []
+        overrides = prior + [{"at_iteration": start_it, **c} for c in changed]
+    out.mkdir(parents=True, exist_ok=True)
+    same = resume and (out / "env_config.json").is_file() and (out / "train_config.json").is_file() and not (
+        config_changes(checkpoint.read_configs(out), (env_config, cfg)))
+    if not same:
+        checkpoint.write_configs(out, env_config, cfg)
+    return params, opt_state, lr, key, start_it, rows, overrides
 
 
 # ---- several policies in one program ---------------------------------------------------------------
@@ -350,22 +426,35 @@ class _Member:
     cfg: TrainConfig  # the run's config with this member's seed (and arm)
     arm: str | None = None
     arm_overrides: dict | None = None
+    overrides: list = dataclasses.field(default_factory=list)  # meta.json's resume_overrides
 
 
 class _TermFlag:
-    """``.set`` turns True on SIGTERM (a detached job told to stop), so the loop checkpoints and returns
-    instead of dying mid-write. Only where a handler can be installed (the main thread); else a no-op."""
+    """``.set`` turns True on SIGTERM (a detached job told to stop) or SIGINT (Ctrl-C, a notebook's
+    interrupt), so the loop checkpoints after the current iteration and returns instead of dying
+    mid-write. A second SIGINT before that raises KeyboardInterrupt (no checkpoint of the iteration in
+    flight; the files on disk stay whole: every write is atomic). Only where a handler can be installed
+    (the main thread); else a no-op."""
 
     def __init__(self):
         import signal
         import threading
 
-        self.set, self._old = False, None
+        self.set, self._old = False, {}
         if threading.current_thread() is threading.main_thread():
-            self._old = signal.signal(signal.SIGTERM, self._on_term)
+            for sig in (signal.SIGTERM, signal.SIGINT):
+                self._old[sig] = signal.signal(sig, self._on_signal)
 
-    def _on_term(self, signum, frame):
+    def _on_signal(self, signum, frame):
+        import signal
+        import sys
+
+        if self.set and signum == signal.SIGINT:
+            raise KeyboardInterrupt
         self.set = True
+        print(f"\n{signal.Signals(signum).name}: checkpointing after this iteration, then stopping"
+              + (" (Ctrl-C again: stop now, without that checkpoint)" if signum == signal.SIGINT else ""),
+              file=sys.stderr, flush=True)
 
     def __enter__(self):
         return self
@@ -373,15 +462,15 @@ class _TermFlag:
     def __exit__(self, *exc):
         import signal
 
-        if self._old is not None:
-            signal.signal(signal.SIGTERM, self._old)
-            self._old = None
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        self._old = {}
 
 
 def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
                train_config: TrainConfig | None = None, out_root: str | os.PathLike = "data/policies",
                resume: bool = False, progress: bool = True, seeds=None,
-               arms: Mapping[str, Mapping[str, Any]] | None = None) -> dict:
+               arms: Mapping[str, Mapping[str, Any]] | None = None, override: Sequence[str] = ()) -> dict:
     """Train several policies (e.g. every stiffness mode) side by side in one jitted program.
 
     Each policy gets ``train_config.num_envs`` envs; actions are padded to the largest mode's size and
@@ -400,15 +489,16 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     arm may change), into ``out_root/<arm>/<name>/seed<N>/``; meta.json records the arm and its overrides.
     The results are then keyed ``(arm, name, seed)``.
 
-    SIGTERM (e.g. ``kill <pid>`` of a detached job) checkpoints every policy after the current iteration
-    and returns, as the time budget does.
+    SIGTERM (e.g. ``kill <pid>`` of a detached job) or SIGINT checkpoints every policy after the current
+    iteration and returns, as the time budget does. ``resume`` and ``override``: as :func:`train`, for
+    each policy (its saved configs against the run's, with its arm's, blindness and seed).
     """
     import types
     import zlib
 
     from vs_paper import stiffness
 
-    cfg = train_config or TrainConfig()
+    cfg = (train_config or TrainConfig()).check()
     base_cfg = env_config or EnvConfig()
     if cfg.devices != 1:
         raise ValueError("train_many runs on one device (devices=1); several devices: one train_many per device")
@@ -444,8 +534,8 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
         own = ppo.init_params(k_init, len(obs_idx), len(priv_idx), a, cfg.hidden, cfg.n_blocks, cfg_m.init_std,
                               cfg.actor_out_scale)
         out = Path(out_root) / (arm or "") / name / f"seed{seed}"
-        own, opt, lr, key, start_it, rows = _start_state(out, own, tx, cfg_m, key, resume,
-                                                         dataclasses.replace(env_cfg_a, blind=blind))
+        own, opt, lr, key, start_it, rows, overrides = _start_state(out, own, tx, cfg_m, key, resume,
+                                                                    dataclasses.replace(env_cfg_a, blind=blind), override)
         template = ppo.init_params(k_init, obs_p, priv_p, pad, cfg.hidden, cfg.n_blocks, cfg.init_std,
                                    cfg.actor_out_scale)
         params_l.append(pad_params(own, template, obs_idx, priv_idx, a))
@@ -455,7 +545,8 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
         key_l.append(jax.random.fold_in(key, start_it))  # as train() does: a resumed run draws new noise
         sizes = types.SimpleNamespace(observation_size={"state": (len(obs_idx),), "privileged_state": (len(priv_idx),)},
                                       action_size=a)
-        members.append(_Member(name, mode, out, obs_idx, priv_idx, sizes, start_it, rows, cfg_m, arm, arm_over))
+        members.append(_Member(name, mode, out, obs_idx, priv_idx, sizes, start_it, rows, cfg_m, arm, arm_over,
+                               overrides))
     params, opt_state, lr, keys = _stack(params_l), _stack(opt_l), jnp.stack(lr_l), jnp.stack(key_l)
 
     P = len(policies)
@@ -476,7 +567,7 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     todo = cfg.num_iterations - start
     bar = None
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.std import tqdm  # text on stderr: tqdm.auto warns in a kernel without ipywidgets
 
         bar = tqdm(total=cfg.num_iterations, initial=start, desc=f"train {P} policies", unit="it")
     t0 = t_last = time.time()
@@ -511,7 +602,8 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
                                     extra={"program": names, "program_seeds": list(seeds), "blind": policy_spec(mem.name)[1],
                                            "started_at_iteration": mem.start_it,
                                            **({"arm": mem.arm, "arm_overrides": mem.arm_overrides,
-                                               "program_arms": list(arm_cfgs)} if mem.arm else {})})
+                                               "program_arms": list(arm_cfgs)} if mem.arm else {}),
+                                           **({"resume_overrides": mem.overrides} if mem.overrides else {})})
             if over_time:
                 break
     if bar is not None:
@@ -528,11 +620,45 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     return out
 
 
+def _resume_base(a, arms) -> dict:
+    """``{"env_config", "train_config"}`` that a resume from the command line starts from: the configs
+    saved in the run's folders (``--out``, or the first existing ``<out-root>/[<arm>/]<policy>/seed<N>``),
+    so that a flag not given keeps its saved value; ``{}`` without a saved run. Blindness and seed are each
+    member's own (train_many sets them); so are an arm's overrides: a field one arm overrides is taken from
+    a folder of an arm that does not (an arm without overrides saved the run's own configs)."""
+    if a.mode:
+        folders = {None: [Path(a.out)]}
+    else:
+        folders = {arm: [Path(a.out_root) / (arm or "") / n / f"seed{s}" for s in (a.seeds or [a.seed or 0])
+                         for n in a.policies] for arm in (list(arms) if arms else [None])}
+    over = {arm: dict((arms or {}).get(arm) or {}) for arm in folders}
+    saved = {}
+    for arm in sorted(folders, key=lambda x: len(over[x])):
+        d = next((d for d in folders[arm] if (d / "env_config.json").is_file() and (d / "train_config.json").is_file()),
+                 None)
+        if d is not None:
+            saved[arm] = checkpoint.read_configs(d)
+    if not saved:
+        return {}
+    first = next(iter(saved))
+    env_saved, train_saved = saved[first]
+    for field in over[first]:
+        donor = next((arm for arm in saved if field not in over[arm]), None)
+        if donor is not None:
+            value = {k: v for c in saved[donor] for k, v in _flat(checkpoint.config_to_dict(c)).items()}[field]
+            env_saved, train_saved = configs_from({field: value}, env_config=env_saved, train_config=train_saved)
+    return {"env_config": dataclasses.replace(env_saved, blind=False) if a.policies else env_saved,
+            "train_config": train_saved}
+
+
 def main(argv=None) -> None:
     """``python -m vs_paper.train --mode PLS --out data/policies/PLS/seed0 [--resume] [--time-budget 300]``
     or, several policies in one program: ``--policies P20 PLS PLS_blind --out-root data/policies``.
     ``--set FIELD=VALUE`` (repeatable) sets any TrainConfig or EnvConfig field, e.g. ``--set learning_rate=3e-4
-    --set domain_rand.enabled=false --set reward_weights.power=-1e-4``; the other flags are shorthands."""
+    --set domain_rand.enabled=false --set reward_weights.power=-1e-4``; the other flags are shorthands.
+    ``--resume`` keeps the run's saved configs: a shorthand flag that contradicts them is an error; a
+    ``--set`` changes the field on purpose, and meta.json records it. ``--iterations``, ``--time-budget``,
+    ``--checkpoint-every`` and ``--devices`` may always change."""
     import argparse
 
     from vs_paper.stiffness import MODES
@@ -590,8 +716,16 @@ def main(argv=None) -> None:
         if not eq:
             p.error(f"--set {item!r}: write FIELD=VALUE")
         over[key.strip()] = config.parse_value(value)
+    base = {}
+    if a.resume:  # what is not given now is the saved run's, not the default
+        try:
+            base = _resume_base(a, arms)
+        except ValueError as e:
+            p.error(str(e))
+    set_names = [item.partition("=")[0].strip() for item in a.overrides]
     try:
-        env_cfg, cfg = configs_from(over)
+        env_cfg, cfg = configs_from(over, **base)
+        cfg.check()
     except (TypeError, ValueError) as e:
         p.error(str(e))
     if a.policies:
@@ -603,7 +737,8 @@ def main(argv=None) -> None:
             except ValueError as e:
                 p.error(f"--policies {name}: {e}")
         try:
-            results = train_many(a.policies, env_cfg, cfg, a.out_root, resume=a.resume, seeds=a.seeds, arms=arms)
+            results = train_many(a.policies, env_cfg, cfg, a.out_root, resume=a.resume, seeds=a.seeds, arms=arms,
+                                 override=set_names)
         except (ValueError, FileExistsError) as e:
             p.error(str(e))
         for name, r in results.items():
@@ -612,7 +747,10 @@ def main(argv=None) -> None:
             print(f"done {name}: {r.iterations} it, {r.env_steps/1e6:.1f} M steps, {r.wall_s:.0f} s, "
                   f"vel_error {float(last.get('vel_error', float('nan'))):.3f}")
         return
-    r = train(a.mode, env_cfg, cfg, out_dir=a.out, resume=a.resume, progress=True)
+    try:
+        r = train(a.mode, env_cfg, cfg, out_dir=a.out, resume=a.resume, progress=True, override=set_names)
+    except (ConfigMismatchError, FileExistsError) as e:
+        p.error(str(e))
     last = r.metrics[-1] if r.metrics else {}
     print(f"done {a.mode}: {r.iterations} it, {r.env_steps/1e6:.1f} M steps, {r.wall_s:.0f} s, "
           f"episode_return {float(last.get('episode_return', float('nan'))):.3f}, "
