@@ -58,16 +58,27 @@ class Policy:
     """
 
     def __init__(self, deploy_dir, clip_targets: bool = True):
+        try:
+            self._load(Path(deploy_dir), clip_targets)
+        except (KeyError, TypeError, IndexError) as e:  # an entry missing or of the wrong kind
+            raise ValueError(f"{deploy_dir}/deploy.json: missing or malformed entry {e!r}; re-export the policy") from None
+
+    def _load(self, d: Path, clip_targets: bool):
         import onnxruntime as ort
 
-        d = Path(deploy_dir)
-        self.cfg = cfg = json.loads((d / "deploy.json").read_text())
-        if cfg.get("format") != FORMAT:
-            raise ValueError(f"{d}/deploy.json has format {cfg.get('format')!r}; this loop reads {FORMAT}")
+        try:
+            self.cfg = cfg = json.loads((d / "deploy.json").read_text())
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{d}/deploy.json is not valid JSON ({e.msg}, line {e.lineno})") from None
+        if not isinstance(cfg, dict) or cfg.get("format") != FORMAT:
+            raise ValueError(f"{d}/deploy.json has format {cfg.get('format') if isinstance(cfg, dict) else None!r}; "
+                             f"this loop reads {FORMAT}")
         onnx = (d / cfg["policy"]).read_bytes()
         if hashlib.sha256(onnx).hexdigest() != cfg["policy_sha256"]:
             raise ValueError(f"{d}/{cfg['policy']} does not match policy_sha256 in deploy.json; re-export it")
         self.session = ort.InferenceSession(onnx, providers=["CPUExecutionProvider"])
+        layout_problems(cfg, self.session.get_inputs()[0].shape[-1], self.session.get_outputs()[0].shape[-1],
+                        f"{d}/deploy.json")
         self.layout = cfg["observation"]["layout"]
         self.blind = cfg["observation"]["blind"]
         self.default = np.asarray(cfg["default_joint_pos"])  # float64 for the observation, as q is
@@ -100,8 +111,12 @@ class Policy:
         return obs  # the ONNX graph clips to ±observation.clip itself
 
     def gains(self, action: np.ndarray):
-        """(kp, kd) ``[12]`` from the action's stiffness part, by deploy.json's action.stiffness rule."""
+        """(kp, kd) ``[12]`` from the action's stiffness part, by deploy.json's action.stiffness rule.
+        A NaN anywhere in the action raises: one NaN component would make every joint's Kp and Kd NaN."""
         r = self.rule
+        if not np.isfinite(action).all():
+            raise FloatingPointError(f"policy output {action.tolist()} is not finite: no gains to send. "
+                                     "Stop: kp = 0, kd = start.standup.kd (damping), then lie down")
         if r["kind"] == "fixed":
             return np.full(12, r["kp"], np.float32), np.full(12, r["kd"], np.float32)
         s, w = action[self.stiff], np.asarray(r["membership"], np.float32)
@@ -122,6 +137,28 @@ class Policy:
         kp, kd = self.gains(action)
         self.last_action = action.astype(np.float32)
         return q_target, kp, kd, action
+
+
+def layout_problems(cfg: dict, n_in: int, n_out: int, where: str) -> None:
+    """Refuse a deploy.json whose observation or action layout does not fit the network (``n_in`` inputs,
+    ``n_out`` outputs) or itself: on the robot it would give broadcast errors or wrong gains at the first tick."""
+    obs, act = cfg["observation"], cfg["action"]
+    rule, n_j = act["stiffness"], len(cfg["default_joint_pos"])
+    n_s = 0 if rule["kind"] == "fixed" else len(rule["membership"])
+    stops = [0] + [b["stop"] for b in obs["layout"]]
+    problems = [
+        (obs["size"] != n_in, f"observation.size {obs['size']} but the network takes {n_in} inputs"),
+        ([b["start"] for b in obs["layout"]] != stops[:-1] or stops[-1] != obs["size"],
+         "observation.layout blocks do not tile [0, observation.size)"),
+        (act["size"] != n_out, f"action.size {act['size']} but the network outputs {n_out}"),
+        (list(act["target_slice"]) != [0, n_j], f"action.target_slice {act['target_slice']} is not [0, {n_j}]"),
+        (list(act["stiffness_slice"]) != [n_j, n_j + n_s] or n_out != n_j + n_s,
+         f"action.stiffness_slice {act['stiffness_slice']}: the network's {n_out} outputs are {n_j} targets "
+         f"+ {n_s} stiffness components ({rule['kind']}, {n_s} membership rows)"),
+    ]
+    bad = [msg for wrong, msg in problems if wrong]
+    if bad:
+        raise ValueError(f"{where}: " + "; ".join(bad) + "; re-export the policy")
 
 
 class SimRobot:
@@ -202,6 +239,9 @@ def run(deploy_dir, model_xml=None, seconds: float = 8.0, command=(0.5, 0.0, 0.0
     """
     policy = Policy(deploy_dir)
     cfg = policy.cfg
+    if not cfg.get("hardware_ready"):  # fine in simulation; on a robot this export must not run
+        print("deploy.json: not hardware-ready: " + "; ".join(cfg.get("hardware_not_ready_because", ["?"])),
+              file=sys.stderr)
     model_xml = model_xml or Path(__file__).resolve().parent.parent / cfg["model"]["file"]
     robot = SimRobot(model_xml, cfg)
     if standup:
@@ -252,7 +292,13 @@ def main(argv=None) -> int:
     p.add_argument("--standup", action="store_true", help="start lying down and stand up first")
     p.add_argument("--out", default=None, help="write the trajectory to this .npz")
     a = p.parse_args(argv)
-    r = run(a.deploy_dir, a.model, a.seconds, (a.vx, a.vy, a.yaw), a.standup)
+    try:
+        r = run(a.deploy_dir, a.model, a.seconds, (a.vx, a.vy, a.yaw), a.standup)
+    except (ValueError, FileNotFoundError) as e:  # the export does not fit this loop
+        p.error(str(e))
+    except FloatingPointError as e:  # the policy or the simulation gave NaN: stopped
+        print(f"stopped: {e}", file=sys.stderr)
+        return 1
     if a.out:
         np.savez(a.out, **r)
     dx = r["qpos"][-1, 0] - r["qpos"][0, 0]

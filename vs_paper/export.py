@@ -69,9 +69,11 @@ def to_onnx(params: dict, path: str | os.PathLike, obs_size: int) -> Path:
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="vs_paper")
     model.ir_version = 8
     onnx.checker.check_model(model)
+    from vs_paper.checkpoint import write_bytes
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    onnx.save(model, str(path))
+    write_bytes(path, model.SerializeToString())
     return path
 
 
@@ -117,8 +119,13 @@ def model_info(contacts: str) -> dict:
     }
 
 
-def hardware_readiness(env_config, walking_check: dict | None = None) -> tuple[list[str], list[str]]:
-    """(reasons the policy is not fit for a robot, warnings). No reasons = hardware-ready."""
+def hardware_readiness(env_config, walking_check: dict | None = None,
+                       no_check_because: str = "no walking check was given") -> tuple[list[str], list[str]]:
+    """(reasons the policy is not fit for a robot, warnings). No reasons = hardware-ready.
+
+    Ready needs a blind policy trained with domain randomization AND a passing ``walking_check`` (a
+    :func:`vs_paper.evaluate.walking_check` result of these very params); without one, the reason says
+    ``no_check_because``."""
     reasons, warnings = [], []
     if not env_config.blind:
         reasons.append("the observation includes the base linear velocity (obs[0:3]), which the Go2 does not "
@@ -126,7 +133,10 @@ def hardware_readiness(env_config, walking_check: dict | None = None) -> tuple[l
                        "that export (data/export/PLS_blind)")
     if not env_config.domain_rand.enabled:
         reasons.append("trained without domain randomization (no delay, observation noise or model ranges)")
-    if walking_check is not None and not walking_check.get("passes", True):
+    if walking_check is None:
+        reasons.append(f"not shown to walk: {no_check_because}; run python scripts/walking_check.py <policy folder> "
+                       "or export with vs_paper.export.export_policy(..., walking_check='run')")
+    elif not walking_check.get("passes", False):
         from vs_paper.evaluate import WALK_TOLERANCE
 
         # a policy that does not walk in simulation has no business on a robot
@@ -139,8 +149,10 @@ def hardware_readiness(env_config, walking_check: dict | None = None) -> tuple[l
 
 
 def deploy_config(mode: str, obs_size: int, env_config=None, meta: dict | None = None, onnx_sha256: str = "",
-                  walking_check: dict | None = None) -> dict:
-    """The ``deploy.json`` dictionary for a policy of ``mode`` trained with ``env_config`` (an EnvConfig)."""
+                  walking_check: dict | None = None, no_check_because: str = "no walking check was given") -> dict:
+    """The ``deploy.json`` dictionary for a policy of ``mode`` trained with ``env_config`` (an EnvConfig).
+
+    ``walking_check``: the passing-or-failing check of these params (:func:`hardware_readiness`)."""
     from vs_paper.env import EnvConfig
 
     env_config = env_config or EnvConfig()
@@ -171,7 +183,7 @@ def deploy_config(mode: str, obs_size: int, env_config=None, meta: dict | None =
                               "kp_j = p_gain * (0.5 + (l @ rows)_j * (c @ cols)_j), clipped to kp_range"))
     else:
         stiff.update(kp=m.fixed_kp, kd=m.fixed_kd)
-    reasons, warnings = hardware_readiness(env_config, walking_check)
+    reasons, warnings = hardware_readiness(env_config, walking_check, no_check_because)
     # as randomization.sample_delay draws it (0 when disabled)
     on = dr.enabled and dr.delay_substeps_max > 0
     delay = [int(getattr(dr, "delay_substeps_min", 0)) if on else 0, int(dr.delay_substeps_max) if on else 0]
@@ -182,6 +194,7 @@ def deploy_config(mode: str, obs_size: int, env_config=None, meta: dict | None =
         "hardware_ready": not reasons,
         "hardware_not_ready_because": reasons,
         "hardware_warnings": warnings,
+        "walking_check": walking_check,
         "hardware_note": ("blind policy (base linear velocity observation zeroed in training and deployment), "
                           "as the authors' hardware policies; start it with start.standup" if not reasons else
                           "not for a robot: " + "; ".join(reasons)),
@@ -244,22 +257,32 @@ def deploy_config(mode: str, obs_size: int, env_config=None, meta: dict | None =
     }
 
 
-def export_policy(policy_dir: str | os.PathLike, out_dir: str | os.PathLike) -> dict:
+def export_policy(policy_dir: str | os.PathLike, out_dir: str | os.PathLike, walking_check: str = "run") -> dict:
     """Export one ``data/policies/<MODE>/seed<N>`` directory to ``out_dir/{policy.onnx, deploy.json}``.
 
     ``deploy.json`` says ``hardware_ready: true`` only for a blind policy trained with domain
-    randomization; otherwise ``hardware_not_ready_because`` lists why.
+    randomization that passes the walking check (:func:`vs_paper.evaluate.walking_check`) of these very
+    params: ``policy_dir/walking_check.json`` whose sha256 of params.npz and env_config.json match the
+    files (``scripts/walking_check.py`` writes it). Otherwise ``hardware_not_ready_because`` lists why.
+    ``walking_check``: ``"run"`` (default) runs the check when such a policy has none that matches and
+    stores it there; ``"require"`` does not (no check: not ready, saying so).
     """
-    from vs_paper.checkpoint import load_policy
+    from vs_paper import checkpoint
 
-    params, env_cfg, _, meta = load_policy(policy_dir)
+    if walking_check not in ("run", "require"):
+        raise ValueError(f"walking_check={walking_check!r}; want 'run' or 'require'")
+    params, env_cfg, _, meta = checkpoint.load_policy(policy_dir)
+    chk, why = checkpoint.read_walking_check(policy_dir)
+    if chk is None and walking_check == "run" and env_cfg.blind and env_cfg.domain_rand.enabled:
+        from vs_paper import evaluate
+
+        chk = checkpoint.write_walking_check(policy_dir, evaluate.walking_check(meta["mode"], params,
+                                                                                base_config=env_cfg))
     out = Path(out_dir)
     onnx_path = to_onnx(params, out / "policy.onnx", meta["obs_size"])
     sha = hashlib.sha256(onnx_path.read_bytes()).hexdigest()
-    chk_path = Path(policy_dir) / "walking_check.json"
-    chk = json.loads(chk_path.read_text()) if chk_path.is_file() else None
-    cfg = deploy_config(meta["mode"], meta["obs_size"], env_cfg, meta, sha, chk)
-    (out / "deploy.json").write_text(json.dumps(cfg, indent=2) + "\n")
+    cfg = deploy_config(meta["mode"], meta["obs_size"], env_cfg, meta, sha, chk, why)
+    checkpoint.write_bytes(out / "deploy.json", (json.dumps(cfg, indent=2) + "\n").encode())
     return cfg
 
 
@@ -276,14 +299,23 @@ class DeployedPolicy:
         d = Path(deploy_dir)
         if not (d / "deploy.json").is_file():
             raise FileNotFoundError(f"{d}/deploy.json not found; create it with vs_paper.export.export_policy")
-        self.cfg = json.loads((d / "deploy.json").read_text())
+        from vs_paper.checkpoint import read_json
+
+        self.cfg = read_json(d / "deploy.json")
         if self.cfg.get("format") != FORMAT:
             raise ValueError(f"{d}/deploy.json has format {self.cfg.get('format')!r}, expected {FORMAT}; "
                              "re-export the policy with vs_paper.export.export_policy")
-        onnx_bytes = (d / self.cfg["policy"]).read_bytes()
+        onnx_path = d / str(self.cfg.get("policy", "policy.onnx"))
+        if not onnx_path.is_file():
+            raise FileNotFoundError(f"{onnx_path} (deploy.json 'policy') not found; re-export the policy")
+        onnx_bytes = onnx_path.read_bytes()
         if self.cfg.get("policy_sha256") and hashlib.sha256(onnx_bytes).hexdigest() != self.cfg["policy_sha256"]:
-            raise ValueError(f"{d}/{self.cfg['policy']} does not match the checksum in deploy.json (re-export)")
-        self.session = ort.InferenceSession(onnx_bytes, providers=["CPUExecutionProvider"])
+            raise ValueError(f"{onnx_path} does not match the checksum in deploy.json (re-export)")
+        try:
+            self.session = ort.InferenceSession(onnx_bytes, providers=["CPUExecutionProvider"])
+        except Exception as e:  # noqa: BLE001 - onnxruntime raises its own exception types
+            raise ValueError(f"{onnx_path}: not an ONNX model onnxruntime can load ({e})") from None
+        check_deploy(self.cfg, d / "deploy.json", self.session)
         self.last_action = np.zeros(self.cfg["action"]["size"], np.float32)
         self.default = np.asarray(self.cfg["default_joint_pos"], np.float32)
 
@@ -309,6 +341,10 @@ class DeployedPolicy:
         """``(q_target, kp, kd)``, each ``[12]`` ([rad], [N·m/rad], [N·m·s/rad]), from an action."""
         a = self.cfg["action"]
         t0, t1 = a["target_slice"]
+        if not np.all(np.isfinite(action[t0:t1])):
+            raise FloatingPointError(f"non-finite joint-target components in action[{t0}:{t1}] = "
+                                     f"{action[t0:t1].tolist()}: no targets to command. On a robot: stop the "
+                                     "policy and damp (kp = 0, kd = start.standup.kd)")
         q = self.default + action[t0:t1] * np.asarray(a["target_scale"], np.float32)
         if clip_targets:
             lim = np.asarray(self.cfg["soft_joint_limits"], np.float32)
@@ -318,6 +354,10 @@ class DeployedPolicy:
             return q, np.full(12, st["kp"], np.float32), np.full(12, st["kd"], np.float32)
         s0, s1 = a["stiffness_slice"]
         s = action[s0:s1]
+        if not np.all(np.isfinite(s)):
+            # one NaN would spread through the group sums to every joint's Kp and Kd
+            raise FloatingPointError(f"non-finite stiffness components {s.tolist()} (action[{s0}:{s1}]): no Kp/Kd "
+                                     "to command. On a robot: stop the policy and damp (kp = 0, kd = start.standup.kd)")
         w = np.asarray(st["membership"], np.float32)
         if st["kind"] == "grouped":
             kp = st["p_gain"] * (1.0 + 0.5 * s @ w)
@@ -333,6 +373,53 @@ class DeployedPolicy:
         q, kp, kd = self.gains_and_targets(action, clip_targets)
         self.last_action = action.astype(np.float32)
         return {"obs": obs, "action": action, "q_target": q, "kp": kp, "kd": kd}
+
+
+def check_deploy(cfg: dict, where, session=None) -> None:
+    """Raise ValueError, naming ``where`` (the deploy.json) and the entry, unless ``cfg``'s observation and
+    action layouts fit together and, with an onnxruntime ``session``, fit the network's input and output
+    sizes. Run before the first control tick: a wrong slice would otherwise give numpy broadcast errors, or
+    silently wrong gains, on the robot."""
+    def fail(msg):
+        raise ValueError(f"{where}: {msg}; re-export the policy (vs_paper.export.export_policy)")
+
+    try:
+        obs, act, st = cfg["observation"], cfg["action"], cfg["action"]["stiffness"]
+        n_obs, n_act, kind = obs["size"], act["size"], st["kind"]
+        t_sl, s_sl = list(act["target_slice"]), list(act["stiffness_slice"])
+        layout = [(b["name"], b["start"], b["stop"]) for b in obs["layout"]]
+        n_joint, scale = len(cfg["default_joint_pos"]), act["target_scale"]
+    except (KeyError, TypeError) as e:
+        fail(f"missing or malformed entry {e}")
+    if not all(isinstance(x, int) and x > 0 for x in (n_obs, n_act)):
+        fail(f"observation.size {n_obs!r} and action.size {n_act!r} must be integers > 0")
+    pos = 0
+    for name, start, stop in layout:
+        if start != pos or not stop > start:
+            fail(f"observation.layout block {name!r} spans [{start}, {stop}), expected to start at {pos}")
+        pos = stop
+    if pos != n_obs:
+        fail(f"observation.layout covers {pos} entries, observation.size is {n_obs}")
+    if t_sl != [0, n_joint] or len(scale) != n_joint:
+        fail(f"action.target_slice {t_sl} / target_scale ({len(scale)} entries) do not fit {n_joint} joints")
+    n_stiff = {"fixed": 0}.get(kind, len(st.get("membership", [])))
+    if kind not in ("fixed", "grouped", "outer"):
+        fail(f"action.stiffness.kind {kind!r} is not fixed, grouped or outer")
+    if kind != "fixed" and any(len(row) != n_joint for row in st["membership"]):
+        fail(f"action.stiffness.membership rows must have {n_joint} entries (one per joint)")
+    if kind == "outer" and not (isinstance(st.get("n_rows"), int) and 0 < st["n_rows"] < n_stiff):
+        fail(f"action.stiffness.n_rows {st.get('n_rows')!r} must split the {n_stiff} membership rows")
+    if kind != "fixed" and not (len(st.get("kp_range", ())) == 2 and st["kp_range"][0] <= st["kp_range"][1]):
+        fail(f"action.stiffness.kp_range {st.get('kp_range')!r} must be [low, high]")
+    if s_sl != [n_joint, n_joint + n_stiff] or n_act != n_joint + n_stiff:
+        fail(f"action.size {n_act} and stiffness_slice {s_sl} do not fit {n_joint} joint targets + {n_stiff} "
+             f"stiffness components ({kind} stiffness, {n_stiff} membership rows)")
+    if session is not None:
+        (inp,), (out,) = session.get_inputs(), session.get_outputs()
+        if inp.shape[-1] != n_obs:
+            fail(f"observation.size is {n_obs} but {cfg.get('policy')} takes {inp.shape[-1]} inputs")
+        if out.shape[-1] != n_act:
+            fail(f"action.size is {n_act} but {cfg.get('policy')} outputs {out.shape[-1]} actions")
 
 
 def to_sdk_order(values, joint_order) -> np.ndarray:
