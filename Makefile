@@ -15,7 +15,8 @@ export MPLBACKEND := Agg
 # EGL on a CPU: what renders them on the 2-core VM); skipped, saying why, if neither works
 export MUJOCO_GL ?= $(if $(wildcard /usr/lib/x86_64-linux-gnu/libOSMesa.so*),osmesa,egl)
 export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
-PM := $(PY) -m papermill --cwd $(CURDIR) --progress-bar -k python3
+# papermill, with each notebook's progress bars (its stderr) on the console and an encrypted kernel connection
+PM := $(PY) scripts/run_notebook.py --cwd $(CURDIR) -k python3
 NB := notebooks
 EXEC := figures/notebooks
 # papermill inputs/outputs of this clone (never /tmp: two clones would overwrite each other's)
@@ -24,7 +25,27 @@ LIB := $(wildcard vs_paper/*.py)
 POLICIES := $(wildcard data/policies/*/seed*/params.npz)
 MODES ?= P20 P50 PJS PLS IJS HJLS
 
-.PHONY: paper test unit smoke lab train clean-smoke venv web-deps demo
+.PHONY: help paper test unit smoke lab train clean-smoke venv notebook-help web-deps demo
+help:  # the targets, and how to see a notebook's parameters
+	@echo "make paper     regenerate every figure and table from the committed policies (CPU, ~45 min on 2 cores)"
+	@echo "TRAIN=1 make paper   train every mode and the blind PLS first (GPU), then the above"
+	@echo "make test      unit tests in two processes, then the notebook pipeline on smoke sizes (out/smoke/)"
+	@echo "make unit      only the unit tests (SLOW=1: also the slow ones)"
+	@echo "make smoke     only the smoke pipeline"
+	@echo "make lab       JupyterLab in the project's env (LAB_ARGS=\"--port 8890 --no-browser\")"
+	@echo "make venv      create .venv from environment.lock"
+	@echo "make demo      build web/ and serve the policies in the browser (PORT=8000; needs Node.js >= 20)"
+	@echo "make notebook-help NOTEBOOK=03_push   the typed parameters of notebooks/NOTEBOOK.py (papermill --help-notebook)"
+	@echo "Run one notebook with other parameters: .venv/bin/python scripts/run_notebook.py IN.ipynb OUT.ipynb -p n_trials 200"
+	@echo "  (IN.ipynb from .venv/bin/python -m jupytext --to ipynb notebooks/03_push.py; a list: -y 'modes: [PLS, HJLS]')"
+
+NOTEBOOK ?= 03_push
+notebook-help: $(STAMP)
+	@mkdir -p $(NBTMP)
+	@$(PY) -m jupytext --to ipynb -o $(NBTMP)/$(NOTEBOOK).in.ipynb $(NB)/$(NOTEBOOK).py >/dev/null 2>&1 || \
+	  { echo "no notebook notebooks/$(NOTEBOOK).py" >&2; exit 2; }
+	@$(PY) -m papermill --help-notebook $(NBTMP)/$(NOTEBOOK).in.ipynb | sed -n '/^Parameters/,$$p'
+
 venv: $(STAMP)
 $(LOCKED): environment.lock
 	rm -rf .venv

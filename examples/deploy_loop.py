@@ -17,7 +17,10 @@ Run from the repository root::
 
 On a robot, replace SimRobot.read/send with LowState / LowCmd (q, dq, quaternion, gyroscope in; q_des =
 q_target, dq_des = 0, kp, kd, tau_ff = 0 out, re-sent every 1-2 ms between ticks) and the command with
-the joystick. Start hung or on a gantry.
+the joystick. Start hung or on a gantry, and only with an export whose deploy.json says
+``"hardware_ready": true`` (this loop warns otherwise). The loop refuses a deploy.json whose observation
+or action layout does not fit the ONNX network, and stops on a non-finite action (one NaN stiffness
+component would make every Kp and Kd NaN): on the robot, damp instead (kp = 0, kd = start.standup.kd).
 """
 from __future__ import annotations
 

@@ -16,19 +16,21 @@
 # A full run wants a GPU: ~4096 envs, tens of millions of steps.
 
 # %% tags=["parameters"]
+from typing import Optional
+
 # None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS / vs_paper.train (smoke or full run)
 mode: str = "PLS"  # stiffness mode to train
 seed: int = 0
-num_timesteps: int | None = None  # env steps; default 100 M (smoke: 3 tiny iterations)
-num_envs: int | None = None  # default 4096 (smoke: 16)
+num_timesteps: Optional[int] = None  # env steps; default 100 M (smoke: 3 tiny iterations)
+num_envs: Optional[int] = None  # default 4096 (smoke: 16)
 blind: bool = False  # zero the base linear velocity observation (hardware policies)
 overrides: dict = {}  # any TrainConfig / EnvConfig field, e.g. {"learning_rate": 3e-4, "domain_rand.enabled": False}
 train: bool = True  # False: only redraw the learning curves from policy_root
-out: str | None = None  # policy folder; default <policy_root>/<mode>[_blind]/seed<seed>
+out: Optional[str] = None  # policy folder; default <policy_root>/<mode>[_blind]/seed<seed>
 resume: bool = True  # continue from out/ when it already holds a checkpoint
 smoke: bool = False  # tiny CPU run (CI): a few iterations, results under out/smoke/
-policy_root: str | None = None  # default data/policies (smoke: out/smoke/policies)
-figures_dir: str | None = None  # default figures (smoke: out/smoke/figures)
+policy_root: Optional[str] = None  # default data/policies (smoke: out/smoke/policies)
+figures_dir: Optional[str] = None  # default figures (smoke: out/smoke/figures)
 
 # %%
 import pandas as pd
@@ -36,13 +38,16 @@ import pandas as pd
 from vs_paper import pipeline
 from vs_paper import train as training
 
-p = pipeline.notebook_params("01_train", smoke, num_timesteps=num_timesteps, out=out, policy_root=policy_root,
-                             figures_dir=figures_dir)
-if train:
+p = pipeline.notebook_params("01_train", smoke, mode=mode, seed=seed, num_timesteps=num_timesteps, num_envs=num_envs,
+                             blind=blind, overrides=overrides, train=train, out=out, resume=resume,
+                             policy_root=policy_root, figures_dir=figures_dir)
+if p.train:
     env_config, train_config = training.configs_from(
-        training.SMOKE if smoke else None,
-        {"num_timesteps": p.num_timesteps, "num_envs": num_envs, "seed": seed, "blind": blind}, overrides)
-    result, out = pipeline.train_policy(mode, env_config, train_config, p.out, resume, p.policy_root, p.figures_dir)
+        training.SMOKE if p.smoke else None,
+        {"num_timesteps": p.num_timesteps, "num_envs": p.num_envs, "seed": p.seed, "blind": p.blind}, p.overrides)
+    # a resume keeps the run's saved configs; the overrides change them on purpose (meta.json records it)
+    result, out = pipeline.train_policy(p.mode, env_config, train_config, p.out, p.resume, p.policy_root,
+                                        p.figures_dir, override=list(p.overrides))
     print(pd.read_csv(out / "metrics.csv").tail(3)[["iteration", "env_steps", "episode_return", "vel_error"]])
 
 # %%

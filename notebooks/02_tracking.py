@@ -15,11 +15,13 @@
 # the CoT table that notebook 04 draws.
 
 # %% tags=["parameters"]
+from typing import Optional
+
 # None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
-policy_root: str | None = None  # default data/policies (smoke: out/smoke/policies)
-modes: list | None = None  # default vs_paper.paper.MODES
-seconds: float | None = None  # per heading; default 8 (smoke: 0.5)
-figures_dir: str | None = None  # default figures (smoke: out/smoke/figures)
+policy_root: Optional[str] = None  # default data/policies (smoke: out/smoke/policies)
+modes: Optional[list[str]] = None  # default vs_paper.paper.MODES
+seconds: Optional[float] = None  # per heading; default 8 (smoke: 0.5)
+figures_dir: Optional[str] = None  # default figures (smoke: out/smoke/figures)
 smoke: bool = False
 
 # %%

@@ -16,13 +16,15 @@
 # offscreen GL context exists, `push_clips.gif`: every mode taking the same 200 N side push (§10.6).
 
 # %% tags=["parameters"]
+from typing import Optional
+
 # None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
-policy_root: str | None = None  # default data/policies (smoke: out/smoke/policies)
-modes: list | None = None  # default vs_paper.paper.MODES
-n_trials: int | None = None  # per mode, seed and DR setting; default 2000 (95 pct interval half-width at most 3 points per bin; smoke: 16)
-batch: int | None = None  # envs simulated at once; default 1000 (smoke: 16)
-figures_dir: str | None = None  # default figures (smoke: out/smoke/figures)
-clip: bool | None = None  # render figures/push_clips.gif; default True (skipped, saying why, without offscreen GL)
+policy_root: Optional[str] = None  # default data/policies (smoke: out/smoke/policies)
+modes: Optional[list[str]] = None  # default vs_paper.paper.MODES
+n_trials: Optional[int] = None  # per mode, seed and DR setting; default 2000 (95 pct interval half-width at most 3 points per bin; smoke: 16)
+batch: Optional[int] = None  # envs simulated at once; default 1000 (smoke: 16)
+figures_dir: Optional[str] = None  # default figures (smoke: out/smoke/figures)
+clip: Optional[bool] = None  # render figures/push_clips.gif; default True (skipped, saying why, without offscreen GL)
 smoke: bool = False
 
 # %%

@@ -14,8 +14,10 @@
 # (docs/model.md §10.1), M = 15.4244 kg. This notebook draws the figure from the table notebook 02 wrote.
 
 # %% tags=["parameters"]
+from typing import Optional
+
 # None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
-figures_dir: str | None = None  # default figures (smoke: out/smoke/figures)
+figures_dir: Optional[str] = None  # default figures (smoke: out/smoke/figures)
 smoke: bool = False
 
 # %%

@@ -16,13 +16,15 @@
 # a short GIF. The blind PLS export is the one meant for hardware (marked ready once it walks).
 
 # %% tags=["parameters"]
+from typing import Optional
+
 # None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
-policy_root: str | None = None  # default data/policies (smoke: out/smoke/policies)
-modes: list | None = None  # default vs_paper.paper.POLICIES (the six modes and PLS_blind)
-export_root: str | None = None  # default data/export (smoke: out/smoke/export)
-seconds: float | None = None  # per scenario; default 8 (smoke: 0.3)
-video: bool | None = None  # default True
-figures_dir: str | None = None  # default figures (smoke: out/smoke/figures)
+policy_root: Optional[str] = None  # default data/policies (smoke: out/smoke/policies)
+modes: Optional[list[str]] = None  # default vs_paper.paper.POLICIES (the six modes and PLS_blind)
+export_root: Optional[str] = None  # default data/export (smoke: out/smoke/export)
+seconds: Optional[float] = None  # per scenario; default 8 (smoke: 0.3)
+video: Optional[bool] = None  # default True
+figures_dir: Optional[str] = None  # default figures (smoke: out/smoke/figures)
 smoke: bool = False
 
 # %%

@@ -15,9 +15,11 @@
 # interval and PASS / FAIL / inconclusive / n/a. Rewritten only when a number changes.
 
 # %% tags=["parameters"]
+from typing import Optional
+
 # None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
-figures_dir: str | None = None  # default figures (smoke: out/smoke/figures)
-policy_root: str | None = None  # default data/policies (smoke: out/smoke/policies)
+figures_dir: Optional[str] = None  # default figures (smoke: out/smoke/figures)
+policy_root: Optional[str] = None  # default data/policies (smoke: out/smoke/policies)
 smoke: bool = False
 
 # %%

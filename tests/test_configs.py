@@ -139,5 +139,5 @@ def test_smoke_keeps_injected_parameters_and_paths_are_from_the_repo_root():
     p = pipeline.notebook_params("01_train", True, out=None, policy_root=None, num_timesteps=None)
     assert p.out is None and p.num_timesteps is None and p.policy_root == report.ROOT / "out/smoke/policies"
     assert pipeline.notebook_params("01_train", False).num_timesteps == 100_000_000
-    with pytest.raises(ValueError, match="no defaults for"):
+    with pytest.raises(ValueError, match="04_cot parameter seconds: not declared in the parameters cell"):
         pipeline.notebook_params("04_cot", False, seconds=3.0)

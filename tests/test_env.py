@@ -129,6 +129,22 @@ def test_kp_clip_and_limit_units_are_per_task(get_env):
     assert float(out.done) == 1.0 and float(out.reward) == 0.0
 
 
+def test_nan_stiffness_action_ends_episode_with_a_finite_state(get_env):
+    """The JAX path (docs/model.md §11): stiffness_from_action passes a NaN component through under jit
+    (all 12 Kp turn NaN); the physics turns NaN and the NaN guard ends the episode, reward 0, state finite."""
+    from vs_paper import stiffness
+
+    env = get_env("PLS", "eval")
+    s, step = _one(env)
+    a = jnp.zeros(env.action_size).at[13].set(jnp.nan)
+    kp, _ = stiffness.stiffness_from_action("PLS", a)
+    assert np.isnan(np.asarray(kp)).all()
+    out = step(s, a)
+    assert float(out.done) == 1.0 and float(out.metrics["nan"]) == 1.0 and float(out.reward) == 0.0
+    assert np.isfinite(np.asarray(out.obs["state"])).all()
+    assert np.isfinite(np.asarray(out.pipeline_state.qpos)).all()
+
+
 def test_time_out_is_truncation_not_termination(get_env):
     env = get_env("PLS", "eval")
     s, step = _one(env)

@@ -197,13 +197,11 @@ def test_blind_export_is_hardware_ready_and_non_blind_says_why(tmp_path):
     sighted = export.export_policy(COMMITTED_PLS, tmp_path / "PLS")
     assert sighted["hardware_ready"] is False
     assert any("linear velocity" in r and "blind" in r for r in sighted["hardware_not_ready_because"])
-    # the same weights declared blind (what the lead's PLS_blind training run will save)
+    # the committed blind policy, with its passing walking check of these params (test_safety.py: the
+    # check must be of these very files; the sighted PLS weights declared blind fail it)
     pol = tmp_path / "PLS_blind_policy"
-    shutil.copytree(COMMITTED_PLS, pol)
-    env_cfg = json.loads((pol / "env_config.json").read_text())
-    env_cfg["blind"] = True
-    (pol / "env_config.json").write_text(json.dumps(env_cfg))
-    blind = export.export_policy(pol, tmp_path / "PLS_blind")
+    shutil.copytree(COMMITTED_PLS.parent.parent / "PLS_blind" / "seed0", pol)
+    blind = export.export_policy(pol, tmp_path / "PLS_blind", walking_check="require")
     on_disk = json.loads((tmp_path / "PLS_blind" / "deploy.json").read_text())
     assert on_disk["hardware_ready"] is True and on_disk["hardware_not_ready_because"] == []
     assert on_disk["observation"]["blind"] is True
@@ -213,7 +211,7 @@ def test_blind_export_is_hardware_ready_and_non_blind_says_why(tmp_path):
     # ... but not when it fails the walking check
     chk = json.loads((pol / "walking_check.json").read_text())
     (pol / "walking_check.json").write_text(json.dumps({**chk, "passes": False, "vel_error": 0.19}))
-    failing = export.export_policy(pol, tmp_path / "PLS_blind_failing")
+    failing = export.export_policy(pol, tmp_path / "PLS_blind_failing", walking_check="require")
     assert failing["hardware_ready"] is False
     assert any("walking check" in r and "0.190 m/s > 0.05" in r for r in failing["hardware_not_ready_because"])
     # both robot-side loops zero the block

@@ -429,3 +429,28 @@ def to_sdk_order(values, joint_order) -> np.ndarray:
     for i, name in enumerate(joint_order):
         out[SDK_MOTOR_INDEX[name]] = values[i]
     return out
+
+
+def main(argv=None) -> int:
+    """``python -m vs_paper.export POLICY_DIR OUT_DIR``: export a policy folder (e.g. one you trained) to
+    ``OUT_DIR/{policy.onnx, deploy.json}`` and say whether it is hardware-ready and why not."""
+    import argparse
+
+    p = argparse.ArgumentParser(description=main.__doc__)
+    p.add_argument("policy_dir", help="policy folder: params.npz, env_config.json, train_config.json, meta.json")
+    p.add_argument("out_dir", help="where policy.onnx and deploy.json go (created)")
+    p.add_argument("--no-walking-check", action="store_true",
+                   help="do not run the walking check when the folder has none of these params (then: not ready)")
+    a = p.parse_args(argv)
+    try:
+        cfg = export_policy(a.policy_dir, a.out_dir, "require" if a.no_walking_check else "run")
+    except (ValueError, FileNotFoundError) as e:
+        p.error(str(e))
+    print(f"{a.out_dir}/deploy.json: mode {cfg['mode']}, hardware_ready {str(cfg['hardware_ready']).lower()}")
+    for r in cfg["hardware_not_ready_because"]:
+        print(f"  not ready: {r}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -6,15 +6,27 @@ writes into ``out/smoke/`` and leaves the committed ``figures/`` alone.
 """
 from __future__ import annotations
 
+import ast
+import functools
 import json
+import math
 import os
+import sys
 import tempfile
+import time
 import types
+import typing
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from tqdm.auto import tqdm
+# plain text bars on stderr: in a kernel tqdm.auto wants ipywidgets (not in the lock) and warns without them;
+# make paper shows the notebooks' stderr on the console as it comes (scripts/run_notebook.py)
+from tqdm.std import tqdm
+
+#: progress line of a step: what is done of how many, elapsed and remaining time (no bar: it reads the same
+#: in a log file as on a terminal)
+_BAR = "{desc}: {percentage:3.0f}% {n_fmt}/{total_fmt} {unit} [{elapsed} elapsed, {remaining} to go{postfix}]"
 
 from vs_paper import evaluate, go2, paper, plots, policies, report, stiffness
 from vs_paper.checkpoint import load_policy
@@ -37,11 +49,21 @@ _PATH_PARAMS = ("policy_root", "figures_dir", "export_root", "out")
 
 
 def notebook_params(notebook: str, smoke: bool = False, **given) -> types.SimpleNamespace:
-    """The parameters of ``notebook`` (e.g. ``"02_tracking"``): each ``given`` one that is not None as is,
-    the others from :data:`NOTEBOOK_DEFAULTS` (smoke or full). Relative paths are made absolute from
-    the repo root, so a notebook runs from any working directory (``make lab``)."""
+    """The parameters of ``notebook`` (e.g. ``"02_tracking"``), checked before any work starts.
+
+    Each ``given`` one must be declared in the notebook's ``parameters`` cell and have its declared type
+    (:func:`declared_parameters`; ints pass for floats, a list or tuple for a list) and a sensible value
+    (mode names that exist, counts >= 1, durations > 0); else a ValueError names the parameter. Those
+    that are not None are used as given, the others come from :data:`NOTEBOOK_DEFAULTS` (smoke or full).
+    Relative paths are made absolute from the repo root, so a notebook runs from any working directory
+    (``make lab``)."""
+    declared = declared_parameters(notebook)
+    given = {"smoke": smoke, **given}
+    for name, value in given.items():
+        given[name] = _check_parameter(notebook, name, value, declared)
+    smoke = given.pop("smoke")
     table = {**_PATHS, **NOTEBOOK_DEFAULTS[notebook]}
-    unknown = sorted(set(given) - set(table) - set(_PATH_PARAMS))
+    unknown = sorted(set(given) - set(table) - set(_PATH_PARAMS) - set(declared))
     if unknown:
         raise ValueError(f"{notebook}: no defaults for {unknown}; known: {sorted(table)}")
     out = {k: v[1 if smoke else 0] for k, v in table.items()}
@@ -53,6 +75,79 @@ def notebook_params(notebook: str, smoke: bool = False, **given) -> types.Simple
         if k in out:
             out[k] = tuple(out[k])
     return types.SimpleNamespace(smoke=smoke, **out)
+
+
+@functools.cache
+def declared_parameters(notebook: str) -> dict[str, typing.Any]:
+    """``{name: type}`` of the ``parameters`` cell of ``notebooks/<notebook>.py``, from its annotations
+    (``n_trials: Optional[int] = None``): the one declaration that ``papermill --help-notebook`` lists
+    and :func:`notebook_params` checks against."""
+    path = report.ROOT / "notebooks" / f"{notebook}.py"
+    src = path.read_text()
+    marker = '# %% tags=["parameters"]'
+    if marker not in src:
+        raise ValueError(f"{path}: no cell tagged parameters ({marker})")
+    cell = src.split(marker, 1)[1].split("\n# %%", 1)[0]
+    names = {"Optional": typing.Optional, "list": list, "dict": dict, "str": str, "int": int, "float": float,
+             "bool": bool}
+    out = {}
+    for node in ast.parse(cell).body:
+        if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            out[node.target.id] = eval(compile(ast.Expression(node.annotation), str(path), "eval"),  # noqa: S307
+                                       {"__builtins__": {}}, names)
+        elif isinstance(node, ast.Assign):
+            raise ValueError(f"{path}: parameter {ast.unparse(node.targets[0])} has no type annotation")
+    return out
+
+
+def _type_name(hint) -> str:
+    return str(hint).replace("typing.", "").replace("<class '", "").replace("'>", "")
+
+
+def _positive(v) -> bool:
+    return v > 0 and math.isfinite(v)
+
+
+#: value checks beyond the type: (test, what the value must be)
+_VALUE_CHECKS = {
+    "n_trials": (_positive, "an integer >= 1"), "batch": (_positive, "an integer >= 1"),
+    "num_envs": (_positive, "an integer >= 1"), "num_timesteps": (_positive, "an integer >= 1"),
+    "seconds": (_positive, "a number of seconds > 0"), "seed": (lambda v: v >= 0, "an integer >= 0"),
+}
+
+
+def _check_parameter(notebook: str, name: str, value, declared: dict):
+    """``value`` as parameter ``name`` of ``notebook`` declares it, or a ValueError naming it."""
+    from vs_paper import config
+
+    where = f"{notebook} parameter {name}"
+    if name not in declared:
+        raise ValueError(f"{where}: not declared in the parameters cell of notebooks/{notebook}.py "
+                         f"(declared: {sorted(declared)})")
+    hint = declared[name]
+    try:
+        value = config.coerce(value, hint, where)
+    except TypeError:
+        hint_txt = _type_name(hint)
+        tip = (" (papermill -p passes a single value: give a list with -y, e.g. -y 'modes: [PLS, HJLS]')"
+               if "list" in hint_txt and isinstance(value, str) else "")
+        raise ValueError(f"{where} = {value!r} ({type(value).__name__}): the notebook declares {hint_txt}{tip}") from None
+    if value is None:
+        return value
+    if name in _VALUE_CHECKS and not _VALUE_CHECKS[name][0](value):
+        raise ValueError(f"{where} = {value!r}: want {_VALUE_CHECKS[name][1]}")
+    if name in ("modes", "mode"):
+        from vs_paper.train import policy_spec
+
+        for m in ([value] if name == "mode" else value):
+            try:
+                policy_spec(m) if name == "modes" else stiffness.get_mode(m)
+            except (KeyError, ValueError) as e:
+                raise ValueError(f"{where}: {m!r} is not a known {'policy' if name == 'modes' else 'mode'} "
+                                 f"({e})") from None
+        if name == "modes" and not value:
+            raise ValueError(f"{where}: empty; give at least one, e.g. {list(paper.MODES[:2])}")
+    return value
 
 
 def show_figures(figures_dir, *names: str) -> list[Path]:
@@ -97,24 +192,51 @@ def default_workers() -> int:
     return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
 
 
-def _run_jobs(calls: list, workers: int | None = None, desc: str = "") -> list:
+def _run_jobs(calls: list, workers: int | None = None, desc: str = "", weights: list | None = None,
+              unit: str = "jobs") -> list:
     """``[fn(*args) for fn, *args in calls]``, on ``workers`` fresh (spawned) processes when more than one.
 
     Each ``fn`` must be importable (a module-level function) and its result picklable. A call's result
     does not depend on the process that runs it (the same program on the same inputs), so the order of
-    ``calls`` only matters for load balance: put the longest first.
+    ``calls`` only matters for load balance: put the longest first. A progress bar (stderr) counts the
+    calls as they finish (``unit``: what one call is, plural), or ``weights`` of them in ``unit`` (e.g.
+    each push job's trials), with the elapsed and remaining time.
     """
     workers = default_workers() if workers is None else int(workers)
     workers = min(workers, len(calls))
-    if workers <= 1:
-        return [fn(*args) for fn, *args in tqdm(calls, desc=desc)]
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
+    weights = [1] * len(calls) if weights is None else list(weights)
+    bar = tqdm(total=sum(weights), desc=desc if workers <= 1 else f"{desc} ({workers} processes)", unit=unit,
+               file=sys.stderr, mininterval=1.0, bar_format=_BAR)
 
-    # spawn, not fork: a forked child of a process that has started XLA's threads can deadlock
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as ex:
-        futures = [ex.submit(*call) for call in calls]
-        return [f.result() for f in tqdm(futures, desc=f"{desc} ({workers} processes)")]
+    def done(i, k):
+        if weights != [1] * len(calls):
+            bar.set_postfix_str(f"{k}/{len(calls)} jobs", refresh=False)
+        bar.update(weights[i])
+
+    try:
+        if workers <= 1:
+            out = []
+            for i, (fn, *args) in enumerate(calls):
+                out.append(fn(*args))
+                done(i, i + 1)
+            return out
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        # spawn, not fork: a forked child of a process that has started XLA's threads can deadlock
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as ex:
+            futures = [ex.submit(*call) for call in calls]
+            index = {f: i for i, f in enumerate(futures)}
+            try:
+                for k, f in enumerate(as_completed(futures), start=1):
+                    f.result()  # a failed job stops the step now, not after the others
+                    done(index[f], k)
+            except BaseException:
+                ex.shutdown(wait=False, cancel_futures=True)
+                raise
+            return [f.result() for f in futures]
+    finally:
+        bar.close()
 
 
 def _tracking_job(policy_dir, seconds):
@@ -134,25 +256,36 @@ def _trace_job(policy_dir):
 
 
 def train_policy(mode: str, env_config, train_config, out=None, resume: bool = True,
-                 policy_root=report.POLICY_ROOT, figures_dir=report.FIGURES):
+                 policy_root=report.POLICY_ROOT, figures_dir=report.FIGURES, override=()):
     """Train one mode with the configs of :func:`vs_paper.train.configs_from` into ``out`` (default
-    ``policy_root/<mode>[_blind]/seed<seed>``) and plot its curve. Returns (TrainResult, policy_dir)."""
+    ``policy_root/<mode>[_blind]/seed<seed>``) and plot its curve. Returns (TrainResult, policy_dir).
+    ``resume`` and ``override``: as :func:`vs_paper.train.train`."""
     from vs_paper.train import train
 
     seed = train_config.seed
     name = policies.policy_name(mode, env_config.blind)  # blind itself is in env_config.json
     out = Path(out) if out else Path(policy_root) / name / f"seed{seed}"
-    res = train(mode, env_config, train_config, out_dir=out, resume=resume and Path(out, "params.npz").exists())
-    df = pd.read_csv(out / "metrics.csv")
+    res = train(mode, env_config, train_config, out_dir=out, resume=resume and Path(out, "params.npz").exists(),
+                override=override)
+    df = read_metrics_frame(out)
     plots.learning_curves({f"{name}/seed{seed}": df}, Path(figures_dir) / f"learning_curve_{name}",
                           note=report.provenance(f"[{seed}]", extra=f"{res.env_steps:,} env steps, {res.wall_s:.0f} s"))
     return res, out
 
 
+def read_metrics_frame(policy_dir) -> pd.DataFrame:
+    """``policy_dir/metrics.csv`` as a frame, after :func:`vs_paper.checkpoint.read_metrics` has checked
+    it (a malformed file is a ValueError naming the file and line, not a plot of garbage)."""
+    from vs_paper import checkpoint
+
+    checkpoint.read_metrics(policy_dir)
+    return pd.read_csv(Path(policy_dir) / "metrics.csv")
+
+
 def learning_curves(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.POLICIES):
     """figures/learning_curves.{png,pdf} from every committed policy's metrics.csv."""
     found = report.find_policies(policy_root, modes)
-    metrics = {f"{m}/{d.name}": pd.read_csv(d / "metrics.csv") for m, dirs in found.items() for d in dirs
+    metrics = {f"{m}/{d.name}": read_metrics_frame(d) for m, dirs in found.items() for d in dirs
                if (d / "metrics.csv").is_file()}
     if not metrics:
         print(report.missing_policies_message(found, modes, policy_root))
@@ -171,7 +304,7 @@ def tracking_and_cot(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, mod
     raw, headings = [], []
     labels = [mode for mode, dirs in found.items() for _ in dirs]
     jobs = [(_tracking_job, d, seconds) for dirs in found.values() for d in dirs]
-    for mode, (seed, rows) in zip(labels, _run_jobs(jobs, workers, "tracking")):
+    for mode, (seed, rows) in zip(labels, _run_jobs(jobs, workers, "tracking", unit="policies")):
         for r in rows:
             # per-heading values, where evaluate.tracking returns them, carry the claims' statistics
             per_h = {k: r.pop(k) for k in ("heading_tracking_error", "heading_cot") if k in r}
@@ -227,7 +360,8 @@ def push(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MOD
     labels = [(dr, mode) for mode, dirs in found.items() for _ in dirs for dr in (True, False)]
     jobs = [(_push_job, d, n_trials, dr, batch) for dirs in found.values() for d in dirs for dr in (True, False)]
     traced = [mode for mode in trace_modes if mode in found]
-    done = _run_jobs(jobs + [(_trace_job, found[m][0]) for m in traced], workers, "push trials and traces")
+    done = _run_jobs(jobs + [(_trace_job, found[m][0]) for m in traced], workers, "push trials and traces",
+                     weights=[n_trials] * len(jobs) + [0] * len(traced), unit="trials")
     trials = {True: {}, False: {}}
     for (dr, mode), t in zip(labels, done):
         trials[dr].setdefault(mode, []).append(t)
@@ -271,7 +405,7 @@ def sim2real(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, export_root
     rows, pay, blind = [], [], []
     with tempfile.TemporaryDirectory() as scratch:
         jobs = [(mode, i, d) for mode, dirs in found.items() for i, d in enumerate(dirs)]
-        for mode, i, d in tqdm(jobs, desc="export + sim2sim"):
+        for mode, i, d in tqdm(jobs, desc="export + sim2sim", unit="policies", file=sys.stderr, bar_format=_BAR):
             seed = int(d.name.removeprefix("seed"))
             dest = export_root / mode if i == 0 else Path(scratch) / mode / d.name
             deployed = export.export_policy(d, dest)
@@ -352,7 +486,7 @@ def push_clips(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=pap
         return None
     dt = go2.CTRL_DT  # [s] per control step: the push step and frame times count these
     rollouts = {}
-    for mode, dirs in tqdm(list(found.items()), desc="push clips"):
+    for mode, dirs in tqdm(list(found.items()), desc="push clips", unit="modes", file=sys.stderr, bar_format=_BAR):
         params, env_cfg, _, meta = load_policy(dirs[0])
         rollouts[mode] = evaluate.push_rollout(meta["mode"], params, force, angle_deg, int(round(push_time / dt)),
                                                push_time + after, speed, base_config=env_cfg)
