@@ -14,7 +14,8 @@
 # the authors' unclipped Kp (Kp <= 0 terminates) and initial action std 1.0 (init_std acts only from
 # scratch: a resumed policy keeps its own std). Outputs under $RUN/<phase>/[<arm>/]<policy>/seed<N>/, logs
 # in $RUN/<phase>.log. Needs COMMIT (the device copy has no .git) and the environment gpu.sh sets; EXTRA
-# adds train flags to every phase (e.g. a tiny run on a CPU: EXTRA="--num-envs 4 --set unroll_length=4").
+# adds train flags to every phase (e.g. a tiny run on a CPU: EXTRA="--set num_envs=4 --set unroll_length=4";
+# --set, not --num-envs: a resume refuses a flag that contradicts the saved config unless --set names it).
 set -uo pipefail
 : "${COMMIT:?set COMMIT to the commit this tree was made from}" "${RUN:?}"
 ARM_A="reward_params.kp_limit_units=nm_per_rad"

@@ -156,6 +156,30 @@ def test_cli_resume_keeps_saved_configs_and_refuses_contradicting_flags(tmp_path
     assert "num_envs=0 (an integer >= 1)" in capsys.readouterr().err
 
 
+def test_an_arm_resuming_a_committed_policy_may_change_its_arm_fields(tmp_path, monkeypatch):
+    """scripts/stiffness_experiment.sh's quick phase resumes copies of committed policies under arms A and
+    B: the arm's overrides are named on purpose, so they are allowed (and recorded), nothing else is."""
+    arm = {"reward_params.kp_limit_units": "nm_per_rad", "clip_kp": False}
+    shutil.copytree(POLICIES / "PLS" / "seed0", tmp_path / "B" / "PLS" / "seed0")
+    seen = []
+    real = train._start_state
+
+    def check_only(out, *args):
+        seen.append(args[-1])
+        real(out, *args)
+        raise StopIteration  # the check passed; no need to compile the program
+
+    monkeypatch.setattr(train, "_start_state", check_only)
+    with pytest.raises(StopIteration):
+        train.train_many(["PLS"], EnvConfig(), TrainConfig(num_iterations=1031), tmp_path, resume=True,
+                         progress=False, arms={"B": arm})
+    assert set(seen[0]) == set(arm)
+    monkeypatch.setattr(train, "_start_state", real)
+    with pytest.raises(ConfigMismatchError, match=r"num_envs is 4096 in train_config.json, 8 now"):
+        train.train_many(["PLS"], EnvConfig(), TrainConfig(num_envs=8, num_iterations=1031), tmp_path, resume=True,
+                         progress=False, arms={"B": arm})
+
+
 def test_impossible_train_configs_are_refused_before_a_folder_exists(tmp_path, capsys):
     for args, msg in [(["--num-envs", "0"], "num_envs=0 (an integer >= 1)"),
                       (["--set", "gamma=1.5"], "gamma=1.5 (in (0, 1])"),
