@@ -137,7 +137,7 @@ def _check_parameter(notebook: str, name: str, value, declared: dict):
     if name in _VALUE_CHECKS and not _VALUE_CHECKS[name][0](value):
         raise ValueError(f"{where} = {value!r}: want {_VALUE_CHECKS[name][1]}")
     if name in ("modes", "mode"):
-        from vs_paper.train import policy_spec
+        from vs_paper.policies import policy_spec
 
         for m in ([value] if name == "mode" else value):
             try:
