@@ -180,6 +180,41 @@ def test_an_arm_resuming_a_committed_policy_may_change_its_arm_fields(tmp_path, 
                          progress=False, arms={"B": arm})
 
 
+def test_cli_resume_base_takes_each_arms_fields_from_an_arm_that_does_not_override_them(tmp_path):
+    import types
+
+    from vs_paper.rewards import RewardParams
+
+    saved_train = TrainConfig(learning_rate=3e-4)
+    a_env = EnvConfig(reward_params=RewardParams(kp_limit_units="nm_per_rad"))
+    for arm, env_cfg in (("control", EnvConfig()), ("A", a_env)):
+        d = tmp_path / arm / "PLS" / "seed0"
+        d.mkdir(parents=True)
+        checkpoint.write_configs(d, env_cfg, saved_train)
+    args = types.SimpleNamespace(mode=None, out=None, out_root=str(tmp_path), policies=["PLS"], seeds=[0], seed=None)
+    arms = {"A": {"reward_params.kp_limit_units": "nm_per_rad"}, "control": {}}
+    base = train._resume_base(args, arms)
+    assert base["train_config"] == saved_train  # --learning-rate not given: the saved 3e-4, not the default
+    assert base["env_config"] == EnvConfig()  # the arm's field from the control arm's folder
+    (tmp_path / "control" / "PLS" / "seed0" / "env_config.json").unlink()
+    base = train._resume_base(args, arms)  # only A's folder: its field stays (every arm with it sets it)
+    assert base["env_config"].reward_params.kp_limit_units == "nm_per_rad"
+    assert train._resume_base(types.SimpleNamespace(**{**vars(args), "out_root": str(tmp_path / "none")}), arms) == {}
+
+
+def test_the_report_does_not_show_a_check_of_other_params_as_this_policys(tmp_path):
+    from vs_paper import policies
+
+    assert all("walking check" not in " ".join(policies.policy_status(d)["reasons"])
+               for d in sorted(POLICIES.glob("*/seed*")))
+    d = _copy(tmp_path, "PLS_blind", 1)
+    chk = json.loads((d / "walking_check.json").read_text())
+    checkpoint.write_json(d / "walking_check.json", {**chk, "params_sha256": "0" * 64})
+    assert "walking check of other params (rerun scripts/walking_check.py)" in policies.policy_status(d)["reasons"]
+    checkpoint.write_json(d / "walking_check.json", {k: v for k, v in chk.items() if not k.endswith("sha256")})
+    assert any("without the sha256" in r for r in policies.policy_status(d)["reasons"])
+
+
 def test_impossible_train_configs_are_refused_before_a_folder_exists(tmp_path, capsys):
     for args, msg in [(["--num-envs", "0"], "num_envs=0 (an integer >= 1)"),
                       (["--set", "gamma=1.5"], "gamma=1.5 (in (0, 1])"),
