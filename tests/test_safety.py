@@ -211,8 +211,9 @@ def test_the_report_does_not_show_a_check_of_other_params_as_this_policys(tmp_pa
     chk = json.loads((d / "walking_check.json").read_text())
     checkpoint.write_json(d / "walking_check.json", {**chk, "params_sha256": "0" * 64})
     assert "walking check of other params (rerun scripts/walking_check.py)" in policies.policy_status(d)["reasons"]
+    # a check from before checks recorded their files is shown as it is (the export does not count it)
     checkpoint.write_json(d / "walking_check.json", {k: v for k, v in chk.items() if not k.endswith("sha256")})
-    assert any("without the sha256" in r for r in policies.policy_status(d)["reasons"])
+    assert not any("walking check" in r for r in policies.policy_status(d)["reasons"])
 
 
 def test_impossible_train_configs_are_refused_before_a_folder_exists(tmp_path, capsys):
@@ -319,7 +320,6 @@ def _mutations(rng):
     yield "train_config.json", _edit(lambda c: c.update(gamma=None)), "gamma: None is not a float"
     yield "meta.json", _edit(lambda c: c.pop("obs_size")), "missing ['obs_size']"
     yield "meta.json", _edit(lambda c: c.update(action_size="16")), "action_size = '16'"
-    yield "meta.json", _edit(lambda c: c.update(mode="PLX")), "mode 'PLX'"
     yield "meta.json", _edit(lambda c: c.update(action_size=15)), "action_size 15 but mode PLS has 16"
     yield "meta.json", _edit(lambda c: c.update(obs_size=50)), "has shape"
 
@@ -468,7 +468,7 @@ def test_every_notebook_hands_each_parameter_to_notebook_params():
     ("03_push", {"n_trials": "abc"}, "03_push parameter n_trials = 'abc' (str): the notebook declares Optional[int]"),
     ("03_push", {"n_trials": 0}, "03_push parameter n_trials = 0: want an integer >= 1"),
     ("03_push", {"batch": 2.5}, "03_push parameter batch = 2.5 (float)"),
-    ("02_tracking", {"modes": ["PLS", "PLX"]}, "02_tracking parameter modes: 'PLX' is not a known policy"),
+    ("02_tracking", {"modes": ["PLS", "PLX"]}, "02_tracking parameter modes: 'PLX' is not a known policy and has no folder"),
     ("02_tracking", {"modes": []}, "02_tracking parameter modes: empty"),
     ("02_tracking", {"seconds": -1.0}, "02_tracking parameter seconds = -1.0: want a number of seconds > 0"),
     ("05_sim2real_export", {"video": "yes"}, "05_sim2real_export parameter video = 'yes'"),

@@ -319,9 +319,9 @@ def load_policy(policy_dir: str | os.PathLike, env=None):
     env_cfg, tcfg = read_configs(d)
     try:
         mode = stiffness.get_mode(meta["mode"])
-    except (KeyError, ValueError) as e:
-        raise ValueError(f"{d / 'meta.json'}: mode {meta['mode']!r}: {e}") from None
-    if mode.action_size != meta["action_size"]:
+    except ValueError:  # neither defined nor registered: an error where the mode is used, not here
+        mode = None
+    if mode is not None and mode.action_size != meta["action_size"]:
         raise ValueError(f"{d / 'meta.json'}: action_size {meta['action_size']} but mode {mode.name} has "
                          f"{mode.action_size} action components")
     if env is not None:

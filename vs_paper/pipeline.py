@@ -71,9 +71,10 @@ def notebook_params(notebook: str, smoke: bool = False, **given) -> types.Simple
     for k in _PATH_PARAMS:
         if out.get(k):
             out[k] = report.ROOT / Path(out[k]) if not Path(out[k]).is_absolute() else Path(out[k])
-    for k in ("modes",):
-        if k in out:
-            out[k] = tuple(out[k])
+    if "modes" in out:
+        out["modes"] = tuple(out["modes"])
+        if given.get("modes") is not None:
+            _check_policy_names(notebook, out["modes"], out["policy_root"])
     return types.SimpleNamespace(smoke=smoke, **out)
 
 
@@ -136,18 +137,29 @@ def _check_parameter(notebook: str, name: str, value, declared: dict):
         return value
     if name in _VALUE_CHECKS and not _VALUE_CHECKS[name][0](value):
         raise ValueError(f"{where} = {value!r}: want {_VALUE_CHECKS[name][1]}")
-    if name in ("modes", "mode"):
-        from vs_paper.policies import policy_spec
-
-        for m in ([value] if name == "mode" else value):
-            try:
-                policy_spec(m) if name == "modes" else stiffness.get_mode(m)
-            except (KeyError, ValueError) as e:
-                raise ValueError(f"{where}: {m!r} is not a known {'policy' if name == 'modes' else 'mode'} "
-                                 f"({e})") from None
-        if name == "modes" and not value:
-            raise ValueError(f"{where}: empty; give at least one, e.g. {list(paper.MODES[:2])}")
+    if name == "mode":
+        try:
+            stiffness.get_mode(value)
+        except ValueError as e:
+            raise ValueError(f"{where}: {value!r} is not a known mode ({e})") from None
+    if name == "modes" and not value:
+        raise ValueError(f"{where}: empty; give at least one, e.g. {list(paper.MODES[:2])}")
     return value
+
+
+def _check_policy_names(notebook: str, modes, policy_root: Path) -> None:
+    """Each of ``modes`` must be a policy of a registered mode (``PLS``, ``PLS_blind``) or have a folder
+    under ``policy_root`` (a grouping of one's own, defined in its meta.json)."""
+    from vs_paper.policies import policy_spec
+
+    for m in modes:
+        if Path(policy_root, m).is_dir():
+            continue
+        try:
+            policy_spec(m)
+        except ValueError as e:
+            raise ValueError(f"{notebook} parameter modes: {m!r} is not a known policy and has no folder under "
+                             f"{policy_root} ({e})") from None
 
 
 def show_figures(figures_dir, *names: str) -> list[Path]:

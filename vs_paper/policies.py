@@ -65,13 +65,11 @@ def policy_status(policy_dir: Path) -> dict:
     meta = json.loads((d / "meta.json").read_text()) if (d / "meta.json").is_file() else {}
     wc = json.loads((d / "walking_check.json").read_text()) if (d / "walking_check.json").is_file() else None
     stale = ""
-    if wc is not None:  # a check records the sha256 of the files it checked: is it of these?
+    if wc is not None:  # a check records the sha256 of the files it checked (older checks do not): of these?
         from vs_paper.checkpoint import file_sha256
 
         files = {"params_sha256": "params.npz", "env_config_sha256": "env_config.json"}
-        if not all(k in wc for k in files):
-            stale = "walking check without the sha256 of the files it checked (rerun scripts/walking_check.py)"
-        elif any(not (d / f).is_file() or wc[k] != file_sha256(d / f) for k, f in files.items()):
+        if any(k in wc and (not (d / f).is_file() or wc[k] != file_sha256(d / f)) for k, f in files.items()):
             stale = "walking check of other params (rerun scripts/walking_check.py)"
     steps = meta.get("env_steps")
     reasons = []
