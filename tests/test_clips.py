@@ -37,6 +37,21 @@ def test_bad_modes_and_push_are_refused_before_any_work():
         pipeline.push_clips(before=4.0, push_time=3.0)
 
 
+def test_a_grouping_of_ones_own_is_a_mode_where_its_policy_folder_is(tmp_path, capsys, monkeypatch):
+    """A mode only a policy's meta.json defines (not registered here) passes the check where its folder
+    exists under the policy root; the clip step then goes on to look for its policies (none here)."""
+    monkeypatch.setattr(clips, "gl_problem", lambda: None)  # as where GL exists: on to the policies
+    with pytest.raises(ValueError, match=f"unknown mode.*'FRONT_REAR'.*or a policy folder under {tmp_path}"):
+        clips.check_modes(["PLS", "FRONT_REAR"], tmp_path)
+    (tmp_path / "FRONT_REAR").mkdir()
+    assert clips.check_modes(["PLS", "FRONT_REAR"], tmp_path) == ("PLS", "FRONT_REAR")
+    with pytest.raises(ValueError, match="unknown mode"):
+        clips.check_modes(["FRONT_REAR"])  # no policy root: registered modes only
+    assert pipeline.push_clips(tmp_path, tmp_path / "out", modes=("FRONT_REAR",)) is None
+    assert "No trained policy for ['FRONT_REAR']" in capsys.readouterr().out
+    assert not (tmp_path / "out").exists()
+
+
 def test_outcome_text():
     assert clips.outcome_text(False, math.nan, 3.0) == "recovered"
     assert clips.outcome_text(True, 3.64, 3.0) == "fell at 3.64 s"

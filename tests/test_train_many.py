@@ -161,3 +161,25 @@ def test_train_many_arm_is_the_run_of_its_configs_alone(tmp_path):
                        _tiny(init_std=1.0), tmp_path / "alone", progress=False)
     jax.tree.map(lambda u, v: np.testing.assert_allclose(u, v, rtol=1e-4, atol=1e-6),
                  both[("B", "PLS", 0)].params, alone["PLS"].params)
+
+
+def test_train_many_on_iteration_sees_each_policys_params_and_can_stop(tmp_path):
+    """As train's: the callback gets every iteration's count and each policy's own current params (keyed
+    as the result); True stops every policy there, with a checkpoint."""
+    cfg = TrainConfig(num_envs=4, unroll_length=4, num_iterations=5, num_epochs=1, num_minibatches=2, hidden=16,
+                      n_blocks=1, checkpoint_every=100, full_reset_every=0)
+    seen = []
+
+    def on_iteration(it, params):
+        seen.append((it, {k: np.asarray(p["std"]).copy() for k, p in params.items()}))
+        return it == 2
+
+    res = train_many(["P20", "PLS_blind"], EnvConfig(), cfg, tmp_path, progress=False, on_iteration=on_iteration)
+    assert [it for it, _ in seen] == [1, 2]
+    assert {k: v.shape for k, v in seen[-1][1].items()} == {"P20": (12,), "PLS_blind": (16,)}  # unpadded
+    for name in ("P20", "PLS_blind"):
+        np.testing.assert_array_equal(seen[-1][1][name], np.asarray(res[name].params["std"]))  # not stale
+        assert res[name].iterations == 2 and len(res[name].metrics) == 2
+        d = tmp_path / name / "seed0"
+        assert sorted(p.name for p in (d / "checkpoints").iterdir()) == ["ckpt_000002.npz"]
+        assert json.loads((d / "meta.json").read_text())["iterations"] == 2

@@ -37,14 +37,18 @@ def gl_problem() -> str | None:
     return None
 
 
-def check_modes(modes: Sequence[str]) -> tuple[str, ...]:
-    """``modes`` as a tuple, or ValueError naming the unknown ones (``<MODE>_blind`` is allowed)."""
+def check_modes(modes: Sequence[str], policy_root: str | Path | None = None) -> tuple[str, ...]:
+    """``modes`` as a tuple, or ValueError naming the unknown ones: each a registered mode (``<MODE>_blind``
+    is allowed) or, given ``policy_root``, a policy folder under it (a grouping of one's own: its meta.json
+    defines the mode, which loading the policy registers)."""
     modes = (modes,) if isinstance(modes, str) else tuple(modes)
     if not modes:
         raise ValueError("no modes given for the push clip")
-    bad = [m for m in modes if not isinstance(m, str) or split_policy_name(m)[0] not in stiffness.MODES]
+    bad = [m for m in modes if not isinstance(m, str) or (
+        split_policy_name(m)[0] not in stiffness.MODES and not (policy_root is not None and Path(policy_root, m).is_dir()))]
     if bad:
-        raise ValueError(f"unknown mode(s) {bad}; valid: {sorted(stiffness.MODES)} (optionally with '_blind')")
+        raise ValueError(f"unknown mode(s) {bad}; valid: {sorted(stiffness.MODES)} (optionally with '_blind')"
+                         + (f" or a policy folder under {policy_root}" if policy_root is not None else ""))
     return modes
 
 

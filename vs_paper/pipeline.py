@@ -483,7 +483,7 @@ def push_clips(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=pap
     """
     from vs_paper import clips
 
-    modes = clips.check_modes(modes)
+    modes = clips.check_modes(modes, policy_root)
     if not (np.isfinite(force) and force > 0 and np.isfinite(angle_deg)):  # before minutes of simulation
         raise ValueError(f"force={force!r} N, angle_deg={angle_deg!r}: want a finite force > 0 and a finite angle")
     if not (0 <= before <= push_time and after > 0 and speed >= 0):

@@ -1,7 +1,9 @@
-"""PPO training loop: rollouts, updates, resume (docs/model.md §9).
+"""PPO training: rollouts, updates, resume (docs/model.md §9).
 
 ``train(mode, ...)`` trains one stiffness mode and writes a policy folder into ``out_dir`` (the format:
-:mod:`vs_paper.checkpoint`), with a checkpoint every ``checkpoint_every`` iterations.
+:mod:`vs_paper.checkpoint`), with a checkpoint every ``checkpoint_every`` iterations; ``train_many``
+trains several side by side in one program. Both hand the loop (resets, checkpoints, time budget,
+signals, ``on_iteration``) to :func:`vs_paper.loop.drive`.
 
 ``resume=True`` continues from the newest checkpoint in ``out_dir`` (envs restart from a full reset,
 as the authors' loop does after every evaluation).
@@ -11,17 +13,16 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping, NamedTuple, Sequence
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
 
-from vs_paper import checkpoint, config, paper, ppo
+from vs_paper import checkpoint, config, loop, paper, ppo
 from vs_paper.config import SMOKE, TrainConfig  # noqa: F401  (their home is config.py)
 from vs_paper.env import EnvConfig, make_env
 from vs_paper.policies import policy_spec
@@ -164,6 +165,16 @@ def _shard(tree, n_dev: int):
     return jax.device_put(tree, batch)
 
 
+class _State(NamedTuple):
+    """What the loop carries from one iteration to the next (for train_many: each stacked over policies)."""
+    params: Any
+    opt_state: Any
+    lr: Any
+    env_state: Any
+    ep: Any  # (episode return, episode length) so far, per env
+    key: Any
+
+
 @dataclass
 class TrainResult:
     params: dict
@@ -212,53 +223,38 @@ def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig |
     iteration = jax.jit(make_iteration(env, cfg, tx), donate_argnums=(3,))
     reset_fn = jax.jit(jax.vmap(env.reset) if task is None else jax.vmap(lambda k: env.reset(k, task)))
 
-    def full_reset(k):
-        s = _shard(reset_fn(jax.random.split(k, cfg.num_envs)), n_dev)
-        return s, (jnp.zeros(cfg.num_envs), jnp.zeros(cfg.num_envs))
+    key = jax.random.fold_in(key, start_it)  # a resumed run draws new noise
 
-    key, k_reset = jax.random.split(jax.random.fold_in(key, start_it))
-    env_state, ep = full_reset(k_reset)
-    t0 = time.time()
-    bar = None
-    if progress:
-        from tqdm.std import tqdm  # text on stderr: tqdm.auto warns in a kernel without ipywidgets
+    def reset(s: _State) -> _State:
+        key, k_reset = jax.random.split(s.key)
+        return s._replace(key=key, env_state=_shard(reset_fn(jax.random.split(k_reset, cfg.num_envs)), n_dev),
+                          ep=(jnp.zeros(cfg.num_envs), jnp.zeros(cfg.num_envs)))
 
-        bar = tqdm(total=cfg.num_iterations, initial=start_it, desc=f"train {mode}", unit="it")
-    it = start_it
-    t_last = time.time()
-    with _TermFlag() as stop:
-        while it < cfg.num_iterations:
-            if it > start_it and cfg.full_reset_every and it % cfg.full_reset_every == 0:
-                key, k_reset = jax.random.split(key)
-                env_state, ep = full_reset(k_reset)
-            key, k_it = jax.random.split(key)
-            params, opt_state, lr, env_state, ep, m = iteration(params, opt_state, lr, env_state, ep, k_it, task)
-            it += 1
-            now = time.time()
-            m = _metrics_row({k: float(v) for k, v in m.items()}, it, cfg, now - t0, now - t_last, mode)
-            t_last = now
-            rows.append(m)
-            if out is not None:
-                checkpoint.append_metrics(out, m, first=(len(rows) == 1))
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix(steps=f"{m['env_steps']/1e6:.1f}M", sps=f"{m['steps_per_s']/1e3:.0f}k",
-                                ep_rew=f"{m['episode_return']:.2f}", ep_len=f"{m['episode_length']:.0f}",
-                                vel_err=f"{m['vel_error']:.2f}")
-            over_time = (cfg.time_budget_s is not None and now - t0 > cfg.time_budget_s) or stop.set
-            if on_iteration is not None:
-                over_time = bool(on_iteration(it, params)) or over_time
-                t_last = time.time()  # the callback's time is not the next iteration's
-            if out is not None and (it % cfg.checkpoint_every == 0 or it == cfg.num_iterations or over_time):
-                # the env's StiffnessMode: meta.json records its definition, registered or not
-                checkpoint.save_checkpoint(out, it, params, opt_state, lr, key, cfg, getattr(env, "mode", mode_spec),
-                                           env, extra={"resume_overrides": overrides} if overrides else None)
-            if over_time:
-                break
-    if bar is not None:
-        bar.close()
-    return TrainResult(params=params, metrics=rows, out_dir=out, iterations=it,
-                       env_steps=it * cfg.steps_per_iteration, wall_s=time.time() - t0)
+    def iterate(s: _State):
+        key, k_it = jax.random.split(s.key)
+        params, opt_state, lr, env_state, ep, m = iteration(s.params, s.opt_state, s.lr, s.env_state, s.ep, k_it, task)
+        return _State(params, opt_state, lr, env_state, ep, key), m
+
+    def record(it, m, wall_s, dt):
+        m = _metrics_row({k: float(v) for k, v in m.items()}, it, cfg, wall_s, dt, mode)
+        rows.append(m)
+        if out is not None:
+            checkpoint.append_metrics(out, m, first=(len(rows) == 1))
+        return dict(steps=f"{m['env_steps']/1e6:.1f}M", sps=f"{m['steps_per_s']/1e3:.0f}k",
+                    ep_rew=f"{m['episode_return']:.2f}", ep_len=f"{m['episode_length']:.0f}",
+                    vel_err=f"{m['vel_error']:.2f}")
+
+    def save(it, s: _State):
+        # the env's StiffnessMode: meta.json records its definition, registered or not
+        checkpoint.save_checkpoint(out, it, s.params, s.opt_state, s.lr, s.key, cfg, getattr(env, "mode", mode_spec),
+                                   env, extra={"resume_overrides": overrides} if overrides else None)
+
+    s, it, wall = loop.drive(_State(params, opt_state, lr, None, None, key), start_it, cfg, iterate, record, reset,
+                             save=save if out is not None else None,
+                             on_iteration=None if on_iteration is None else lambda it, s: on_iteration(it, s.params),
+                             progress=f"train {mode}" if progress else None)
+    return TrainResult(params=s.params, metrics=rows, out_dir=out, iterations=it,
+                       env_steps=it * cfg.steps_per_iteration, wall_s=wall)
 
 
 def _metrics_row(m: dict, it: int, cfg: TrainConfig, wall_s: float, dt: float, name: str) -> dict:
@@ -429,48 +425,11 @@ class _Member:
     overrides: list = dataclasses.field(default_factory=list)  # meta.json's resume_overrides
 
 
-class _TermFlag:
-    """``.set`` turns True on SIGTERM (a detached job told to stop) or SIGINT (Ctrl-C, a notebook's
-    interrupt), so the loop checkpoints after the current iteration and returns instead of dying
-    mid-write. A second SIGINT before that raises KeyboardInterrupt (no checkpoint of the iteration in
-    flight; the files on disk stay whole: every write is atomic). Only where a handler can be installed
-    (the main thread); else a no-op."""
-
-    def __init__(self):
-        import signal
-        import threading
-
-        self.set, self._old = False, {}
-        if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGTERM, signal.SIGINT):
-                self._old[sig] = signal.signal(sig, self._on_signal)
-
-    def _on_signal(self, signum, frame):
-        import signal
-        import sys
-
-        if self.set and signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        self.set = True
-        print(f"\n{signal.Signals(signum).name}: checkpointing after this iteration, then stopping"
-              + (" (Ctrl-C again: stop now, without that checkpoint)" if signum == signal.SIGINT else ""),
-              file=sys.stderr, flush=True)
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        import signal
-
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
-        self._old = {}
-
-
 def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
                train_config: TrainConfig | None = None, out_root: str | os.PathLike = "data/policies",
                resume: bool = False, progress: bool = True, seeds=None,
-               arms: Mapping[str, Mapping[str, Any]] | None = None, override: Sequence[str] = ()) -> dict:
+               arms: Mapping[str, Mapping[str, Any]] | None = None, override: Sequence[str] = (),
+               on_iteration: Callable[[int, dict], bool] | None = None) -> dict:
     """Train several policies (e.g. every stiffness mode) side by side in one jitted program.
 
     Each policy gets ``train_config.num_envs`` envs; actions are padded to the largest mode's size and
@@ -492,6 +451,8 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     SIGTERM (e.g. ``kill <pid>`` of a detached job) or SIGINT checkpoints every policy after the current
     iteration and returns, as the time budget does. ``resume`` and ``override``: as :func:`train`, for
     each policy (its saved configs against the run's, with its arm's, blindness and seed).
+    ``on_iteration(it, params)``: as :func:`train`'s, with ``params`` keyed as the result (each policy's
+    own, unpadded, params); True stops every policy there, with a checkpoint.
     """
     import types
     import zlib
@@ -549,77 +510,63 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
                                       action_size=a)
         members.append(_Member(name, mode, out, obs_idx, priv_idx, sizes, start_it, rows, cfg_m, arm, arm_over,
                                overrides))
-    params, opt_state, lr, keys = _stack(params_l), _stack(opt_l), jnp.stack(lr_l), jnp.stack(key_l)
-
-    P = len(policies)
-    iteration = jax.jit(jax.vmap(make_iteration(env, cfg, tx)), donate_argnums=(3,))
-    reset_fn = jax.jit(jax.vmap(lambda ks, t: jax.vmap(lambda k: env.reset(k, t))(ks)))
-
-    def full_reset(keys):
-        ks = jax.vmap(lambda k: jax.random.split(k, cfg.num_envs + 1))(keys)  # [P, B+1, 2]
-        return ks[:, 0], reset_fn(ks[:, 1:], tasks), (jnp.zeros((P, cfg.num_envs)), jnp.zeros((P, cfg.num_envs)))
-
-    keys, env_state, ep = full_reset(keys)
     if len({m.start_it for m in members}) > 1:
         # one program advances all members together; mixed starts would overrun num_iterations
         raise ValueError("resumed policies are at different iterations ("
                          + ", ".join(f"{m.out}: {m.start_it}" for m in members)
                          + "); resume them in separate train_many calls")
-    start = members[0].start_it
-    todo = cfg.num_iterations - start
-    bar = None
-    if progress:
-        from tqdm.std import tqdm  # text on stderr: tqdm.auto warns in a kernel without ipywidgets
+    P = len(policies)
+    iteration = jax.jit(jax.vmap(make_iteration(env, cfg, tx)), donate_argnums=(3,))
+    reset_fn = jax.jit(jax.vmap(lambda ks, t: jax.vmap(lambda k: env.reset(k, t))(ks)))
+    result_keys = [(m.arm, m.name, m.cfg.seed) if arms else m.name if len(seeds) == 1 else (m.name, m.cfg.seed)
+                   for m in members]
 
-        bar = tqdm(total=cfg.num_iterations, initial=start, desc=f"train {P} policies", unit="it")
-    t0 = t_last = time.time()
-    done_it = 0
-    with _TermFlag() as stop:
-        while done_it < todo:
-            if done_it > 0 and cfg.full_reset_every and done_it % cfg.full_reset_every == 0:
-                keys, env_state, ep = full_reset(keys)
-            ks = jax.vmap(jax.random.split)(keys)
-            keys, k_it = ks[:, 0], ks[:, 1]
-            params, opt_state, lr, env_state, ep, m = iteration(params, opt_state, lr, env_state, ep, k_it, tasks)
-            m = {k: np.asarray(v, np.float64) for k, v in m.items()}
-            done_it += 1
-            now = time.time()
-            dt = max(now - t_last, 1e-9)
-            t_last = now
-            for i, mem in enumerate(members):
-                row = _metrics_row({k: float(v[i]) for k, v in m.items()}, mem.start_it + done_it, cfg, now - t0, dt,
-                                   mem.name)
-                mem.rows.append(row)
-                checkpoint.append_metrics(mem.out, row, first=(len(mem.rows) == 1))
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix(sps=f"{P * cfg.steps_per_iteration / dt / 1e3:.0f}k",
-                                vel_err="/".join(f"{float(x):.2f}" for x in m["vel_error"]))
-            over_time = (cfg.time_budget_s is not None and now - t0 > cfg.time_budget_s) or stop.set
-            if done_it % cfg.checkpoint_every == 0 or done_it == todo or over_time:
-                for i, mem in enumerate(members):
-                    cut = lambda q, mem=mem: unpad_params(q, mem.obs_idx, mem.priv_idx, mem.sizes.action_size)  # noqa: E731
-                    checkpoint.save_checkpoint(mem.out, mem.start_it + done_it, cut(_index(params, i)),
-                                    _map_params(cut, _index(opt_state, i)), lr[i], keys[i], mem.cfg, mem.mode, mem.sizes,
-                                    extra={"program": names, "program_seeds": list(seeds), "blind": policy_spec(mem.name)[1],
-                                           "started_at_iteration": mem.start_it,
-                                           **({"arm": mem.arm, "arm_overrides": mem.arm_overrides,
-                                               "program_arms": list(arm_cfgs)} if mem.arm else {}),
-                                           **({"resume_overrides": mem.overrides} if mem.overrides else {})})
-            if over_time:
-                break
-    if bar is not None:
-        bar.close()
-    wall = time.time() - t0
-    out = {}
-    for i, mem in enumerate(members):
-        it = mem.start_it + done_it
-        res_key = (mem.arm, mem.name, mem.cfg.seed) if arms else mem.name if len(seeds) == 1 else (mem.name, mem.cfg.seed)
-        out[res_key] = TrainResult(params=unpad_params(_index(params, i), mem.obs_idx, mem.priv_idx,
-                                                        mem.sizes.action_size),
-                                    metrics=mem.rows, out_dir=mem.out, iterations=it,
-                                    env_steps=it * cfg.steps_per_iteration, wall_s=wall)
-    return out
+    def own(tree, i):
+        """Member ``i``'s own (unpadded) params, or Adam state, out of the stacked ``tree``."""
+        mem = members[i]
+        return _map_params(lambda q: unpad_params(q, mem.obs_idx, mem.priv_idx, mem.sizes.action_size),
+                           _index(tree, i))
+
+    def reset(s: _State) -> _State:
+        ks = jax.vmap(lambda k: jax.random.split(k, cfg.num_envs + 1))(s.key)  # [P, B+1, 2]
+        return s._replace(key=ks[:, 0], env_state=reset_fn(ks[:, 1:], tasks),
+                          ep=(jnp.zeros((P, cfg.num_envs)), jnp.zeros((P, cfg.num_envs))))
+
+    def iterate(s: _State):
+        ks = jax.vmap(jax.random.split)(s.key)
+        params, opt_state, lr, env_state, ep, m = iteration(s.params, s.opt_state, s.lr, s.env_state, s.ep, ks[:, 1],
+                                                            tasks)
+        return _State(params, opt_state, lr, env_state, ep, ks[:, 0]), m
+
+    def record(it, m, wall_s, dt):
+        m = {k: np.asarray(v, np.float64) for k, v in m.items()}
+        for i, mem in enumerate(members):
+            row = _metrics_row({k: float(v[i]) for k, v in m.items()}, it, cfg, wall_s, dt, mem.name)
+            mem.rows.append(row)
+            checkpoint.append_metrics(mem.out, row, first=(len(mem.rows) == 1))
+        return dict(sps=f"{P * cfg.steps_per_iteration / max(dt, 1e-9) / 1e3:.0f}k",
+                    vel_err="/".join(f"{float(x):.2f}" for x in m["vel_error"]))
+
+    def save(it, s: _State):
+        for i, mem in enumerate(members):
+            checkpoint.save_checkpoint(mem.out, it, own(s.params, i), own(s.opt_state, i), s.lr[i], s.key[i], mem.cfg,
+                                       mem.mode, mem.sizes,
+                                       extra={"program": names, "program_seeds": list(seeds),
+                                              "blind": policy_spec(mem.name)[1], "started_at_iteration": mem.start_it,
+                                              **({"arm": mem.arm, "arm_overrides": mem.arm_overrides,
+                                                  "program_arms": list(arm_cfgs)} if mem.arm else {}),
+                                              **({"resume_overrides": mem.overrides} if mem.overrides else {})})
+
+    def each(it, s: _State):
+        return on_iteration(it, {k: own(s.params, i) for i, k in enumerate(result_keys)})
+
+    state = _State(_stack(params_l), _stack(opt_l), jnp.stack(lr_l), None, None, jnp.stack(key_l))
+    s, it, wall = loop.drive(state, members[0].start_it, cfg, iterate, record, reset, save=save,
+                             on_iteration=None if on_iteration is None else each,
+                             progress=f"train {P} policies" if progress else None)
+    return {k: TrainResult(params=own(s.params, i), metrics=mem.rows, out_dir=mem.out, iterations=it,
+                           env_steps=it * cfg.steps_per_iteration, wall_s=wall)
+            for i, (k, mem) in enumerate(zip(result_keys, members))}
 
 
 def _resume_base(a, arms) -> dict:
