@@ -93,7 +93,7 @@ def trained():
 def _push_env(mode, env_cfg, dr=True):
     from vs_paper import randomization
 
-    return evaluate._env_for(mode, env_cfg, domain_rand=randomization.PUSH_TEST_DR if dr else randomization.off(),
+    return evaluate._env_for(mode, env_cfg, "mjx", domain_rand=randomization.PUSH_TEST_DR if dr else randomization.off(),
                              push=randomization.PUSH_TEST, command=(0.3, 0.0, 0.0))
 
 
@@ -128,7 +128,7 @@ def test_push_trials_match_the_reference_loop(trained):
         ref["force"].append(np.asarray(states.info["push_mag"]))
         ref["angle"].append(np.asarray(states.info["push_angle"]))
         ref["success"].append(np.asarray(run(states)[1]["terminated"]).sum(axis=0) == 0)
-    got = evaluate.push_trials(mode, params, n_trials=6, batch=3, seed=7, base_config=env_cfg)
+    got = evaluate.push_trials(mode, params, n_trials=6, batch=3, seed=7, base_config=env_cfg, engine="mjx")
     for k in ref:
         np.testing.assert_array_equal(got[k], np.concatenate(ref[k]))
 
@@ -154,7 +154,7 @@ def test_padded_program_follows_the_modes_own_env(trained):
     from vs_paper.env import make_env
 
     mode, params, env_cfg = trained
-    ev = evaluate._env_for(mode, env_cfg, command=(0.5, 0.0, 0.0))
+    ev = evaluate._env_for(mode, env_cfg, "mjx", command=(0.5, 0.0, 0.0))
     own = make_env(mode, ev.config)
     assert ev.env.action_size > own.action_size  # PLS (16) inside the 24-action program
     _, rec_own = jax.jit(lambda s: evaluate.rollout(own, params, s, 50, ("v_body", "kp")))(evaluate._reset(own, 2, 0))
@@ -244,7 +244,8 @@ def test_dr_off_push_trials_share_the_pre_push_walk(trained):
         outcomes.append(bool(ref[3][0]))
     assert len(set(outcomes)) == 2  # both a recovery and a fall among them
     # and push_trials uses it: its DR-off outcomes are those of the shared walk on the same draws
-    t = evaluate.push_trials(mode, params, n_trials=3, batch=3, domain_rand=False, seed=0, base_config=env_cfg)
+    t = evaluate.push_trials(mode, params, n_trials=3, batch=3, domain_rand=False, seed=0, base_config=env_cfg,
+                             engine="mjx")
     np.testing.assert_array_equal(t["success"], ~np.asarray(finish(evaluate._reset(env, 3, 0))[3]))
 
 

@@ -271,19 +271,25 @@ class Go2Env:
         *new_gains, kp_raw = self._control_terms(action, info["dr"], task)
         *old_gains, _ = self._control_terms(last_action, info["dr"], task)
         new_cmd, old_cmd = (*new_gains, ctrl_push), (*old_gains, info["last_push"])
-
-        def substep(k, data):
-            use_old = k < delay
-            q_t, kp, kd, push = [jnp.where(use_old, o, n) for o, n in zip(old_cmd, new_cmd)]
-            tau = control.pd_torque(q_t, data.qpos[7:], data.qvel[6:], kp, kd, info["dr"]["motor_strength"])
-            return self._mjx_step(sys, data.replace(ctrl=jnp.concatenate([tau, push])))
-
-        data = jax.lax.fori_loop(0, go2.N_SUBSTEPS, substep, data0)
+        data = self._substeps(sys, data0, old_cmd, new_cmd, delay, info["dr"]["motor_strength"])
 
         nan = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
         bad_kp = (task.clip_kp == 0) & (jnp.any(new_cmd[1] <= 0) | jnp.any(old_cmd[1] <= 0))
         data = jax.tree.map(lambda a, b: jnp.where(nan | bad_kp, a, b), self._init_data, data)
         return data, new_cmd[:3], kp_raw, nan, bad_kp
+
+    def _substeps(self, sys, data, old_cmd, new_cmd, delay, motor_strength):
+        """``go2.N_SUBSTEPS`` physics steps of model ``sys`` from ``data``, the PD law at every one: the first
+        ``delay`` with ``old_cmd``, the rest with ``new_cmd`` (each (target [12] [rad], Kp [12], Kd [12],
+        push force [2] [N])). MJX here; ``vs_paper.cphysics`` puts MuJoCo C in its place."""
+
+        def substep(k, data):
+            use_old = k < delay
+            q_t, kp, kd, push = [jnp.where(use_old, o, n) for o, n in zip(old_cmd, new_cmd)]
+            tau = control.pd_torque(q_t, data.qpos[7:], data.qvel[6:], kp, kd, motor_strength)
+            return self._mjx_step(sys, data.replace(ctrl=jnp.concatenate([tau, push])))
+
+        return jax.lax.fori_loop(0, go2.N_SUBSTEPS, substep, data)
 
     def _kick(self, data, step_idx, key):
         """Velocity kicks (authors' code) at steps 0, 25, 50, ... of an episode; added after the physics

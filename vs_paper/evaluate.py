@@ -1,7 +1,9 @@
 """Evaluation protocols of the paper (docs/model.md §10), batched with vmap and deterministic for a seed.
 
-All protocols act with the deterministic policy (tanh mean) and run the same MJX env as training,
-on the CPU from the committed policies or unchanged on a GPU. As in ``train_many``, every mode runs
+All protocols act with the deterministic policy (tanh mean) and run the training env: on a GPU in MJX
+as in training, on a CPU by default with its physics substeps in MuJoCo C (:mod:`vs_paper.cphysics`,
+:func:`default_engine`; same env code, policy and random draws, the statistics agree, the bits do
+not), which costs a fraction of MJX there; the walking check always in MJX. As in ``train_many``, every mode runs
 in one program per protocol: the env's actions are padded to the largest paper mode's size
 (:data:`ACTION_SIZE`), the mode and blindness are an argument (``env.Task``) and the policy's actor is
 padded with zeros, so the padded dims act on nothing and a process compiles each protocol once.
@@ -20,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import os
 from typing import Sequence
 
 import jax
@@ -39,6 +42,8 @@ ACTION_SIZE = max(stiffness.get_mode(m).action_size for m in paper.MODES)
 _ENVS: dict = {}
 _RUNS: dict = {}
 _CACHE_SIZE = 16  # envs (and their compiled rollouts) kept per process
+#: physics engines a protocol env can run on (see :func:`_env_for`)
+ENGINES = ("mjx", "c")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -89,21 +94,41 @@ def _reset_fn(env):
     return jax.jit(jax.vmap(env.reset, in_axes=(0, None)))
 
 
-def _env_for(mode, base: EnvConfig | None, **changes) -> ProtocolEnv:
-    """The protocol's env for ``mode`` (a name or a StiffnessMode): one padded env per config and
-    process, shared by every mode, so that its compiled rollouts are reused (blindness is in the task)."""
+def _env_for(mode, base: EnvConfig | None, engine: str | None = None, **changes) -> ProtocolEnv:
+    """The protocol's env for ``mode`` (a name or a StiffnessMode): one padded env per config, engine and
+    process, shared by every mode, so that its compiled rollouts are reused (blindness is in the task).
+    ``engine``: ``"mjx"`` (the training env) or ``"c"`` (the same env on MuJoCo C, :mod:`vs_paper.cphysics`);
+    default :func:`default_engine`."""
+    engine = engine or default_engine()
+    if engine not in ENGINES:
+        raise ValueError(f"engine={engine!r}; valid choices: {ENGINES}")
     cfg = dataclasses.replace(eval_config(base, command_interval=NO_SCHEDULE, episode_length=NO_SCHEDULE), **changes)
     m = stiffness.get_mode(mode)
     pad = max(ACTION_SIZE, m.action_size)
     shared = dataclasses.replace(cfg, blind=False)
-    key = (pad, repr(shared))
+    key = (pad, repr(shared), engine)
     env = _ENVS.get(key)
     if env is None:
         if len(_ENVS) >= _CACHE_SIZE:
             _ENVS.clear()
             _RUNS.clear()
-        env = _ENVS[key] = make_env(m, shared, action_size=pad)
+        if engine == "c":
+            from vs_paper.cphysics import c_physics_env
+
+            env = _ENVS[key] = c_physics_env(_env_for(m, base, "mjx", **changes).env)
+        else:
+            env = _ENVS[key] = make_env(m, shared, action_size=pad)
     return ProtocolEnv(env, env.task_for(m, cfg.blind), m.action_size)
+
+
+def default_engine() -> str:
+    """The protocols' physics engine here: ``$VS_PAPER_ENGINE`` if set (``mjx`` or ``c``), else ``"c"``
+    (MuJoCo C, :mod:`vs_paper.cphysics`) on the CPU backend, where a C substep costs a fraction of an MJX
+    one, and ``"mjx"`` on a GPU, where MJX's batch is faster. The walking check always runs on MJX."""
+    name = os.environ.get("VS_PAPER_ENGINE", "").strip()
+    if name and name not in ENGINES:
+        raise ValueError(f"VS_PAPER_ENGINE={name!r}; valid choices: {ENGINES}")
+    return name or ("c" if jax.default_backend() == "cpu" else "mjx")
 
 
 def _compiled(env, steps: int, record: tuple):
@@ -192,15 +217,17 @@ def _reset(env, n: int, seed: int):
 
 
 def tracking(mode: str, params, speeds: Sequence[float] = paper.SPEEDS, n_headings: int = 8,
-             seconds: float = 8.0, base_config: EnvConfig | None = None, seed: int = 0) -> list[dict]:
-    """Heading test (docs/model.md §10.1). DR off, so one env per (speed, heading) is exact.
+             seconds: float = 8.0, base_config: EnvConfig | None = None, seed: int = 0,
+             engine: str | None = None) -> list[dict]:
+    """Heading test (docs/model.md §10.1). DR off, so one env per (speed, heading) is exact. ``engine``
+    as in :func:`push_trials`.
 
     Returns one dict per speed: ``speed_mps``, ``tracking_error`` [m/s] (|c − mean‖v‖| over headings),
     ``vector_error`` [m/s] (mean ‖cmd_xy − v_xy‖, ours), ``cot`` (mean over headings of the mean
     per-step |P/(M g ‖v‖)|), ``falls`` (episodes that terminated), ``n_runs``, and per heading (in
     heading order, 360°·i/n_headings) ``heading_tracking_error`` and ``heading_cot`` (lists of floats).
     """
-    env = _env_for(mode, base_config)
+    env = _env_for(mode, base_config, engine)
     steps = int(round(seconds / env.dt))
     speeds = np.asarray(speeds, np.float32)
     ang = np.arange(n_headings) * 2 * np.pi / n_headings
@@ -239,8 +266,13 @@ _TRIAL_KEYS = ("rng", "push_at", "push_vec", "push_len", "push_mag", "push_angle
 
 
 def push_trials(mode: str, params, n_trials: int = 2000, domain_rand: bool = True, seed: int = 0,
-                base_config: EnvConfig | None = None, batch: int = 1000, force_range=(50.0, 300.0)) -> dict:
+                base_config: EnvConfig | None = None, batch: int = 1000, force_range=(50.0, 300.0),
+                engine: str | None = None) -> dict:
     """Push-recovery trials (docs/model.md §10.2). Returns arrays ``force`` [N], ``angle`` [rad], ``success``.
+
+    ``engine``: the physics, ``"mjx"`` or ``"c"`` (the same env, policy, pushes and randomization draws
+    on MuJoCo C: :mod:`vs_paper.cphysics`); default :func:`default_engine` (C on a CPU). The two agree
+    within the trials' statistics, not bit for bit (``scripts/engine_check.py``).
 
     ``domain_rand=True`` uses the narrow push-test ranges with training noise and delay (the paper's
     "with DR" table); False switches all randomization off. Each trial walks 5 s (250 control steps)
@@ -255,7 +287,7 @@ def push_trials(mode: str, params, n_trials: int = 2000, domain_rand: bool = Tru
     """
     dr = randomization.PUSH_TEST_DR if domain_rand else randomization.off()
     push = dataclasses.replace(randomization.PUSH_TEST, force=tuple(force_range))
-    env = _env_for(mode, base_config, domain_rand=dr, push=push, command=(0.3, 0.0, 0.0))
+    env = _env_for(mode, base_config, engine, domain_rand=dr, push=push, command=(0.3, 0.0, 0.0))
     steps = int(round(5.0 / env.dt))
     if domain_rand:
         run = env.run(steps, ())  # one program per (config, chunk shape), reused by every mode and policy
@@ -431,7 +463,7 @@ def walking_check(mode: str, params, speed: float = 0.5, seconds: float = 8.0,
     |mean ‖v‖ − c| (the paper's metric), ``vx_abs_error`` = mean |v_x − c| (includes the start), ``fell``
     and ``passes`` (``vel_error`` ≤ WALK_TOLERANCE and no fall).
     """
-    env = _env_for(mode, base_config, command=(speed, 0.0, 0.0))
+    env = _env_for(mode, base_config, "mjx", command=(speed, 0.0, 0.0))  # the training physics, on any device
     steps = int(round(seconds / env.dt))
     states = _reset(env, 1, 0)
     _, rec = env.run(steps, ("v_body", "terminated"))(params, states)

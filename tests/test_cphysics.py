@@ -1,0 +1,117 @@
+"""The env on MuJoCo C (vs_paper.cphysics) against the env on MJX: the same draws, the same physics to
+float rounding over a short horizon, the same push-trial outcomes but for a few chaotic ones."""
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from vs_paper import cphysics, evaluate, randomization
+from vs_paper.checkpoint import load_policy
+from vs_paper.env import EnvConfig, make_env
+
+POLICY = "data/policies/PLS/seed0"
+
+
+@pytest.fixture(scope="module")
+def trained():
+    params, env_cfg, _, meta = load_policy(POLICY)
+    return meta["mode"], params, env_cfg
+
+
+def _push_envs(mode, env_cfg):
+    push = dataclasses.replace(randomization.PUSH_TEST, force=(50.0, 300.0))
+    kw = dict(domain_rand=randomization.PUSH_TEST_DR, push=push, command=(0.3, 0.0, 0.0))
+    return evaluate._env_for(mode, env_cfg, "mjx", **kw), evaluate._env_for(mode, env_cfg, "c", **kw)
+
+
+def test_dr_sets_only_the_fields_the_c_engine_takes():
+    """randomization.apply_model_params may change only cphysics.DR_FIELDS: the C engine hands those, and
+    nothing else of the per-env model, to MuJoCo."""
+    env = make_env("PLS", EnvConfig())
+    p = randomization.sample_model_params(jax.random.PRNGKey(3), env.config.domain_rand, env._nominal)
+    sys = randomization.apply_model_params(env.sys, p, env.config.domain_rand, env._trunk, env._hips)
+    flat0 = dict(jax.tree_util.tree_flatten_with_path(env.sys)[0])
+    changed = {jax.tree_util.keystr(k) for k, v in jax.tree_util.tree_flatten_with_path(sys)[0]
+               if not np.array_equal(np.asarray(v), np.asarray(flat0[k]))}
+    assert changed == {".body_mass", ".geom_friction", ".opt.gravity"}
+    assert {f".{f}" for f in cphysics.DR_FIELDS} == changed
+
+
+def test_c_engine_follows_mjx(trained):
+    """Narrow DR (noise, delay, randomized masses and gravity): the same pushes and draws, and over 40
+    control steps the same trajectory to float rounding; the derived fields the env reads agree too."""
+    mode, params, env_cfg = trained
+    mjx_env, c_env = _push_envs(mode, env_cfg)
+    assert c_env.env is not mjx_env.env and c_env.env.config == mjx_env.env.config
+    states = mjx_env.reset(4, 5)
+    out = {}
+    for name, e in (("mjx", mjx_env), ("c", c_env)):
+        (ps, info, obs, fell), rec = e.run(40, ("qpos", "kp"))(params, states)
+        out[name] = ps, info, obs, rec
+    (ps_m, info_m, obs_m, rec_m), (ps_c, info_c, obs_c, rec_c) = out["mjx"], out["c"]
+    assert np.abs(np.asarray(rec_m["qpos"])[-1] - np.asarray(rec_m["qpos"])[0]).max() > 0.05  # it walked
+    np.testing.assert_allclose(np.asarray(rec_c["qpos"]), np.asarray(rec_m["qpos"]), atol=2e-3)
+    np.testing.assert_allclose(np.asarray(rec_c["kp"]), np.asarray(rec_m["kp"]), atol=0.5)
+    np.testing.assert_array_equal(np.asarray(info_c["push_mag"]), np.asarray(info_m["push_mag"]))
+    np.testing.assert_array_equal(np.asarray(info_c["rng"]), np.asarray(info_m["rng"]))
+    for f, tol in (("geom_xpos", 2e-3), ("site_xpos", 2e-3), ("subtree_com", 2e-3), ("qvel", 0.1)):
+        np.testing.assert_allclose(np.asarray(getattr(ps_c, f)), np.asarray(getattr(ps_m, f)), atol=tol, err_msg=f)
+    feet = np.asarray(c_env.env._foot_bodies)
+    v_c = jax.vmap(lambda d: c_env.env._kinematics(d)["foot_vel"])(ps_c)
+    v_m = jax.vmap(lambda d: mjx_env.env._kinematics(d)["foot_vel"])(ps_m)
+    np.testing.assert_allclose(np.asarray(v_c), np.asarray(v_m), atol=0.05)
+    np.testing.assert_allclose(np.asarray(ps_c.xpos)[:, feet], np.asarray(ps_m.xpos)[:, feet], atol=2e-3)
+    np.testing.assert_allclose(np.asarray(info_c["torque"]), np.asarray(info_m["torque"]), atol=0.5)
+    np.testing.assert_allclose(np.asarray(obs_c), np.asarray(obs_m), atol=0.1)
+
+
+def test_c_engine_batch_layout_does_not_change_a_result(trained):
+    """MuJoCo C simulates each env alone: an env's trajectory is the same in a batch of 3 and alone."""
+    mode, params, env_cfg = trained
+    _, c_env = _push_envs(mode, env_cfg)
+    states = c_env.reset(3, 1)
+    run = c_env.run(20, ("qpos",))
+    _, rec = run(params, states)
+    _, one = run(params, jax.tree.map(lambda x: x[1:2], states))
+    np.testing.assert_allclose(np.asarray(one["qpos"])[:, 0], np.asarray(rec["qpos"])[:, 1], atol=1e-6)
+
+
+def test_c_engine_nan_is_a_physics_nan(trained, tmp_path, monkeypatch):
+    """A state C cannot integrate ends the episode as MJX's NaN does: terminated, start state, no NaN left;
+    MuJoCo is not handed it, so it writes no MUJOCO_LOG.TXT into the working directory."""
+    monkeypatch.chdir(tmp_path)
+    mode, params, env_cfg = trained
+    _, c_env = _push_envs(mode, env_cfg)
+    env = c_env.env
+    s = jax.tree.map(lambda x: x[0], c_env.reset(1, 0))
+    bad = s.pipeline_state.replace(qvel=s.pipeline_state.qvel.at[8].set(jnp.nan))
+    out = jax.jit(lambda s: env.step(s, jnp.zeros(env.action_size), c_env.task))(s.replace(pipeline_state=bad))
+    assert float(out.metrics["nan"]) == 1.0 and float(out.done) == 1.0
+    assert np.isfinite(np.asarray(out.pipeline_state.qpos)).all() and np.isfinite(np.asarray(out.obs["state"])).all()
+    assert not list(tmp_path.iterdir())
+
+
+def test_push_trials_on_both_engines_agree(trained):
+    """The same 40 trials (same draws) on MJX and on C: the outcomes agree but for a chaotic few
+    (measured on the 2 × 2,000 trials of this policy: 99.85 % with DR, 98.85 % without)."""
+    mode, params, env_cfg = trained
+    for dr in (True, False):
+        got = {e: evaluate.push_trials(mode, params, n_trials=40, batch=20, domain_rand=dr, seed=2, base_config=env_cfg,
+                                       engine=e) for e in evaluate.ENGINES}
+        np.testing.assert_array_equal(got["c"]["force"], got["mjx"]["force"])
+        assert 0 < got["mjx"]["success"].sum() < 40  # both outcomes among the trials
+        assert np.sum(got["c"]["success"] != got["mjx"]["success"]) <= 3, dr
+
+
+def test_engine_choice_is_checked(monkeypatch):
+    monkeypatch.setenv("VS_PAPER_ENGINE", "C")
+    with pytest.raises(ValueError, match="VS_PAPER_ENGINE"):
+        evaluate.default_engine()
+    monkeypatch.setenv("VS_PAPER_ENGINE", "mjx")
+    assert evaluate.default_engine() == "mjx"
+    monkeypatch.delenv("VS_PAPER_ENGINE")
+    assert evaluate.default_engine() == ("c" if jax.default_backend() == "cpu" else "mjx")
+    with pytest.raises(ValueError, match="valid choices"):
+        evaluate._env_for("PLS", None, "warp")

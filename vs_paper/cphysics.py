@@ -1,0 +1,130 @@
+"""MuJoCo's C simulator as the env's physics: the same env, with each control step's substeps run in C.
+
+:func:`c_physics_env` returns a copy of a :class:`~vs_paper.env.Go2Env` whose physics substeps
+(``Go2Env._substeps``: ``go2.N_SUBSTEPS`` steps of ``mjx.step`` under the PD law) run for the whole
+batch in MuJoCo C (``mujoco.batch.Batch``, one simulation per env), called from inside the jitted
+program through ``jax.pure_callback``. Everything else — policy, action delay, pushes, randomization
+draws, terminations, observations, auto-reset — stays the env's own JAX code, so an episode draws
+the same pushes, delays and model parameters as with MJX. What differs is the engine: MuJoCo C in
+float64 (its state handed back to the env in float32 after each control step) instead of MJX in
+float32, with the mass matrix dense (the MJCF's sparse layout is the same physics to rounding, and
+slower in C), constraint islands off (MJX has none) and C's own reset of an unstable state off (a
+NaN reaches the env, which treats it as a physics NaN; a NaN state is not handed to C at all).
+Subtree masses follow the randomized body masses, as MJX computes them. The PD law runs at every substep in numpy,
+float64: τ = clip(ms·(Kp(q* − q) − Kd q̇), ±τ_max) as ``control.pd_torque``.
+
+Trajectories agree at first and drift apart chaotically; what a protocol measures agrees within its
+statistics (``tests/test_cphysics.py``; ``scripts/engine_check.py`` for the committed policies). On a
+CPU a C substep costs a fraction of an MJX one, which is why the push test uses it
+(``evaluate.push_trials(engine="c")``); on a GPU MJX's batch is the faster one.
+
+What a control step hands back: the state (``time``, ``qpos``, ``qvel``, ``qacc_warmstart``), ``ctrl``
+(the last substep's torques and push force), and the position and velocity quantities the env reads
+(``xpos``, ``geom_xpos``, ``site_xpos``, ``subtree_com``, ``cvel``), which, as after ``mjx.step``, are
+those of the state before the last substep's integration. Other ``Data`` fields keep their input
+values. Per-env model fields are those that ``randomization.apply_model_params`` changes
+(:data:`DR_FIELDS`; the test suite checks that it changes no others).
+"""
+from __future__ import annotations
+
+import copy
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from vs_paper import go2
+
+#: the mjx.Model fields that domain randomization sets per env (randomization.apply_model_params)
+DR_FIELDS = ("body_mass", "geom_friction", "opt.gravity")
+#: the Data fields a control step hands back (derived ones as after mjx.step)
+_DERIVED = ("xpos", "geom_xpos", "site_xpos", "subtree_com", "cvel")
+
+
+def c_model(mj_model):
+    """The env's compiled ``mj_model`` as the C engine runs it: dense mass matrix, no constraint islands,
+    no automatic reset of an unstable state (see the module doc)."""
+    import mujoco
+
+    m = copy.copy(mj_model)
+    m.opt.jacobian = mujoco.mjtJacobian.mjJAC_DENSE
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_ISLAND | mujoco.mjtDisableBit.mjDSBL_AUTORESET
+    return m
+
+
+class CPhysics:
+    """``substeps(sys, data, old_cmd, new_cmd, delay, motor_strength) -> data``: a drop-in for
+    ``Go2Env._substeps`` (vmapped over envs), simulated by MuJoCo C, one ``Batch`` per batch size."""
+
+    def __init__(self, mj_model):
+        self.model = c_model(mj_model)
+        self.nq, self.nv, self.nu = self.model.nq, self.model.nv, self.model.nu
+        self._batches: dict = {}
+        self._lim = np.asarray(go2.TORQUE_LIMITS, np.float64)
+        # [nbody, nbody] 1 where body c is in body b's subtree: C divides by the subtree masses that
+        # mj_setConst derived from the nominal masses, MJX sums the randomized ones
+        m = self.model
+        self._subtree = np.eye(m.nbody)
+        for c in range(m.nbody - 1, 0, -1):
+            self._subtree[m.body_parentid[c]] += self._subtree[c]
+
+    def _batch(self, n: int):
+        from mujoco import batch
+
+        b = self._batches.get(n)
+        if b is None:
+            if len(self._batches) >= 8:
+                self._batches.clear()
+            b = batch.Batch(self.model, n, nthread=1)  # the calling thread: one core per evaluation process
+            views = {k: b.bind(k) for k in ("time", "qpos", "qvel", "qacc_warmstart", "ctrl") + _DERIVED}
+            views.update({k: b.expand(k) for k in DR_FIELDS + ("body_subtreemass",)})
+            b = self._batches[n] = (b, views)
+        return b
+
+    def _host(self, time, qpos, qvel, warm, q_t, kp, kd, push, ms, mass, friction, gravity):
+        """One control step of the batch on the host. Inputs have leading batch dims (vmap's ``expand_dims``:
+        size 1 where unbatched; commands ``[..., substeps, k]``); outputs are float32 with those of ``qpos``."""
+        lead = qpos.shape[:-1]
+        n = int(np.prod(lead, dtype=np.int64))
+        flat = lambda x, k=0: np.broadcast_to(x, lead + x.shape[len(lead):]).reshape((n,) + x.shape[len(lead):])  # noqa: E731
+        b, v = self._batch(n)
+        qpos, qvel, warm = flat(qpos), flat(qvel), flat(warm)
+        # a NaN state stays NaN without reaching C (which would warn, and log to MUJOCO_LOG.TXT in the cwd)
+        bad = ~(np.isfinite(qpos).all(1) & np.isfinite(qvel).all(1) & np.isfinite(warm).all(1))
+        v["time"][:] = flat(time)
+        v["qpos"][:] = np.where(bad[:, None], self.model.qpos0, qpos)
+        v["qvel"][:] = np.where(bad[:, None], 0.0, qvel)
+        v["qacc_warmstart"][:] = np.where(bad[:, None], 0.0, warm)
+        v["body_mass"][:] = flat(mass)
+        v["body_subtreemass"][:] = v["body_mass"] @ self._subtree.T
+        v["geom_friction"][..., 0] = flat(friction)
+        v["opt.gravity"][:] = flat(gravity)
+        q_t, kp, kd, push, ms = flat(q_t), flat(kp), flat(kd), flat(push), flat(ms)[:, None]
+        for k in range(q_t.shape[1]):
+            tau = kp[:, k] * (q_t[:, k] - v["qpos"][:, 7:]) - kd[:, k] * v["qvel"][:, 6:]
+            v["ctrl"][:, :12] = np.clip(tau * ms, -self._lim, self._lim)
+            v["ctrl"][:, 12:] = push[:, k]
+            b.step()
+        f32 = lambda x: np.asarray(x, np.float32).reshape(lead + x.shape[1:])  # noqa: E731
+        out = [np.array(v[k]) for k in ("time", "qpos", "qvel", "qacc_warmstart", "ctrl") + _DERIVED]
+        out[1][bad] = np.nan
+        return tuple(f32(x) for x in out)
+
+    def substeps(self, sys, data, old_cmd, new_cmd, delay, motor_strength):
+        """``Go2Env._substeps`` for one env in MuJoCo C (vmap it: the batch reaches C in one call)."""
+        use_old = (jnp.arange(go2.N_SUBSTEPS) < delay)[:, None]
+        cmds = [jnp.where(use_old, o, n) for o, n in zip(old_cmd, new_cmd)]  # each [substeps, k]
+        names = ("time", "qpos", "qvel", "qacc_warmstart", "ctrl") + _DERIVED
+        shapes = tuple(jax.ShapeDtypeStruct(getattr(data, k).shape, jnp.float32) for k in names)
+        out = jax.pure_callback(
+            self._host, shapes, data.time, data.qpos, data.qvel, data.qacc_warmstart, *cmds,
+            jnp.asarray(motor_strength, jnp.float32), sys.body_mass, sys.geom_friction[..., 0], sys.opt.gravity,
+            vmap_method="expand_dims")
+        return data.replace(**dict(zip(names, out)))
+
+
+def c_physics_env(env):
+    """A shallow copy of ``env`` (a Go2Env) whose physics substeps run in MuJoCo C (see the module doc)."""
+    c = copy.copy(env)
+    c._substeps = CPhysics(env.mj_model).substeps
+    return c
