@@ -3,7 +3,7 @@
 
     python benchmarks/env_throughput.py --num-envs 4096 --modes PLS --tasks 7 --steps 50
 
-Prints a markdown table. "full env" = DR, pushes, delay, rewards, auto-reset on. "raw physics" runs a
+Prints a markdown table, each row as soon as it is measured. "full env" = DR, pushes, delay, rewards, auto-reset on. "raw physics" runs a
 jitted ``lax.fori_loop`` of 4 plain ``mjx.step`` substeps per call (one control step's physics with no
 PD law, rewards or randomization), which is the env's ceiling. The tasks row steps ``--tasks`` policies'
 envs (``num_envs`` each, actions padded to the largest mode) in one batch, as ``train_many`` does.
@@ -48,7 +48,16 @@ def main(argv=None):
     variants += [(f"{s}", {"solver_iterations": int(s.split(",")[0]), "ls_iterations": int(s.split(",")[1])})
                  for s in a.solver]
     variants += [(f"MJCF (6, 6), jacobian {j}", {"jacobian": j}) for j in a.jacobian]
-    rows = []
+    dev = jax.devices()[0]
+    print(f"\ndevice: {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}")
+    print("| env | envs | physics settings (solver iterations, ls; jacobian) | full env ctrl steps/s | raw physics ctrl steps/s | env / raw |")
+    print("|---|---|---|---|---|---|", flush=True)
+
+    def row(mode, n, tag, e, r):  # printed as measured: a time limit keeps the rows before it
+        rs = f"{r:,.0f}" if r == r else "—"
+        q = f"{e / r:.2f}" if r == r else "—"
+        print(f"| {mode} | {n} | {tag} | {e:,.0f} | {rs} | {q} |", flush=True)
+
     for n in a.num_envs:
         for tag, kw in variants:
             cfg = EnvConfig(**kw)
@@ -63,7 +72,7 @@ def main(argv=None):
                 act = jnp.zeros((n, env.action_size))
                 step = jax.jit(lambda s, env=env, act=act: jax.vmap(env.step)(s, act))
                 env_sps = n * a.steps / _time(step, state, a.steps)
-                rows.append((mode, n, tag, env_sps, raw_sps))
+                row(mode, n, tag, env_sps, raw_sps)
             if a.tasks:
                 names = PAPER_POLICIES[: a.tasks]
                 specs = [policy_spec(x) for x in names]
@@ -75,15 +84,7 @@ def main(argv=None):
                 step = jax.jit(lambda s: jax.vmap(lambda ss, aa, t: jax.vmap(lambda x, y: env.step(x, y, t))(ss, aa))(
                     s, act, tasks))
                 env_sps = len(names) * n * a.steps / _time(step, state, a.steps)
-                rows.append((f"{len(names)} policies side by side", len(names) * n, tag, env_sps, float("nan")))
-    dev = jax.devices()[0]
-    print(f"\ndevice: {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}")
-    print("| env | envs | physics settings (solver iterations, ls; jacobian) | full env ctrl steps/s | raw physics ctrl steps/s | env / raw |")
-    print("|---|---|---|---|---|---|")
-    for mode, n, tag, e, r in rows:
-        rs = f"{r:,.0f}" if r == r else "—"
-        q = f"{e / r:.2f}" if r == r else "—"
-        print(f"| {mode} | {n} | {tag} | {e:,.0f} | {rs} | {q} |")
+                row(f"{len(names)} policies side by side", len(names) * n, tag, env_sps, float("nan"))
 
 
 if __name__ == "__main__":

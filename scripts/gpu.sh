@@ -17,9 +17,12 @@
 #                                           # and {P20,P50}/seed{1,2} shipped (device_slim.sh on those)
 #   bash scripts/gpu.sh experiment-collect  # wait WAIT s (or until it ends), then each phase's policies to $OUT/*.tgz
 #                                           # (unpack here into data/training/stiffness/)
-#   bash scripts/gpu.sh profile  # env_profile.py and env_throughput.py at 4096 envs, each also with the dense
-#                                # jacobian layout (EnvConfig.jacobian) beside the MJCF's sparse (needs data/policies/PLS/seed0,
-#                                # or PROFILE_POLICY=<folder> where device_slim.sh left seed0 out)
+#   bash scripts/gpu.sh profile  # env_profile.py at 4096 envs (T_PROFILE s: mjx.step variants: sparse/dense/auto
+#                                # mass matrix, shared/batched DR model fields, menagerie's solver options and its Go2
+#                                # MJX model where .whl_go2/ is carried (MENAGERIE_GO2=<unitree_go2 folder>
+#                                # scripts/gpu_wheels.sh); then the control step, solver caps, stages), then
+#                                # env_throughput.py (T_ENV s); needs data/policies/PLS/seed0, or
+#                                # PROFILE_POLICY=<folder> where device_slim.sh left seed0 out; ≈ 5 min in all
 #
 # The job writes outside the repo copy ($RUN), because every device call re-copies the working tree over
 # the repo folder. Env: COMMIT (required: the device copy has no .git), POLICIES, SEEDS (e.g. "1 2": every
@@ -147,9 +150,17 @@ bench)
   ;;
 profile)
   nvidia-smi --query-gpu=name,memory.total,memory.used --format=csv,noheader
-  timeout ${T_PROFILE:-300} python3 benchmarks/env_profile.py --num-envs ${ENVS:-4096} ${PROFILE_POLICY:+--policy $PROFILE_POLICY} > $OUT/env_profile.txt 2>&1
-  echo "exit $?"; grep -v -i warp $OUT/env_profile.txt | tail -40
-  timeout ${T_ENV:-240} python3 benchmarks/env_throughput.py --num-envs 4096 --modes PLS --tasks 7 --steps 40 --jacobian dense \
+  mg=""
+  if [ -f .whl_go2/unitree_go2/scene_mjx.xml ]; then
+    mg="--menagerie-go2 .whl_go2/unitree_go2"
+  else
+    echo "no .whl_go2/unitree_go2/ (carry .whl_go2, made by MENAGERIE_GO2=<folder> scripts/gpu_wheels.sh): menagerie's rows are left out"
+  fi
+  # each table is printed as soon as it is measured: a time limit keeps the ones before it
+  timeout ${T_PROFILE:-200} python3 benchmarks/env_profile.py --num-envs ${ENVS:-4096} $mg \
+    ${PROFILE_POLICY:+--policy $PROFILE_POLICY} > $OUT/env_profile.txt 2>&1
+  echo "exit $?"; grep -v -i warp $OUT/env_profile.txt | tail -60
+  timeout ${T_ENV:-80} python3 benchmarks/env_throughput.py --num-envs 4096 --modes PLS --tasks 7 --steps 40 \
     > $OUT/env_throughput.txt 2>&1
   echo "exit $?"; grep -v -i warp $OUT/env_throughput.txt | tail -10
   ;;

@@ -11,11 +11,25 @@
 # own, so that a training call (carry .whl) does not ship it: carry it (".whl", ".whl_peer") only for
 # `gpu.sh bench`, in a call without the committed policies (`scripts/device_slim.sh on data/policies`),
 # or the 64 MiB a device call carries is exceeded.
+#
+#   MENAGERIE_GO2=/path/to/mujoco_menagerie/unitree_go2 bash scripts/gpu_wheels.sh
+# also copies menagerie's Go2 scene_mjx.xml and go2_mjx.xml (BSD-3-Clause, ≈ 13 kB; the meshes are not
+# needed: benchmarks/menagerie_go2.py deletes them before compiling) into .whl_go2/unitree_go2/, for
+# `gpu.sh profile`'s menagerie rows: carry ".whl", ".whl_go2".
 set -euo pipefail
 cd "$(dirname "$0")/.."
-for d in .whl .whl_peer; do
-  grep -qx "/$d/" .git/info/exclude 2>/dev/null || echo "/$d/" >> .git/info/exclude
+exclude=$(git rev-parse --git-path info/exclude 2>/dev/null || echo .git/info/exclude)  # a worktree's too
+for d in .whl .whl_peer .whl_go2; do
+  grep -qx "/$d/" "$exclude" 2>/dev/null || echo "/$d/" >> "$exclude"
 done
+if [ -n "${MENAGERIE_GO2:-}" ]; then
+  for f in scene_mjx.xml go2_mjx.xml; do
+    [ -f "$MENAGERIE_GO2/$f" ] || { echo "$MENAGERIE_GO2/$f not found (MENAGERIE_GO2 = menagerie's unitree_go2 folder)" >&2; exit 1; }
+  done
+  mkdir -p .whl_go2/unitree_go2
+  cp "$MENAGERIE_GO2/scene_mjx.xml" "$MENAGERIE_GO2/go2_mjx.xml" .whl_go2/unitree_go2/
+  [ -f "$MENAGERIE_GO2/LICENSE" ] && cp "$MENAGERIE_GO2/LICENSE" .whl_go2/unitree_go2/ || true
+fi
 pkgs=${WHEELS:-"mujoco==4.0.1 mujoco-core==4.0.1 mujoco-mjx==3.17.0 trimesh==5.2.4 glfw==2.11.1"}
 peer=""
 if [ "${PEER:-0}" = 1 ]; then
@@ -42,4 +56,4 @@ if [ -n "$peer" ]; then
   tar -cJf .whl_peer/menagerie_go1.tar.xz -C "$MENAGERIE" unitree_go1
   download .whl_peer $peer
 fi
-du -sh .whl .whl_peer 2>/dev/null
+du -sh .whl .whl_peer .whl_go2 2>/dev/null || true

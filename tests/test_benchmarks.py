@@ -125,3 +125,71 @@ def test_sample_efficiency_reads_a_policy_as_committed(tmp_path, monkeypatch):
     np.testing.assert_allclose(se.targets("PLS"), (0.0364, 0.03896, 0.0482))
     with pytest.raises(SystemExit, match="no tracking error"):
         se.targets("PLS_blind")
+
+
+def _fake_menagerie(folder):
+    """A menagerie-like unitree_go2 folder from our own MJCF: scene_mjx.xml (floor) including go2_mjx.xml
+    (our robot without its floor and push motors, plus a mesh geom whose .obj file does not exist)."""
+    import re
+
+    from vs_paper import go2
+
+    xml = go2.MODEL_XML.read_text()
+    xml = re.sub(r'\s*<geom name="floor"[^>]*/>', "", xml)
+    xml = re.sub(r'\s*<motor name="f_[xy]"[^>]*/>', "", xml)
+    xml = xml.replace("<asset>", '<asset>\n    <mesh name="ghost" file="ghost.obj"/>', 1)
+    xml = xml.replace('<body name="trunk" pos="0 0 0.32">',
+                      '<body name="trunk" pos="0 0 0.32">\n      <geom type="mesh" mesh="ghost" contype="0" conaffinity="0"/>', 1)
+    folder.mkdir(parents=True)
+    (folder / "go2_mjx.xml").write_text(xml)
+    (folder / "scene_mjx.xml").write_text('<mujoco><include file="go2_mjx.xml"/><worldbody>'
+                                          '<geom name="floor" type="plane" size="0 0 0.05"/></worldbody></mujoco>')
+    return folder
+
+
+def test_menagerie_go2_loads_without_meshes_and_maps_states(tmp_path):
+    import mujoco
+
+    mg = _script("menagerie_go2")
+    with pytest.raises(SystemExit, match="scene_mjx.xml not found"):
+        mg.check_folder(tmp_path)
+    folder = _fake_menagerie(tmp_path / "unitree_go2")
+    m = mg.load(folder)  # the mesh file is missing: it must not be read
+    assert m.nmesh == 0 and not (m.geom_type == mujoco.mjtGeom.mjGEOM_MESH).any()
+    feet = mg.load(folder, feet_only=True)
+    collide = {mujoco.mj_id2name(feet, mujoco.mjtObj.mjOBJ_GEOM, g) for g in range(feet.ngeom)
+               if feet.geom_contype[g] or feet.geom_conaffinity[g]}
+    assert collide == {"floor", *mg.FOOT_GEOMS}
+    opts = mg.solver_options(m)
+    assert opts["iterations"] == 6 and set(opts) == set(mg.SOLVER_FIELDS)
+    assert mg.with_options(m, {"iterations": 1}).opt.iterations == 1 and m.opt.iterations == 6
+    from vs_paper import go2
+
+    ours = go2.load_model()
+    rng = np.random.default_rng(0)
+    qpos = np.tile(go2.DEFAULT_QPOS, (3, 1)) + rng.normal(0, 0.1, (3, ours.nq)).astype(np.float32)
+    qvel = rng.normal(0, 1, (3, ours.nv)).astype(np.float32)
+    q, v, c = mg.map_state(ours, m, qpos, qvel)
+    for name in go2.JOINT_NAMES:  # the same joint gets the same value, wherever each model keeps it
+        j_o, j_m = (mujoco.mj_name2id(x, mujoco.mjtObj.mjOBJ_JOINT, f"{name}_joint") for x in (ours, m))
+        np.testing.assert_array_equal(q[:, m.jnt_qposadr[j_m]], qpos[:, ours.jnt_qposadr[j_o]])
+        np.testing.assert_array_equal(v[:, m.jnt_dofadr[j_m]], qvel[:, ours.jnt_dofadr[j_o]])
+    np.testing.assert_array_equal(q[:, :7], qpos[:, :7])
+    np.testing.assert_array_equal(c, q[:, m.jnt_qposadr[m.actuator_trnid[:, 0]]])  # servos hold the pose
+
+
+def test_env_profile_runs_tiny(tmp_path, capsys):
+    """The GPU profile's variants table end to end on 4 envs: our model with batched DR fields and the
+    (fake) menagerie model with feet-only contacts on our states; `bash scripts/gpu.sh profile` runs all
+    of it at 4,096 envs (the other tables are the code they were before)."""
+    folder = _fake_menagerie(tmp_path / "unitree_go2")
+    prof = _script("env_profile")
+    with pytest.raises(SystemExit, match="need --menagerie-go2"):
+        prof.main(["--variants", "menagerie"])
+    prof.main(["--num-envs", "4", "--warm-steps", "0", "--repeats", "1", "--settle", "1", "--tables", "variants",
+               "--menagerie-go2", str(folder), "--variants", "mjcf-dr", "menagerie-feet"])
+    out = capsys.readouterr().out
+    rows = [line for line in out.splitlines() if line.startswith("| ours") or line.startswith("| menagerie")]
+    assert len(rows) == 2 and not any("failed" in r for r in rows), out
+    assert "| batched (DR) |" in rows[0] and "| shared |" in rows[1]
+    assert rows[1].split("|")[5].strip() == "16"  # 4 foot contacts x 4 pyramid rows: only the feet collide

@@ -21,6 +21,29 @@ def test_script_parses(script):
     assert r.returncode == 0, r.stderr
 
 
+def test_gpu_wheels_packs_the_menagerie_go2_xml_or_says_what_is_missing(tmp_path):
+    """MENAGERIE_GO2: the two XML files into .whl_go2/unitree_go2/ (ignored, carried), nothing else; a
+    folder without them is refused before any download."""
+    (tmp_path / "scripts").mkdir()
+    (tmp_path / ".git" / "info").mkdir(parents=True)
+    shutil.copy(Path(__file__).parents[1] / "scripts" / "gpu_wheels.sh", tmp_path / "scripts")
+    src = tmp_path / "menagerie" / "unitree_go2"
+    src.mkdir(parents=True)
+    (src / "scene_mjx.xml").write_text("<mujoco/>")
+    env = {"PATH": "/usr/bin:/bin", "WHEELS": "nothing-to-download", "MENAGERIE_GO2": str(src)}
+    r = subprocess.run(["bash", str(tmp_path / "scripts" / "gpu_wheels.sh")], capture_output=True, text=True,
+                       env=env, timeout=60)
+    assert r.returncode != 0 and "go2_mjx.xml not found" in r.stderr
+    assert not (tmp_path / ".whl_go2").exists()
+    (src / "go2_mjx.xml").write_text("<mujoco/>")
+    (src / "assets").mkdir()
+    (src / "assets" / "base_0.obj").write_text("v 0 0 0")
+    r = subprocess.run(["bash", str(tmp_path / "scripts" / "gpu_wheels.sh")], capture_output=True, text=True,
+                       env=env, timeout=120)  # the download of "nothing-to-download" fails after the copy
+    assert sorted(p.name for p in (tmp_path / ".whl_go2" / "unitree_go2").iterdir()) == ["go2_mjx.xml", "scene_mjx.xml"]
+    assert "/.whl_go2/" in (tmp_path / ".git" / "info" / "exclude").read_text().split()
+
+
 @pytest.mark.parametrize("menagerie, message", [(None, "PEER=1 needs MENAGERIE"),
                                                 ("/nonexistent/menagerie", "go1.xml not found")])
 def test_gpu_wheels_peer_needs_a_menagerie(tmp_path, menagerie, message):
