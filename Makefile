@@ -7,7 +7,14 @@ PY := .venv/bin/python
 STAMP := .venv/.project-installed
 LOCKED := .venv/.installed
 export PYTHONPATH := $(CURDIR)
+# GPU=1 (`make venv GPU=1`, `make paper GPU=1`): CUDA 12 jax over the lock (environment.gpu.lock), and jax
+# picks the GPU. A venv made that way keeps picking it in later `make paper` runs (its stamp, below);
+# GPU=0 forces the CPU. Without either, everything runs on the CPU as before (JAX_PLATFORMS=cpu).
+GPU_STAMP := .venv/.gpu-installed
+USE_GPU := $(if $(filter 0,$(GPU)),,$(or $(filter-out 0,$(GPU)),$(wildcard $(GPU_STAMP))))
+ifeq ($(USE_GPU),)
 export JAX_PLATFORMS ?= cpu
+endif
 export JAX_COMPILATION_CACHE_DIR := $(CURDIR)/.cache/jax
 export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS := 1
 export MPLBACKEND := Agg
@@ -27,13 +34,14 @@ MODES ?= P20 P50 PJS PLS IJS HJLS
 
 .PHONY: help paper test unit smoke lab train clean-smoke venv notebook-help web-deps demo
 help:  # the targets, and how to see a notebook's parameters
-	@echo "make paper     regenerate every figure and table from the committed policies (CPU, ~45 min on 2 cores)"
+	@echo "make paper     regenerate every figure and table from the committed policies (CPU; README: its times)"
 	@echo "TRAIN=1 make paper   train every mode and the blind PLS first (GPU), then the above"
 	@echo "make test      unit tests in two processes, then the notebook pipeline on smoke sizes (out/smoke/)"
 	@echo "make unit      only the unit tests (SLOW=1: also the slow ones)"
 	@echo "make smoke     only the smoke pipeline"
 	@echo "make lab       JupyterLab in the project's env (LAB_ARGS=\"--port 8890 --no-browser\")"
-	@echo "make venv      create .venv from environment.lock"
+	@echo "make venv      create .venv from environment.lock (GPU=1: and CUDA 12 jax over it, environment.gpu.lock;"
+	@echo "               make paper then runs on the GPU)"
 	@echo "make demo      build web/ and serve the policies in the browser (PORT=8000; needs Node.js >= 20)"
 	@echo "make notebook-help NOTEBOOK=03_push   the typed parameters of notebooks/NOTEBOOK.py (papermill --help-notebook)"
 	@echo "Run one notebook with other parameters: .venv/bin/python scripts/run_notebook.py IN.ipynb OUT.ipynb -p n_trials 200"
@@ -46,7 +54,7 @@ notebook-help: $(STAMP)
 	  { echo "no notebook notebooks/$(NOTEBOOK).py" >&2; exit 2; }
 	@$(PY) -m papermill --help-notebook $(NBTMP)/$(NOTEBOOK).in.ipynb | sed -n '/^Parameters/,$$p'
 
-venv: $(STAMP)
+venv: $(STAMP) $(if $(filter-out 0,$(GPU)),$(GPU_STAMP))
 $(LOCKED): environment.lock
 	rm -rf .venv
 	python3 -m venv .venv
@@ -60,9 +68,14 @@ $(LOCKED): environment.lock
 $(STAMP): $(LOCKED)
 	echo "$(CURDIR)" > "$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/vs_paper_repo.pth"
 	touch $@
+# the CUDA plugin and NVIDIA libraries for the lock's jax (Linux x86-64, an NVIDIA driver for CUDA 12)
+$(GPU_STAMP): environment.gpu.lock $(LOCKED)
+	.venv/bin/python -m pip install -q --no-compile --require-hashes --no-deps -r environment.gpu.lock
+	JAX_PLATFORMS= .venv/bin/python -c "import jax; d = jax.devices(); print('jax sees', d); assert d[0].platform == 'gpu', 'no GPU for jax'"
+	touch $@
 
 # ---- the paper --------------------------------------------------------------------------------------
-paper: $(STAMP) $(if $(TRAIN),train) figures/learning_curves.png figures/tracking_error.png figures/cot.png \
+paper: $(STAMP) $(if $(filter-out 0,$(GPU)),$(GPU_STAMP)) $(if $(TRAIN),train) figures/learning_curves.png figures/tracking_error.png figures/cot.png \
        figures/push_boundary_polar.png figures/payload_stiffness.png figures/vs_paper.md
 	@echo "paper regenerated: figures/vs_paper.md"
 
