@@ -23,6 +23,10 @@
 #                                # scripts/gpu_wheels.sh); then the control step, solver caps, stages), then
 #                                # env_throughput.py (T_ENV s); needs data/policies/PLS/seed0, or
 #                                # PROFILE_POLICY=<folder> where device_slim.sh left seed0 out; ≈ 5 min in all
+#   bash scripts/gpu.sh paper    # `make paper` on the GPU (MJX protocols, one process) with the machine's own jax:
+#                                # installs .whl_paper/ (PAPER=1 scripts/gpu_wheels.sh) where carried; the tree
+#                                # must hold data/policies (a call of its own: 64 MiB); wall time to $OUT/paper_time.txt,
+#                                # the tables and report to $OUT/paper_tables.tgz (check: scripts/engine_check.py)
 #
 # The job writes outside the repo copy ($RUN), because every device call re-copies the working tree over
 # the repo folder. Env: COMMIT (required: the device copy has no .git), POLICIES, SEEDS (e.g. "1 2": every
@@ -36,7 +40,7 @@
 # num_minibatches=8 unroll_length=24") and BENCH_SET (config overrides for every row, e.g.
 # BENCH_SET="--set unroll_length=24").
 set -uo pipefail
-cmd=${1:?start, collect, stop, bench, profile, experiment or experiment-collect}
+cmd=${1:?start, collect, stop, bench, profile, paper, experiment or experiment-collect}
 RUN=${RUN:-/root/vs_run}
 POLICIES=${POLICIES:-"P20 P50 PJS PLS IJS HJLS PLS_blind"}
 SEEDS=${SEEDS:-${SEED:-0}}
@@ -89,7 +93,23 @@ experiment)
   sleep ${WAIT:-20}
   cat $RUN/phases.log 2>/dev/null; for f in $RUN/*.log; do echo "-- $f"; tail -c 600 $f | tr '\r' '\n' | tail -3; done
   ;;
-experiment-collect)
+experiment-paper)
+  nvidia-smi --query-gpu=name,memory.total,memory.used --format=csv,noheader
+  if [ -d .whl_paper ] && [ ! -f $S/.paper_installed ]; then
+    python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target $S .whl_paper/*.whl \
+      && touch $S/.paper_installed || exit 1
+  fi
+  [ -f $S/.paper_installed ] || { echo "no notebook stack here: carry .whl_paper (PAPER=1 scripts/gpu_wheels.sh), in this call or an earlier one" >&2; exit 1; }
+  [ -n "$(ls data/policies/*/seed*/params.npz 2>/dev/null)" ] || { echo "no data/policies in this tree: ship it (device_slim.sh on data/policies)" >&2; exit 1; }
+  t0=$(date +%s)
+  # the machine's python and jax (no .venv); GPU=1: jax picks the GPU, the protocols run on MJX
+  timeout ${T_PAPER:-560} make paper PY=python3 STAMP= GPU_STAMP= GPU=1 PYTHONPATH="$S:$PWD" > $OUT/paper.log 2>&1
+  rc=$?
+  echo "make paper: exit $rc after $(( $(date +%s) - t0 )) s on $(nvidia-smi --query-gpu=name --format=csv,noheader | head -1)" | tee $OUT/paper_time.txt
+  tail -c 3000 $OUT/paper.log | tr '\r' '\n' | grep -v '^$' | tail -15
+  tar czf $OUT/paper_tables.tgz figures/tables figures/vs_paper.md 2>/dev/null
+  ;;
+collect)
   end=$(( $(date +%s) + ${WAIT:-240} ))
   while [ $(date +%s) -lt $end ] && kill -0 "$(cat $RUN/pid 2>/dev/null)" 2>/dev/null; do sleep 5; done
   kill -0 "$(cat $RUN/pid 2>/dev/null)" 2>/dev/null && echo "job running" || echo "job ended"
@@ -163,6 +183,22 @@ profile)
   timeout ${T_ENV:-80} python3 benchmarks/env_throughput.py --num-envs 4096 --modes PLS --tasks 7 --steps 40 \
     > $OUT/env_throughput.txt 2>&1
   echo "exit $?"; grep -v -i warp $OUT/env_throughput.txt | tail -10
+  ;;
+paper)
+  nvidia-smi --query-gpu=name,memory.total,memory.used --format=csv,noheader
+  if [ -d .whl_paper ] && [ ! -f $S/.paper_installed ]; then
+    python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target $S .whl_paper/*.whl \
+      && touch $S/.paper_installed || exit 1
+  fi
+  [ -f $S/.paper_installed ] || { echo "no notebook stack here: carry .whl_paper (PAPER=1 scripts/gpu_wheels.sh), in this call or an earlier one" >&2; exit 1; }
+  [ -n "$(ls data/policies/*/seed*/params.npz 2>/dev/null)" ] || { echo "no data/policies in this tree: ship it (device_slim.sh on data/policies)" >&2; exit 1; }
+  t0=$(date +%s)
+  # the machine's python and jax (no .venv); GPU=1: jax picks the GPU, the protocols run on MJX
+  timeout ${T_PAPER:-560} make paper PY=python3 STAMP= GPU_STAMP= GPU=1 PYTHONPATH="$S:$PWD" > $OUT/paper.log 2>&1
+  rc=$?
+  echo "make paper: exit $rc after $(( $(date +%s) - t0 )) s on $(nvidia-smi --query-gpu=name --format=csv,noheader | head -1)" | tee $OUT/paper_time.txt
+  tail -c 3000 $OUT/paper.log | tr '\r' '\n' | grep -v '^$' | tail -15
+  tar czf $OUT/paper_tables.tgz figures/tables figures/vs_paper.md 2>/dev/null
   ;;
 collect)
   end=$(( $(date +%s) + ${WAIT:-240} ))

@@ -12,6 +12,12 @@
 # `gpu.sh bench`, in a call without the committed policies (`scripts/device_slim.sh on data/policies`),
 # or the 64 MiB a device call carries is exceeded.
 #
+#   PAPER=1 bash scripts/gpu_wheels.sh
+# also fills .whl_paper/ with the notebook stack `make paper` needs beyond the GPU image's packages
+# (papermill, jupytext, ipykernel and their dependencies at the lock's versions, ≈ 16 MB), for
+# `gpu.sh paper`: carry ".whl", ".whl_paper" in one call (with data/policies slimmed out), then the
+# policies in the next (README, "make paper on a GPU").
+#
 #   MENAGERIE_GO2=/path/to/mujoco_menagerie/unitree_go2 bash scripts/gpu_wheels.sh
 # also copies menagerie's Go2 scene_mjx.xml and go2_mjx.xml (BSD-3-Clause, ≈ 13 kB; the meshes are not
 # needed: benchmarks/menagerie_go2.py deletes them before compiling) into .whl_go2/unitree_go2/, for
@@ -19,7 +25,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 exclude=$(git rev-parse --git-path info/exclude 2>/dev/null || echo .git/info/exclude)  # a worktree's too
-for d in .whl .whl_peer .whl_go2; do
+for d in .whl .whl_peer .whl_go2 .whl_paper; do
   grep -qx "/$d/" "$exclude" 2>/dev/null || echo "/$d/" >> "$exclude"
 done
 if [ -n "${MENAGERIE_GO2:-}" ]; then
@@ -51,9 +57,23 @@ download .whl $pkgs
 for p in brax playground ml_collections jaxopt tensorboardx mediapy lxml menagerie_go1; do
   for f in .whl/$p-* .whl/$p.*; do [ -e "$f" ] && mkdir -p .whl_peer && mv "$f" .whl_peer/; done
 done
+if [ "${PAPER:-0}" = 1 ]; then
+  # what `pip install --dry-run papermill jupytext ipykernel` (Python 3.12, the lock's versions as constraints)
+  # adds to the GPU image's packages (device KINDS list of 2026-11-17)
+  paper=${PAPER_WHEELS:-"asttokens==3.0.2 comm==0.2.3 debugpy==1.8.22 entrypoints==0.4.2 executing==2.3.0
+    fastjsonschema==2.22.3 ipykernel==7.4.0 ipython-pygments-lexers==1.2.0 ipython==9.19.1 jedi==0.20.2
+    jsonschema-specifications==2025.9.1 jsonschema==4.26.0 jupyter-client==8.10.0 jupyter-core==5.9.1
+    jupytext==1.19.7 matplotlib-inline==0.2.2 mdit-py-plugins==0.7.0 nbclient==0.11.0 nbformat==5.11.1
+    nest-asyncio2==1.7.4 papermill==2.7.0 parso==0.8.8 pexpect==4.9.0 platformdirs==4.14.10
+    prompt-toolkit==3.0.53 ptyprocess==0.7.0 pure-eval==0.2.4 pyzmq==27.3.0 referencing==0.37.0
+    rpds-py==2026.9.1 stack-data==0.6.3 tenacity==9.2.1 tornado==6.6.2 traitlets==5.16.1 tzdata==2026.6
+    wcwidth==0.9.6"}
+  mkdir -p .whl_paper
+  download .whl_paper $paper
+fi
 if [ -n "$peer" ]; then
   mkdir -p .whl_peer
   tar -cJf .whl_peer/menagerie_go1.tar.xz -C "$MENAGERIE" unitree_go1
   download .whl_peer $peer
 fi
-du -sh .whl .whl_peer .whl_go2 2>/dev/null || true
+du -sh .whl .whl_peer .whl_go2 .whl_paper 2>/dev/null || true
