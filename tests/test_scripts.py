@@ -130,14 +130,23 @@ def test_stiffness_experiment_runs_its_phases_in_order(tmp_path):
     assert r.returncode != 0 and "COMMIT" in r.stderr
 
 
-def _stiffness_table():
+def _script(name: str):
+    """scripts/<name>.py as a module (the folder is not a package)."""
     import importlib.util
 
-    path = Path(__file__).parents[1] / "scripts" / "stiffness_table.py"
-    spec = importlib.util.spec_from_file_location("stiffness_table", path)
+    path = Path(__file__).parents[1] / "scripts" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
+
+
+def _stiffness_table():
+    return _script("stiffness_table")
+
+
+def _engine_check():
+    return _script("engine_check")
 
 
 def test_stiffness_table_rows_and_bad_folders(tmp_path, capsys):
@@ -158,3 +167,34 @@ def test_stiffness_table_rows_and_bad_folders(tmp_path, capsys):
     with pytest.raises(SystemExit):
         t.main([str(tmp_path)])
     assert "not a policy folder" in capsys.readouterr().err
+
+
+def _tables(folder, push_ours=85.0, tracking=0.03, trial_flip=0):
+    import pandas as pd
+
+    folder.mkdir()
+    for name in ("push_success", "push_success_nodr"):
+        pd.DataFrame([{"mode": "PLS", "force_bin": "<300", "ours": push_ours, "ci_low": 84.0, "ci_high": 86.0}]).to_csv(
+            folder / f"{name}.csv", index=False)
+        ok = [True] * 10
+        ok[:trial_flip] = [False] * trial_flip
+        pd.DataFrame({"mode": "PLS", "seed": 0, "force": [100.0 + i for i in range(10)], "angle": 0.0,
+                      "success": ok}).to_csv(folder / f"{name}_trials.csv", index=False)
+    for name in ("tracking", "cot"):
+        pd.DataFrame([{"mode": "PLS", "speed_mps": 0.5, "ours_mean": tracking, "ours_ci_low": 0.02,
+                       "ours_ci_high": 0.04}]).to_csv(folder / f"{name}.csv", index=False)
+    return folder
+
+
+def test_engine_check_passes_within_the_old_intervals_and_fails_outside(tmp_path, capsys):
+    ec = _engine_check()
+    old = _tables(tmp_path / "old")
+    assert ec.main([str(old), str(_tables(tmp_path / "same", push_ours=85.9, tracking=0.039, trial_flip=1))]) == 0
+    out = capsys.readouterr().out
+    assert "4 of 4 values within the old interval" in out and "90.00% of 10 trials have the same outcome" in out
+    assert ec.main([str(old), str(_tables(tmp_path / "off", push_ours=83.9))]) == 1
+    assert "outside: push_success PLS <300, push_success_nodr PLS <300" in capsys.readouterr().out
+    (tmp_path / "off" / "cot.csv").unlink()
+    with pytest.raises(SystemExit) as e:
+        ec.main([str(old), str(tmp_path / "off")])
+    assert e.value.code == 2 and "cot.csv missing on the new side" in capsys.readouterr().err
