@@ -93,23 +93,7 @@ experiment)
   sleep ${WAIT:-20}
   cat $RUN/phases.log 2>/dev/null; for f in $RUN/*.log; do echo "-- $f"; tail -c 600 $f | tr '\r' '\n' | tail -3; done
   ;;
-experiment-paper)
-  nvidia-smi --query-gpu=name,memory.total,memory.used --format=csv,noheader
-  if [ -d .whl_paper ] && [ ! -f $S/.paper_installed ]; then
-    python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target $S .whl_paper/*.whl \
-      && touch $S/.paper_installed || exit 1
-  fi
-  [ -f $S/.paper_installed ] || { echo "no notebook stack here: carry .whl_paper (PAPER=1 scripts/gpu_wheels.sh), in this call or an earlier one" >&2; exit 1; }
-  [ -n "$(ls data/policies/*/seed*/params.npz 2>/dev/null)" ] || { echo "no data/policies in this tree: ship it (device_slim.sh on data/policies)" >&2; exit 1; }
-  t0=$(date +%s)
-  # the machine's python and jax (no .venv); GPU=1: jax picks the GPU, the protocols run on MJX
-  timeout ${T_PAPER:-560} make paper PY=python3 STAMP= GPU_STAMP= GPU=1 PYTHONPATH="$S:$PWD" > $OUT/paper.log 2>&1
-  rc=$?
-  echo "make paper: exit $rc after $(( $(date +%s) - t0 )) s on $(nvidia-smi --query-gpu=name --format=csv,noheader | head -1)" | tee $OUT/paper_time.txt
-  tail -c 3000 $OUT/paper.log | tr '\r' '\n' | grep -v '^$' | tail -15
-  tar czf $OUT/paper_tables.tgz figures/tables figures/vs_paper.md 2>/dev/null
-  ;;
-collect)
+experiment-collect)
   end=$(( $(date +%s) + ${WAIT:-240} ))
   while [ $(date +%s) -lt $end ] && kill -0 "$(cat $RUN/pid 2>/dev/null)" 2>/dev/null; do sleep 5; done
   kill -0 "$(cat $RUN/pid 2>/dev/null)" 2>/dev/null && echo "job running" || echo "job ended"
