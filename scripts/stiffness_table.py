@@ -57,6 +57,7 @@ def measure(folder: Path, trials: int) -> dict:
     out = {
         "folder": str(folder), "mode": mode, "arm": meta.get("arm", "control"), "commit": short_commit(meta["commit"]),
         "env_steps": int(meta["env_steps"]), "iterations": int(meta["iterations"]),
+        "engine": evaluate.default_engine(),  # of the Kp, CoT and push columns (the walking check: MJX)
         "clip_kp": env_cfg.clip_kp, "kp_limit_units": env_cfg.reward_params.kp_limit_units,
         "stiffness_std": [float(x) for x in std[12:]], "target_std_mean": float(std[:12].mean()),
         "kp_groups": {str(v): group_kp(mode, params, v) for v in SPEEDS_KP},
@@ -91,8 +92,9 @@ def markdown(rows: list[dict], trials: int) -> str:
     from vs_paper import paper
 
     lines.append("")
+    engines = sorted({r.get("engine", "mjx") for r in rows})
     lines.append(f"Kp: mean over stiffness groups [their range], N·m/rad. Push: {trials} pushes per policy, "
-                 "narrow push-test DR. Paper: " + "; ".join(
+                 f"narrow push-test DR. Physics engine ({'/'.join(engines)}): VS_PAPER_ENGINE. Paper: " + "; ".join(
                      f"{m} CoT {' / '.join(f'{x:.3f}' for x in paper.COT[m])}, push "
                      + " / ".join(f"{paper.PUSH_SUCCESS[m][paper.FORCE_BINS.index(b)]:.1f}" for b in BINS)
                      for m in ("PLS", "IJS")) + ".")
