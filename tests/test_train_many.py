@@ -141,7 +141,8 @@ def test_train_many_arms_write_each_arms_configs(tmp_path):
     assert (e.clip_kp, e.reward_params.kp_limit_units, t.init_std) == (True, "p_gain", TrainConfig().init_std)
     header = (tmp_path / "arms" / "B" / "PLS" / "seed0" / "metrics.csv").read_text().splitlines()[0]
     assert "kp_nonpositive" in header.split(",")
-    for bad, field in (({"num_envs": 8}, "num_envs"), ({"push.enabled": False}, "push.enabled")):
+    for bad, field in (({"num_envs": 8}, "num_envs"), ({"push.enabled": False}, "push.enabled"),
+                       ({"blind": True}, "blind")):
         with pytest.raises(ValueError, match=field):
             train_many(["PLS"], EnvConfig(), _tiny(), tmp_path / "bad", progress=False, arms={"x": bad})
     with pytest.raises(ValueError, match="arm name"):

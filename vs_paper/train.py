@@ -388,14 +388,14 @@ def arm_configs(arms: Mapping[str, Mapping[str, Any]] | None, env_config: EnvCon
     """``{arm: (EnvConfig, TrainConfig, overrides)}`` of :func:`train_many`'s ``arms``, each arm's overrides
     (as :func:`configs_from` takes them) applied to the run's configs; ``{None: (env_config, train_config,
     {})}`` without arms. One program steps every member with one env and one PPO, so an arm may change
-    only :data:`vs_paper.env.PER_TASK_FIELDS` and :data:`PER_MEMBER_TRAIN_FIELDS`; anything else raises,
-    naming the arm and the field."""
+    only :data:`vs_paper.env.PER_TASK_FIELDS` (but ``blind``: a policy's name says that, ``PLS_blind``) and
+    :data:`PER_MEMBER_TRAIN_FIELDS`; anything else raises, naming the arm and the field."""
     from vs_paper.env import PER_TASK_FIELDS
 
     if not arms:
         return {None: (env_config, train_config, {})}
     out = {}
-    allowed = set(PER_TASK_FIELDS) | set(PER_MEMBER_TRAIN_FIELDS)
+    allowed = (set(PER_TASK_FIELDS) - {"blind"}) | set(PER_MEMBER_TRAIN_FIELDS)
     for arm, over in arms.items():
         if not arm or not str(arm).replace("_", "").replace("-", "").isalnum():
             raise ValueError(f"arm name {arm!r}: use letters, digits, '_' and '-' (it names a folder)")
