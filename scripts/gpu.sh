@@ -17,6 +17,12 @@
 #                                           # and {P20,P50}/seed{1,2} shipped (device_slim.sh on those)
 #   bash scripts/gpu.sh experiment-collect  # wait WAIT s (or until it ends), then each phase's policies to $OUT/*.tgz
 #                                           # (unpack here into data/training/stiffness/)
+#   ARM=B bash scripts/gpu.sh retrain       # the variable-stiffness policies retrained at the chosen arm
+#                                           # (docs/stiffness_experiment.md): PJS PLS IJS HJLS PLS_blind, seeds
+#                                           # 0-2, to 1030 iterations, in one detached program (= start with the
+#                                           # arm's --set flags); RESUME=1 ROOT=data/training/retrain continues
+#                                           # what an earlier session's collect brought back. Collect with
+#                                           # POLICIES="PJS PLS IJS HJLS PLS_blind" SEEDS="0 1 2" gpu.sh collect
 #   bash scripts/gpu.sh profile  # env_profile.py at 4096 envs (T_PROFILE s: mjx.step variants: sparse/dense/auto
 #                                # mass matrix, shared/batched DR model fields, menagerie's solver options and its Go2
 #                                # MJX model where .whl_go2/ is carried (MENAGERIE_GO2=<unitree_go2 folder>
@@ -40,7 +46,7 @@
 # num_minibatches=8 unroll_length=24") and BENCH_SET (config overrides for every row, e.g.
 # BENCH_SET="--set unroll_length=24").
 set -uo pipefail
-cmd=${1:?start, collect, stop, bench, profile, paper, experiment or experiment-collect}
+cmd=${1:?start, collect, stop, bench, profile, paper, experiment, experiment-collect or retrain}
 RUN=${RUN:-/root/vs_run}
 POLICIES=${POLICIES:-"P20 P50 PJS PLS IJS HJLS PLS_blind"}
 SEEDS=${SEEDS:-${SEED:-0}}
@@ -49,7 +55,21 @@ if [ ! -d $S ]; then
   python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target $S .whl/*.whl || exit 1
 fi
 export PYTHONPATH="$S:$PWD" PYTHONUNBUFFERED=1 JAX_COMPILATION_CACHE_DIR=$RUN/jax_cache
+# the arms of scripts/stiffness_experiment.sh as train flags (B's init_std acts only from scratch)
+arm_flags() {
+  case $1 in
+  control) echo "" ;;
+  A) echo "--set reward_params.kp_limit_units=nm_per_rad" ;;
+  B) echo "--set reward_params.kp_limit_units=nm_per_rad --set clip_kp=false --set init_std=1.0" ;;
+  *) echo "ARM=$1: valid arms are control, A and B (docs/stiffness_experiment.md)" >&2; return 1 ;;
+  esac
+}
 case $cmd in
+retrain)
+  flags=$(arm_flags "${ARM:?set ARM to the arm the experiment chose: control, A or B}") || exit 1
+  POLICIES="PJS PLS IJS HJLS PLS_blind" SEEDS="0 1 2" ITERATIONS=1030 BUDGET=${BUDGET:-1500} \
+    ROOT=${ROOT:-data/training/retrain} EXTRA="$flags ${EXTRA:-}" BENCH_S=${BENCH_S:-0} exec bash "$0" start
+  ;;
 start)
   : "${COMMIT:?set COMMIT to the commit this tree was made from}"
   nvidia-smi --query-gpu=name,memory.total,memory.used --format=csv,noheader

@@ -130,6 +130,43 @@ def test_stiffness_experiment_runs_its_phases_in_order(tmp_path):
     assert r.returncode != 0 and "COMMIT" in r.stderr
 
 
+
+@pytest.mark.parametrize("arm, flags", [
+    ("control", ""),
+    ("A", "--set reward_params.kp_limit_units=nm_per_rad"),
+    ("B", "--set reward_params.kp_limit_units=nm_per_rad --set clip_kp=false --set init_std=1.0"),
+])
+def test_gpu_retrain_starts_the_five_variable_modes_at_the_chosen_arm(tmp_path, arm, flags):
+    """``ARM=<arm> gpu.sh retrain`` launches one detached train program: the five variable-stiffness policies,
+    seeds 0-2, 1030 iterations, with the arm's overrides (the experiment's, as train flags); an unknown arm
+    is refused before anything starts."""
+    bin_ = tmp_path / "bin"
+    bin_.mkdir()
+    (bin_ / "python3").write_text('#!/bin/sh\necho "$VS_PAPER_COMMIT $*" >> "$RUN/calls"\n'
+                                  'case "$*" in *vs_paper.train*) sleep 5 ;; esac\n')
+    (bin_ / "nvidia-smi").write_text("#!/bin/sh\necho stand-in GPU\n")
+    for f in bin_.iterdir():
+        f.chmod(0o755)
+    run = tmp_path / "run"
+    env = {"PATH": f"{bin_}:/usr/bin:/bin", "RUN": str(run), "COMMIT": "abc123", "WAIT": "0",
+           "HOME": str(tmp_path)}
+    root = Path(__file__).parents[1]
+    r = subprocess.run(["bash", "scripts/gpu.sh", "retrain"], cwd=root, env={**env, "ARM": arm},
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
+    train = [c for c in (run / "calls").read_text().splitlines() if "vs_paper.train" in c]
+    assert len(train) == 1
+    call = " ".join(train[0].split())
+    assert call.startswith("abc123 -m vs_paper.train --policies PJS PLS IJS HJLS PLS_blind --seeds 0 1 2")
+    assert "--iterations 1030" in call and "--resume" not in call
+    assert call.endswith(f"--checkpoint-every 20 {flags}".strip())
+    (run / "calls").unlink()
+    r = subprocess.run(["bash", "scripts/gpu.sh", "retrain"], cwd=root, env={**env, "ARM": "C"},
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode != 0 and "valid arms are control, A and B" in r.stderr
+    assert not (run / "calls").exists() or "vs_paper.train" not in (run / "calls").read_text()
+
+
 def _script(name: str):
     """scripts/<name>.py as a module (the folder is not a package)."""
     import importlib.util
