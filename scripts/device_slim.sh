@@ -15,7 +15,7 @@
 # Run `off` before any commit: a commit made while `on` would record those folders as deleted.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-EX=.git/info/exclude
+EX=$(git rev-parse --git-path info/exclude)  # in a worktree too, where .git is a file
 BEGIN="# device_slim begin"
 END="# device_slim end"
 DEFAULT="figures data/export data/policies data/training"

@@ -91,6 +91,18 @@ def test_device_slim_keeps_a_folder_below_a_results_folder(tmp_path):
         r = slim("on", bad)
         assert r.returncode == 2 and message in r.stderr
     assert subprocess.run([*git, "status", "--porcelain"], capture_output=True, text=True).stdout == ""
+    # in a worktree (.git is a file there) it slims that worktree's index alike
+    wt = tmp_path / "wt"
+    subprocess.run([*git, "worktree", "add", "-q", "--detach", str(wt)], check=True)
+    r = subprocess.run(["bash", "scripts/device_slim.sh", "on", "data/policies/PLS/seed0"], cwd=wt,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    wgit = ["git", "-C", str(wt)]
+    assert "data/policies/P20/seed0/params.npz" not in subprocess.run([*wgit, "ls-files"], capture_output=True,
+                                                                       text=True).stdout.split()
+    r = subprocess.run(["bash", "scripts/device_slim.sh", "off"], cwd=wt, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert subprocess.run([*wgit, "status", "--porcelain"], capture_output=True, text=True).stdout == ""
 
 
 def test_stiffness_experiment_runs_its_phases_in_order(tmp_path):
