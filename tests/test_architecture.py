@@ -75,6 +75,18 @@ def test_vs_paper_import_graph_has_no_cycle():
     assert find_cycle(g) is None, f"import circle: {' -> '.join(find_cycle(g))}"
 
 
+def test_the_training_modules_are_layered_as_their_docstrings_say():
+    """train (one policy, the CLI) on many (several in one program) on resume, iteration and run_config;
+    metrics.csv's module on the policy folder's; the notebooks' parameters under the pipeline."""
+    g = import_graph()
+    assert {"many", "resume", "iteration", "run_config"} <= g["train"]
+    assert {"resume", "iteration", "run_config"} <= g["many"] and "train" not in g["many"]
+    assert "run_config" in g["resume"] and not {"train", "many"} & g["resume"]
+    assert not {"train", "many", "resume"} & (g["iteration"] | g["run_config"])
+    assert "checkpoint" in g["metrics"] and "metrics" not in g["checkpoint"]
+    assert "notebook_params" in g["pipeline"] and "pipeline" not in g["notebook_params"]
+
+
 _BLOCK_MUJOCO = textwrap.dedent("""
     import sys
 

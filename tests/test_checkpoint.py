@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vs_paper import checkpoint, provenance, rewards, stiffness
+from vs_paper import checkpoint, metrics, provenance, rewards, stiffness
 from vs_paper.env import EnvConfig
 from vs_paper.config import TrainConfig
 
@@ -98,9 +98,9 @@ def test_policy_saved_before_the_kp_options_loads_as_it_was_trained(tmp_path, mo
 def test_metrics_csv_takes_a_new_metric_on_resume(tmp_path):
     """A resumed run that logs a metric the file has no column for (kp_nonpositive of an unclipped arm)
     rewrites the file with the column added, instead of writing the row under the wrong header."""
-    checkpoint.append_metrics(tmp_path, {"iteration": 1, "loss": 0.5}, first=True)
-    checkpoint.append_metrics(tmp_path, {"iteration": 2, "loss": 0.25, "kp_nonpositive": 0.125}, first=False)
-    rows = checkpoint.metrics_until(tmp_path, 2)
+    metrics.append_metrics(tmp_path, {"iteration": 1, "loss": 0.5}, first=True)
+    metrics.append_metrics(tmp_path, {"iteration": 2, "loss": 0.25, "kp_nonpositive": 0.125}, first=False)
+    rows = metrics.metrics_until(tmp_path, 2)
     assert rows[1] == {"iteration": 2, "loss": 0.25, "kp_nonpositive": 0.125}
     assert rows[0]["loss"] == 0.5 and np.isnan(rows[0]["kp_nonpositive"])
     assert (tmp_path / "metrics.csv").read_text().splitlines()[0] == "iteration,kp_nonpositive,loss"
@@ -127,8 +127,8 @@ def test_not_a_policy_folder(tmp_path):
 
 def test_metrics_until_cuts_rows_after_the_checkpoint(tmp_path):
     for i in range(1, 5):
-        checkpoint.append_metrics(tmp_path, {"iteration": i, "loss": 0.5 * i}, first=(i == 1))
-    rows = checkpoint.metrics_until(tmp_path, 2)
+        metrics.append_metrics(tmp_path, {"iteration": i, "loss": 0.5 * i}, first=(i == 1))
+    rows = metrics.metrics_until(tmp_path, 2)
     assert [r["iteration"] for r in rows] == [1.0, 2.0]
     # the kept rows keep their text: an int stays an int
     assert (tmp_path / "metrics.csv").read_text().splitlines() == ["iteration,loss", "1,0.5", "2,1.0"]
@@ -140,26 +140,26 @@ def test_a_resume_leaves_a_committed_metrics_file_byte_for_byte(tmp_path):
     d = _copy(tmp_path, "PLS_blind")
     before = (d / "metrics.csv").read_bytes()
     assert b",179699712," in before
-    rows = checkpoint.metrics_until(d, 1030)
+    rows = metrics.metrics_until(d, 1030)
     assert len(rows) == 1030 and (d / "metrics.csv").read_bytes() == before
-    checkpoint.metrics_until(d, 1029)
+    metrics.metrics_until(d, 1029)
     kept = before[: before.rstrip(b"\r\n").rindex(b"\n") + 1]
     assert (d / "metrics.csv").read_bytes() == kept
     # a new row is appended after the old bytes, which are not parsed and written again
     row = {k: v for k, v in rows[-1].items()}
     row["iteration"], row["env_steps"] = 1030, 202506240
-    checkpoint.append_metrics(d, row, first=False)
+    metrics.append_metrics(d, row, first=False)
     after = (d / "metrics.csv").read_bytes()
     assert after.startswith(kept) and after.endswith(b"\r\n") and after.count(b"\n") == before.count(b"\n")
-    assert checkpoint.read_metrics(d)[-1] == {**rows[-1], "iteration": 1030.0, "env_steps": 202506240.0}
+    assert metrics.read_metrics(d)[-1] == {**rows[-1], "iteration": 1030.0, "env_steps": 202506240.0}
     assert not [p for p in d.iterdir() if p.name.endswith(".tmp")]
 
 
 def test_a_new_metric_column_keeps_the_old_rows_text(tmp_path):
-    checkpoint.append_metrics(tmp_path, {"iteration": 1, "loss": 0.25}, first=True)
-    checkpoint.append_metrics(tmp_path, {"iteration": 2, "loss": 0.5, "new": 3.0}, first=False)
+    metrics.append_metrics(tmp_path, {"iteration": 1, "loss": 0.25}, first=True)
+    metrics.append_metrics(tmp_path, {"iteration": 2, "loss": 0.5, "new": 3.0}, first=False)
     assert (tmp_path / "metrics.csv").read_text().splitlines() == ["iteration,loss,new", "1,0.25,", "2,0.5,3.0"]
-    rows = checkpoint.read_metrics(tmp_path)
+    rows = metrics.read_metrics(tmp_path)
     assert np.isnan(rows[0]["new"]) and rows[1]["new"] == 3.0
 
 
@@ -174,7 +174,7 @@ def test_save_checkpoint_writes_the_committed_files_and_keys(tmp_path):
 
     import jax
 
-    from vs_paper.train import make_optimizer
+    from vs_paper.iteration import make_optimizer
 
     d = POLICIES / "PLS" / "seed0"
     params, env_cfg, tcfg, meta = checkpoint.load_policy(d)

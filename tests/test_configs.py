@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from vs_paper import config, paper, pipeline, randomization, report, rewards, stiffness, train
+from vs_paper import config, paper, pipeline, randomization, report, rewards, run_config, stiffness, train
 from vs_paper.env import EnvConfig
 from vs_paper.train import SMOKE, TrainConfig, configs_from
 
@@ -54,7 +54,7 @@ def test_unknown_fields_and_bad_types_are_clear_errors():
 
 
 def test_every_field_is_reachable():
-    names = train.override_names()
+    names = run_config.override_names()
     assert {f.name for f in dataclasses.fields(TrainConfig)} <= set(names)
     assert {"blind", "contacts", "domain_rand.noise_lin_vel", "push.kick_vel", "reward_params.hip_gate"} <= set(names)
     for n in names:  # each one can be set to its own current value

@@ -16,9 +16,10 @@ import numpy as np
 import pytest
 from test_ppo import ReachEnv
 
-from vs_paper import checkpoint, export, train
+from vs_paper import checkpoint, export, many, metrics, resume, train
 from vs_paper.env import EnvConfig
-from vs_paper.train import ConfigMismatchError, TrainConfig
+from vs_paper.config import TrainConfig
+from vs_paper.resume import ConfigMismatchError
 
 ROOT = Path(__file__).resolve().parent.parent
 POLICIES = ROOT / "data" / "policies"
@@ -162,21 +163,21 @@ def test_an_arm_resuming_a_committed_policy_may_change_its_arm_fields(tmp_path, 
     arm = {"reward_params.kp_limit_units": "nm_per_rad", "clip_kp": False}
     shutil.copytree(POLICIES / "PLS" / "seed0", tmp_path / "B" / "PLS" / "seed0")
     seen = []
-    real = train._start_state
+    real = many._start_state
 
     def check_only(out, *args):
         seen.append(args[-1])
         real(out, *args)
         raise StopIteration  # the check passed; no need to compile the program
 
-    monkeypatch.setattr(train, "_start_state", check_only)
+    monkeypatch.setattr(many, "_start_state", check_only)
     with pytest.raises(StopIteration):
-        train.train_many(["PLS"], EnvConfig(), TrainConfig(num_iterations=1031), tmp_path, resume=True,
+        many.train_many(["PLS"], EnvConfig(), TrainConfig(num_iterations=1031), tmp_path, resume=True,
                          progress=False, arms={"B": arm})
     assert set(seen[0]) == set(arm)
-    monkeypatch.setattr(train, "_start_state", real)
+    monkeypatch.setattr(many, "_start_state", real)
     with pytest.raises(ConfigMismatchError, match=r"num_envs is 4096 in train_config.json, 8 now"):
-        train.train_many(["PLS"], EnvConfig(), TrainConfig(num_envs=8, num_iterations=1031), tmp_path, resume=True,
+        many.train_many(["PLS"], EnvConfig(), TrainConfig(num_envs=8, num_iterations=1031), tmp_path, resume=True,
                          progress=False, arms={"B": arm})
 
 
@@ -193,13 +194,13 @@ def test_cli_resume_base_takes_each_arms_fields_from_an_arm_that_does_not_overri
         checkpoint.write_configs(d, env_cfg, saved_train)
     args = types.SimpleNamespace(mode=None, out=None, out_root=str(tmp_path), policies=["PLS"], seeds=[0], seed=None)
     arms = {"A": {"reward_params.kp_limit_units": "nm_per_rad"}, "control": {}}
-    base = train._resume_base(args, arms)
+    base = resume._resume_base(args, arms)
     assert base["train_config"] == saved_train  # --learning-rate not given: the saved 3e-4, not the default
     assert base["env_config"] == EnvConfig()  # the arm's field from the control arm's folder
     (tmp_path / "control" / "PLS" / "seed0" / "env_config.json").unlink()
-    base = train._resume_base(args, arms)  # only A's folder: its field stays (every arm with it sets it)
+    base = resume._resume_base(args, arms)  # only A's folder: its field stays (every arm with it sets it)
     assert base["env_config"].reward_params.kp_limit_units == "nm_per_rad"
-    assert train._resume_base(types.SimpleNamespace(**{**vars(args), "out_root": str(tmp_path / "none")}), arms) == {}
+    assert resume._resume_base(types.SimpleNamespace(**{**vars(args), "out_root": str(tmp_path / "none")}), arms) == {}
 
 
 def test_the_report_does_not_show_a_check_of_other_params_as_this_policys(tmp_path):
@@ -270,7 +271,7 @@ def test_sigint_checkpoints_and_an_interrupted_resume_loses_nothing(tmp_path, mo
                 progress=False, env=ReachEnv())
     # a run cut off after its metrics but before its checkpoint: rows 4-5 past the checkpoint at 3
     for it in (4, 5):
-        checkpoint.append_metrics(tmp_path, {**checkpoint.read_metrics(tmp_path)[-1], "iteration": it}, first=False)
+        metrics.append_metrics(tmp_path, {**metrics.read_metrics(tmp_path)[-1], "iteration": it}, first=False)
     snapshot = {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
     # interrupted at its start: Ctrl-C lands while the resume drops rows 4-5 from metrics.csv
     real = os.replace
@@ -288,13 +289,13 @@ def test_sigint_checkpoints_and_an_interrupted_resume_loses_nothing(tmp_path, mo
     res = train.train("toy", None, dataclasses.replace(cfg, num_iterations=6), out_dir=tmp_path, resume=True,
                       progress=False, env=IntEnv())
     assert res.iterations == 4
-    rows = checkpoint.read_metrics(tmp_path)
+    rows = metrics.read_metrics(tmp_path)
     assert [r["iteration"] for r in rows] == [1, 2, 3, 4] and checkpoint.read_meta(tmp_path)["iterations"] == 4
     old = snapshot[tmp_path / "metrics.csv"].splitlines(keepends=True)
     assert (tmp_path / "metrics.csv").read_bytes().startswith(b"".join(old[:4]))  # rows 1-3 byte for byte
     res = train.train("toy", None, dataclasses.replace(cfg, num_iterations=6), out_dir=tmp_path, resume=True,
                       progress=False, env=ReachEnv())
-    assert res.iterations == 6 and [r["iteration"] for r in checkpoint.read_metrics(tmp_path)] == [1, 2, 3, 4, 5, 6]
+    assert res.iterations == 6 and [r["iteration"] for r in metrics.read_metrics(tmp_path)] == [1, 2, 3, 4, 5, 6]
     assert not list(tmp_path.rglob("*.tmp"))
 
 
@@ -363,7 +364,7 @@ def test_params_with_nan_are_refused(tmp_path):
 ])
 def test_malformed_metrics_are_errors_naming_file_and_line(tmp_path, text, message):
     (tmp_path / "metrics.csv").write_bytes(text)
-    for read in (checkpoint.read_metrics, lambda d: checkpoint.metrics_until(d, 10)):
+    for read in (metrics.read_metrics, lambda d: metrics.metrics_until(d, 10)):
         with pytest.raises(ValueError, match="metrics.csv: " + message.replace("(", r"\(").replace(")", r"\)")):
             read(tmp_path)
     assert (tmp_path / "metrics.csv").read_bytes() == text
@@ -434,32 +435,36 @@ def test_papermill_lists_every_declared_parameter_with_its_type(tmp_path):
     import jupytext
     import papermill
 
-    from vs_paper import pipeline
+    from vs_paper import notebook_params
 
     assert len(NOTEBOOKS) == 6
     for nb in NOTEBOOKS:
-        declared = pipeline.declared_parameters(nb.stem)
+        declared = notebook_params.declared_parameters(nb.stem)
         path = tmp_path / f"{nb.stem}.ipynb"
         jupytext.write(jupytext.read(nb), path)
         listed = papermill.inspect_notebook(str(path))
         assert list(listed) == list(declared) and len(declared) >= 2, nb.name
         for name, hint in declared.items():
-            assert listed[name]["inferred_type_name"] == pipeline._type_name(hint), (nb.name, name)
+            assert listed[name]["inferred_type_name"] == notebook_params._type_name(hint), (nb.name, name)
 
 
 def test_every_notebook_hands_each_parameter_to_notebook_params():
-    """So each one is checked before the notebook does any work."""
+    """So each one is checked before the notebook does any work. The notebooks call it as
+    ``pipeline.notebook_params`` (their executed copies in figures/notebooks/ record that call)."""
     import ast
 
-    from vs_paper import pipeline
+    from vs_paper import notebook_params, pipeline
 
+    assert pipeline.notebook_params is notebook_params.notebook_params
     for nb in NOTEBOOKS:
         calls = [n for n in ast.walk(ast.parse(nb.read_text())) if isinstance(n, ast.Call)
                  and getattr(n.func, "attr", None) == "notebook_params"]
         assert len(calls) == 1, nb.name
         (call,) = calls
+        assert call.func.value.id == "pipeline", nb.name
         passed = {"smoke"} | {k.arg for k in call.keywords}
-        assert [a.id for a in call.args[1:]] == ["smoke"] and passed == set(pipeline.declared_parameters(nb.stem)), nb.name
+        declared = set(notebook_params.declared_parameters(nb.stem))
+        assert [a.id for a in call.args[1:]] == ["smoke"] and passed == declared, nb.name
 
 
 @pytest.mark.parametrize("notebook, given, message", [

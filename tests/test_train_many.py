@@ -11,7 +11,10 @@ import pytest
 from vs_paper import ppo
 from vs_paper.env import EnvConfig, make_env
 from vs_paper.checkpoint import load_policy
-from vs_paper.train import TrainConfig, pad_params, policy_spec, train_many, unpad_params
+from vs_paper.config import TrainConfig
+from vs_paper.many import train_many
+from vs_paper.policies import policy_spec
+from vs_paper.ppo import pad_params, unpad_params
 
 
 def test_policy_spec():

@@ -6,7 +6,7 @@ in figures/ puts ours next to these."""
 MODES = ("P20", "P50", "PJS", "PLS", "IJS", "HJLS")
 VARIABLE_MODES = ("PJS", "PLS", "IJS", "HJLS")
 #: the policies we train: the six modes and the blind PLS for hardware (docs/model.md §11). A policy's
-#: folder name; its mode and blindness are in its env_config.json / meta.json (train.policy_spec parses names)
+#: folder name; its mode and blindness are in its env_config.json / meta.json (policies.policy_spec parses names)
 POLICIES = MODES + ("PLS_blind",)
 #: the modes of the stiffness-during-a-push figure, in its (the paper's Fig. "push_test_stiff") order
 STIFFNESS_TRACE_MODES = ("P20", "P50", "PLS", "PJS", "IJS", "HJLS")

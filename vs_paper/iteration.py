@@ -1,0 +1,126 @@
+"""One PPO iteration as a jittable function (rollout, GAE, minibatch updates; docs/model.md §9.3), and
+what the training loops built on it carry from iteration to iteration, record and return.
+
+Layering: below train and many, which both drive it through :func:`vs_paper.loop.drive`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from vs_paper import ppo
+from vs_paper.config import TrainConfig
+
+
+def make_iteration(env, cfg: TrainConfig, tx):
+    """Return ``iteration(params, opt_state, lr, env_state, ep, key, task) -> (..., metrics)`` (jit it).
+
+    ``task``: the env's :class:`~vs_paper.env.Task` (stiffness mode as arrays), or None for an env without
+    tasks. vmap ``iteration`` over stacked params, states and tasks to train several policies in one program.
+    """
+    T, B = cfg.unroll_length, cfg.num_envs
+    n = T * B
+    if n % cfg.num_minibatches:
+        raise ValueError(f"num_envs·unroll_length = {n} is not divisible by num_minibatches={cfg.num_minibatches}")
+
+    def rollout(params, env_state, ep, key, task):
+        if task is None:
+            step_fn, mask = jax.vmap(env.step), None
+        else:
+            step_fn, mask = jax.vmap(lambda s, a: env.step(s, a, task)), task.mode.act_mask
+
+        def one(carry, k):
+            state, ep_ret, ep_len = carry
+            obs, priv = state.obs["state"], state.obs["privileged_state"]
+            action, logp, mean = ppo.sample_action(params, obs, k, mask)
+            v = ppo.value(params, priv)
+            nxt = step_fn(state, action)
+            ep_ret, ep_len = ep_ret + nxt.reward, ep_len + 1.0
+            d = nxt.done
+            fin = (jnp.sum(ep_ret * d), jnp.sum(ep_len * d), jnp.sum(d))
+            ep_ret, ep_len = ep_ret * (1 - d), ep_len * (1 - d)
+            out = dict(obs=obs, priv=priv, action=action, logp=logp, mean=mean, value=v, reward=nxt.reward,
+                       done=d, trunc=nxt.info["truncation"], fin=fin,
+                       metrics={k_: jnp.mean(v_) for k_, v_ in nxt.metrics.items()})
+            return (nxt, ep_ret, ep_len), out
+
+        (state, ep_ret, ep_len), traj = jax.lax.scan(one, (env_state, *ep), jax.random.split(key, T))
+        return state, (ep_ret, ep_len), traj
+
+    def iteration(params, opt_state, lr, env_state, ep, key, task=None):
+        mask = None if task is None else task.mode.act_mask
+        k_roll, k_perm = jax.random.split(key)
+        env_state, ep, tr = rollout(params, env_state, ep, k_roll, task)
+        last_v = ppo.value(params, env_state.obs["privileged_state"])
+        adv, ret = ppo.compute_gae(tr["reward"], tr["value"], tr["done"], last_v, cfg.gamma, cfg.gae_lambda,
+                                   truncation=tr["trunc"])
+        flat = lambda x: x.reshape((n,) + x.shape[2:])  # noqa: E731
+        std_old = jnp.abs(params["std"]) + 1e-6
+        data = ppo.Batch(flat(tr["obs"]), flat(tr["priv"]), flat(tr["action"]), flat(tr["logp"]), flat(tr["mean"]),
+                         std_old, flat(tr["value"]), ppo.normalize(flat(adv)), flat(ret))
+        # one permutation for all epochs, as the authors' buffer does (docs/model.md §9.3)
+        perm = jax.random.permutation(k_perm, n).reshape(cfg.num_minibatches, -1)
+        order = jnp.tile(perm, (cfg.num_epochs, 1))
+
+        def mb_step(carry, idx):
+            params, opt_state, lr = carry
+            batch = data._replace(**{f: getattr(data, f)[idx] for f in data._fields if f != "std"})
+            (loss, aux), grads = jax.value_and_grad(ppo.ppo_loss, has_aux=True)(
+                params, batch, cfg.clip, cfg.value_clip, cfg.vf_coef, cfg.ent_coef, mask)
+            lr = ppo.adapt_lr(lr, aux["kl"], cfg.desired_kl, cfg.lr_min, cfg.lr_max)
+            updates, opt_state = tx.update(grads, opt_state, params)
+            params = jax.tree.map(lambda p, u: p - lr * u, params, updates)
+            return (params, opt_state, lr), dict(aux, loss=loss)
+
+        (params, opt_state, lr), aux = jax.lax.scan(mb_step, (params, opt_state, lr), order)
+        fr, fl, fn = tr["fin"]
+        m = {k: jnp.mean(v) for k, v in tr["metrics"].items()}
+        m.update({k: jnp.mean(v) for k, v in aux.items()})
+        m.update(reward_per_step=jnp.mean(tr["reward"]), episodes=jnp.sum(fn),
+                 episode_return=jnp.sum(fr) / jnp.maximum(jnp.sum(fn), 1.0),
+                 episode_length=jnp.sum(fl) / jnp.maximum(jnp.sum(fn), 1.0),
+                 lr=lr, std=jnp.mean(jnp.abs(params["std"])), clipped_reward_frac=jnp.mean(tr["reward"] <= 0.0))
+        return params, opt_state, lr, env_state, ep, m
+
+    return iteration
+
+
+def make_optimizer(cfg: TrainConfig):
+    # lr is applied outside optax so the KL rule can change it per minibatch
+    return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.scale_by_adam())
+
+
+class _State(NamedTuple):
+    """What the loop carries from one iteration to the next (for train_many: each stacked over policies)."""
+    params: Any
+    opt_state: Any
+    lr: Any
+    env_state: Any
+    ep: Any  # (episode return, episode length) so far, per env
+    key: Any
+
+
+@dataclass
+class TrainResult:
+    params: dict
+    metrics: list[dict]
+    out_dir: Path | None
+    iterations: int
+    env_steps: int
+    wall_s: float
+
+
+def _metrics_row(m: dict, it: int, cfg: TrainConfig, wall_s: float, dt: float, name: str) -> dict:
+    """One metrics.csv row: an iteration's metrics plus its counters; raises on a non-finite loss or reward."""
+    m.update(iteration=it, env_steps=it * cfg.steps_per_iteration, wall_s=wall_s,
+             steps_per_s=cfg.steps_per_iteration / max(dt, 1e-9))
+    if not all(math.isfinite(m[k]) for k in ("loss", "reward_per_step")):
+        raise FloatingPointError(f"{name}: non-finite loss or reward at iteration {it}: {m}. Lower the learning "
+                                 "rate or check the env for NaNs (metric 'nan').")
+    return m

@@ -1,0 +1,235 @@
+"""Several policies trained side by side in one jitted program (docs/model.md §9.5).
+
+Layering: below train, whose command line runs :func:`train_many`; above iteration, resume and run_config.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from vs_paper import checkpoint, loop, metrics, paper, ppo
+from vs_paper.config import TrainConfig
+from vs_paper.env import EnvConfig, make_env
+from vs_paper.iteration import TrainResult, _metrics_row, _State, make_iteration, make_optimizer
+from vs_paper.policies import policy_spec
+from vs_paper.ppo import pad_params, unpad_params
+from vs_paper.resume import _start_state
+from vs_paper.run_config import configs_from
+
+
+def _is_params(x) -> bool:
+    return isinstance(x, dict) and set(x) == {"actor", "critic", "std"}
+
+
+def _map_params(fn, tree):
+    """Apply ``fn`` to every parameter-shaped dict in ``tree`` (the params, Adam's moments)."""
+    return jax.tree.map(lambda x: fn(x) if _is_params(x) else x, tree, is_leaf=_is_params)
+
+
+def _stack(trees):
+    return jax.tree.map(lambda *x: jnp.stack(x), *trees)
+
+
+def _index(tree, i):
+    return jax.tree.map(lambda x: x[i], tree)
+
+
+#: TrainConfig fields besides ``seed`` that may differ between the members of one program (each member's
+#: parameters are initialized on their own)
+PER_MEMBER_TRAIN_FIELDS = ("init_std",)
+
+
+def arm_configs(arms: Mapping[str, Mapping[str, Any]] | None, env_config: EnvConfig,
+                train_config: TrainConfig) -> dict[str | None, tuple[EnvConfig, TrainConfig, dict]]:
+    """``{arm: (EnvConfig, TrainConfig, overrides)}`` of :func:`train_many`'s ``arms``, each arm's overrides
+    (as :func:`vs_paper.run_config.configs_from` takes them) applied to the run's configs;
+    ``{None: (env_config, train_config, {})}`` without arms. One program steps every member with one env
+    and one PPO, so an arm may change only :data:`vs_paper.env.PER_TASK_FIELDS` (but ``blind``: a policy's
+    name says that, ``PLS_blind``) and :data:`PER_MEMBER_TRAIN_FIELDS`; anything else raises, naming the
+    arm and the field."""
+    from vs_paper.env import PER_TASK_FIELDS
+
+    if not arms:
+        return {None: (env_config, train_config, {})}
+    out = {}
+    allowed = (set(PER_TASK_FIELDS) - {"blind"}) | set(PER_MEMBER_TRAIN_FIELDS)
+    for arm, over in arms.items():
+        if not arm or not str(arm).replace("_", "").replace("-", "").isalnum():
+            raise ValueError(f"arm name {arm!r}: use letters, digits, '_' and '-' (it names a folder)")
+        over = dict(over or {})
+        bad = sorted(k for k in over if k not in allowed)
+        if bad:
+            raise ValueError(f"arm {arm!r} sets {bad}, which one program cannot vary between its policies; "
+                             f"an arm may set {sorted(allowed)} (run other changes as separate programs)")
+        e, t = configs_from(over, env_config=env_config, train_config=train_config)
+        out[str(arm)] = (e, t, over)
+    return out
+
+
+@dataclass
+class _Member:
+    name: str
+    mode: str
+    out: Path
+    obs_idx: np.ndarray
+    priv_idx: np.ndarray
+    sizes: Any  # observation_size / action_size of the policy's own (unpadded) env
+    start_it: int
+    rows: list
+    cfg: TrainConfig  # the run's config with this member's seed (and arm)
+    arm: str | None = None
+    arm_overrides: dict | None = None
+    overrides: list = dataclasses.field(default_factory=list)  # meta.json's resume_overrides
+
+
+def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
+               train_config: TrainConfig | None = None, out_root: str | os.PathLike = "data/policies",
+               resume: bool = False, progress: bool = True, seeds=None,
+               arms: Mapping[str, Mapping[str, Any]] | None = None, override: Sequence[str] = (),
+               on_iteration: Callable[[int, dict], bool] | None = None) -> dict:
+    """Train several policies (e.g. every stiffness mode) side by side in one jitted program.
+
+    Each policy gets ``train_config.num_envs`` envs; actions are padded to the largest mode's size and
+    the padded dims masked, so each policy learns exactly what it would alone, while the GPU steps all
+    envs in one batch (a bigger batch runs MJX far more efficiently than several processes sharing a
+    card). Each policy is written to ``out_root/<name>/seed<seed>/`` in the single-policy format of
+    :func:`vs_paper.train.train` (resumable by either function). ``policies``: names like ``"PLS"`` or
+    ``"PLS_blind"``.
+
+    ``seeds`` (e.g. ``(1, 2)``): train every policy once per seed in the same program, each member
+    exactly as it would be with ``train_config.seed`` set to that seed (same keys, same folder
+    ``<name>/seed<N>/``, its own ``train_config.json``). Default: ``(train_config.seed,)``. Returns
+    ``{name: TrainResult}`` for one seed, ``{(name, seed): TrainResult}`` for several.
+
+    ``arms`` (e.g. ``{"control": {}, "A": {"reward_params.kp_limit_units": "nm_per_rad"}}``): train every
+    policy and seed once per arm, each with the arm's config overrides (see :func:`arm_configs` for what an
+    arm may change), into ``out_root/<arm>/<name>/seed<N>/``; meta.json records the arm and its overrides.
+    The results are then keyed ``(arm, name, seed)``.
+
+    SIGTERM (e.g. ``kill <pid>`` of a detached job) or SIGINT checkpoints every policy after the current
+    iteration and returns, as the time budget does. ``resume`` and ``override``: as
+    :func:`vs_paper.train.train`, for each policy (its saved configs against the run's, with its arm's,
+    blindness and seed). ``on_iteration(it, params)``: as :func:`vs_paper.train.train`'s, with ``params``
+    keyed as the result (each policy's own, unpadded, params); True stops every policy there, with a
+    checkpoint.
+    """
+    import types
+    import zlib
+
+    from vs_paper import stiffness
+
+    cfg = (train_config or TrainConfig()).check()
+    base_cfg = env_config or EnvConfig()
+    if cfg.devices != 1:
+        raise ValueError("train_many runs on one device (devices=1); several devices: one train_many per device")
+    if len(set(policies)) != len(policies) or not policies:
+        raise ValueError(f"policies must be distinct names, got {policies}")
+    seeds = (cfg.seed,) if seeds is None else tuple(seeds)
+    if not seeds or len(set(seeds)) != len(seeds) or not all(isinstance(x, int) and x >= 0 for x in seeds):
+        raise ValueError(f"seeds must be distinct integers >= 0, got {seeds}")
+    names = list(policies)
+    arm_cfgs = arm_configs(arms, base_cfg, cfg)
+    # one member per (seed, arm, policy), seed-major
+    combos = [(x, arm, n) for x in seeds for arm in arm_cfgs for n in names]
+    policies = [n for _, _, n in combos]
+    member_seeds = [x for x, _, _ in combos]
+    member_arms = [arm for _, arm, _ in combos]
+    specs = [policy_spec(n) for n in policies]
+    pad = max(stiffness.get_mode(m).action_size for m, _ in specs)
+    # the program's env reports kp_nonpositive when any member runs unclipped
+    clip_all = all(e.clip_kp for e, _, _ in arm_cfgs.values())
+    env = make_env(specs[0][0], dataclasses.replace(base_cfg, blind=False, clip_kp=clip_all), action_size=pad)
+    tasks = _stack([env.task_for(m, b, arm_cfgs[arm][0]) for (m, b), arm in zip(specs, member_arms)])
+    tx = make_optimizer(cfg)
+    obs_p, priv_p = env.observation_size["state"][0], env.observation_size["privileged_state"][0]
+    members, params_l, opt_l, lr_l, key_l = [], [], [], [], []
+    for name, (mode, blind), seed, arm in zip(policies, specs, member_seeds, member_arms):
+        env_cfg_a, cfg_a, arm_over = arm_cfgs[arm]
+        cfg_m = dataclasses.replace(cfg_a, seed=seed)
+        a = stiffness.get_mode(mode).action_size
+        obs_idx, priv_idx = env.observation_index(a)
+        # a stream per policy: seed 0 of two modes must not share noise
+        key = jax.random.fold_in(jax.random.PRNGKey(seed), zlib.crc32(name.encode()) & 0x7FFFFFFF)
+        key, k_init = jax.random.split(key)
+        own = ppo.init_params(k_init, len(obs_idx), len(priv_idx), a, cfg.hidden, cfg.n_blocks, cfg_m.init_std,
+                              cfg.actor_out_scale)
+        out = Path(out_root) / (arm or "") / name / f"seed{seed}"
+        # an arm's overrides are named on purpose too: a resumed committed policy takes them (meta.json records both)
+        own, opt, lr, key, start_it, rows, overrides = _start_state(out, own, tx, cfg_m, key, resume,
+                                                                    dataclasses.replace(env_cfg_a, blind=blind),
+                                                                    set(override) | set(arm_over))
+        template = ppo.init_params(k_init, obs_p, priv_p, pad, cfg.hidden, cfg.n_blocks, cfg.init_std,
+                                   cfg.actor_out_scale)
+        params_l.append(pad_params(own, template, obs_idx, priv_idx, a))
+        zeros = jax.tree.map(jnp.zeros_like, template)
+        opt_l.append(_map_params(lambda q: pad_params(q, zeros, obs_idx, priv_idx, a), opt))
+        lr_l.append(lr)
+        key_l.append(jax.random.fold_in(key, start_it))  # as train() does: a resumed run draws new noise
+        sizes = types.SimpleNamespace(observation_size={"state": (len(obs_idx),), "privileged_state": (len(priv_idx),)},
+                                      action_size=a)
+        members.append(_Member(name, mode, out, obs_idx, priv_idx, sizes, start_it, rows, cfg_m, arm, arm_over,
+                               overrides))
+    if len({m.start_it for m in members}) > 1:
+        # one program advances all members together; mixed starts would overrun num_iterations
+        raise ValueError("resumed policies are at different iterations ("
+                         + ", ".join(f"{m.out}: {m.start_it}" for m in members)
+                         + "); resume them in separate train_many calls")
+    P = len(policies)
+    iteration = jax.jit(jax.vmap(make_iteration(env, cfg, tx)), donate_argnums=(3,))
+    reset_fn = jax.jit(jax.vmap(lambda ks, t: jax.vmap(lambda k: env.reset(k, t))(ks)))
+    result_keys = [(m.arm, m.name, m.cfg.seed) if arms else m.name if len(seeds) == 1 else (m.name, m.cfg.seed)
+                   for m in members]
+
+    def own(tree, i):
+        """Member ``i``'s own (unpadded) params, or Adam state, out of the stacked ``tree``."""
+        mem = members[i]
+        return _map_params(lambda q: unpad_params(q, mem.obs_idx, mem.priv_idx, mem.sizes.action_size),
+                           _index(tree, i))
+
+    def reset(s: _State) -> _State:
+        ks = jax.vmap(lambda k: jax.random.split(k, cfg.num_envs + 1))(s.key)  # [P, B+1, 2]
+        return s._replace(key=ks[:, 0], env_state=reset_fn(ks[:, 1:], tasks),
+                          ep=(jnp.zeros((P, cfg.num_envs)), jnp.zeros((P, cfg.num_envs))))
+
+    def iterate(s: _State):
+        ks = jax.vmap(jax.random.split)(s.key)
+        params, opt_state, lr, env_state, ep, m = iteration(s.params, s.opt_state, s.lr, s.env_state, s.ep, ks[:, 1],
+                                                            tasks)
+        return _State(params, opt_state, lr, env_state, ep, ks[:, 0]), m
+
+    def record(it, m, wall_s, dt):
+        m = {k: np.asarray(v, np.float64) for k, v in m.items()}
+        for i, mem in enumerate(members):
+            row = _metrics_row({k: float(v[i]) for k, v in m.items()}, it, cfg, wall_s, dt, mem.name)
+            mem.rows.append(row)
+            metrics.append_metrics(mem.out, row, first=(len(mem.rows) == 1))
+        return dict(sps=f"{P * cfg.steps_per_iteration / max(dt, 1e-9) / 1e3:.0f}k",
+                    vel_err="/".join(f"{float(x):.2f}" for x in m["vel_error"]))
+
+    def save(it, s: _State):
+        for i, mem in enumerate(members):
+            checkpoint.save_checkpoint(mem.out, it, own(s.params, i), own(s.opt_state, i), s.lr[i], s.key[i], mem.cfg,
+                                       mem.mode, mem.sizes,
+                                       extra={"program": names, "program_seeds": list(seeds),
+                                              "blind": policy_spec(mem.name)[1], "started_at_iteration": mem.start_it,
+                                              **({"arm": mem.arm, "arm_overrides": mem.arm_overrides,
+                                                  "program_arms": list(arm_cfgs)} if mem.arm else {}),
+                                              **({"resume_overrides": mem.overrides} if mem.overrides else {})})
+
+    def each(it, s: _State):
+        return on_iteration(it, {k: own(s.params, i) for i, k in enumerate(result_keys)})
+
+    state = _State(_stack(params_l), _stack(opt_l), jnp.stack(lr_l), None, None, jnp.stack(key_l))
+    s, it, wall = loop.drive(state, members[0].start_it, cfg, iterate, record, reset, save=save,
+                             on_iteration=None if on_iteration is None else each,
+                             progress=f"train {P} policies" if progress else None)
+    return {k: TrainResult(params=own(s.params, i), metrics=mem.rows, out_dir=mem.out, iterations=it,
+                           env_steps=it * cfg.steps_per_iteration, wall_s=wall)
+            for i, (k, mem) in enumerate(zip(result_keys, members))}

@@ -1,0 +1,139 @@
+"""Resuming a run: its saved configs against the ones given now, the state it starts from, and the saved
+configs a resume from the command line starts from (docs/model.md §9.4).
+
+Layering: below train and many, which both start their runs with :func:`_start_state`.
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import jax.numpy as jnp
+
+from vs_paper import checkpoint, metrics
+from vs_paper.config import TrainConfig
+from vs_paper.run_config import configs_from, override_names
+
+
+#: TrainConfig fields a resume may change without naming them: how long and how the run is driven, not
+#: what it learns (gpu.sh passes its own --iterations, --time-budget and --checkpoint-every each time)
+RUN_CONTROL = ("num_iterations", "time_budget_s", "checkpoint_every", "devices")
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[prefix + k] = v
+    return out
+
+
+def config_changes(saved, given) -> dict[str, tuple]:
+    """``{dotted field: (saved value, given value)}`` where two configs (or tuples of configs, e.g.
+    ``(EnvConfig, TrainConfig)``) differ, in the names of ``--set`` (``domain_rand.enabled``,
+    ``reward_weights.power``)."""
+    def flat(cs):
+        out = {}
+        for c in cs if isinstance(cs, tuple) else (cs,):
+            out.update(_flat(checkpoint.config_to_dict(c)))
+        return out
+
+    a, b = flat(saved), flat(given)
+    return {k: (a.get(k), b.get(k)) for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)}
+
+
+class ConfigMismatchError(ValueError):
+    """A resume given settings that contradict the run's saved configs."""
+
+
+def _check_resume(out: Path, env_config, cfg: TrainConfig, override) -> list[dict]:
+    """The saved run's configs against the ones given now: a difference is a ValueError naming the field,
+    unless the field is in :data:`RUN_CONTROL` or in ``override`` (changed on purpose). Returns the
+    overridden fields as meta.json records them."""
+    if not ((out / "env_config.json").is_file() and (out / "train_config.json").is_file()):
+        return []
+    saved = checkpoint.read_configs(out)
+    changes = config_changes(saved, (env_config, cfg))
+    refused = {k: v for k, v in changes.items() if k not in RUN_CONTROL and k not in override}
+    if refused:
+        files = {k: "train_config.json" if k.split(".")[0] in {f.name for f in dataclasses.fields(TrainConfig)}
+                 else "env_config.json" for k in refused}
+        raise ConfigMismatchError(
+            f"resuming {out} with settings that contradict the saved run: "
+            + "; ".join(f"{k} is {a!r} in {files[k]}, {b!r} now" for k, (a, b) in refused.items())
+            + ". A resume keeps the run's saved configs: leave these settings out, or change them on purpose "
+            "(recorded in meta.json) with " + " ".join(f"--set {k}={b!r}" for k, (a, b) in refused.items())
+            + f" (train(..., override={sorted(refused)}))")
+    return [{"field": k, "saved": a, "now": b} for k, (a, b) in changes.items() if k in override]
+
+
+def _start_state(out: Path | None, params, tx, cfg: TrainConfig, key, resume: bool, env_config, override=()):
+    """(params, opt_state, lr, key, start iteration, metrics rows, resume overrides) for a run writing into
+    ``out``: fresh, from the newest checkpoint, or from a committed ``params.npz`` (fresh Adam state).
+
+    A resume keeps the saved configs (:func:`_check_resume`); the overrides returned are every resume's
+    so far, for meta.json. Writes the configs unless the saved ones are the same."""
+    opt_state = tx.init(params)
+    lr = jnp.float32(cfg.learning_rate)
+    start_it, rows, overrides = 0, [], []
+    if out is None:
+        return params, opt_state, lr, key, start_it, rows, overrides
+    unknown = sorted(k for k in override if k not in override_names())
+    if unknown:
+        raise ConfigMismatchError(f"override {unknown}: not config fields; valid: {override_names()}")
+    ck = checkpoint.latest_checkpoint(out)
+    committed = (out / "params.npz").is_file() and (out / "meta.json").is_file()
+    if not resume and (ck is not None or (out / "params.npz").is_file()):
+        raise FileExistsError(f"{out} already holds a policy or checkpoints; pass resume=True to continue or pick a new out_dir")
+    if resume and (ck is not None or committed):
+        changed = _check_resume(out, env_config, cfg, set(override))  # before any state is loaded
+        if ck is not None:
+            state, start_it = checkpoint.load_checkpoint(ck, {"params": params, "opt": opt_state, "lr": lr, "key": key})
+            params, opt_state, lr, key = state["params"], state["opt"], state["lr"], state["key"]
+        else:  # a committed policy (params only, no optimizer state): continue with a fresh Adam state
+            params = checkpoint.load_params(out, params)
+            start_it = int(checkpoint.read_meta(out)["iterations"])
+        rows = metrics.metrics_until(out, start_it)
+        if ck is None and rows:
+            lr = jnp.float32(float(rows[-1]["lr"]))
+        prior = checkpoint.read_meta(out).get("resume_overrides", []) if (out / "meta.json").is_file() else []
+        overrides = prior + [{"at_iteration": start_it, **c} for c in changed]
+    out.mkdir(parents=True, exist_ok=True)
+    same = resume and (out / "env_config.json").is_file() and (out / "train_config.json").is_file() and not (
+        config_changes(checkpoint.read_configs(out), (env_config, cfg)))
+    if not same:
+        checkpoint.write_configs(out, env_config, cfg)
+    return params, opt_state, lr, key, start_it, rows, overrides
+
+
+def _resume_base(a, arms) -> dict:
+    """``{"env_config", "train_config"}`` that a resume from the command line starts from: the configs
+    saved in the run's folders (``--out``, or the first existing ``<out-root>/[<arm>/]<policy>/seed<N>``),
+    so that a flag not given keeps its saved value; ``{}`` without a saved run. Blindness and seed are each
+    member's own (train_many sets them); so are an arm's overrides: a field one arm overrides is taken from
+    a folder of an arm that does not (an arm without overrides saved the run's own configs)."""
+    if a.mode:
+        folders = {None: [Path(a.out)]}
+    else:
+        folders = {arm: [Path(a.out_root) / (arm or "") / n / f"seed{s}" for s in (a.seeds or [a.seed or 0])
+                         for n in a.policies] for arm in (list(arms) if arms else [None])}
+    over = {arm: dict((arms or {}).get(arm) or {}) for arm in folders}
+    saved = {}
+    for arm in sorted(folders, key=lambda x: len(over[x])):
+        d = next((d for d in folders[arm] if (d / "env_config.json").is_file() and (d / "train_config.json").is_file()),
+                 None)
+        if d is not None:
+            saved[arm] = checkpoint.read_configs(d)
+    if not saved:
+        return {}
+    first = next(iter(saved))
+    env_saved, train_saved = saved[first]
+    for field in over[first]:
+        donor = next((arm for arm in saved if field not in over[arm]), None)
+        if donor is not None:
+            value = {k: v for c in saved[donor] for k, v in _flat(checkpoint.config_to_dict(c)).items()}[field]
+            env_saved, train_saved = configs_from({field: value}, env_config=env_saved, train_config=train_saved)
+    return {"env_config": dataclasses.replace(env_saved, blind=False) if a.policies else env_saved,
+            "train_config": train_saved}
