@@ -140,6 +140,20 @@ def test_resume_with_a_contradicting_config_is_an_error_naming_the_field(tmp_pat
         train.train("toy", None, TOY, out_dir=tmp_path, resume=True, progress=False, env=env, override=["lerning_rate"])
 
 
+def test_a_resume_with_another_batch_size_continues_the_env_step_count(tmp_path):
+    """env_steps counts what was done: a resume with twice the envs adds its iterations at the new batch
+    size to the recorded count (metrics.csv, meta.json, the result), it does not rescale the history."""
+    env = ReachEnv()
+    train.train("toy", None, TOY, out_dir=tmp_path, progress=False, env=env)  # 3 iterations x 16 steps
+    r = train.train("toy", None, dataclasses.replace(TOY, num_iterations=5, num_envs=8), out_dir=tmp_path,
+                    resume=True, progress=False, env=env, override=["num_envs"])
+    assert r.env_steps == 3 * 16 + 2 * 32 == checkpoint.read_meta(tmp_path)["env_steps"]
+    assert [row["env_steps"] for row in metrics.read_metrics(tmp_path)] == [16, 32, 48, 80, 112]
+    r = train.train("toy", None, dataclasses.replace(TOY, num_iterations=6, num_envs=8), out_dir=tmp_path,
+                    resume=True, progress=False, env=env)  # the override is the run's config now
+    assert r.env_steps == 144 and metrics.read_metrics(tmp_path)[-1]["env_steps"] == 144
+
+
 def test_cli_resume_keeps_saved_configs_and_refuses_contradicting_flags(tmp_path, capsys):
     """`--resume` without `--blind` keeps the saved blind=True; `--num-envs 16` against the saved 4096 is an
     error naming num_envs and the --set that would change it; nothing in the folder changes."""
@@ -163,19 +177,19 @@ def test_an_arm_resuming_a_committed_policy_may_change_its_arm_fields(tmp_path, 
     arm = {"reward_params.kp_limit_units": "nm_per_rad", "clip_kp": False}
     shutil.copytree(POLICIES / "PLS" / "seed0", tmp_path / "B" / "PLS" / "seed0")
     seen = []
-    real = many._start_state
+    real = many.start_state
 
     def check_only(out, *args):
         seen.append(args[-1])
         real(out, *args)
         raise StopIteration  # the check passed; no need to compile the program
 
-    monkeypatch.setattr(many, "_start_state", check_only)
+    monkeypatch.setattr(many, "start_state", check_only)
     with pytest.raises(StopIteration):
         many.train_many(["PLS"], EnvConfig(), TrainConfig(num_iterations=1031), tmp_path, resume=True,
                          progress=False, arms={"B": arm})
     assert set(seen[0]) == set(arm)
-    monkeypatch.setattr(many, "_start_state", real)
+    monkeypatch.setattr(many, "start_state", real)
     with pytest.raises(ConfigMismatchError, match=r"num_envs is 4096 in train_config.json, 8 now"):
         many.train_many(["PLS"], EnvConfig(), TrainConfig(num_envs=8, num_iterations=1031), tmp_path, resume=True,
                          progress=False, arms={"B": arm})
@@ -194,13 +208,13 @@ def test_cli_resume_base_takes_each_arms_fields_from_an_arm_that_does_not_overri
         checkpoint.write_configs(d, env_cfg, saved_train)
     args = types.SimpleNamespace(mode=None, out=None, out_root=str(tmp_path), policies=["PLS"], seeds=[0], seed=None)
     arms = {"A": {"reward_params.kp_limit_units": "nm_per_rad"}, "control": {}}
-    base = resume._resume_base(args, arms)
+    base = resume.resume_base(args, arms)
     assert base["train_config"] == saved_train  # --learning-rate not given: the saved 3e-4, not the default
     assert base["env_config"] == EnvConfig()  # the arm's field from the control arm's folder
     (tmp_path / "control" / "PLS" / "seed0" / "env_config.json").unlink()
-    base = resume._resume_base(args, arms)  # only A's folder: its field stays (every arm with it sets it)
+    base = resume.resume_base(args, arms)  # only A's folder: its field stays (every arm with it sets it)
     assert base["env_config"].reward_params.kp_limit_units == "nm_per_rad"
-    assert resume._resume_base(types.SimpleNamespace(**{**vars(args), "out_root": str(tmp_path / "none")}), arms) == {}
+    assert resume.resume_base(types.SimpleNamespace(**{**vars(args), "out_root": str(tmp_path / "none")}), arms) == {}
 
 
 def test_the_report_does_not_show_a_check_of_other_params_as_this_policys(tmp_path):

@@ -3,6 +3,7 @@ costs a device session, so every one must at least parse, and the wheel script m
 before it downloads anything."""
 import shutil
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -166,7 +167,16 @@ def test_gpu_retrain_starts_the_five_variable_modes_at_the_chosen_arm(tmp_path, 
     r = subprocess.run(["bash", "scripts/gpu.sh", "retrain"], cwd=root, env={**env, "ARM": arm},
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stdout + r.stderr
-    train = [c for c in (run / "calls").read_text().splitlines() if "vs_paper.train" in c]
+
+    def train_calls():  # the job is detached: under load it may record its call after gpu.sh returned
+        calls = run / "calls"
+        return [c for c in calls.read_text().splitlines() if "vs_paper.train" in c] if calls.exists() else []
+
+    for _ in range(100):
+        if train_calls():
+            break
+        time.sleep(0.1)
+    train = train_calls()
     assert len(train) == 1
     call = " ".join(train[0].split())
     assert call.startswith("abc123 -m vs_paper.train --policies PJS PLS IJS HJLS PLS_blind --seeds 0 1 2")

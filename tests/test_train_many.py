@@ -13,6 +13,7 @@ from vs_paper.env import EnvConfig, make_env
 from vs_paper.checkpoint import load_policy
 from vs_paper.config import TrainConfig
 from vs_paper.many import train_many
+from vs_paper.metrics import read_metrics
 from vs_paper.policies import policy_spec
 from vs_paper.ppo import pad_params, unpad_params
 
@@ -83,14 +84,16 @@ def test_train_many_writes_resumes_and_reloads(tmp_path):
         env = make_env(meta["mode"], env_cfg)
         load_policy(d, env)  # sizes match the policy's own env
         assert len(res[name].metrics) == 2
-    more = train_many(names, EnvConfig(), dataclasses.replace(cfg, num_iterations=3), tmp_path, resume=True,
-                      progress=False)
+    # resumed with twice the batch (an override on purpose): the env-step count goes on from 2 x 16
+    more = train_many(names, EnvConfig(), dataclasses.replace(cfg, num_iterations=3, num_envs=8), tmp_path,
+                      resume=True, progress=False, override=["num_envs"])
     for name in names:
-        assert more[name].iterations == 3
+        assert more[name].iterations == 3 and more[name].env_steps == 2 * 16 + 32
         meta = json.loads((tmp_path / name / "seed0" / "meta.json").read_text())
-        assert meta["iterations"] == 3 and meta["started_at_iteration"] == 2
+        assert meta["iterations"] == 3 and meta["started_at_iteration"] == 2 and meta["env_steps"] == 64
         rows = (tmp_path / name / "seed0" / "metrics.csv").read_text().strip().splitlines()
         assert len(rows) == 1 + 3  # header + iterations 1..3
+        assert [r["env_steps"] for r in read_metrics(tmp_path / name / "seed0")] == [16, 32, 64]
     with pytest.raises(FileExistsError):
         train_many(names, EnvConfig(), cfg, tmp_path, progress=False)
 

@@ -217,12 +217,13 @@ def load_checkpoint(path: Path, template: dict) -> tuple[dict, int]:
 
 
 def save_checkpoint(out: Path, it: int, params, opt_state, lr, key, cfg, mode, env,
-                    extra: dict | None = None) -> None:
+                    extra: dict | None = None, env_steps: int | None = None) -> None:
     """Write the resumable checkpoint, the policy's ``params.npz`` and ``meta.json``.
 
     ``cfg``: the TrainConfig; ``mode``: a StiffnessMode or a registered mode's name (meta.json then holds
     its definition, :func:`mode_definition`; any other name, e.g. a test's toy env, only the name);
-    ``env``: anything with the policy's ``observation_size`` and ``action_size``; ``extra``: more meta."""
+    ``env``: anything with the policy's ``observation_size`` and ``action_size``; ``extra``: more meta;
+    ``env_steps``: the run's env steps so far (default: ``it`` iterations of ``cfg``'s batch)."""
     out = Path(out)
     ck_dir = out / "checkpoints"
     ck_dir.mkdir(exist_ok=True)
@@ -235,7 +236,8 @@ def save_checkpoint(out: Path, it: int, params, opt_state, lr, key, cfg, mode, e
     _write_atomically(out / "params.npz", lambda f: np.savez(f, **tree_to_arrays(params)))
     write_json(out / "meta.json", {
         "mode": getattr(mode, "name", mode), **mode_definition(mode),
-        "iterations": it, "env_steps": it * cfg.steps_per_iteration, "seed": cfg.seed,
+        "iterations": it, "env_steps": it * cfg.steps_per_iteration if env_steps is None else int(env_steps),
+        "seed": cfg.seed,
         "commit": git_commit(), "device": device_name(), "obs_size": env.observation_size["state"][0],
         "privileged_size": env.observation_size["privileged_state"][0], "action_size": env.action_size,
         "saved_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), **(extra or {}),

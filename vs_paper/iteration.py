@@ -96,7 +96,7 @@ def make_optimizer(cfg: TrainConfig):
     return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.scale_by_adam())
 
 
-class _State(NamedTuple):
+class TrainState(NamedTuple):
     """What the loop carries from one iteration to the next (for train_many: each stacked over policies)."""
     params: Any
     opt_state: Any
@@ -116,9 +116,21 @@ class TrainResult:
     wall_s: float
 
 
-def _metrics_row(m: dict, it: int, cfg: TrainConfig, wall_s: float, dt: float, name: str) -> dict:
-    """One metrics.csv row: an iteration's metrics plus its counters; raises on a non-finite loss or reward."""
-    m.update(iteration=it, env_steps=it * cfg.steps_per_iteration, wall_s=wall_s,
+def env_steps_counter(cfg: TrainConfig, start_it: int, rows: list[dict]):
+    """``steps(it)``: env steps done by the end of iteration ``it`` of a run that starts (or resumes) at
+    ``start_it`` with the metrics ``rows`` kept so far. The count goes on from the last kept row's, because
+    a resume may change the batch (``--set num_envs=...``): iterations times today's batch would rewrite
+    the run's history. Without such a row (a fresh run) it is ``start_it`` iterations of today's batch."""
+    spi = cfg.steps_per_iteration
+    last = rows[-1] if rows else None
+    base = int(last["env_steps"]) if last is not None and int(last["iteration"]) == start_it else start_it * spi
+    return lambda it: base + (it - start_it) * spi
+
+
+def metrics_row(m: dict, it: int, cfg: TrainConfig, wall_s: float, dt: float, name: str, env_steps: int) -> dict:
+    """One metrics.csv row: an iteration's metrics plus its counters (``env_steps`` so far, see
+    :func:`env_steps_counter`); raises on a non-finite loss or reward."""
+    m.update(iteration=it, env_steps=env_steps, wall_s=wall_s,
              steps_per_s=cfg.steps_per_iteration / max(dt, 1e-9))
     if not all(math.isfinite(m[k]) for k in ("loss", "reward_per_step")):
         raise FloatingPointError(f"{name}: non-finite loss or reward at iteration {it}: {m}. Lower the learning "

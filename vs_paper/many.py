@@ -17,10 +17,10 @@ import numpy as np
 from vs_paper import checkpoint, loop, metrics, paper, ppo
 from vs_paper.config import TrainConfig
 from vs_paper.env import EnvConfig, make_env
-from vs_paper.iteration import TrainResult, _metrics_row, _State, make_iteration, make_optimizer
+from vs_paper.iteration import TrainResult, TrainState, env_steps_counter, make_iteration, make_optimizer, metrics_row
 from vs_paper.policies import policy_spec
 from vs_paper.ppo import pad_params, unpad_params
-from vs_paper.resume import _start_state
+from vs_paper.resume import start_state
 from vs_paper.run_config import configs_from
 
 
@@ -162,7 +162,7 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
                               cfg.actor_out_scale)
         out = Path(out_root) / (arm or "") / name / f"seed{seed}"
         # an arm's overrides are named on purpose too: a resumed committed policy takes them (meta.json records both)
-        own, opt, lr, key, start_it, rows, overrides = _start_state(out, own, tx, cfg_m, key, resume,
+        own, opt, lr, key, start_it, rows, overrides = start_state(out, own, tx, cfg_m, key, resume,
                                                                     dataclasses.replace(env_cfg_a, blind=blind),
                                                                     set(override) | set(arm_over))
         template = ppo.init_params(k_init, obs_p, priv_p, pad, cfg.hidden, cfg.n_blocks, cfg.init_std,
@@ -181,6 +181,7 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
         raise ValueError("resumed policies are at different iterations ("
                          + ", ".join(f"{m.out}: {m.start_it}" for m in members)
                          + "); resume them in separate train_many calls")
+    steps_at = [env_steps_counter(cfg, m.start_it, m.rows) for m in members]  # each member's own history
     P = len(policies)
     iteration = jax.jit(jax.vmap(make_iteration(env, cfg, tx)), donate_argnums=(3,))
     reset_fn = jax.jit(jax.vmap(lambda ks, t: jax.vmap(lambda k: env.reset(k, t))(ks)))
@@ -193,27 +194,27 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
         return _map_params(lambda q: unpad_params(q, mem.obs_idx, mem.priv_idx, mem.sizes.action_size),
                            _index(tree, i))
 
-    def reset(s: _State) -> _State:
+    def reset(s: TrainState) -> TrainState:
         ks = jax.vmap(lambda k: jax.random.split(k, cfg.num_envs + 1))(s.key)  # [P, B+1, 2]
         return s._replace(key=ks[:, 0], env_state=reset_fn(ks[:, 1:], tasks),
                           ep=(jnp.zeros((P, cfg.num_envs)), jnp.zeros((P, cfg.num_envs))))
 
-    def iterate(s: _State):
+    def iterate(s: TrainState):
         ks = jax.vmap(jax.random.split)(s.key)
         params, opt_state, lr, env_state, ep, m = iteration(s.params, s.opt_state, s.lr, s.env_state, s.ep, ks[:, 1],
                                                             tasks)
-        return _State(params, opt_state, lr, env_state, ep, ks[:, 0]), m
+        return TrainState(params, opt_state, lr, env_state, ep, ks[:, 0]), m
 
     def record(it, m, wall_s, dt):
         m = {k: np.asarray(v, np.float64) for k, v in m.items()}
         for i, mem in enumerate(members):
-            row = _metrics_row({k: float(v[i]) for k, v in m.items()}, it, cfg, wall_s, dt, mem.name)
+            row = metrics_row({k: float(v[i]) for k, v in m.items()}, it, cfg, wall_s, dt, mem.name, steps_at[i](it))
             mem.rows.append(row)
             metrics.append_metrics(mem.out, row, first=(len(mem.rows) == 1))
         return dict(sps=f"{P * cfg.steps_per_iteration / max(dt, 1e-9) / 1e3:.0f}k",
                     vel_err="/".join(f"{float(x):.2f}" for x in m["vel_error"]))
 
-    def save(it, s: _State):
+    def save(it, s: TrainState):
         for i, mem in enumerate(members):
             checkpoint.save_checkpoint(mem.out, it, own(s.params, i), own(s.opt_state, i), s.lr[i], s.key[i], mem.cfg,
                                        mem.mode, mem.sizes,
@@ -221,15 +222,16 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
                                               "blind": policy_spec(mem.name)[1], "started_at_iteration": mem.start_it,
                                               **({"arm": mem.arm, "arm_overrides": mem.arm_overrides,
                                                   "program_arms": list(arm_cfgs)} if mem.arm else {}),
-                                              **({"resume_overrides": mem.overrides} if mem.overrides else {})})
+                                              **({"resume_overrides": mem.overrides} if mem.overrides else {})},
+                                       env_steps=steps_at[i](it))
 
-    def each(it, s: _State):
+    def each(it, s: TrainState):
         return on_iteration(it, {k: own(s.params, i) for i, k in enumerate(result_keys)})
 
-    state = _State(_stack(params_l), _stack(opt_l), jnp.stack(lr_l), None, None, jnp.stack(key_l))
+    state = TrainState(_stack(params_l), _stack(opt_l), jnp.stack(lr_l), None, None, jnp.stack(key_l))
     s, it, wall = loop.drive(state, members[0].start_it, cfg, iterate, record, reset, save=save,
                              on_iteration=None if on_iteration is None else each,
                              progress=f"train {P} policies" if progress else None)
     return {k: TrainResult(params=own(s.params, i), metrics=mem.rows, out_dir=mem.out, iterations=it,
-                           env_steps=it * cfg.steps_per_iteration, wall_s=wall)
+                           env_steps=steps_at[i](it), wall_s=wall)
             for i, (k, mem) in enumerate(zip(result_keys, members))}

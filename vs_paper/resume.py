@@ -1,7 +1,7 @@
 """Resuming a run: its saved configs against the ones given now, the state it starts from, and the saved
 configs a resume from the command line starts from (docs/model.md §9.4).
 
-Layering: below train and many, which both start their runs with :func:`_start_state`.
+Layering: below train and many, which both start their runs with :func:`start_state`.
 """
 from __future__ import annotations
 
@@ -69,7 +69,7 @@ def _check_resume(out: Path, env_config, cfg: TrainConfig, override) -> list[dic
     return [{"field": k, "saved": a, "now": b} for k, (a, b) in changes.items() if k in override]
 
 
-def _start_state(out: Path | None, params, tx, cfg: TrainConfig, key, resume: bool, env_config, override=()):
+def start_state(out: Path | None, params, tx, cfg: TrainConfig, key, resume: bool, env_config, override=()):
     """(params, opt_state, lr, key, start iteration, metrics rows, resume overrides) for a run writing into
     ``out``: fresh, from the newest checkpoint, or from a committed ``params.npz`` (fresh Adam state).
 
@@ -108,7 +108,7 @@ def _start_state(out: Path | None, params, tx, cfg: TrainConfig, key, resume: bo
     return params, opt_state, lr, key, start_it, rows, overrides
 
 
-def _resume_base(a, arms) -> dict:
+def resume_base(a, arms) -> dict:
     """``{"env_config", "train_config"}`` that a resume from the command line starts from: the configs
     saved in the run's folders (``--out``, or the first existing ``<out-root>/[<arm>/]<policy>/seed<N>``),
     so that a flag not given keeps its saved value; ``{}`` without a saved run. Blindness and seed are each

@@ -23,10 +23,10 @@ import numpy as np
 from vs_paper import checkpoint, config, loop, metrics, paper, ppo
 from vs_paper.config import SMOKE, TrainConfig  # noqa: F401  (their home is config.py)
 from vs_paper.env import EnvConfig, make_env
-from vs_paper.iteration import TrainResult, _metrics_row, _State, make_iteration, make_optimizer
+from vs_paper.iteration import TrainResult, TrainState, env_steps_counter, make_iteration, make_optimizer, metrics_row
 from vs_paper.many import train_many
 from vs_paper.policies import policy_spec
-from vs_paper.resume import ConfigMismatchError, _resume_base, _start_state
+from vs_paper.resume import ConfigMismatchError, resume_base, start_state
 from vs_paper.run_config import configs_from
 
 
@@ -71,8 +71,9 @@ def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig |
     priv_size = env.observation_size["privileged_state"][0]
     params = ppo.init_params(k_init, obs_size, priv_size, env.action_size, cfg.hidden, cfg.n_blocks, cfg.init_std,
                              cfg.actor_out_scale)
-    params, opt_state, lr, key, start_it, rows, overrides = _start_state(out, params, tx, cfg, key, resume,
+    params, opt_state, lr, key, start_it, rows, overrides = start_state(out, params, tx, cfg, key, resume,
                                                                          env_config, override)
+    steps_at = env_steps_counter(cfg, start_it, rows)
     task = getattr(env, "task", None)
 
     iteration = jax.jit(make_iteration(env, cfg, tx), donate_argnums=(3,))
@@ -80,18 +81,18 @@ def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig |
 
     key = jax.random.fold_in(key, start_it)  # a resumed run draws new noise
 
-    def reset(s: _State) -> _State:
+    def reset(s: TrainState) -> TrainState:
         key, k_reset = jax.random.split(s.key)
         return s._replace(key=key, env_state=_shard(reset_fn(jax.random.split(k_reset, cfg.num_envs)), n_dev),
                           ep=(jnp.zeros(cfg.num_envs), jnp.zeros(cfg.num_envs)))
 
-    def iterate(s: _State):
+    def iterate(s: TrainState):
         key, k_it = jax.random.split(s.key)
         params, opt_state, lr, env_state, ep, m = iteration(s.params, s.opt_state, s.lr, s.env_state, s.ep, k_it, task)
-        return _State(params, opt_state, lr, env_state, ep, key), m
+        return TrainState(params, opt_state, lr, env_state, ep, key), m
 
     def record(it, m, wall_s, dt):
-        m = _metrics_row({k: float(v) for k, v in m.items()}, it, cfg, wall_s, dt, mode)
+        m = metrics_row({k: float(v) for k, v in m.items()}, it, cfg, wall_s, dt, mode, steps_at(it))
         rows.append(m)
         if out is not None:
             metrics.append_metrics(out, m, first=(len(rows) == 1))
@@ -99,17 +100,18 @@ def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig |
                     ep_rew=f"{m['episode_return']:.2f}", ep_len=f"{m['episode_length']:.0f}",
                     vel_err=f"{m['vel_error']:.2f}")
 
-    def save(it, s: _State):
+    def save(it, s: TrainState):
         # the env's StiffnessMode: meta.json records its definition, registered or not
         checkpoint.save_checkpoint(out, it, s.params, s.opt_state, s.lr, s.key, cfg, getattr(env, "mode", mode_spec),
-                                   env, extra={"resume_overrides": overrides} if overrides else None)
+                                   env, extra={"resume_overrides": overrides} if overrides else None,
+                                   env_steps=steps_at(it))
 
-    s, it, wall = loop.drive(_State(params, opt_state, lr, None, None, key), start_it, cfg, iterate, record, reset,
+    s, it, wall = loop.drive(TrainState(params, opt_state, lr, None, None, key), start_it, cfg, iterate, record, reset,
                              save=save if out is not None else None,
                              on_iteration=None if on_iteration is None else lambda it, s: on_iteration(it, s.params),
                              progress=f"train {mode}" if progress else None)
-    return TrainResult(params=s.params, metrics=rows, out_dir=out, iterations=it,
-                       env_steps=it * cfg.steps_per_iteration, wall_s=wall)
+    return TrainResult(params=s.params, metrics=rows, out_dir=out, iterations=it, env_steps=steps_at(it),
+                       wall_s=wall)
 
 
 def main(argv=None) -> None:
@@ -180,7 +182,7 @@ def main(argv=None) -> None:
     base = {}
     if a.resume:  # what is not given now is the saved run's, not the default
         try:
-            base = _resume_base(a, arms)
+            base = resume_base(a, arms)
         except ValueError as e:
             p.error(str(e))
     set_names = [item.partition("=")[0].strip() for item in a.overrides]
