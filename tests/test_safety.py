@@ -9,6 +9,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import jax
@@ -554,6 +555,42 @@ def test_run_notebook_shows_the_notebooks_stderr_and_no_kernel_warning(tmp_path)
     assert "without encryption" not in r.stderr + r.stdout and "Executing:" not in r.stderr
     out = nbformat.read(tmp_path / "out.ipynb", as_version=4)
     assert any("table 2" in o.get("text", "") for o in out.cells[-1].outputs)  # the notebook keeps its outputs
+
+
+def test_run_notebook_stopped_by_sigterm_stops_the_kernel_and_its_workers(tmp_path):
+    """``timeout`` or a cancelled job sends SIGTERM: the kernel and the processes it started (the trials'
+    workers) must not keep running after the runner is gone."""
+    import nbformat
+    import psutil
+
+    pid_file = tmp_path / "worker.pid"
+    nb = nbformat.v4.new_notebook(metadata={"kernelspec": {"name": "python3", "display_name": "Python 3",
+                                                           "language": "python"}})
+    nb.cells = [nbformat.v4.new_code_cell(
+        "import subprocess, sys, time\n"
+        "w = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(300)'])\n"
+        f"open({str(pid_file)!r}, 'w').write(str(w.pid))\n"
+        "time.sleep(300)")]
+    nbformat.write(nb, tmp_path / "in.ipynb")
+    runner = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_notebook.py"), "-k", "python3",
+                               str(tmp_path / "in.ipynb"), str(tmp_path / "out.ipynb")],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for _ in range(1200):
+            if pid_file.exists() and pid_file.read_text():
+                break
+            time.sleep(0.1)
+        worker = psutil.Process(int(pid_file.read_text()))
+        kernel = worker.parent()
+        runner.send_signal(signal.SIGTERM)
+        _, err = runner.communicate(timeout=60)
+        assert runner.returncode == 128 + signal.SIGTERM and "stopped by signal" in err
+        gone, alive = psutil.wait_procs([worker, kernel], timeout=10)
+        assert not alive, f"still running after the runner: {alive}"
+    finally:
+        runner.kill()
+        if pid_file.exists() and pid_file.read_text() and psutil.pid_exists(int(pid_file.read_text())):
+            psutil.Process(int(pid_file.read_text())).kill()  # a failed run leaves no sleeper behind
 
 
 # ---- 8. the small items --------------------------------------------------------------------------
