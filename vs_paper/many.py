@@ -163,8 +163,8 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
         out = Path(out_root) / (arm or "") / name / f"seed{seed}"
         # an arm's overrides are named on purpose too: a resumed committed policy takes them (meta.json records both)
         own, opt, lr, key, start_it, rows, overrides = start_state(out, own, tx, cfg_m, key, resume,
-                                                                    dataclasses.replace(env_cfg_a, blind=blind),
-                                                                    set(override) | set(arm_over))
+                                                                   dataclasses.replace(env_cfg_a, blind=blind),
+                                                                   set(override) | set(arm_over))
         template = ppo.init_params(k_init, obs_p, priv_p, pad, cfg.hidden, cfg.n_blocks, cfg.init_std,
                                    cfg.actor_out_scale)
         params_l.append(pad_params(own, template, obs_idx, priv_idx, a))

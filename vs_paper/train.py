@@ -72,7 +72,7 @@ def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig |
     params = ppo.init_params(k_init, obs_size, priv_size, env.action_size, cfg.hidden, cfg.n_blocks, cfg.init_std,
                              cfg.actor_out_scale)
     params, opt_state, lr, key, start_it, rows, overrides = start_state(out, params, tx, cfg, key, resume,
-                                                                         env_config, override)
+                                                                        env_config, override)
     steps_at = env_steps_counter(cfg, start_it, rows)
     task = getattr(env, "task", None)
 
