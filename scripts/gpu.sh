@@ -55,14 +55,17 @@ if [ ! -d $S ]; then
   python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target $S .whl/*.whl || exit 1
 fi
 export PYTHONPATH="$S:$PWD" PYTHONUNBUFFERED=1 JAX_COMPILATION_CACHE_DIR=$RUN/jax_cache
-# the arms of scripts/stiffness_experiment.sh as train flags (B's init_std acts only from scratch)
+# an arm of scripts/arms.sh as train flags, a --set per override (retrain runs from scratch: B's init std too)
 arm_flags() {
+  . scripts/arms.sh
+  local o
   case $1 in
-  control) echo "" ;;
-  A) echo "--set reward_params.kp_limit_units=nm_per_rad" ;;
-  B) echo "--set reward_params.kp_limit_units=nm_per_rad --set clip_kp=false --set init_std=1.0" ;;
+  control) o="" ;;
+  A) o=$ARM_A ;;
+  B) o="$ARM_B $B_FROM_SCRATCH" ;;
   *) echo "ARM=$1: valid arms are control, A and B (docs/stiffness_experiment.md)" >&2; return 1 ;;
   esac
+  for kv in $o; do printf -- '--set %s ' "$kv"; done
 }
 case $cmd in
 retrain)

@@ -10,16 +10,15 @@
 #   scratch  PLS and IJS from scratch under control, A and B for SCRATCH_IT iterations (509 = 100 M env
 #            steps), budget SCRATCH_S seconds
 #
-# Arms: control = today's defaults; A = the Kp excess charged in N·m/rad (the authors' scale); B = A plus
-# the authors' unclipped Kp (Kp <= 0 terminates) and initial action std 1.0 (init_std acts only from
-# scratch: a resumed policy keeps its own std). Outputs under $RUN/<phase>/[<arm>/]<policy>/seed<N>/, logs
-# in $RUN/<phase>.log. Needs COMMIT (the device copy has no .git) and the environment gpu.sh sets; EXTRA
+# Arms (defined in scripts/arms.sh): control = today's defaults; A = the Kp excess charged in N·m/rad (the
+# authors' scale); B = A plus the authors' unclipped Kp (Kp <= 0 terminates) and initial action std 1.0
+# (init_std acts only from scratch: a resumed policy keeps its own std). Outputs under
+# $RUN/<phase>/[<arm>/]<policy>/seed<N>/, logs in $RUN/<phase>.log. Needs COMMIT (the device copy has no .git) and the environment gpu.sh sets; EXTRA
 # adds train flags to every phase (e.g. a tiny run on a CPU: EXTRA="--set num_envs=4 --set unroll_length=4";
 # --set, not --num-envs: a resume refuses a flag that contradicts the saved config unless --set names it).
 set -uo pipefail
 : "${COMMIT:?set COMMIT to the commit this tree was made from}" "${RUN:?}"
-ARM_A="reward_params.kp_limit_units=nm_per_rad"
-ARM_B="$ARM_A clip_kp=false"
+. "$(dirname "$0")/arms.sh"  # ARM_A, ARM_B, B_FROM_SCRATCH
 copy() {  # src_root dest_root policy seed
   mkdir -p "$2/$3" && rm -rf "$2/$3/seed$4" && cp -r "$1/$3/seed$4" "$2/$3/"
 }
@@ -41,7 +40,7 @@ for ph in ${PHASES:-quick finish scratch}; do
     train finish --policies P20 P50 --seeds 1 2 --resume --iterations 1030 --time-budget ${FINISH_S:-240} ;;
   scratch)
     train scratch --policies PLS IJS --seeds 0 --iterations ${SCRATCH_IT:-509} --time-budget ${SCRATCH_S:-1500} \
-      --arm control --arm A $ARM_A --arm B $ARM_B init_std=1.0 ;;
+      --arm control --arm A $ARM_A --arm B $ARM_B $B_FROM_SCRATCH ;;
   *) echo "unknown phase $ph" >> "$RUN/phases.log" ;;
   esac
 done

@@ -112,7 +112,8 @@ def test_stiffness_experiment_runs_its_phases_in_order(tmp_path):
     iterations, and the scratch phase trains control, A and B (B with the unclipped Kp and init std 1.0)."""
     repo = tmp_path / "repo"
     (repo / "scripts").mkdir(parents=True)
-    shutil.copy(Path(__file__).parents[1] / "scripts" / "stiffness_experiment.sh", repo / "scripts")
+    for script in ("stiffness_experiment.sh", "arms.sh"):
+        shutil.copy(Path(__file__).parents[1] / "scripts" / script, repo / "scripts")
     for n, s in [("PLS", 0), ("IJS", 0), ("P20", 1), ("P20", 2), ("P50", 1), ("P50", 2)]:
         (repo / "data" / "policies" / n / f"seed{s}").mkdir(parents=True)
         (repo / "data" / "policies" / n / f"seed{s}" / "params.npz").write_text(n)
