@@ -23,6 +23,15 @@
 #                                           # arm's --set flags); RESUME=1 ROOT=data/training/retrain continues
 #                                           # what an earlier session's collect brought back. Collect with
 #                                           # POLICIES="PJS PLS IJS HJLS PLS_blind" SEEDS="0 1 2" gpu.sh collect
+#   JOB=1 bash scripts/gpu.sh continue      # the continuation (docs/stiffness_experiment.md, "Continuation"):
+#                                           # every committed policy of one seed resumed to ITERATIONS (1284) in
+#                                           # one detached program under $RUN/cont/<arm>/<policy>/seed<N>/. JOB=1:
+#                                           # seed 0, all seven under arm B plus PLS and IJS under arm A; JOB=2|3:
+#                                           # seed 1|2, all seven under ARM (control, A or B). Ship data/policies/
+#                                           # */seed<N> (device_slim.sh on those)
+#   bash scripts/gpu.sh continue-collect    # wait WAIT s (or until it ends), then the policies (no optimizer
+#                                           # checkpoints) to $OUT/<arm>_<k>.tgz, ≤ 4 a tarball (≤ 16 MiB), and
+#                                           # the log; here: bash scripts/unpack_gpu.sh <files_at> data/training/cont
 #   bash scripts/gpu.sh profile  # env_profile.py at 4096 envs (T_PROFILE s: mjx.step variants: sparse/dense/auto
 #                                # mass matrix, shared/batched DR model fields, menagerie's solver options and its Go2
 #                                # MJX model where .whl_go2/ is carried (MENAGERIE_GO2=<unitree_go2 folder>
@@ -46,7 +55,7 @@
 # num_minibatches=8 unroll_length=24") and BENCH_SET (config overrides for every row, e.g.
 # BENCH_SET="--set unroll_length=24").
 set -uo pipefail
-cmd=${1:?start, collect, stop, bench, profile, paper, experiment, experiment-collect or retrain}
+cmd=${1:?start, collect, stop, bench, profile, paper, experiment, experiment-collect, retrain, continue or continue-collect}
 RUN=${RUN:-/root/vs_run}
 POLICIES=${POLICIES:-"P20 P50 PJS PLS IJS HJLS PLS_blind"}
 SEEDS=${SEEDS:-${SEED:-0}}
@@ -72,6 +81,56 @@ retrain)
   flags=$(arm_flags "${ARM:?set ARM to the arm the experiment chose: control, A or B}") || exit 1
   POLICIES="PJS PLS IJS HJLS PLS_blind" SEEDS="0 1 2" ITERATIONS=1030 BUDGET=${BUDGET:-1500} \
     ROOT=${ROOT:-data/training/retrain} EXTRA="$flags ${EXTRA:-}" BENCH_S=${BENCH_S:-0} exec bash "$0" start
+  ;;
+continue)
+  : "${COMMIT:?set COMMIT to the commit this tree was made from}"
+  . scripts/arms.sh
+  all="P20 P50 PJS PLS IJS HJLS PLS_blind"
+  # the plan: <arm>:<policy>,<policy>,... per arm
+  case ${JOB:?set JOB to 1 (seed 0, arms B and A), 2 (seed 1) or 3 (seed 2)} in
+  1) seed=0; plan="B:${all// /,} A:PLS,IJS"; flags="--arm A $ARM_A --arm B $ARM_B --arm-policies A PLS IJS" ;;
+  2|3)
+    seed=$((JOB - 1)); arm=${ARM:?set ARM to the arm job 1 decided: control, A or B}
+    case $arm in control) o="" ;; A) o=$ARM_A ;; B) o=$ARM_B ;;
+      *) echo "ARM=$arm: valid arms are control, A and B" >&2; exit 1 ;; esac
+    plan="$arm:${all// /,}"; flags="--arm $arm $o" ;;
+  *) echo "JOB=$JOB: 1, 2 or 3" >&2; exit 1 ;;
+  esac
+  nvidia-smi --query-gpu=name,memory.total,memory.used --format=csv,noheader
+  if [ -f $RUN/pid ] && kill -0 "$(cat $RUN/pid)" 2>/dev/null; then echo "a job is running already"; exit 0; fi
+  for p in $plan; do
+    arm=${p%%:*}
+    pols=${p#*:}
+    for m in ${pols//,/ }; do
+      [ -f data/policies/$m/seed$seed/params.npz ] || { echo "data/policies/$m/seed$seed is not in this tree: ship it (device_slim.sh on data/policies/$m/seed$seed)" >&2; exit 1; }
+      mkdir -p $RUN/cont/$arm/$m && rm -rf $RUN/cont/$arm/$m/seed$seed && cp -r data/policies/$m/seed$seed $RUN/cont/$arm/$m/
+    done
+  done
+  echo "$COMMIT" > $RUN/commit
+  VS_PAPER_COMMIT=$COMMIT setsid nohup python3 -m vs_paper.train --policies $all --seeds $seed --resume \
+    --out-root $RUN/cont --iterations ${ITERATIONS:-1284} --time-budget ${BUDGET:-1500} \
+    --checkpoint-every ${CKPT:-10} $flags ${EXTRA:-} > $RUN/train.log 2>&1 < /dev/null &
+  echo $! > $RUN/pid
+  echo "continuation job $JOB pid $(cat $RUN/pid): seed $seed, $plan, to ${ITERATIONS:-1284} iterations, budget ${BUDGET:-1500} s"
+  sleep ${WAIT:-60}
+  tail -c 2000 $RUN/train.log | tr '\r' '\n' | grep -v '^$' | tail -6
+  kill -0 "$(cat $RUN/pid)" 2>/dev/null || { echo "the job exited already: see the log above" >&2; exit 1; }
+  ;;
+continue-collect)
+  end=$(( $(date +%s) + ${WAIT:-240} ))
+  while [ $(date +%s) -lt $end ] && kill -0 "$(cat $RUN/pid 2>/dev/null)" 2>/dev/null; do sleep 5; done
+  kill -0 "$(cat $RUN/pid 2>/dev/null)" 2>/dev/null && echo "job running" || echo "job ended"
+  tail -c 3000 $RUN/train.log | tr '\r' '\n' | grep -v '^$' | tail -8
+  for a in $(ls $RUN/cont 2>/dev/null); do
+    dirs=$(cd $RUN/cont && find $a -name params.npz | sort | xargs -r -n1 dirname)
+    k=0; set -- $dirs
+    while [ $# -gt 0 ]; do
+      k=$((k + 1)); chunk="$1 ${2:-} ${3:-} ${4:-}"; shift $(( $# < 4 ? $# : 4 ))
+      tar czf "$OUT/${a}_$k.tgz" -C $RUN/cont --exclude=checkpoints --exclude='*.tmp' $chunk
+    done
+  done
+  [ -f $RUN/train.log ] && tail -c 200000 $RUN/train.log > "$OUT/train.log"
+  ls -la "$OUT"
   ;;
 start)
   : "${COMMIT:?set COMMIT to the commit this tree was made from}"

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Unpack what `scripts/gpu.sh collect` brought back (policy tarballs) into data/policies/, print each
-# policy's iterations and last training metrics. Usage: bash scripts/unpack_gpu.sh <files_at folder> [dest]
+# Unpack what `scripts/gpu.sh collect` or `continue-collect` brought back (policy tarballs: <name>/seed<N>/
+# or <arm>/<name>/seed<N>/) into data/policies/, print each policy's iterations and last training metrics. Usage: bash scripts/unpack_gpu.sh <files_at folder> [dest]
 # (dest: data/policies, or data/training for runs still short of the budget)
 set -euo pipefail
 src=$(cd "${1:?folder with <name>.tgz files}" && pwd)
@@ -9,15 +9,17 @@ cd "$(dirname "$0")/.."
 mkdir -p "$dest"
 for t in "$src"/*.tgz; do
   [ -e "$t" ] || continue
-  for top in $(tar tzf "$t" | awk -F/ 'NF > 1 && $2 != "" {print $1 "/" $2}' | sort -u); do
-    rm -rf "$dest/$top"  # <name>/seed<N>: replaced whole
+  # each policy folder (the path up to its seed<N>) is replaced whole; its siblings stay
+  for top in $(tar tzf "$t" | awk -F/ '{for (i = 1; i <= NF; i++) if ($i ~ /^seed[0-9]+$/) {
+                 p = $1; for (j = 2; j <= i; j++) p = p "/" $j; print p; break }}' | sort -u); do
+    rm -rf "${dest:?}/$top"
   done
   tar xzf "$t" -C "$dest"
 done
 [ -f "$src/train.log" ] && mkdir -p out && cp "$src/train.log" out/gpu_train.log
 DEST="$dest" python3 - <<'P'
 import csv, json, os, pathlib
-for m in sorted(pathlib.Path(os.environ["DEST"]).glob("*/seed*/meta.json")):
+for m in sorted(pathlib.Path(os.environ["DEST"]).glob("**/seed*/meta.json")):
     meta = json.loads(m.read_text())
     rows = list(csv.DictReader(open(m.parent / "metrics.csv")))
     r = rows[-1] if rows else {}

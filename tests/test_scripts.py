@@ -1,6 +1,7 @@
 """The shell scripts of scripts/: they run on the GPU machine or around a device call, where a syntax error
 costs a device session, so every one must at least parse, and the wheel script must refuse bad input
 before it downloads anything."""
+import os
 import shutil
 import subprocess
 import time
@@ -188,6 +189,114 @@ def test_gpu_retrain_starts_the_five_variable_modes_at_the_chosen_arm(tmp_path, 
                        capture_output=True, text=True, timeout=60)
     assert r.returncode != 0 and "valid arms are control, A and B" in r.stderr
     assert not (run / "calls").exists() or "vs_paper.train" not in (run / "calls").read_text()
+
+
+def _stand_in_gpu(tmp_path):
+    """A bin/ folder with a python3 that records its calls (the training call lingers, as a detached job
+    does) and an nvidia-smi, and the env gpu.sh runs with."""
+    bin_ = tmp_path / "bin"
+    bin_.mkdir()
+    (bin_ / "python3").write_text('#!/bin/sh\necho "$VS_PAPER_COMMIT $*" >> "$RUN/calls"\n'
+                                  'case "$*" in *vs_paper.train*) sleep 1 ;; esac\n')
+    (bin_ / "nvidia-smi").write_text("#!/bin/sh\necho stand-in GPU\n")
+    for f in bin_.iterdir():
+        f.chmod(0o755)
+    run = tmp_path / "run"
+    return run, {"PATH": f"{bin_}:/usr/bin:/bin", "RUN": str(run), "COMMIT": "abc123", "WAIT": "0",
+                 "HOME": str(tmp_path)}
+
+
+def _train_calls(run):
+    for _ in range(100):  # the job is detached: under load it may record its call after gpu.sh returned
+        calls = run / "calls"
+        got = [c for c in calls.read_text().splitlines() if "vs_paper.train" in c] if calls.exists() else []
+        if got:
+            return [" ".join(c.split()) for c in got]
+        time.sleep(0.1)
+    return []
+
+
+def _job_ended(run):
+    """Wait for the detached stand-in job of $RUN/pid to end."""
+    pid = int((run / "pid").read_text())
+    for _ in range(200):
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"stand-in job {pid} still running")
+
+
+def test_gpu_continue_resumes_each_seed_under_its_arms(tmp_path):
+    """``JOB=1 gpu.sh continue``: one detached program resuming the seven committed seed-0 policies under
+    arm B and PLS, IJS under arm A too, to 1284 iterations, each from its own copy under $RUN/cont/<arm>/;
+    ``JOB=2 ARM=A``: seed 1's seven under A alone; a job without its arm, or an unknown one, starts nothing."""
+    run, env = _stand_in_gpu(tmp_path)
+    root = Path(__file__).parents[1]
+    r = subprocess.run(["bash", "scripts/gpu.sh", "continue"], cwd=root, env={**env, "JOB": "1"},
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
+    (call,) = _train_calls(run)
+    assert call.startswith("abc123 -m vs_paper.train --policies P20 P50 PJS PLS IJS HJLS PLS_blind --seeds 0 --resume")
+    assert "--iterations 1284" in call
+    assert call.endswith("--arm A reward_params.kp_limit_units=nm_per_rad --arm B reward_params.kp_limit_units="
+                         "nm_per_rad clip_kp=false --arm-policies A PLS IJS")
+    assert sorted(p.parent.relative_to(run / "cont").as_posix() for p in (run / "cont").glob("*/*/seed*/params.npz")) == \
+        sorted([f"B/{n}/seed0" for n in ("P20", "P50", "PJS", "PLS", "IJS", "HJLS", "PLS_blind")]
+               + ["A/PLS/seed0", "A/IJS/seed0"])
+    assert (run / "cont/A/IJS/seed0/params.npz").read_bytes() == (root / "data/policies/IJS/seed0/params.npz").read_bytes()
+    _job_ended(run)
+    (run / "calls").unlink()
+    r = subprocess.run(["bash", "scripts/gpu.sh", "continue"], cwd=root, env={**env, "JOB": "2", "ARM": "A"},
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
+    calls = _train_calls(run)
+    assert len(calls) == 1, r.stdout
+    call = calls[0]
+    assert "--seeds 1 --resume" in call and call.endswith("--arm A reward_params.kp_limit_units=nm_per_rad")
+    assert (run / "cont/A/HJLS/seed1/params.npz").is_file() and not (run / "cont/B/HJLS/seed1").exists()
+    _job_ended(run)
+    (run / "calls").unlink()
+    for job, why in ((dict(JOB="2"), "ARM"), (dict(JOB="3", ARM="D"), "valid arms"), (dict(JOB="4"), "JOB=4")):
+        r = subprocess.run(["bash", "scripts/gpu.sh", "continue"], cwd=root, env={**env, **job},
+                           capture_output=True, text=True, timeout=60)
+        assert r.returncode != 0 and why in r.stderr
+    assert not (run / "calls").exists() or "vs_paper.train" not in (run / "calls").read_text()
+
+
+def test_gpu_continue_collect_packs_at_most_four_a_tarball_and_unpack_keeps_siblings(tmp_path):
+    """continue-collect packs each arm's policies, four a tarball (a returned file is ≤ 16 MiB, ≈ 2.4 MB a
+    policy), without optimizer checkpoints; unpack_gpu.sh replaces each <arm>/<name>/seed<N> whole and
+    leaves that policy's other seeds alone."""
+    run, env = _stand_in_gpu(tmp_path)
+    root = Path(__file__).parents[1]
+    names = ("P20", "P50", "PJS", "PLS", "IJS", "HJLS", "PLS_blind")
+    for arm, pols in (("B", names), ("A", ("PLS", "IJS"))):
+        for n in pols:
+            d = run / "cont" / arm / n / "seed0"
+            (d / "checkpoints").mkdir(parents=True)
+            (d / "params.npz").write_text(f"{arm}{n}")
+            (d / "checkpoints" / "opt.npz").write_text("big")
+    out = tmp_path / "out"
+    out.mkdir()
+    r = subprocess.run(["bash", "scripts/gpu.sh", "continue-collect"], cwd=root, env={**env, "OUT": str(out)},
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert sorted(p.name for p in out.glob("*.tgz")) == ["A_1.tgz", "B_1.tgz", "B_2.tgz"]
+    listed = {t.name: subprocess.run(["tar", "tzf", str(t)], capture_output=True, text=True).stdout.split()
+              for t in out.glob("*.tgz")}
+    assert [len([f for f in v if f.endswith("params.npz")]) for _, v in sorted(listed.items())] == [2, 4, 3]
+    assert not any("checkpoints" in f for v in listed.values() for f in v)
+    dest = tmp_path / "dest"
+    (dest / "B" / "PLS" / "seed1").mkdir(parents=True)
+    (dest / "B" / "PLS" / "seed0").mkdir(parents=True)
+    (dest / "B" / "PLS" / "seed0" / "stale").write_text("old")
+    r = subprocess.run(["bash", "scripts/unpack_gpu.sh", str(out), str(dest)], cwd=root, env=env,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert (dest / "B" / "PLS" / "seed1").is_dir() and not (dest / "B" / "PLS" / "seed0" / "stale").exists()
+    assert (dest / "A" / "IJS" / "seed0" / "params.npz").read_text() == "AIJS"
 
 
 def _script(name: str):

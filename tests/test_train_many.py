@@ -156,6 +156,27 @@ def test_train_many_arms_write_each_arms_configs(tmp_path):
     assert not (tmp_path / "bad").exists()
 
 
+def test_train_many_arm_policies_restrict_an_arm_to_some_policies(tmp_path):
+    """``arm_policies`` trains an arm on some of the program's policies only (job 1 of the continuation:
+    every mode under B, two of them under A too); each member is the one the full cross product trains
+    (same keys); an unknown arm or policy is refused before any folder is made."""
+    full = train_many(["P20", "PLS"], EnvConfig(), _tiny(), tmp_path / "full", progress=False,
+                      arms={"A": {"clip_kp": False}, "B": _ARM_B})
+    part = train_many(["P20", "PLS"], EnvConfig(), _tiny(), tmp_path / "part", progress=False,
+                      arms={"A": {"clip_kp": False}, "B": _ARM_B}, arm_policies={"A": ["PLS"]})
+    assert set(part) == {("A", "PLS", 0), ("B", "P20", 0), ("B", "PLS", 0)}
+    assert not (tmp_path / "part" / "A" / "P20").exists()
+    for k in part:
+        jax.tree.map(lambda u, v: np.testing.assert_allclose(u, v, rtol=1e-4, atol=1e-6), part[k].params,
+                     full[k].params)
+    for bad, msg in (({"C": ["PLS"]}, "not one of the program's arms"), ({"A": ["IJS"]}, "distinct policies"),
+                     ({"A": []}, "distinct policies")):
+        with pytest.raises(ValueError, match=msg):
+            train_many(["P20", "PLS"], EnvConfig(), _tiny(), tmp_path / "bad", progress=False,
+                       arms={"A": {}, "B": _ARM_B}, arm_policies=bad)
+    assert not (tmp_path / "bad").exists()
+
+
 @pytest.mark.slow
 def test_train_many_arm_is_the_run_of_its_configs_alone(tmp_path):
     """An arm's member learns what a run with the arm's configs alone learns (same keys: arms of one

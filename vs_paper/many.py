@@ -73,6 +73,21 @@ def arm_configs(arms: Mapping[str, Mapping[str, Any]] | None, env_config: EnvCon
     return out
 
 
+def _arm_policies(arm_policies, arm_cfgs, names) -> dict[str, list[str]]:
+    """``arm_policies`` checked against the program's arms and policies: ``{arm: [policy, ...]}``."""
+    out = {}
+    for arm, pols in (arm_policies or {}).items():
+        if arm not in arm_cfgs or arm is None:
+            raise ValueError(f"arm_policies names the arm {arm!r}, which is not one of the program's arms "
+                             f"{[a for a in arm_cfgs if a is not None]}")
+        pols = list(pols)
+        bad = [n for n in pols if n not in names]
+        if bad or not pols or len(set(pols)) != len(pols):
+            raise ValueError(f"arm_policies[{arm!r}] = {pols}: give distinct policies of the program {names}")
+        out[arm] = pols
+    return out
+
+
 @dataclass
 class _Member:
     name: str
@@ -93,6 +108,7 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
                train_config: TrainConfig | None = None, out_root: str | os.PathLike = "data/policies",
                resume: bool = False, progress: bool = True, seeds=None,
                arms: Mapping[str, Mapping[str, Any]] | None = None, override: Sequence[str] = (),
+               arm_policies: Mapping[str, Sequence[str]] | None = None,
                on_iteration: Callable[[int, dict], bool] | None = None) -> dict:
     """Train several policies (e.g. every stiffness mode) side by side in one jitted program.
 
@@ -111,7 +127,9 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     ``arms`` (e.g. ``{"control": {}, "A": {"reward_params.kp_limit_units": "nm_per_rad"}}``): train every
     policy and seed once per arm, each with the arm's config overrides (see :func:`arm_configs` for what an
     arm may change), into ``out_root/<arm>/<name>/seed<N>/``; meta.json records the arm and its overrides.
-    The results are then keyed ``(arm, name, seed)``.
+    The results are then keyed ``(arm, name, seed)``. ``arm_policies`` (e.g. ``{"A": ["PLS", "IJS"]}``):
+    an arm named there trains only those of ``policies`` (an arm not named: every policy), so that a paired
+    comparison on two modes rides along a full run under another arm in one program.
 
     SIGTERM (e.g. ``kill <pid>`` of a detached job) or SIGINT checkpoints every policy after the current
     iteration and returns, as the time budget does. ``resume`` and ``override``: as
@@ -136,8 +154,9 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
         raise ValueError(f"seeds must be distinct integers >= 0, got {seeds}")
     names = list(policies)
     arm_cfgs = arm_configs(arms, base_cfg, cfg)
+    only = _arm_policies(arm_policies, arm_cfgs, names)
     # one member per (seed, arm, policy), seed-major
-    combos = [(x, arm, n) for x in seeds for arm in arm_cfgs for n in names]
+    combos = [(x, arm, n) for x in seeds for arm in arm_cfgs for n in names if n in only.get(arm, names)]
     policies = [n for _, _, n in combos]
     member_seeds = [x for x, _, _ in combos]
     member_arms = [arm for _, arm, _ in combos]

@@ -147,6 +147,9 @@ def main(argv=None) -> None:
                    help="with --policies: also train every policy under the arm NAME with these overrides (repeat "
                         "for more arms; a bare NAME is the run's own config), into <out-root>/NAME/<policy>/seed<N>/, "
                         "e.g. --arm control --arm A reward_params.kp_limit_units=nm_per_rad")
+    p.add_argument("--arm-policies", dest="arm_policies", nargs="+", action="append", metavar=("NAME", "POLICY"),
+                   help="with --arm: the arm NAME trains only these of --policies (repeat per arm; an arm not "
+                        "named trains every policy), e.g. --arm-policies A PLS IJS")
     p.add_argument("--resume", action="store_true")
     a = p.parse_args(argv)
     if a.seeds is not None and a.policies is None:
@@ -165,6 +168,17 @@ def main(argv=None) -> None:
                 if not eq:
                     p.error(f"--arm {name} {item!r}: write FIELD=VALUE")
                 arms[name][key.strip()] = config.parse_value(value)
+    arm_policies = None
+    if a.arm_policies:
+        if not arms:
+            p.error("--arm-policies needs --arm")
+        arm_policies = {}
+        for name, *pols in a.arm_policies:
+            if name in arm_policies or name not in arms:
+                p.error(f"--arm-policies {name}: name each arm of --arm once ({', '.join(arms)})")
+            if not pols:
+                p.error(f"--arm-policies {name}: name the policies it trains")
+            arm_policies[name] = pols
     if a.seeds is not None and a.seed is not None:
         p.error("give --seed or --seeds, not both")
     if (a.policies is None) == (a.mode is None) or (a.mode is not None and a.out is None):
@@ -201,7 +215,7 @@ def main(argv=None) -> None:
                 p.error(f"--policies {name}: {e}")
         try:
             results = train_many(a.policies, env_cfg, cfg, a.out_root, resume=a.resume, seeds=a.seeds, arms=arms,
-                                 override=set_names)
+                                 override=set_names, arm_policies=arm_policies)
         except (ValueError, FileExistsError) as e:
             p.error(str(e))
         for name, r in results.items():
