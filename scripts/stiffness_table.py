@@ -101,13 +101,64 @@ def markdown(rows: list[dict], trials: int) -> str:
     return "\n".join(lines) + "\n"
 
 
+def decide(rows: list[dict]) -> dict:
+    """The arm the decision rule picks (docs/stiffness_experiment.md): among the arms whose every policy passes
+    the walking check, the one with the most CoT (0.5 / 0.8 / 1.0 m/s) and push (< 200 / < 250 / < 300 N)
+    cells within the paper's tolerances (vs_paper.tolerances), ties broken by the smaller mean deviation
+    (in tolerance units). Returns ``{"arm", "why", "arms": {arm: {"walks", "within", "cells", "mean_deviation"}}}``;
+    ``arm`` is None when no arm walks."""
+    from vs_paper import paper, tolerances
+
+    arms: dict[str, dict] = {}
+    for r in rows:
+        a = arms.setdefault(r["arm"], {"walks": True, "within": 0, "cells": 0, "deviations": [], "policies": []})
+        a["walks"] &= bool(r["walking_check"]["passes"])
+        a["policies"].append(r["mode"])
+        if r["mode"] not in paper.COT:
+            raise ValueError(f"{r['folder']}: mode {r['mode']} has no paper numbers to compare")
+        for i, v in enumerate(paper.SPEEDS):
+            key = next(k for k in r["cot"] if float(k) == v)
+            a["deviations"].append(tolerances.deviation("cot", r["cot"][key], paper.COT[r["mode"]][i]))
+        for b in BINS:
+            a["deviations"].append(tolerances.deviation("push", r["push"][f"<{b}"]["ours"],
+                                                        paper.PUSH_SUCCESS[r["mode"]][paper.FORCE_BINS.index(b)]))
+    for a in arms.values():
+        d = a.pop("deviations")
+        a["cells"], a["within"], a["mean_deviation"] = len(d), int(sum(x <= 1.0 + 1e-12 for x in d)), float(np.mean(d))
+    sets = {k: sorted(v["policies"]) for k, v in arms.items()}
+    if len({tuple(x) for x in sets.values()}) > 1:
+        raise ValueError(f"the arms were measured on different policies ({sets}): compare like with like")
+    ok = [k for k, v in arms.items() if v["walks"]]
+    if not ok:
+        return {"arm": None, "why": "no arm passes the walking check with every policy", "arms": arms}
+    best = min(ok, key=lambda k: (-arms[k]["within"], arms[k]["mean_deviation"]))
+    v = arms[best]
+    why = (f"{best}: {v['within']} of {v['cells']} CoT and push cells within the paper's tolerances, mean deviation "
+           f"{v['mean_deviation']:.2f} × the tolerance, every policy walking; "
+           + "; ".join(f"{k}: {w['within']} of {w['cells']}, {w['mean_deviation']:.2f}"
+                       + ("" if w["walks"] else ", fails the walking check") for k, w in arms.items() if k != best))
+    return {"arm": best, "why": why, "arms": arms}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("folders", nargs="+", type=Path, help="policy folders (params.npz, meta.json, configs)")
+    p.add_argument("folders", nargs="*", type=Path, help="policy folders (params.npz, meta.json, configs)")
     p.add_argument("--trials", type=int, default=2000, help="pushes per policy (default 2000, the paper's)")
     p.add_argument("--json", type=Path, help="write every number here")
     p.add_argument("--markdown", type=Path, help="write the table here")
+    p.add_argument("--decide", type=Path, metavar="TABLE_JSON",
+                   help="measure nothing: print the arm the decision rule picks from a --json table of earlier runs")
     a = p.parse_args(argv)
+    if a.decide:
+        try:
+            d = decide(json.loads(a.decide.read_text()))
+        except (OSError, ValueError, KeyError) as e:
+            p.error(f"--decide {a.decide}: {e}")
+        print(json.dumps(d, indent=1))
+        print(d["why"])
+        return 0 if d["arm"] else 1
+    if not a.folders:
+        p.error("give policy folders to measure (or --decide TABLE_JSON)")
     if a.trials < 1:
         p.error("--trials must be >= 1")
     for f in a.folders:

@@ -1,6 +1,7 @@
 """The shell scripts of scripts/: they run on the GPU machine or around a device call, where a syntax error
 costs a device session, so every one must at least parse, and the wheel script must refuse bad input
 before it downloads anything."""
+import json
 import os
 import shutil
 import subprocess
@@ -336,6 +337,45 @@ def test_stiffness_table_rows_and_bad_folders(tmp_path, capsys):
     with pytest.raises(SystemExit):
         t.main([str(tmp_path)])
     assert "not a policy folder" in capsys.readouterr().err
+
+
+def _arm_row(arm, mode, cot, push, passes=True):
+    return {"folder": f"x/{arm}/{mode}", "arm": arm, "mode": mode, "cot": dict(zip(("0.5", "0.8", "1"), cot)),
+            "push": {f"<{b}": {"ours": v} for b, v in zip((200, 250, 300), push)},
+            "walking_check": {"passes": passes}}
+
+
+def test_stiffness_decision_picks_the_walking_arm_closest_to_the_paper(tmp_path, capsys):
+    """The decision rule: most CoT and push cells within the paper's tolerances among the arms whose every
+    policy walks; a closer arm that does not walk loses; ties go to the smaller mean deviation; arms measured
+    on different policies are refused; --decide reads a --json table."""
+    t = _stiffness_table()
+    pls_paper = ((0.654, 0.689, 0.717), (97.66, 92.34, 85.65))
+    ijs_paper = ((0.797, 0.795, 0.807), (96.06, 93.53, 90.44))
+    rows = [_arm_row("control", "PLS", (0.50, 0.54, 0.57), (98.4, 93.3, 85.0)),   # CoT 3 out, push 3 in
+            _arm_row("control", "IJS", (0.49, 0.55, 0.57), (87.4, 77.9, 69.0)),   # all 6 out
+            _arm_row("A", "PLS", (0.60, 0.65, 0.70), (97.0, 92.0, 84.0)),         # all 6 in
+            _arm_row("A", "IJS", (0.60, 0.62, 0.65), (95.0, 90.0, 86.0)),         # CoT 3 out, push 3 in
+            _arm_row("B", "PLS", *pls_paper),                                       # exact, but IJS falls
+            _arm_row("B", "IJS", *ijs_paper, passes=False)]
+    d = t.decide(rows)
+    assert d["arm"] == "A" and d["arms"]["A"]["within"] == 9 and d["arms"]["control"]["within"] == 3
+    assert d["arms"]["B"]["within"] == 12 and not d["arms"]["B"]["walks"] and "fails the walking check" in d["why"]
+    rows[-1]["walking_check"]["passes"] = True
+    assert t.decide(rows)["arm"] == "B"
+    tie = [_arm_row("A", "PLS", (0.60, 0.65, 0.70), (97.0, 92.0, 84.0)),
+           _arm_row("B", "PLS", (0.65, 0.69, 0.71), (97.5, 92.3, 85.6))]
+    assert t.decide(tie)["arm"] == "B"  # both 6 of 6: B is closer
+    assert t.decide([_arm_row("A", "PLS", *pls_paper, passes=False)])["arm"] is None
+    with pytest.raises(ValueError, match="different policies"):
+        t.decide(rows[:5])
+    (tmp_path / "table.json").write_text(json.dumps(rows))
+    assert t.main(["--decide", str(tmp_path / "table.json")]) == 0
+    assert capsys.readouterr().out.strip().splitlines()[-1].startswith("B: 12 of 12")
+    (tmp_path / "bad.json").write_text("[{}]")
+    with pytest.raises(SystemExit):
+        t.main(["--decide", str(tmp_path / "bad.json")])
+    assert "bad.json" in capsys.readouterr().err
 
 
 def _tables(folder, push_ours=85.0, tracking=0.03, trial_flip=0):

@@ -137,6 +137,14 @@ def _sim2sim_md(tables: Path) -> list[str]:
     return out + [""]
 
 
+def _tolerance_md(tables: Path) -> list[str]:
+    """The cells within the paper's tolerances, counted here from the tables (:mod:`vs_paper.tolerances`)."""
+    from vs_paper import tolerances
+
+    dfs = {name: df for name in ("tracking", "cot", "push_success") if (df := read_table(name, tables)) is not None}
+    return ["## Within the paper's tolerances", "", tolerances.summary_md(tolerances.cells(dfs)), ""]
+
+
 def _meta_line(tables: Path, name: str) -> str:
     meta = Path(tables) / f"{name}.meta.json"
     return f"_{json.loads(meta.read_text())['provenance']}_" if meta.is_file() else ""
@@ -164,6 +172,7 @@ def write_vs_paper(path: Path = FIGURES / "vs_paper.md", tables: Path = TABLES,
              f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}. Each table's own provenance line is in "
              "figures/tables/<name>.meta.json. How each number is measured: docs/model.md §10.", ""]
     parts += _policies_md(Path(policy_root))
+    parts += _tolerance_md(tables)
     for name, title, kind in (
         ("tracking", "Velocity tracking error [m/s] (P Fig. combined_speed_tracking)", "speed"),
         ("cot", "Cost of transport (P Fig. cot)", "speed"),
