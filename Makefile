@@ -29,10 +29,14 @@ EXEC := figures/notebooks
 # papermill inputs/outputs of this clone (never /tmp: two clones would overwrite each other's)
 NBTMP := out/notebooks
 LIB := $(wildcard vs_paper/*.py)
-POLICIES := $(wildcard data/policies/*/seed*/params.npz)
+# every file of the committed policies, as data/policies/SHA256SUMS lists them: a listed file that is missing
+# or changed stops `make paper` before any notebook runs (check-policies), naming it
+SUMS := data/policies/SHA256SUMS
+POLICIES := $(if $(wildcard $(SUMS)),$(SUMS) $(addprefix data/policies/,$(shell awk '{print $$2}' $(SUMS))),$(wildcard data/policies/*/seed*/*))
+ASSETS := $(wildcard assets/*)
 MODES ?= P20 P50 PJS PLS IJS HJLS
 
-.PHONY: help paper test unit smoke lab train clean-smoke venv notebook-help web-deps demo
+.PHONY: help paper test unit smoke lab train clean-smoke venv notebook-help web-deps demo check-policies
 help:  # the targets, and how to see a notebook's parameters
 	@echo "make paper     regenerate every figure and table from the committed policies (CPU; README: its times)"
 	@echo "TRAIN=1 make paper   train every mode and the blind PLS first (GPU), then the above"
@@ -75,9 +79,12 @@ $(GPU_STAMP): environment.gpu.lock $(LOCKED)
 	touch $@
 
 # ---- the paper --------------------------------------------------------------------------------------
-paper: $(STAMP) $(if $(filter-out 0,$(GPU)),$(GPU_STAMP)) $(if $(TRAIN),train) figures/learning_curves.png figures/tracking_error.png figures/cot.png \
+paper: $(STAMP) $(if $(filter-out 0,$(GPU)),$(GPU_STAMP)) $(if $(TRAIN),train) check-policies figures/learning_curves.png figures/tracking_error.png figures/cot.png \
        figures/push_boundary_polar.png figures/payload_stiffness.png figures/vs_paper.md
 	@echo "paper regenerated: figures/vs_paper.md"
+
+check-policies: $(STAMP) $(if $(TRAIN),train)
+	@$(if $(TRAIN),$(PY) -m vs_paper.policies sums && )$(PY) -m vs_paper.policies check
 
 train: $(STAMP)   # TRAIN=1 make paper (GPU): trains every mode + the blind PLS, then everything below reruns
 	@mkdir -p $(EXEC) $(NBTMP)
@@ -96,17 +103,17 @@ $(EXEC)/%.ipynb: $(NB)/%.py
 	$(PM) $(NBTMP)/$*.in.ipynb $(NBTMP)/$*.ipynb $(ARGS)
 	$(PY) -m vs_paper.report keep-if-same $(NBTMP)/$*.ipynb $@
 
-figures/learning_curves.png: $(NB)/01_train.py $(LIB) $(POLICIES) | $(STAMP)
+figures/learning_curves.png: $(NB)/01_train.py $(LIB) $(POLICIES) | $(STAMP) check-policies
 	$(MAKE) --no-print-directory $(EXEC)/01_train.ipynb ARGS="-p train False" -B
-figures/tracking_error.png figures/tables/cot.csv &: $(NB)/02_tracking.py $(LIB) $(POLICIES) | $(STAMP)
+figures/tracking_error.png figures/tables/cot.csv &: $(NB)/02_tracking.py $(LIB) $(ASSETS) $(POLICIES) | $(STAMP) check-policies
 	$(MAKE) --no-print-directory $(EXEC)/02_tracking.ipynb -B
 figures/cot.png: $(NB)/04_cot.py figures/tables/cot.csv | $(STAMP)
 	$(MAKE) --no-print-directory $(EXEC)/04_cot.ipynb -B
-figures/push_boundary_polar.png: $(NB)/03_push.py $(LIB) $(POLICIES) | $(STAMP)
+figures/push_boundary_polar.png: $(NB)/03_push.py $(LIB) $(ASSETS) $(POLICIES) | $(STAMP) check-policies
 	$(MAKE) --no-print-directory $(EXEC)/03_push.ipynb -B
-figures/payload_stiffness.png: $(NB)/05_sim2real_export.py $(LIB) $(POLICIES) | $(STAMP)
+figures/payload_stiffness.png: $(NB)/05_sim2real_export.py $(LIB) $(ASSETS) $(POLICIES) | $(STAMP) check-policies
 	$(MAKE) --no-print-directory $(EXEC)/05_sim2real_export.ipynb -B
-figures/vs_paper.md: $(NB)/06_report.py $(wildcard figures/tables/*.csv) figures/tracking_error.png \
+figures/vs_paper.md: $(NB)/06_report.py $(wildcard figures/tables/*.csv) $(POLICIES) figures/tracking_error.png \
                      figures/push_boundary_polar.png figures/payload_stiffness.png | $(STAMP)
 	$(MAKE) --no-print-directory $(EXEC)/06_report.ipynb -B
 

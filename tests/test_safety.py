@@ -557,6 +557,36 @@ def test_run_notebook_shows_the_notebooks_stderr_and_no_kernel_warning(tmp_path)
     assert any("table 2" in o.get("text", "") for o in out.cells[-1].outputs)  # the notebook keeps its outputs
 
 
+def test_run_notebook_refuses_an_unknown_parameter_before_the_kernel_starts(tmp_path):
+    """A misspelt parameter (-p, -y or -f) is an error naming the closest declared one, before any cell runs
+    (papermill alone warns and runs the notebook's full default job)."""
+    import time
+
+    import nbformat
+
+    nb = nbformat.v4.new_notebook(metadata={"kernelspec": {"name": "python3", "display_name": "Python 3",
+                                                           "language": "python"}})
+    nb.cells = [nbformat.v4.new_code_cell("n_trials = 1\nmodes = None", metadata={"tags": ["parameters"]}),
+                nbformat.v4.new_code_cell(f"open({str(tmp_path / 'ran')!r}, 'w').write('x')")]
+    nbformat.write(nb, tmp_path / "in.ipynb")
+    (tmp_path / "p.yaml").write_text("modes: [PLS]\nmode: PLS\n")
+    base = [sys.executable, str(ROOT / "scripts" / "run_notebook.py"), "-k", "python3", str(tmp_path / "in.ipynb"),
+            str(tmp_path / "out.ipynb")]
+    for extra, bad, hint in ((["-p", "n_trails", "10"], "n_trails", "n_trials"),
+                             (["-p", "n_trials", "2", "-y", "{modess: [PLS]}"], "modess", "modes"),
+                             (["-f", str(tmp_path / "p.yaml")], "mode", "modes")):
+        t0 = time.time()
+        r = subprocess.run(base + extra, capture_output=True, text=True, timeout=120)
+        assert r.returncode == 2, r.stderr
+        assert f"declares no parameter {bad!r} (did you mean {hint!r}?)" in r.stderr
+        assert "its parameters: n_trials, modes" in r.stderr and time.time() - t0 < 60
+    assert not (tmp_path / "ran").exists() and not (tmp_path / "out.ipynb").exists()
+    r = subprocess.run(base + ["-p", "n_trials", "2", "-y", "modes: [PLS]"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "ran").exists()
+
+
 def test_run_notebook_stopped_by_sigterm_stops_the_kernel_and_its_workers(tmp_path):
     """``timeout`` or a cancelled job sends SIGTERM: the kernel and the processes it started (the trials'
     workers) must not keep running after the runner is gone."""

@@ -280,15 +280,20 @@ def sim2real(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, export_root
 
     out_dir, export_root = Path(out_dir), Path(export_root)
     found = _policies(policy_root, modes)
+    no_seed0 = [f"{Path(policy_root) / m / 'seed0'} (found: {', '.join(d.name for d in dirs)})"
+                for m, dirs in found.items() if dirs[0].name != "seed0"]
+    if no_seed0:  # the hardware export is seed 0's: another seed in its place would go unnoticed
+        raise report.PolicyFilesError("the export of each mode is made from its seed 0, which is missing: "
+                                      + "; ".join(no_seed0))
     scenarios = scenarios or sim2sim.SCENARIOS
     rows, pay, blind = [], [], []
     with tempfile.TemporaryDirectory() as scratch:
-        jobs = [(mode, i, d) for mode, dirs in found.items() for i, d in enumerate(dirs)]
-        for mode, i, d in tqdm(jobs, desc="export + sim2sim", unit="policies", file=sys.stderr, bar_format=_BAR):
+        jobs = [(mode, d.name == "seed0", d) for mode, dirs in found.items() for d in dirs]
+        for mode, first, d in tqdm(jobs, desc="export + sim2sim", unit="policies", file=sys.stderr, bar_format=_BAR):
             seed = int(d.name.removeprefix("seed"))
-            dest = export_root / mode if i == 0 else Path(scratch) / mode / d.name
+            dest = export_root / mode if first else Path(scratch) / mode / d.name
             deployed = export.export_policy(d, dest)
-            if i == 0 and deployed["observation"]["blind"]:
+            if first and deployed["observation"]["blind"]:
                 blind.append(dest)
             runs = {sc: sim2sim.run(dest, sc, seconds=seconds) for sc in scenarios}
             for sc, r in runs.items():

@@ -9,6 +9,9 @@ from vs_paper import paper
 from vs_paper.outputs import POLICY_ROOT
 from vs_paper.provenance import short_commit
 
+#: the policy root's list of its policy files and their sha256 (``sha256sum -c`` reads it): the policies a
+#: full run needs, so that a missing or changed file is an error naming it, never a row silently left out
+SUMS = "SHA256SUMS"
 MIN_ENV_STEPS = 200_000_000  # below this a policy is flagged under-trained (the paper: ~393 M per policy)
 BLIND_SUFFIX = "_blind"  # a blind policy's name: its mode and this (its blindness itself is in env_config.json)
 
@@ -38,8 +41,11 @@ def find_policies(root: str | Path = POLICY_ROOT, modes=paper.MODES) -> dict[str
     """``{mode: [policy dirs, by seed]}`` for policies under ``root/<MODE>/seed<N>/`` (modes without one omitted).
 
     ``modes=None``: every policy folder under ``root``, the paper's (:data:`vs_paper.paper.POLICIES`)
-    first in their order, then the others by name (e.g. a grouping of one's own)."""
+    first in their order, then the others by name (e.g. a grouping of one's own). Where ``root`` has a
+    SHA256SUMS, a file it lists for these policies that is missing or changed raises
+    :class:`PolicyFilesError` naming it (:func:`check_sums`)."""
     root = Path(root)
+    check_sums(root, modes)  # modes=None: every listed file
     if modes is None:
         names = sorted(p.name for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
         modes = [m for m in paper.POLICIES if m in names] + [m for m in names if m not in paper.POLICIES]
@@ -49,6 +55,101 @@ def find_policies(root: str | Path = POLICY_ROOT, modes=paper.MODES) -> dict[str
         if dirs:
             out[m] = dirs
     return out
+
+
+class PolicyFilesError(FileNotFoundError):
+    """A policy file that ``<root>/SHA256SUMS`` lists is missing, unreadable or changed."""
+
+
+def read_sums(root: str | Path) -> dict[str, str]:
+    """``{path relative to root: sha256}`` of ``root/SHA256SUMS``; ``{}`` where the root has none."""
+    path = Path(root) / SUMS
+    if not path.is_file():
+        return {}
+    out = {}
+    for i, line in enumerate(path.read_text().splitlines(), 1):
+        digest, sep, name = line.partition("  ")
+        if not sep or len(digest) != 64 or not name or name.startswith("/") or ".." in Path(name).parts:
+            raise ValueError(f"{path}, line {i}: expected '<sha256>  <policy>/seed<N>/<file>', got {line!r}")
+        out[name] = digest
+    return out
+
+
+def check_sums(root: str | Path = POLICY_ROOT, names=None) -> int:
+    """Check the files ``root/SHA256SUMS`` lists (of the policies ``names`` only, e.g. ``("PLS",)``; None:
+    all): each must exist and have its recorded sha256. Raises :class:`PolicyFilesError` naming every file
+    that does not; returns how many were checked (0 without a SHA256SUMS)."""
+    from vs_paper.checkpoint import file_sha256
+
+    root = Path(root)
+    sums = read_sums(root)
+    wanted = None if names is None else set(names)
+    bad = []
+    n = 0
+    for name, digest in sums.items():
+        if wanted is not None and name.split("/", 1)[0] not in wanted:
+            continue
+        n += 1
+        f = root / name
+        try:
+            got = file_sha256(f)
+        except OSError as e:
+            bad.append(f"{f}: {'missing' if not f.exists() else e.strerror or e}")
+            continue
+        if got != digest:
+            bad.append(f"{f}: sha256 differs from {root / SUMS} (changed since it was written)")
+    if bad:
+        raise PolicyFilesError(
+            f"{len(bad)} policy file(s) listed in {root / SUMS} cannot be used:\n  " + "\n  ".join(bad)
+            + f"\nRestore them (git checkout -- {root}), or, if the change is meant (new policies), rewrite the "
+              f"list: python -m vs_paper.policies sums {root}")
+    return n
+
+
+def write_sums(root: str | Path = POLICY_ROOT) -> Path:
+    """Write ``root/SHA256SUMS`` for every file of every ``<policy>/seed<N>/`` folder under ``root``
+    (optimizer checkpoints left out: they are not committed), atomically."""
+    from vs_paper.checkpoint import file_sha256
+
+    root = Path(root)
+    files = sorted(f for f in root.glob("*/seed*/*") if f.is_file() and not f.name.endswith(".tmp"))
+    if not files:
+        raise FileNotFoundError(f"{root}: no <policy>/seed<N>/ files to list")
+    text = "".join(f"{file_sha256(f)}  {f.relative_to(root).as_posix()}\n" for f in files)
+    tmp = root / (SUMS + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(root / SUMS)
+    return root / SUMS
+
+
+def main(argv=None) -> int:
+    """``python -m vs_paper.policies check|sums [ROOT]``: check the policy files against ROOT/SHA256SUMS
+    (default data/policies), or rewrite it from the files there."""
+    import sys
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] not in ("check", "sums") or len(argv) > 2:
+        print(main.__doc__, file=sys.stderr)
+        return 2
+    root = Path(argv[1]) if len(argv) > 1 else POLICY_ROOT
+    try:
+        if argv[0] == "sums":
+            path = write_sums(root)
+            print(f"{path}: {len(read_sums(root))} files")
+            return 0
+        if not (root / SUMS).is_file():
+            print(f"{root / SUMS} not found: write it with python -m vs_paper.policies sums {root}", file=sys.stderr)
+            return 1
+        n = check_sums(root)
+    except (OSError, ValueError) as e:
+        print(e, file=sys.stderr)
+        return 1
+    print(f"{root}: {n} policy files as listed in {SUMS}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
 
 
 def missing_policies_message(found: dict, modes=paper.MODES, root=POLICY_ROOT) -> str:

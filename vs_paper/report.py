@@ -22,8 +22,8 @@ from vs_paper import paper
 from vs_paper.claims import ClaimResult, check_claims, evaluate_claims  # noqa: F401
 from vs_paper.outputs import (FIGURES, POLICY_ROOT, ROOT, TABLES, keep_notebook_if_same,  # noqa: F401
                               relative_to_repo, strip_volatile, write_if_changed)
-from vs_paper.policies import (MIN_ENV_STEPS, find_policies, missing_policies_message, policy_status,  # noqa: F401
-                               training_note)
+from vs_paper.policies import (MIN_ENV_STEPS, PolicyFilesError, find_policies, missing_policies_message,  # noqa: F401
+                               policy_status, training_note)
 from vs_paper.provenance import device_string, git_commit, provenance, short_commit  # noqa: F401
 from vs_paper.tables import (SPEED_DECIMALS, push_success_table, read_table, round_speeds,  # noqa: F401
                              speed_table, write_table)
