@@ -126,12 +126,12 @@ figures/vs_paper.md: $(NB)/06_report.py $(wildcard figures/tables/*.csv) $(POLIC
 TEST_XLA_FLAGS := $(strip $(if $(findstring xla_backend_optimization_level,$(XLA_FLAGS)),$(XLA_FLAGS),--xla_backend_optimization_level=0 $(XLA_FLAGS)))
 test unit smoke: export XLA_FLAGS := $(TEST_XLA_FLAGS)
 
-# the unit tests in two pytest processes, and the smoke pipeline after the shorter one, beside the other
+# the unit tests and the smoke pipeline in one pytest session over every core (pytest-xdist), with a
+# running count of the total; tests marked slow only with SLOW=1 (`make test SLOW=1`)
 test: $(STAMP) web-deps
-	PY=$(PY) SLOW=$(SLOW) AFTER_FIRST="$(MAKE) --no-print-directory smoke" bash scripts/unit.sh
+	PY=$(PY) SLOW=$(SLOW) PIPELINE=1 bash scripts/unit.sh
 
-# two pytest processes side by side on a machine with 2+ cores; tests marked slow only with SLOW=1
-# (`make test SLOW=1`); pytest's exit 5 (no tests collected) is a failure (a broken tests/ must not pass)
+# the unit tests alone (no smoke pipeline)
 unit: $(STAMP) web-deps
 	PY=$(PY) SLOW=$(SLOW) bash scripts/unit.sh
 

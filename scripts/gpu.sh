@@ -24,14 +24,14 @@
 #                                           # what an earlier session's collect brought back. Collect with
 #                                           # POLICIES="PJS PLS IJS HJLS PLS_blind" SEEDS="0 1 2" gpu.sh collect
 #   JOB=1 bash scripts/gpu.sh continue      # the continuation (docs/stiffness_experiment.md, "Continuation"):
-#                                           # every committed policy of one seed resumed to ITERATIONS (1284) in
-#                                           # one detached program under $RUN/cont/<arm>/<policy>/seed<N>/. JOB=1:
-#                                           # seed 0, all seven under arm B plus PLS and IJS under arm A; JOB=2|3:
-#                                           # seed 1|2, all seven under ARM (control, A or B). Ship data/policies/
-#                                           # */seed<N> (device_slim.sh on those)
-#   bash scripts/gpu.sh continue-collect    # wait WAIT s (or until it ends), then the policies (no optimizer
-#                                           # checkpoints) to $OUT/<arm>_<k>.tgz, ≤ 4 a tarball (≤ 16 MiB), and
-#                                           # the log; here: bash scripts/unpack_gpu.sh <files_at> data/training/cont
+#                                           # python -m vs_paper.jobs continue: every committed policy of one
+#                                           # seed resumed to ITERATIONS (1284) in one detached program under
+#                                           # $RUN/policies/<arm>/<policy>/seed<N>/. JOB=1: seed 0, all seven
+#                                           # under arm B plus PLS and IJS under arm A; JOB=2|3 ARM=...: seed
+#                                           # 1|2 under ARM. Ship data/policies/*/seed<N> (device_slim.sh on those)
+#   bash scripts/gpu.sh continue-collect    # wait WAIT s (or until it ends), then vs_paper.jobs collect: the
+#                                           # policies to $OUT/<arm>_<k>.tgz, ≤ 4 a tarball (≤ 16 MiB), and the
+#                                           # log; here: bash scripts/unpack_gpu.sh <files_at> data/training/cont
 #   bash scripts/gpu.sh profile  # env_profile.py at 4096 envs (T_PROFILE s: mjx.step variants: sparse/dense/auto
 #                                # mass matrix, shared/batched DR model fields, menagerie's solver options and its Go2
 #                                # MJX model where .whl_go2/ is carried (MENAGERIE_GO2=<unitree_go2 folder>
@@ -59,7 +59,7 @@ cmd=${1:?start, collect, stop, bench, profile, paper, experiment, experiment-col
 RUN=${RUN:-/root/vs_run}
 POLICIES=${POLICIES:-"P20 P50 PJS PLS IJS HJLS PLS_blind"}
 SEEDS=${SEEDS:-${SEED:-0}}
-S=/root/vs_site
+S=${SITE:-/root/vs_site}
 if [ ! -d $S ]; then
   python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target $S .whl/*.whl || exit 1
 fi
@@ -84,53 +84,17 @@ retrain)
   ;;
 continue)
   : "${COMMIT:?set COMMIT to the commit this tree was made from}"
-  . scripts/arms.sh
-  all="P20 P50 PJS PLS IJS HJLS PLS_blind"
-  # the plan: <arm>:<policy>,<policy>,... per arm
-  case ${JOB:?set JOB to 1 (seed 0, arms B and A), 2 (seed 1) or 3 (seed 2)} in
-  1) seed=0; plan="B:${all// /,} A:PLS,IJS"; flags="--arm A $ARM_A --arm B $ARM_B --arm-policies A PLS IJS" ;;
-  2|3)
-    seed=$((JOB - 1)); arm=${ARM:?set ARM to the arm job 1 decided: control, A or B}
-    case $arm in control) o="" ;; A) o=$ARM_A ;; B) o=$ARM_B ;;
-      *) echo "ARM=$arm: valid arms are control, A and B" >&2; exit 1 ;; esac
-    plan="$arm:${all// /,}"; flags="--arm $arm $o" ;;
-  *) echo "JOB=$JOB: 1, 2 or 3" >&2; exit 1 ;;
-  esac
   nvidia-smi --query-gpu=name,memory.total,memory.used --format=csv,noheader
-  if [ -f $RUN/pid ] && kill -0 "$(cat $RUN/pid)" 2>/dev/null; then echo "a job is running already"; exit 0; fi
-  for p in $plan; do
-    arm=${p%%:*}
-    pols=${p#*:}
-    for m in ${pols//,/ }; do
-      [ -f data/policies/$m/seed$seed/params.npz ] || { echo "data/policies/$m/seed$seed is not in this tree: ship it (device_slim.sh on data/policies/$m/seed$seed)" >&2; exit 1; }
-      mkdir -p $RUN/cont/$arm/$m && rm -rf $RUN/cont/$arm/$m/seed$seed && cp -r data/policies/$m/seed$seed $RUN/cont/$arm/$m/
-    done
-  done
-  echo "$COMMIT" > $RUN/commit
-  VS_PAPER_COMMIT=$COMMIT setsid nohup python3 -m vs_paper.train --policies $all --seeds $seed --resume \
-    --out-root $RUN/cont --iterations ${ITERATIONS:-1284} --time-budget ${BUDGET:-1500} \
-    --checkpoint-every ${CKPT:-10} $flags ${EXTRA:-} > $RUN/train.log 2>&1 < /dev/null &
-  echo $! > $RUN/pid
-  echo "continuation job $JOB pid $(cat $RUN/pid): seed $seed, $plan, to ${ITERATIONS:-1284} iterations, budget ${BUDGET:-1500} s"
+  if python3 -m vs_paper.jobs status $RUN 2>/dev/null | head -1 | grep -q ': running'; then echo "a job is running already"; exit 0; fi
+  python3 -m vs_paper.jobs continue $RUN --job "${JOB:?set JOB to 1 (seed 0, arms B and A), 2 (seed 1) or 3 (seed 2)}" \
+    ${ARM:+--arm $ARM} --commit "$COMMIT" --iterations ${ITERATIONS:-1284} --budget ${BUDGET:-1500} ${EXTRA:+-- $EXTRA} || exit 1
   sleep ${WAIT:-60}
-  tail -c 2000 $RUN/train.log | tr '\r' '\n' | grep -v '^$' | tail -6
-  kill -0 "$(cat $RUN/pid)" 2>/dev/null || { echo "the job exited already: see the log above" >&2; exit 1; }
+  python3 -m vs_paper.jobs status $RUN
+  python3 -m vs_paper.jobs status $RUN | head -1 | grep -q ': running' || { echo "the job exited already: see the log above" >&2; exit 1; }
   ;;
 continue-collect)
-  end=$(( $(date +%s) + ${WAIT:-240} ))
-  while [ $(date +%s) -lt $end ] && kill -0 "$(cat $RUN/pid 2>/dev/null)" 2>/dev/null; do sleep 5; done
-  kill -0 "$(cat $RUN/pid 2>/dev/null)" 2>/dev/null && echo "job running" || echo "job ended"
-  tail -c 3000 $RUN/train.log | tr '\r' '\n' | grep -v '^$' | tail -8
-  for a in $(ls $RUN/cont 2>/dev/null); do
-    dirs=$(cd $RUN/cont && find $a -name params.npz | sort | xargs -r -n1 dirname)
-    k=0; set -- $dirs
-    while [ $# -gt 0 ]; do
-      k=$((k + 1)); chunk="$1 ${2:-} ${3:-} ${4:-}"; shift $(( $# < 4 ? $# : 4 ))
-      tar czf "$OUT/${a}_$k.tgz" -C $RUN/cont --exclude=checkpoints --exclude='*.tmp' $chunk
-    done
-  done
-  [ -f $RUN/train.log ] && tail -c 200000 $RUN/train.log > "$OUT/train.log"
-  ls -la "$OUT"
+  python3 -m vs_paper.jobs wait $RUN --seconds ${WAIT:-240}
+  python3 -m vs_paper.jobs collect $RUN "$OUT" --per-file 4
   ;;
 start)
   : "${COMMIT:?set COMMIT to the commit this tree was made from}"

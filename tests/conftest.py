@@ -19,6 +19,9 @@ def pytest_collection_modifyitems(items):
     for item in items:
         if item.name in _SLOW_CASES:
             item.add_marker(pytest.mark.slow)
+    # the smoke pipeline (minutes, one test) first: pytest-xdist hands it to a worker at once, and the
+    # other workers share the rest
+    items.sort(key=lambda it: it.get_closest_marker("pipeline") is None)
 
 
 @functools.lru_cache(maxsize=None)

@@ -207,97 +207,61 @@ def _stand_in_gpu(tmp_path):
                  "HOME": str(tmp_path)}
 
 
-def _train_calls(run):
-    for _ in range(100):  # the job is detached: under load it may record its call after gpu.sh returned
-        calls = run / "calls"
-        got = [c for c in calls.read_text().splitlines() if "vs_paper.train" in c] if calls.exists() else []
-        if got:
-            return [" ".join(c.split()) for c in got]
-        time.sleep(0.1)
-    return []
-
-
-def _job_ended(run):
-    """Wait for the detached stand-in job of $RUN/pid to end."""
-    pid = int((run / "pid").read_text())
-    for _ in range(200):
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"stand-in job {pid} still running")
-
-
-def test_gpu_continue_resumes_each_seed_under_its_arms(tmp_path):
-    """``JOB=1 gpu.sh continue``: one detached program resuming the seven committed seed-0 policies under
-    arm B and PLS, IJS under arm A too, to 1284 iterations, each from its own copy under $RUN/cont/<arm>/;
-    ``JOB=2 ARM=A``: seed 1's seven under A alone; a job without its arm, or an unknown one, starts nothing."""
+def test_gpu_continue_hands_the_job_to_vs_paper_jobs(tmp_path):
+    """``JOB=1 gpu.sh continue`` is ``python -m vs_paper.jobs continue $RUN --job 1`` with the commit, the
+    iteration target and the budget (the job itself: tests/test_jobs.py); ARM and EXTRA pass through;
+    continue-collect waits, then packs four policies a tarball into $OUT."""
     run, env = _stand_in_gpu(tmp_path)
+    run.mkdir()
     root = Path(__file__).parents[1]
-    r = subprocess.run(["bash", "scripts/gpu.sh", "continue"], cwd=root, env={**env, "JOB": "1"},
+    r = subprocess.run(["bash", "scripts/gpu.sh", "continue"], cwd=root, env={**env, "JOB": "1", "BUDGET": "900", "WAIT": "0"},
                        capture_output=True, text=True, timeout=60)
-    assert r.returncode == 0, r.stdout + r.stderr
-    (call,) = _train_calls(run)
-    assert call.startswith("abc123 -m vs_paper.train --policies P20 P50 PJS PLS IJS HJLS PLS_blind --seeds 0 --resume")
-    assert "--iterations 1284" in call
-    assert call.endswith("--arm A reward_params.kp_limit_units=nm_per_rad --arm B reward_params.kp_limit_units="
-                         "nm_per_rad clip_kp=false --arm-policies A PLS IJS")
-    assert sorted(p.parent.relative_to(run / "cont").as_posix() for p in (run / "cont").glob("*/*/seed*/params.npz")) == \
-        sorted([f"B/{n}/seed0" for n in ("P20", "P50", "PJS", "PLS", "IJS", "HJLS", "PLS_blind")]
-               + ["A/PLS/seed0", "A/IJS/seed0"])
-    assert (run / "cont/A/IJS/seed0/params.npz").read_bytes() == (root / "data/policies/IJS/seed0/params.npz").read_bytes()
-    _job_ended(run)
+    calls = [" ".join(c.split()) for c in (run / "calls").read_text().splitlines() if "vs_paper.jobs" in c]
+    assert f"-m vs_paper.jobs continue {run} --job 1 --commit abc123 --iterations 1284 --budget 900" in calls
+    assert r.returncode == 1 and "the job exited already" in r.stderr  # the stand-in started nothing
     (run / "calls").unlink()
-    r = subprocess.run(["bash", "scripts/gpu.sh", "continue"], cwd=root, env={**env, "JOB": "2", "ARM": "A"},
+    subprocess.run(["bash", "scripts/gpu.sh", "continue"], cwd=root, capture_output=True, text=True, timeout=60,
+                   env={**env, "JOB": "2", "ARM": "A", "EXTRA": "--set num_envs=8"})
+    calls = [" ".join(c.split()) for c in (run / "calls").read_text().splitlines() if "jobs continue" in c]
+    assert calls == [f"-m vs_paper.jobs continue {run} --job 2 --arm A --commit abc123 --iterations 1284 "
+                     "--budget 1500 -- --set num_envs=8"]
+    (run / "calls").unlink()
+    r = subprocess.run(["bash", "scripts/gpu.sh", "continue"], cwd=root, env={**env, "COMMIT": ""},
                        capture_output=True, text=True, timeout=60)
-    assert r.returncode == 0, r.stdout + r.stderr
-    calls = _train_calls(run)
-    assert len(calls) == 1, r.stdout
-    call = calls[0]
-    assert "--seeds 1 --resume" in call and call.endswith("--arm A reward_params.kp_limit_units=nm_per_rad")
-    assert (run / "cont/A/HJLS/seed1/params.npz").is_file() and not (run / "cont/B/HJLS/seed1").exists()
-    _job_ended(run)
-    (run / "calls").unlink()
-    for job, why in ((dict(JOB="2"), "ARM"), (dict(JOB="3", ARM="D"), "valid arms"), (dict(JOB="4"), "JOB=4")):
-        r = subprocess.run(["bash", "scripts/gpu.sh", "continue"], cwd=root, env={**env, **job},
-                           capture_output=True, text=True, timeout=60)
-        assert r.returncode != 0 and why in r.stderr
-    assert not (run / "calls").exists() or "vs_paper.train" not in (run / "calls").read_text()
+    assert r.returncode != 0 and "COMMIT" in r.stderr
+    out = tmp_path / "out"
+    r = subprocess.run(["bash", "scripts/gpu.sh", "continue-collect"], cwd=root, env={**env, "OUT": str(out)},
+                       capture_output=True, text=True, timeout=60)
+    calls = [" ".join(c.split()) for c in (run / "calls").read_text().splitlines() if "vs_paper.jobs" in c]
+    assert any(c.endswith(f"vs_paper.jobs wait {run} --seconds 0") for c in calls)
+    assert any(c.endswith(f"vs_paper.jobs collect {run} {out} --per-file 4") for c in calls)
 
 
-def test_gpu_continue_collect_packs_at_most_four_a_tarball_and_unpack_keeps_siblings(tmp_path):
-    """continue-collect packs each arm's policies, four a tarball (a returned file is ≤ 16 MiB, ≈ 2.4 MB a
-    policy), without optimizer checkpoints; unpack_gpu.sh replaces each <arm>/<name>/seed<N> whole and
-    leaves that policy's other seeds alone."""
-    run, env = _stand_in_gpu(tmp_path)
-    root = Path(__file__).parents[1]
-    names = ("P20", "P50", "PJS", "PLS", "IJS", "HJLS", "PLS_blind")
-    for arm, pols in (("B", names), ("A", ("PLS", "IJS"))):
+def test_unpack_replaces_each_arm_policy_folder_and_keeps_its_siblings(tmp_path):
+    """unpack_gpu.sh on what vs_paper.jobs collect packed (<arm>/<name>/seed<N>/): each such folder is
+    replaced whole, that policy's other seeds stay."""
+    from vs_paper import jobs
+
+    run = tmp_path / "run"
+    for arm, pols in (("B", ("P20", "PLS", "IJS")), ("A", ("PLS",))):
         for n in pols:
-            d = run / "cont" / arm / n / "seed0"
+            d = run / "policies" / arm / n / "seed0"
             (d / "checkpoints").mkdir(parents=True)
             (d / "params.npz").write_text(f"{arm}{n}")
             (d / "checkpoints" / "opt.npz").write_text("big")
+    (run / "job.json").write_text('{"pid": 1, "commit": "x"}')
     out = tmp_path / "out"
-    out.mkdir()
-    r = subprocess.run(["bash", "scripts/gpu.sh", "continue-collect"], cwd=root, env={**env, "OUT": str(out)},
-                       capture_output=True, text=True, timeout=60)
-    assert r.returncode == 0, r.stdout + r.stderr
-    assert sorted(p.name for p in out.glob("*.tgz")) == ["A_1.tgz", "B_1.tgz", "B_2.tgz"]
-    listed = {t.name: subprocess.run(["tar", "tzf", str(t)], capture_output=True, text=True).stdout.split()
-              for t in out.glob("*.tgz")}
-    assert [len([f for f in v if f.endswith("params.npz")]) for _, v in sorted(listed.items())] == [2, 4, 3]
-    assert not any("checkpoints" in f for v in listed.values() for f in v)
+    assert sorted(f.name for f in jobs.collect(run, out, per_file=2)) == ["A_1.tgz", "B_1.tgz", "B_2.tgz"]
     dest = tmp_path / "dest"
     (dest / "B" / "PLS" / "seed1").mkdir(parents=True)
     (dest / "B" / "PLS" / "seed0").mkdir(parents=True)
     (dest / "B" / "PLS" / "seed0" / "stale").write_text("old")
-    r = subprocess.run(["bash", "scripts/unpack_gpu.sh", str(out), str(dest)], cwd=root, env=env,
+    r = subprocess.run(["bash", "scripts/unpack_gpu.sh", str(out), str(dest)], cwd=Path(__file__).parents[1],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stdout + r.stderr
     assert (dest / "B" / "PLS" / "seed1").is_dir() and not (dest / "B" / "PLS" / "seed0" / "stale").exists()
-    assert (dest / "A" / "IJS" / "seed0" / "params.npz").read_text() == "AIJS"
+    assert (dest / "A" / "PLS" / "seed0" / "params.npz").read_text() == "APLS"
+    assert not (dest / "B" / "IJS" / "seed0" / "checkpoints").exists()
 
 
 def _script(name: str):
