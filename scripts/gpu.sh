@@ -64,18 +64,8 @@ if [ ! -d $S ]; then
   python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target $S .whl/*.whl || exit 1
 fi
 export PYTHONPATH="$S:$PWD" PYTHONUNBUFFERED=1 JAX_COMPILATION_CACHE_DIR=$RUN/jax_cache
-# an arm of scripts/arms.sh as train flags, a --set per override (retrain runs from scratch: B's init std too)
-arm_flags() {
-  . scripts/arms.sh
-  local o
-  case $1 in
-  control) o="" ;;
-  A) o=$ARM_A ;;
-  B) o="$ARM_B $B_FROM_SCRATCH" ;;
-  *) echo "ARM=$1: valid arms are control, A and B (docs/stiffness_experiment.md)" >&2; return 1 ;;
-  esac
-  for kv in $o; do printf -- '--set %s ' "$kv"; done
-}
+# an arm of vs_paper/arms.py as train flags, a --set per override (retrain runs from scratch: B's init std too)
+arm_flags() { python3 -m vs_paper.arms "$1" --set --from-scratch; }
 case $cmd in
 retrain)
   flags=$(arm_flags "${ARM:?set ARM to the arm the experiment chose: control, A or B}") || exit 1

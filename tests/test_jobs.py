@@ -24,10 +24,6 @@ def test_arms_are_data_and_their_flags():
         arms.overrides("C")
     r = subprocess.run([sys.executable, "-m", "vs_paper.arms", "A", "--set"], capture_output=True, text=True)
     assert r.returncode == 0 and r.stdout.split() == ["--set", "reward_params.kp_limit_units=nm_per_rad"]
-    # what scripts/arms.sh still says for the shell scripts is the same
-    sh = subprocess.run(["bash", "-c", ". scripts/arms.sh; echo $ARM_B; echo $B_FROM_SCRATCH"], cwd=ROOT,
-                        capture_output=True, text=True).stdout.split("\n")
-    assert sh[0].split() == arms.flags("B")[2:] and sh[1].split() == ["init_std=1.0"]
 
 
 def test_the_continuation_jobs_copy_their_policies_and_name_their_arms(tmp_path):

@@ -5,6 +5,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -108,23 +109,26 @@ def test_device_slim_keeps_a_folder_below_a_results_folder(tmp_path):
     assert subprocess.run([*wgit, "status", "--porcelain"], capture_output=True, text=True).stdout == ""
 
 
+# a stand-in python3 hands `-m vs_paper.arms` (the arms' flags, printed for the shell scripts) to the real one
+_ARMS_REAL = f'#!/bin/sh\ncase "$*" in *vs_paper.arms*) exec {sys.executable} "$@" ;; esac\n'
+
+
 def test_stiffness_experiment_runs_its_phases_in_order(tmp_path):
     """The experiment job, with a stand-in python3 that records its arguments: the quick look resumes copies
     of the shipped seed-0 PLS/IJS policies under arms A and B, the finish phase P20/P50 seeds 1-2 to 1030
     iterations, and the scratch phase trains control, A and B (B with the unclipped Kp and init std 1.0)."""
     repo = tmp_path / "repo"
     (repo / "scripts").mkdir(parents=True)
-    for script in ("stiffness_experiment.sh", "arms.sh"):
-        shutil.copy(Path(__file__).parents[1] / "scripts" / script, repo / "scripts")
+    shutil.copy(Path(__file__).parents[1] / "scripts" / "stiffness_experiment.sh", repo / "scripts")
     for n, s in [("PLS", 0), ("IJS", 0), ("P20", 1), ("P20", 2), ("P50", 1), ("P50", 2)]:
         (repo / "data" / "policies" / n / f"seed{s}").mkdir(parents=True)
         (repo / "data" / "policies" / n / f"seed{s}" / "params.npz").write_text(n)
     bin_ = tmp_path / "bin"
     bin_.mkdir()
-    (bin_ / "python3").write_text('#!/bin/sh\necho "$VS_PAPER_COMMIT $*" >> "$RUN/calls"\n')
+    (bin_ / "python3").write_text(_ARMS_REAL + 'echo "$VS_PAPER_COMMIT $*" >> "$RUN/calls"\n')
     (bin_ / "python3").chmod(0o755)
     run = tmp_path / "run"
-    env = {"PATH": f"{bin_}:/usr/bin:/bin", "RUN": str(run), "COMMIT": "abc123"}
+    env = {"PATH": f"{bin_}:/usr/bin:/bin", "RUN": str(run), "COMMIT": "abc123", "PYTHONPATH": str(Path(__file__).parents[1])}
     r = subprocess.run(["bash", "scripts/stiffness_experiment.sh"], cwd=repo, env=env, capture_output=True, text=True,
                        timeout=60)
     assert r.returncode == 0, r.stderr
@@ -158,7 +162,7 @@ def test_gpu_retrain_starts_the_five_variable_modes_at_the_chosen_arm(tmp_path, 
     is refused before anything starts."""
     bin_ = tmp_path / "bin"
     bin_.mkdir()
-    (bin_ / "python3").write_text('#!/bin/sh\necho "$VS_PAPER_COMMIT $*" >> "$RUN/calls"\n'
+    (bin_ / "python3").write_text(_ARMS_REAL + 'echo "$VS_PAPER_COMMIT $*" >> "$RUN/calls"\n'
                                   'case "$*" in *vs_paper.train*) sleep 5 ;; esac\n')
     (bin_ / "nvidia-smi").write_text("#!/bin/sh\necho stand-in GPU\n")
     for f in bin_.iterdir():
@@ -188,7 +192,7 @@ def test_gpu_retrain_starts_the_five_variable_modes_at_the_chosen_arm(tmp_path, 
     (run / "calls").unlink()
     r = subprocess.run(["bash", "scripts/gpu.sh", "retrain"], cwd=root, env={**env, "ARM": "C"},
                        capture_output=True, text=True, timeout=60)
-    assert r.returncode != 0 and "valid arms are control, A and B" in r.stderr
+    assert r.returncode != 0 and "valid arms are control, A, B" in r.stderr
     assert not (run / "calls").exists() or "vs_paper.train" not in (run / "calls").read_text()
 
 
@@ -197,7 +201,7 @@ def _stand_in_gpu(tmp_path):
     does) and an nvidia-smi, and the env gpu.sh runs with."""
     bin_ = tmp_path / "bin"
     bin_.mkdir()
-    (bin_ / "python3").write_text('#!/bin/sh\necho "$VS_PAPER_COMMIT $*" >> "$RUN/calls"\n'
+    (bin_ / "python3").write_text(_ARMS_REAL + 'echo "$VS_PAPER_COMMIT $*" >> "$RUN/calls"\n'
                                   'case "$*" in *vs_paper.train*) sleep 1 ;; esac\n')
     (bin_ / "nvidia-smi").write_text("#!/bin/sh\necho stand-in GPU\n")
     for f in bin_.iterdir():
