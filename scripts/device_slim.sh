@@ -12,7 +12,9 @@
 #   bash scripts/device_slim.sh size           # bytes that would travel (tracked + untracked-not-ignored + .whl)
 #   bash scripts/device_slim.sh off            # put them back in the index exactly as committed (HEAD)
 #
-# Run `off` before any commit: a commit made while `on` would record those folders as deleted.
+# Run `off` before any commit: a commit made while `on` would record those folders as deleted. Nor `git
+# stash push -- <paths>` while `on`: it checks the staged deletions out, deleting those folders from disk
+# (`git checkout -- <folders>` after `off` brings them back).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 EX=$(git rev-parse --git-path info/exclude)  # in a worktree too, where .git is a file

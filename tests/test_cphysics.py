@@ -115,3 +115,14 @@ def test_engine_choice_is_checked(monkeypatch):
     assert evaluate.default_engine() == ("c" if jax.default_backend() == "cpu" else "mjx")
     with pytest.raises(ValueError, match="valid choices"):
         evaluate._env_for("PLS", None, "warp")
+
+
+def test_the_engine_is_a_constructor_argument():
+    """make_env(physics="c") is the C engine's env (no patched copy of an MJX env); an unknown engine is
+    refused naming the choices."""
+    env = make_env("PLS", physics="c")
+    assert env.physics == "c" and isinstance(env._c_physics, cphysics.CPhysics)
+    assert make_env("PLS").physics == "mjx" and not hasattr(make_env("PLS"), "_c_physics")
+    assert evaluate._env_for("PLS", None, "c").env.physics == "c"
+    with pytest.raises(ValueError, match=r"physics='warp'; valid choices: \('mjx', 'c'\)"):
+        make_env("PLS", physics="warp")

@@ -1,8 +1,7 @@
 """MuJoCo's C simulator as the env's physics: the same env, with each control step's substeps run in C.
 
-:func:`c_physics_env` returns a copy of a :class:`~vs_paper.env.Go2Env` whose physics substeps
-(``Go2Env._substeps``: ``go2.N_SUBSTEPS`` steps of ``mjx.step`` under the PD law) run for the whole
-batch in MuJoCo C (``mujoco.batch.Batch``, one simulation per env), called from inside the jitted
+:class:`CPhysics` is what a :class:`~vs_paper.env.Go2Env` made with ``physics="c"`` runs for its physics
+substeps (``go2.N_SUBSTEPS`` steps under the PD law, ``mjx.step`` in the MJX env): the whole batch in MuJoCo C (``mujoco.batch.Batch``, one simulation per env), called from inside the jitted
 program through ``jax.pure_callback``. Everything else — policy, action delay, pushes, randomization
 draws, terminations, observations, auto-reset — stays the env's own JAX code, so an episode draws
 the same pushes, delays and model parameters as with MJX. What differs is the engine: MuJoCo C in
@@ -53,8 +52,8 @@ def c_model(mj_model):
 
 
 class CPhysics:
-    """``substeps(sys, data, old_cmd, new_cmd, delay, motor_strength) -> data``: a drop-in for
-    ``Go2Env._substeps`` (vmapped over envs), simulated by MuJoCo C, one ``Batch`` per batch size."""
+    """``substeps(sys, data, old_cmd, new_cmd, delay, motor_strength) -> data``: the MJX substeps' drop-in
+    (vmapped over envs), simulated by MuJoCo C, one ``Batch`` per batch size."""
 
     def __init__(self, mj_model):
         self.model = c_model(mj_model)
@@ -121,10 +120,3 @@ class CPhysics:
             jnp.asarray(motor_strength, jnp.float32), sys.body_mass, sys.geom_friction[..., 0], sys.opt.gravity,
             vmap_method="expand_dims")
         return data.replace(**dict(zip(names, out)))
-
-
-def c_physics_env(env):
-    """A shallow copy of ``env`` (a Go2Env) whose physics substeps run in MuJoCo C (see the module doc)."""
-    c = copy.copy(env)
-    c._substeps = CPhysics(env.mj_model).substeps
-    return c

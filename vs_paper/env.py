@@ -105,14 +105,24 @@ except ImportError:  # e.g. a GPU machine with jax only: the same fields, as a p
             return dataclasses.replace(self, **changes)
 
 
+#: the engines of the physics substeps (Go2Env's ``physics``)
+PHYSICS = ("mjx", "c")
+
+
 class Go2Env:
     """Unitree Go2 velocity-tracking env with a stiffness mode. Use :func:`make_env`."""
 
     def __init__(self, mode: str | stiffness.StiffnessMode, config: EnvConfig | None = None,
-                 action_size: int | None = None):
+                 action_size: int | None = None, physics: str = "mjx"):
         """``action_size``: pad actions (and the last-action observation) to this size, so that tasks of
-        several modes (:meth:`task_for`) run in one program; default the mode's own size."""
+        several modes (:meth:`task_for`) run in one program; default the mode's own size. ``physics``: the
+        engine of the physics substeps, ``"mjx"`` (training) or ``"c"`` (MuJoCo C batch-stepped from inside
+        the jitted program, :mod:`vs_paper.cphysics`: the evaluation's engine on a CPU); everything else is
+        the same JAX code either way."""
         from mujoco import mjx
+
+        if physics not in PHYSICS:
+            raise ValueError(f"physics={physics!r}; valid choices: {PHYSICS}")
 
         self.mode = stiffness.get_mode(mode)
         self._action_size = int(action_size or self.mode.action_size)
@@ -133,6 +143,11 @@ class Go2Env:
 
             m.opt.jacobian = {"dense": mujoco.mjtJacobian.mjJAC_DENSE, "sparse": mujoco.mjtJacobian.mjJAC_SPARSE}[config.jacobian]
         self.sys = mjx.put_model(m)
+        self.physics = physics
+        if physics == "c":
+            from vs_paper.cphysics import CPhysics
+
+            self._c_physics = CPhysics(m)
         self._trunk = int(go2.ids(m, "body", [go2.TRUNK_BODY])[0])
         self._hips = jnp.asarray(go2.ids(m, "body", go2.HIP_BODIES))
         self._foot_bodies = jnp.asarray(go2.ids(m, "body", go2.FOOT_BODIES))
@@ -281,7 +296,9 @@ class Go2Env:
     def _substeps(self, sys, data, old_cmd, new_cmd, delay, motor_strength):
         """``go2.N_SUBSTEPS`` physics steps of model ``sys`` from ``data``, the PD law at every one: the first
         ``delay`` with ``old_cmd``, the rest with ``new_cmd`` (each (target [12] [rad], Kp [12], Kd [12],
-        push force [2] [N])). MJX here; ``vs_paper.cphysics`` puts MuJoCo C in its place."""
+        push force [2] [N])). MJX, or MuJoCo C where the env was made with ``physics="c"``."""
+        if self.physics == "c":
+            return self._c_physics.substeps(sys, data, old_cmd, new_cmd, delay, motor_strength)
 
         def substep(k, data):
             use_old = k < delay
@@ -484,10 +501,11 @@ def _quat_to_mat(q):
 
 
 def make_env(mode: str | stiffness.StiffnessMode = "PLS", config: EnvConfig | None = None,
-             action_size: int | None = None) -> Go2Env:
+             action_size: int | None = None, physics: str = "mjx") -> Go2Env:
     """Build the env for a stiffness mode (name from :data:`vs_paper.stiffness.MODES`); ``action_size``
-    pads actions so that tasks of several modes run in one program (:meth:`Go2Env.task_for`)."""
-    return Go2Env(mode, config, action_size)
+    pads actions so that tasks of several modes run in one program (:meth:`Go2Env.task_for`); ``physics``:
+    ``"mjx"`` or ``"c"`` (:class:`Go2Env`)."""
+    return Go2Env(mode, config, action_size, physics)
 
 
 def eval_config(config: EnvConfig | None = None, **changes) -> EnvConfig:

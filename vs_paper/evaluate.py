@@ -112,12 +112,7 @@ def _env_for(mode, base: EnvConfig | None, engine: str | None = None, **changes)
         if len(_ENVS) >= _CACHE_SIZE:
             _ENVS.clear()
             _RUNS.clear()
-        if engine == "c":
-            from vs_paper.cphysics import c_physics_env
-
-            env = _ENVS[key] = c_physics_env(_env_for(m, base, "mjx", **changes).env)
-        else:
-            env = _ENVS[key] = make_env(m, shared, action_size=pad)
+        env = _ENVS[key] = make_env(m, shared, action_size=pad, physics=engine)
     return ProtocolEnv(env, env.task_for(m, cfg.blind), m.action_size)
 
 
