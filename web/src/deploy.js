@@ -4,61 +4,73 @@
 // that the Python clients do in float32 is rounded to float32 here (Math.fround after every operation),
 // so the same state gives the same observation and gains bit for bit.
 
+import { ExportError, need, reader } from "./check.js";
+
 export const FORMAT = "vs_paper.deploy/2";
 
 const f32 = Math.fround;
 
-/** An export or model the page cannot run: `message` names the file and the field. */
-export class ExportError extends Error {
-  constructor(message) {
-    super(message);
-    this.name = "ExportError";
-  }
-}
-
-function need(cond, message) {
-  if (!cond) throw new ExportError(message);
-}
+export { ExportError };
 
 /**
- * Check the parts of deploy.json (already parsed) that the loop reads; throws ExportError naming the field.
- * `where` is the file's path for the messages (e.g. "export/PLS/deploy.json").
+ * Check every part of deploy.json (already parsed) that the page reads, with its type and size; throws
+ * ExportError naming the file and the field. `where` is the file's path (e.g. "export/PLS/deploy.json").
  */
 export function checkDeploy(cfg, where) {
-  need(cfg && typeof cfg === "object", `${where}: not a JSON object`);
+  need(cfg && typeof cfg === "object" && !Array.isArray(cfg), `${where}: not a JSON object`);
+  const r = reader(cfg, where);
   need(cfg.format === FORMAT, `${where}: format is ${JSON.stringify(cfg.format)}; this page reads ${FORMAT}`);
-  for (const k of ["policy", "policy_sha256", "onnx_input", "onnx_output", "control_dt", "sim_physics_dt",
-    "physics_substeps", "default_joint_pos", "soft_joint_limits", "torque_limits", "start", "model",
-    "observation", "action", "command_limits"]) {
-    need(k in cfg, `${where}: field "${k}" is missing`);
+  for (const k of ["policy", "policy_sha256", "onnx_input", "onnx_output", "model.sha256"]) r.str(k);
+  const dt = r.num("control_dt", { gt: 0 }), pdt = r.num("sim_physics_dt", { gt: 0 }), subs = r.int("physics_substeps", 1);
+  need(Math.round(dt / pdt) === subs, `${where}: physics_substeps ${subs} != control_dt / sim_physics_dt = ${Math.round(dt / pdt)}`);
+  r.nums("default_joint_pos", 12);
+  r.nums("torque_limits", 12);
+  const soft = r.list("soft_joint_limits", 12);
+  soft.forEach((_, j) => r.range(`soft_joint_limits.${j}`));
+  const nq = r.int("model.nq", 7), nv = r.int("model.nv", 6);
+  r.int("model.nu", 12);
+  r.nums("start.sim_qpos", nq);
+  r.nums("start.sim_qvel", nv);
+  r.num("start.standup.kd", { min: 0 });
+  const motors = r.list("model.joint_motors", 12);
+  motors.forEach((_, j) => ["index", "qpos_index", "qvel_index"].forEach((k) => r.int(`model.joint_motors.${j}.${k}`)));
+  r.list("model.sim_only_actuators").forEach((_, i) => r.int(`model.sim_only_actuators.${i}.index`));
+  r.list("joint_order", 12);
+  for (const lim of ["vx", "vy", "yaw_rate"]) {
+    const [lo, hi] = r.range(`command_limits.${lim}`);
+    need(lo <= 0 && hi >= 0, `${where}: command_limits.${lim} is [${lo}, ${hi}]; it must include 0 (standing still)`);
   }
-  need(cfg.default_joint_pos.length === 12, `${where}: default_joint_pos has ${cfg.default_joint_pos.length} entries, want 12`);
-  need(cfg.torque_limits.length === 12, `${where}: torque_limits has ${cfg.torque_limits.length} entries, want 12`);
-  need(cfg.model.joint_motors?.length === 12, `${where}: model.joint_motors must list the 12 joint motors`);
-  const subs = Math.round(cfg.control_dt / cfg.sim_physics_dt);
-  need(subs === cfg.physics_substeps,
-    `${where}: physics_substeps ${cfg.physics_substeps} != control_dt / sim_physics_dt = ${subs}`);
-  const obs = cfg.observation;
+  const obsSize = r.int("observation.size", 1), actSize = r.int("action.size", 12);
   let end = 0;
-  for (const b of obs.layout) {
-    need(b.start === end && b.stop > b.start, `${where}: observation.layout block "${b.name}" is not contiguous`);
-    need(b.name in BLOCK_SIZES || b.name === "last_action", `${where}: unknown observation block "${b.name}"`);
-    const want = b.name === "last_action" ? cfg.action.size : BLOCK_SIZES[b.name];
-    need(b.stop - b.start === want,
-      `${where}: observation block "${b.name}" has ${b.stop - b.start} entries, want ${want} (action.size ${cfg.action.size})`);
-    end = b.stop;
-  }
-  need(end === obs.size, `${where}: observation.layout covers ${end} entries but observation.size is ${obs.size}`);
-  const a = cfg.action;
-  const [t0, t1] = a.target_slice;
-  need(t1 - t0 === 12 && t1 <= a.size, `${where}: action.target_slice [${t0}, ${t1}] must be 12 entries within action.size ${a.size}`);
-  need(a.target_scale.length === 12, `${where}: action.target_scale has ${a.target_scale.length} entries, want 12`);
-  const st = a.stiffness;
-  need(["fixed", "grouped", "outer"].includes(st.kind), `${where}: action.stiffness.kind ${JSON.stringify(st.kind)} is not fixed, grouped or outer`);
-  if (st.kind !== "fixed") {
-    const [s0, s1] = a.stiffness_slice;
-    need(s1 <= a.size && s1 - s0 === st.membership.length,
-      `${where}: action.stiffness_slice [${s0}, ${s1}] does not fit action.size ${a.size} and ${st.membership.length} membership rows`);
+  r.list("observation.layout").forEach((b, i) => {
+    const p = `observation.layout.${i}`, name = r.str(`${p}.name`), start = r.int(`${p}.start`), stop = r.int(`${p}.stop`);
+    r.num(`${p}.scale`);
+    need(start === end && stop > start, `${where}: observation.layout block "${name}" is not contiguous`);
+    need(name in BLOCK_SIZES || name === "last_action", `${where}: unknown observation block "${name}"`);
+    const want = name === "last_action" ? actSize : BLOCK_SIZES[name];
+    need(stop - start === want, `${where}: observation block "${name}" has ${stop - start} entries, want ${want} (action.size ${actSize})`);
+    end = stop;
+  });
+  need(end === obsSize, `${where}: observation.layout covers ${end} entries but observation.size is ${obsSize}`);
+  const [t0, t1] = r.nums("action.target_slice", 2);
+  need(t1 - t0 === 12 && t0 >= 0 && t1 <= actSize, `${where}: action.target_slice [${t0}, ${t1}] must be 12 entries within action.size ${actSize}`);
+  r.nums("action.target_scale", 12);
+  const kind = r.any("action.stiffness.kind");
+  need(["fixed", "grouped", "outer"].includes(kind), `${where}: action.stiffness.kind ${JSON.stringify(kind)} is not fixed, grouped or outer`);
+  if (kind === "fixed") {
+    r.num("action.stiffness.kp", { gt: 0 });
+    r.num("action.stiffness.kd", { min: 0 });
+  } else {
+    r.num("action.stiffness.p_gain", { gt: 0 });
+    r.num("action.stiffness.kd_factor", { min: 0 });
+    r.range("action.stiffness.kp_range", true);
+    const rows = r.list("action.stiffness.membership");
+    rows.forEach((_, g) => r.nums(`action.stiffness.membership.${g}`, 12));
+    if (kind === "outer") r.int("action.stiffness.n_rows", 1);
+    const [s0, s1] = r.nums("action.stiffness_slice", 2);
+    need(s0 >= 0 && s1 <= actSize && s1 - s0 === rows.length,
+      `${where}: action.stiffness_slice [${s0}, ${s1}] does not fit action.size ${actSize} and ${rows.length} membership rows`);
+    if ("group_names" in cfg.action.stiffness) r.list("action.stiffness.group_names", rows.length);
   }
   return cfg;
 }

@@ -1,13 +1,28 @@
 // The paper's numbers and ours, read from the CSVs that `make paper` writes to figures/tables/ (the build
 // copies them next to the page): nothing here is typed in by hand.
 
-/** Parse a plain CSV (no quoted commas, as figures/tables/ writes them) into objects keyed by the header. */
-export function parseCsv(text) {
+import { need } from "./check.js";
+
+/** The columns the page reads from each table (a table without one is reported, naming the column). */
+export const COLUMNS = {
+  tracking: ["mode", "speed_mps", "paper", "ours_mean", "ours_sd", "n_seeds", "n_runs"],
+  push_success: ["mode", "force_bin", "paper", "ours", "n_success", "n_trials"],
+  cot: ["mode", "speed_mps", "paper", "ours_mean", "ours_sd", "n_seeds"],
+  sim2sim: ["mode", "scenario", "falls", "trials"],
+};
+
+/**
+ * Parse a plain CSV (no quoted commas, as figures/tables/ writes them) into objects keyed by the header;
+ * `where` (the file) and `required` (column names) make a malformed table an ExportError naming both.
+ */
+export function parseCsv(text, where = "table", required = []) {
   const lines = text.trim().split(/\r?\n/);
   const head = lines[0].split(",");
-  return lines.slice(1).map((l) => {
+  for (const c of required) need(head.includes(c), `${where}: column "${c}" is missing (header: ${lines[0].slice(0, 120)})`);
+  return lines.slice(1).map((l, i) => {
     const cells = l.split(",");
-    return Object.fromEntries(head.map((h, i) => [h, cells[i] ?? ""]));
+    need(cells.length === head.length, `${where}: line ${i + 2} has ${cells.length} cells, the header ${head.length}`);
+    return Object.fromEntries(head.map((h, k) => [h, cells[k]]));
   });
 }
 
