@@ -2,7 +2,28 @@
 // comparison's unit. Same order per control tick as vs_paper.sim2sim: observe, policy, set the push
 // force, physics_substeps PD + physics steps, log, fall check (the episode ends at a fall).
 
-import { toBody } from "./deploy.js";
+import { ExportError, toBody } from "./deploy.js";
+
+/** The page's scenarios, as vs_paper.sim2sim's: flat; rough (its step boxes); payload (+5 kg on the trunk). */
+export const SCENARIOS = {
+  flat: { payloadKg: 0, note: "the flat floor of training" },
+  rough: { payloadKg: 0, note: "sim2sim's rough terrain: 395 steps of 0.5–4 cm around the start (never seen in training); walk forward onto them" },
+  payload: { payloadKg: 5, note: "+5 kg on the trunk (the orange box), as sim2sim's payload scenario; training saw −1 to +3 kg" },
+};
+
+/**
+ * The MJCF text for `scenario`: go2.xml as it is, or with the rough terrain's step geoms (web/rough_terrain.json,
+ * {anchor, lines}) put before the floor geom as sim2sim.rough_terrain_xml does.
+ */
+export function scenarioXml(xml, scenario, terrain) {
+  if (scenario !== "rough") return xml;
+  const where = "rough_terrain.json";
+  if (!terrain || typeof terrain.anchor !== "string" || !Array.isArray(terrain.lines) || !terrain.lines.length) {
+    throw new ExportError(`${where}: want {anchor, lines: [MJCF geom lines]} (made by scripts/web_rough_terrain.py)`);
+  }
+  if (!xml.includes(terrain.anchor)) throw new ExportError(`assets/go2.xml has no ${terrain.anchor} (${where} anchor) to put the terrain before`);
+  return xml.replace(terrain.anchor, `${terrain.lines.join("\n    ")}\n    ${terrain.anchor}`);
+}
 
 /**
  * A push: `force_n` [N] toward `angle_deg` for `duration_s` from `start_s` [s] (rounded to control ticks).
@@ -72,4 +93,40 @@ export async function runScenario(sim, policy, { seconds = 8, command = [0.5, 0,
   const res = { fell, fall_time: fallTime, vx_mean: vxSum / k, ticks: k, t_end: k * cfg.control_dt,
     push_window: sched ? [sched.start, sched.stop] : null, first_obs: firstObs };
   return log ? { ...res, ...out } : res;
+}
+
+/**
+ * The same push at several start times, each from deploy.json's start state walking at `command`: does the
+ * robot stay up until `after_s` [s] past the push's end? The walk up to the earliest time is run once and
+ * restored for each trial (Sim.save/restore and the policy's last action), so a trial is the episode a fresh
+ * run with that push would give, tick for tick. `push` {force_n, angle_deg, duration_s, frame} (see
+ * pushSchedule; start_s comes from `times` [s]). Returns [{t, fell, fall_time (s from the
+ * episode's start), ticks, qpos_end [nq]}].
+ */
+export async function pushTrials(sim, policy, { command = [0.5, 0, 0], push, times, after_s = 5 }) {
+  const dt = sim.cfg.control_dt, first = Math.round(Math.min(...times) / dt);
+  sim.reset();
+  policy.reset();
+  for (let k = 0; k < first; k++) {
+    const state = sim.state();
+    const { qTarget, kp, kd } = await policy.step(state, command);
+    sim.tick(qTarget, kp, kd, null);
+    if (sim.fallen()) return times.map((t) => ({ t, fell: true, fall_time: (k + 1) * dt, walk_fell: true }));
+  }
+  const saved = sim.save(), lastAction = Float32Array.from(policy.lastAction);
+  const out = [];
+  for (const t of times) {
+    sim.restore(saved);
+    policy.lastAction = Float32Array.from(lastAction);
+    const sched = pushSchedule({ ...push, start_s: t }, dt), end = sched.stop + Math.round(after_s / dt);
+    let fell = false, k = first;
+    for (; k < end && !fell; k++) {
+      const state = sim.state();
+      const { qTarget, kp, kd } = await policy.step(state, command);
+      sim.tick(qTarget, kp, kd, sched.at(k, state));
+      fell = sim.fallen();
+    }
+    out.push({ t, fell, fall_time: fell ? k * dt : null, ticks: k, qpos_end: Array.from(sim.d.qpos) });
+  }
+  return out;
 }

@@ -15,9 +15,10 @@ export async function sha256Hex(bytes) {
 export class Sim {
   /**
    * `mujoco`: the loaded mujoco-js module; `xml`: the MJCF text (assets/go2.xml); `cfg`: a checked
-   * deploy.json. Throws ExportError if the model is not the one deploy.json was trained on.
+   * deploy.json; `payloadKg` [kg] added to the trunk's mass, as vs_paper.sim2sim's payload scenario does.
+   * Throws ExportError if the model is not the one deploy.json was trained on.
    */
-  constructor(mujoco, xml, cfg, xmlName = "go2.xml") {
+  constructor(mujoco, xml, cfg, xmlName = "go2.xml", payloadKg = 0) {
     this.mj = mujoco;
     this.cfg = cfg;
     const dir = "/vs_paper";
@@ -39,6 +40,7 @@ export class Sim {
     this.d = new mujoco.MjData(m);
     this.trunk = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY.value, "trunk");
     if (this.trunk < 0) throw new ExportError(`${xmlName}: no body named "trunk" to push`);
+    m.body_mass[this.trunk] += payloadKg;
     this.act = cfg.model.joint_motors.map((j) => j.index);
     this.simOnly = cfg.model.sim_only_actuators.map((a) => a.index);
     this.reset();
@@ -85,6 +87,27 @@ export class Sim {
 
   fallen() {
     return fallen(this.state());
+  }
+
+  /**
+   * Everything the next mj_step reads (qpos, qvel, the solver's warm start, ctrl, applied forces, time), so
+   * restore() continues exactly as the saved run would: push trials share their walk up to the push.
+   */
+  save() {
+    const d = this.d;
+    return { qpos: Float64Array.from(d.qpos), qvel: Float64Array.from(d.qvel), warm: Float64Array.from(d.qacc_warmstart),
+      ctrl: Float64Array.from(d.ctrl), xfrc: Float64Array.from(d.xfrc_applied), t: d.time, time: this.time };
+  }
+
+  restore(s) {
+    const d = this.d;
+    d.qpos.set(s.qpos);
+    d.qvel.set(s.qvel);
+    d.qacc_warmstart.set(s.warm);
+    d.ctrl.set(s.ctrl);
+    d.xfrc_applied.set(s.xfrc);
+    d.time = s.t;
+    this.time = s.time;
   }
 
   dispose() {
