@@ -21,7 +21,7 @@ sel=(-m "not slow")
 # moved over again; tests/test_web.py, the page in headless Chromium, ≈ 1 min, joined these, and then
 # test_custom_mode.py, ≈ 3.5 CPU-min on an empty cache: a training run, every evaluation step, two workers)
 second=(tests/test_evaluate.py tests/test_train_many.py tests/test_export.py tests/test_multidevice.py
-        tests/test_report.py tests/test_web.py tests/test_custom_mode.py)
+        tests/test_report.py tests/test_web.py tests/test_web_ui.py tests/test_custom_mode.py)
 cores=$(nproc 2>/dev/null || echo 1)
 report() {  # rc, what
   [ "$1" -eq 5 ] && echo "make unit: pytest collected no tests ($2)" >&2

@@ -57,3 +57,18 @@ def scratch_repo(repo) -> list[str]:
     subprocess.run([*git, "add", "."], check=True)
     subprocess.run([*git, "commit", "-qm", "scratch"], check=True)
     return git
+
+
+# the page in headless Chromium, built and driven once for tests/test_web.py and tests/test_web_ui.py
+@pytest.fixture(scope="session")
+def web_dist(tmp_path_factory):
+    import web_browser
+
+    return web_browser.build(tmp_path_factory.mktemp("web") / "dist")
+
+
+@pytest.fixture(scope="session")
+def web_page(web_dist):
+    import web_browser
+
+    return web_browser.drive(web_dist)

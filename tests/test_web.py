@@ -1,6 +1,7 @@
-"""The page in web/ in a real browser (headless Debian Chromium through playwright-core): every export
-walks, PLS takes a push, the page agrees with vs_paper.sim2sim on the same scenario, its numbers are the
-committed tables', and a bad export says what is wrong.
+"""The page in web/ in a real browser (headless Debian Chromium through playwright-core), its physics and
+numbers: every export walks, PLS takes a push, the page agrees with vs_paper.sim2sim on the same scenarios
+(flat, push, rough terrain, payload), and its numbers are the committed tables'. What a visitor does with
+it (keys, the push form, the layout, the Kp readouts, the camera, bad inputs): tests/test_web_ui.py.
 
 ``make test`` installs what this needs first (``make web-deps``: ``npm ci`` in web/, Chromium). The page
 runs MuJoCo's WebAssembly build (mujoco-js; its MuJoCo version is in the page footer and in
@@ -10,8 +11,6 @@ Screenshots and the page's raw numbers go to out/web/ (git-ignored).
 """
 import json
 import math
-import os
-import shutil
 import subprocess
 from pathlib import Path
 from types import SimpleNamespace
@@ -22,14 +21,11 @@ import pytest
 
 from vs_paper import sim2sim
 from vs_paper.export import DeployedPolicy
+from web_browser import OUT, ROOT, SECONDS, WEB, need_tools
 
-ROOT = Path(__file__).resolve().parent.parent
-WEB = ROOT / "web"
-OUT = ROOT / "out" / "web"
 EXPORTS = ROOT / "data" / "export"
 TABLES = ROOT / "figures" / "tables"
 COMMAND = (0.5, 0.0, 0.0)
-SECONDS = 8.0
 MODES = sorted(p.parent.name for p in EXPORTS.glob("*/deploy.json"))
 
 # How close the page must come to vs_paper.sim2sim on the same scenario. The two loops do the same
@@ -49,50 +45,18 @@ VX_TOL = 0.02        # [m/s] mean over the episode
 PUSH_DV_TOL = 0.01   # [m/s] the push's change of trunk y velocity (a tick more or less: ≈ 0.13)
 WALK_TOL = 0.1       # [m/s] |mean v_x - command| for "it walks"
 
-BAD = {  # case -> what the page's message must name
-    "missing_policy": ["export/PLS/policy.onnx", "not found"],
-    "missing_deploy": ["export/PLS/deploy.json", "not found"],
-    "wrong_sha256": ["export/PLS/policy.onnx", "policy_sha256"],
-    "mixed_export": ["48 observations to 12 actions", "observation.size 52, action.size 16"],
-    "wrong_action_size": ["export/PLS/deploy.json", "action.size 12"],
-    "other_model": ["assets/go2.xml", "model.sha256"],
-    "unknown_mode": ['"NOPE"', "PLS"],
-}
-
-
-def _need_tools() -> tuple[str, str]:
-    node = shutil.which("node")
-    if node is None:
-        pytest.fail("the browser test needs Node.js >= 20 (apt-get install -y nodejs npm); `make test` checks it")
-    if not (WEB / "node_modules" / "playwright-core").is_dir():
-        pytest.fail("web/node_modules is missing: run `make web-deps` (npm ci in web/, from web/package-lock.json)")
-    chromium = os.environ.get("CHROMIUM", "/usr/bin/chromium")
-    if not Path(chromium).exists():
-        pytest.fail(f"no Chromium at {chromium}: apt-get install -y chromium (as root `make web-deps` does it), "
-                    "or set CHROMIUM=/path/to/chromium")
-    return node, chromium
+SCENARIOS = ["rough", "payload"]  # sim2sim's other scenarios, run by the page for PLS
 
 
 @pytest.fixture(scope="module")
-def dist(tmp_path_factory):
-    node, _ = _need_tools()
-    out = tmp_path_factory.mktemp("web") / "dist"
-    p = subprocess.run([node, str(WEB / "build.mjs"), "--out", str(out)], cwd=ROOT, capture_output=True, text=True,
-                       timeout=120)
-    assert p.returncode == 0, f"web/build.mjs failed:\n{p.stdout}\n{p.stderr}"
-    return out
+def dist(web_dist):
+    return web_dist
 
 
 @pytest.fixture(scope="module")
-def page(dist):
+def page(web_page):
     """What drive.mjs measured in the browser (its results.json)."""
-    node, chromium = _need_tools()
-    shutil.rmtree(OUT, ignore_errors=True)
-    p = subprocess.run([node, str(WEB / "test" / "drive.mjs"), "--dist", str(dist), "--out", str(OUT),
-                        "--seconds", str(SECONDS)], cwd=ROOT, capture_output=True, text=True, timeout=900,
-                       env={**os.environ, "CHROMIUM": chromium})
-    assert p.returncode == 0, f"web/test/drive.mjs failed (rc {p.returncode}):\n{p.stdout}\n{p.stderr[-4000:]}"
-    return json.loads((OUT / "results.json").read_text())
+    return web_page
 
 
 def _first_obs(export_dir, command) -> np.ndarray:
@@ -117,9 +81,11 @@ def _vx_mean(qpos, qvel) -> float:
 
 @pytest.fixture(scope="module")
 def reference():
-    """vs_paper.sim2sim on the page's scenarios: each export 8 s at 0.5 m/s; PLS with its 'push' scenario."""
+    """vs_paper.sim2sim on the page's scenarios: each export 8 s at 0.5 m/s; PLS with its push, rough and payload."""
     runs = {m: sim2sim.run(EXPORTS / m, "flat", command=COMMAND, seconds=SECONDS) for m in MODES}
     runs["push"] = sim2sim.run(EXPORTS / "PLS", "push", command=COMMAND, seconds=SECONDS)
+    for sc in SCENARIOS:
+        runs[sc] = sim2sim.run(EXPORTS / "PLS", sc, command=COMMAND, seconds=SECONDS)
     for r in runs.values():
         r["vx_mean"] = _vx_mean(r["qpos"], r["qvel"])
     return runs
@@ -129,8 +95,8 @@ def reference():
 def comparison(page, reference):
     """The page's numbers beside sim2sim's, also written to out/web/comparison.json for the record."""
     rows = {}
-    for key in [*MODES, "push"]:
-        w = page["push_sim2sim"] if key == "push" else page["walks"][key]
+    for key in [*MODES, "push", *SCENARIOS]:
+        w = _page_run(page, key)
         ref = reference[key]
         n = min(len(w["qpos"]), len(ref["qpos"]))
         early = int(round(EARLY_S / 0.02))
@@ -144,6 +110,13 @@ def comparison(page, reference):
     (OUT / "comparison.json").write_text(json.dumps({"page_mujoco": page["info"]["mujoco"],
                                                      "python_mujoco": mujoco.__version__, "rows": rows}, indent=1))
     return rows
+
+
+def _page_run(page, key):
+    """The page's episode for a reference key: an export's walk, PLS's push, or PLS in a scenario."""
+    if key == "push":
+        return page["push_sim2sim"]
+    return page["scenarios"][key] if key in SCENARIOS else page["walks"][key]
 
 
 def _random_cases(cfg, rng, n):
@@ -166,7 +139,7 @@ def _random_cases(cfg, rng, n):
 def test_control_law_matches_the_python_clients():
     """src/deploy.js (the page's law, run by node) against DeployedPolicy + sim2sim's observation and PD, case by
     case: observation, q_target, kp, kd bit for bit (float32), torques exactly (float64), the fall test."""
-    node, _ = _need_tools()
+    node, _ = need_tools()
     rng = np.random.default_rng(30)
     inputs = {m: {"cfg": json.loads((EXPORTS / m / "deploy.json").read_text()),
                   "cases": None} for m in MODES}
@@ -208,7 +181,7 @@ def test_mujoco_wasm_matches_python_mujoco():
     The two MuJoCo versions may differ (mujoco-js vs environment.lock); on this scenario they agree to ≈ 1e-15
     until the push and to ≈ 2e-8 after the fall (each contact change amplifies rounding), so 1e-6 allows
     for that and not for a different step."""
-    node, _ = _need_tools()
+    node, _ = need_tools()
     cfg = json.loads((EXPORTS / "PLS" / "deploy.json").read_text())
     spec = {"deploy": cfg, "ticks": 400, "kp": 40.0, "kd": 1.26, "amplitude": 0.15,
             "push": {"start": 150, "stop": 155, "force": [0.0, -150.0, 0.0]}}
@@ -278,10 +251,31 @@ def test_pls_recovers_from_a_150_newton_push(page):
     assert fell["kp"] == [0] * 12 and all(math.isfinite(q) for q in fell["qpos"])
 
 
-@pytest.mark.parametrize("key", [*MODES, "push"])
+def test_rough_terrain_is_sim2sims():
+    """web/rough_terrain.json holds sim2sim's rough-terrain step geoms (scripts/web_rough_terrain.py made it)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("web_rough_terrain", ROOT / "scripts" / "web_rough_terrain.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert json.loads((WEB / "rough_terrain.json").read_text()) == mod.terrain(0), \
+        "web/rough_terrain.json is stale: rerun .venv/bin/python scripts/web_rough_terrain.py"
+
+
+def test_page_scenarios_are_sim2sims_models(page):
+    rough, payload = page["scenarios"]["rough"]["page"], page["scenarios"]["payload"]["page"]
+    flat = page["walks"]["PLS"]["page"]
+    m = sim2sim.load_scenario_model("payload")
+    assert payload["trunk_mass"] == pytest.approx(m.body_mass[m.body("trunk").id], abs=1e-12)
+    steps = len(json.loads((WEB / "rough_terrain.json").read_text())["lines"])
+    assert rough["ngeom"] == sim2sim.load_scenario_model("rough").ngeom == flat["ngeom"] + steps
+    assert rough["scenario"] == "rough" and payload["scenario"] == "payload" and rough["error"] is None
+
+
+@pytest.mark.parametrize("key", [*MODES, "push", *SCENARIOS])
 def test_page_matches_sim2sim(page, reference, comparison, key):
-    w = page["push_sim2sim"] if key == "push" else page["walks"][key]
-    mode = "PLS" if key == "push" else key
+    w = _page_run(page, key)
+    mode = "PLS" if key in ("push", *SCENARIOS) else key
     np.testing.assert_array_equal(np.asarray(w["first_obs"], np.float32), _first_obs(EXPORTS / mode, COMMAND),
                                   err_msg=f"{key}: the first observation differs from sim2sim's")
     c = comparison[key]
@@ -294,19 +288,6 @@ def test_page_matches_sim2sim(page, reference, comparison, key):
         dv_page = w["qvel"][154][1] - w["qvel"][149][1]
         dv_ref = reference[key]["qvel"][154, 1] - reference[key]["qvel"][149, 1]
         assert dv_ref < -0.4 and abs(dv_page - dv_ref) <= PUSH_DV_TOL, (dv_page, dv_ref)
-
-
-@pytest.mark.parametrize("case", sorted(BAD))
-def test_bad_export_shows_a_clear_message(page, case):
-    b = page["bad"][case]
-    assert b["error_box"], f"{case}: no message on the page"
-    for s in BAD[case]:
-        assert s in b["error_box"], f"{case}: {s!r} not in {b['error_box']!r}"
-    assert b["overlay"] and b["error_box"] in b["overlay"]  # over the canvas too, not a frozen picture
-    assert b["status_kind"] == "error" and not b["ready"] and not b["running"]
-    assert b["page_errors"] == []  # handled, not an uncaught exception
-    if case != "other_model":  # the page stays usable: another export loads and runs
-        assert b["recover"]["ok"] and b["recover"]["state"]["ticks"] == 25 and b["recover"]["state"]["error"] is None
 
 
 def _csv(name):
@@ -349,7 +330,7 @@ def test_screenshots_show_the_robot(page):
 
     img = mpimg.imread(OUT / "push_PLS.png")[..., :3]
     assert img.shape[0] >= 800 and img.shape[1] >= 1200
-    canvas = img[130:640, 40:900]  # the 3D view: floor, robot and push arrow, not one flat colour
+    canvas = img[150:600, 40:880]  # the 3D view: floor, robot and push arrow, not one flat colour
     assert canvas.std() > 0.05 and not math.isnan(float(canvas.std()))
     red = (canvas[..., 0] > 0.7) & (canvas[..., 1] < 0.3) & (canvas[..., 2] < 0.3)
     assert red.sum() > 200, "no push arrow in the screenshot taken while the push acts"

@@ -88,11 +88,12 @@ function main() {
   if (!fs.existsSync(exportDir)) fail("data/export/ is missing: the page needs the exported policies");
   const modes = fs.readdirSync(exportDir).filter((m) => fs.existsSync(path.join(exportDir, m, "deploy.json")));
   if (!modes.length) fail("data/export/ has no export (a folder with deploy.json)");
-  let kpMax = 0, program = null;
+  let kpMax = 0, kpMin = Infinity, program = null;
   for (const m of modes) {
     const cfg = readJson(path.join(exportDir, m, "deploy.json"));
     const st = cfg.action?.stiffness ?? {};
     kpMax = Math.max(kpMax, st.kind === "fixed" ? st.kp : st.kp_range?.[1] ?? 0);
+    kpMin = Math.min(kpMin, st.kind === "fixed" ? st.kp : st.kp_range?.[0] ?? 0);
     program ??= cfg.trained?.program ?? null;
     copy(path.join(exportDir, m, "deploy.json"), to("export", m, "deploy.json"));
     copy(path.join(exportDir, m, cfg.policy ?? "policy.onnx"), to("export", m, cfg.policy ?? "policy.onnx"));
@@ -111,8 +112,13 @@ function main() {
     }
   }
 
+  // the push form's default and the paper's push, as web/test/push_sweep.mjs measured and chose them
+  const pushes = readJson(path.join(WEB, "pushes.json"));
+  for (const k of ["default", "paper"]) if (!pushes[k]) fail(`web/pushes.json has no "${k}" push (web/test/push_sweep.mjs --write writes it)`);
+  copy(path.join(WEB, "rough_terrain.json"), to("rough_terrain.json"));
+
   const manifest = {
-    modes, default_mode: modes.includes(DEFAULT_MODE) ? DEFAULT_MODE : modes[0], kp_axis_max: kpMax,
+    modes, default_mode: modes.includes(DEFAULT_MODE) ? DEFAULT_MODE : modes[0], kp_axis_min: kpMin, kp_axis_max: kpMax, pushes,
     tables: TABLES, tables_provenance: provenance, versions, commit: gitCommit(),
   };
   fs.writeFileSync(to("manifest.json"), `${JSON.stringify(manifest, null, 2)}\n`);

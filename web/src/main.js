@@ -3,23 +3,31 @@
 
 import loadMujoco from "../vendor/mujoco/mujoco_wasm.js";
 import * as ort from "../vendor/ort/ort.wasm.min.mjs";
+import { checkManifest } from "./check.js";
+import { bindKeys, bindPad, bindPushForm, readPushForm, setPushForm } from "./controls.js";
 import { ExportError, checkDeploy, toBody } from "./deploy.js";
+import { makeHook } from "./hook.js";
+import { KpPlot, buildKpBars, plotGroups, updateKpBars } from "./kp.js";
+import { indicator, modeNote, pushNote, renderNumbers, setStatus, showError, showNotice } from "./panels.js";
 import { Policy } from "./policy.js";
-import { pushSchedule, runScenario } from "./scenario.js";
+import { SCENARIOS, pushSchedule, pushTrials, runScenario, scenarioXml } from "./scenario.js";
 import { Sim, sha256Hex } from "./sim.js";
-import { buildKpBars, indicator, modeNote, renderNumbers, setStatus, showError, updateKpBars } from "./panels.js";
-import { parseCsv } from "./tables.js";
-import { View } from "./view.js";
+import { COLUMNS, parseCsv } from "./tables.js";
+import { QUALITY, View } from "./view.js";
 
 const $ = (id) => document.getElementById(id);
 const RECOVER_S = 2.0;  // [s] after a push ends without a fall, the indicator says "recovered"
 const TICK_BUDGET_MS = 40;  // per frame: catch up with real time, but a slow machine runs slower instead of stalling
+// "auto": low on a software renderer (what keeps headless Chromium on the 2-core VM at 1× real time and
+// ≈ 20 fps, web/test/rate.mjs), high on a GPU; see view.QUALITY
+const DEFAULT_QUALITY = "auto";
+const PAYLOAD_BOX = { body: "trunk", size: [0.09, 0.06, 0.03] };  // [m] half sizes of the drawn 5 kg box
 
 const app = {
-  mujoco: null, xml: null, xmlSha: null, manifest: null, tables: {}, view: null,
-  mode: null, cfg: null, sim: null, policy: null, error: null,
-  command: [0, 0, 0], k: 0, fell: false, fallTime: null, push: null, lastPushInfo: null,
-  last: null, vxHistory: [], running: false, busy: false, lag: 0, lastFrame: null,
+  mujoco: null, xml: null, xmlSha: null, manifest: null, tables: {}, terrain: null, view: null, plot: null,
+  mode: null, scenario: "flat", quality: DEFAULT_QUALITY, cfg: null, sim: null, policy: null, error: null, notice: null,
+  command: [0, 0, 0], k: 0, fell: false, fallTime: null, push: null, lastPushInfo: null, last: null, vxHistory: [],
+  running: false, busy: false, paused: false, lag: 0, lastFrame: null, speed: null,
 };
 
 async function fetchOk(url, what) {
@@ -33,16 +41,47 @@ async function fetchOk(url, what) {
   return r;
 }
 
+async function fetchJson(url, what) {
+  const text = await (await fetchOk(url, what)).text();
+  try {
+    return JSON.parse(text);
+  } catch (e) {
+    throw new ExportError(`${url} is not valid JSON (${e.message})`);
+  }
+}
+
 /** Show `msg` (or clear it: null) on the page and remember it for getState(). */
 function fail(msg) {
   app.error = msg;
   showError(msg);
 }
 
+function notice(msg) {
+  app.notice = msg;
+  showNotice(msg);
+}
+
+const kpRange = () => [app.manifest.kp_axis_min, app.manifest.kp_axis_max];
+
 // ---- loading ------------------------------------------------------------------------------------------
-async function loadMode(mode) {
+async function stopLoop() {
   app.running = false;
   while (app.busy) await new Promise((r) => setTimeout(r, 5));
+}
+
+/** The simulator for the loaded export in the current scenario, and the view of its model. */
+function buildSim() {
+  const sc = SCENARIOS[app.scenario];
+  const sim = new Sim(app.mujoco, scenarioXml(app.xml, app.scenario, app.terrain), app.cfg,
+    app.scenario === "rough" ? "go2.xml + rough_terrain.json" : "go2.xml", sc.payloadKg);
+  app.sim?.dispose();
+  app.sim = sim;
+  app.view?.setModel(app.mujoco, sim.m, app.cfg.model.training_colliding_geoms ?? [], sc.payloadKg ? PAYLOAD_BOX : null);
+  $("scenario-note").textContent = `Scenario: ${sc.note}.`;
+}
+
+async function loadMode(mode) {
+  await stopLoop();
   app.sim?.dispose();
   app.sim = app.policy = app.cfg = null;
   app.mode = mode;
@@ -51,28 +90,32 @@ async function loadMode(mode) {
   setStatus("loading", `loading ${mode}…`);
   const where = `export/${mode}`;
   try {
-    const cfg = checkDeploy(await (await fetchOk(`${where}/deploy.json`, "the export's deploy.json")).json()
-      .catch((e) => { throw new ExportError(`${where}/deploy.json is not valid JSON (${e.message})`); }), `${where}/deploy.json`);
+    const cfg = checkDeploy(await fetchJson(`${where}/deploy.json`, "the export's deploy.json"), `${where}/deploy.json`);
     if (cfg.model.sha256 !== app.xmlSha) {
       throw new ExportError(`assets/go2.xml (sha256 ${app.xmlSha.slice(0, 12)}...) is not the model ${where} was trained on ` +
         `(deploy.json model.sha256 ${String(cfg.model.sha256).slice(0, 12)}...)`);
     }
     const onnx = await (await fetchOk(`${where}/${cfg.policy}`, "the export's policy")).arrayBuffer();
-    const policy = await Policy.create(ort, cfg, onnx, where);
-    const sim = new Sim(app.mujoco, app.xml, cfg);
-    Object.assign(app, { cfg, policy, sim });
+    app.policy = await Policy.create(ort, cfg, onnx, where);
+    app.cfg = cfg;
+    buildSim();
+    setupCommandSliders();
+    const st = cfg.action.stiffness;
+    buildKpBars(cfg.joint_order, kpRange(), st.kind === "fixed" ? null : st.p_gain);
+    app.plot = new KpPlot($("kp-plot"), plotGroups(cfg), kpRange(), cfg.control_dt);
   } catch (e) {
+    app.sim?.dispose();
+    app.sim = app.policy = app.cfg = app.plot = null;
     fail(e instanceof ExportError ? e.message : `${where}: ${e?.message ?? e}`);
     modeNote(mode, null);
     $("clock").textContent = "not running";
     renderNumbers(app.tables, mode, app.manifest);
     return { ok: false, error: app.error };
   }
-  setupCommandSliders();
-  buildKpBars(app.cfg.joint_order, app.manifest.kp_axis_max);
   renderNumbers(app.tables, mode, app.manifest);
   modeNote(mode, app.cfg);
-  resetEpisode();
+  pushNote(app.manifest.pushes, mode);
+  resetEpisode(true);
   const u = new URL(location.href);
   u.searchParams.set("mode", mode);
   history.replaceState(null, "", u);
@@ -80,12 +123,42 @@ async function loadMode(mode) {
   return { ok: true, error: null };
 }
 
+async function setScenario(name) {
+  if (!(name in SCENARIOS)) throw new Error(`unknown scenario ${name}`);
+  app.scenario = name;
+  $("scenario").value = name;
+  const u = new URL(location.href);
+  u.searchParams.set("scenario", name);
+  history.replaceState(null, "", u);
+  if (!app.cfg) return { ok: false, error: app.error };
+  const wasRunning = app.running;
+  await stopLoop();
+  try {
+    buildSim();
+  } catch (e) {
+    fail(e instanceof ExportError ? e.message : `${name}: ${e?.message ?? e}`);
+    return { ok: false, error: app.error };
+  }
+  resetEpisode(true);
+  if (wasRunning && !app.paused) start();
+  return { ok: true, error: null };
+}
+
+function setQuality(name) {
+  app.quality = name;
+  $("quality").value = name;
+  const level = app.view?.setQuality(name);
+  $("quality").options[0].textContent = `auto${name === "auto" && level ? ` (${level})` : ""}`;
+  draw();
+}
+
 // ---- the interactive loop --------------------------------------------------------------------------------
-function resetEpisode() {
+function resetEpisode(camera = false) {
   app.sim.reset();
   app.policy.reset();
+  app.plot?.clear();
   Object.assign(app, { k: 0, fell: false, fallTime: null, push: null, lastPushInfo: null, last: null, vxHistory: [] });
-  app.view?.home(app.sim.d.qpos);
+  if (camera) app.view?.home(app.sim.d.qpos);
   updateStatus();
   draw();
 }
@@ -105,9 +178,9 @@ async function advance() {
   sim.tick(step.qTarget, step.kp, step.kd, force);
   app.k++;
   app.last = { ...step, force };
+  app.plot?.push(app.k * cfg.control_dt, app.fell ? null : step.kp, !!force);
   const d = sim.d;
-  const after = sim.state();
-  app.vxHistory.push(toBody(after.R, [d.qvel[0], d.qvel[1], d.qvel[2]])[0]);
+  app.vxHistory.push(toBody(sim.state().R, [d.qvel[0], d.qvel[1], d.qvel[2]])[0]);
   if (app.vxHistory.length > Math.round(1 / cfg.control_dt)) app.vxHistory.shift();
   if (!app.fell && sim.fallen()) {
     app.fell = true;
@@ -129,23 +202,21 @@ function updateStatus() {
   setStatus(...statusNow());
   const t = app.k * app.cfg.control_dt;
   const vx = app.vxHistory.length ? app.vxHistory.reduce((a, b) => a + b, 0) / app.vxHistory.length : 0;
-  const speed = app.running && app.speed?.factor != null ? ` · ${app.speed.factor.toFixed(2)}× real time` : "";
-  $("clock").textContent = `t = ${t.toFixed(2)} s · v_x (last 1 s) = ${vx.toFixed(2)} m/s · command ` +
-    `(${app.command.map((c) => c.toFixed(2)).join(", ")})${speed}`;
-  updateKpBars(app.last?.kp ?? null, app.manifest.kp_axis_max);
+  const s = app.speed, rate = app.running && s?.factor != null ? ` · ${s.factor.toFixed(2)}× real time, ${s.fps.toFixed(0)} fps` : "";
+  $("clock").textContent = `t = ${t.toFixed(2)} s · v_x (1 s) ${vx.toFixed(2)} m/s · command ` +
+    `(${app.command.map((c) => c.toFixed(1)).join(", ")})${rate}`;
+  updateKpBars(app.last?.kp ?? null, kpRange());
 }
 
 function draw() {
-  if (!app.view || !app.sim) return;
-  app.view.draw(app.sim.d, app.sim.d.qpos, app.last?.force ?? null);
+  if (!app.sim) return;
+  app.view?.draw(app.sim.d, app.sim.d.qpos, app.last?.force ?? null);
+  app.plot?.draw();
 }
 
 function start() {
   if (!app.sim || app.running) return;
-  app.running = true;
-  app.lag = 0;
-  app.speed = null;
-  app.lastFrame = null;
+  Object.assign(app, { running: true, lag: 0, speed: null, lastFrame: null });
   $("pause").textContent = "Pause (P)";
   requestAnimationFrame(frame);
 }
@@ -170,10 +241,12 @@ async function frame(now) {
         app.lag -= dtMs;
       }
       if (app.lag >= dtMs) app.lag = 0;  // behind: drop the backlog rather than spiral
-      if (!app.speed || now - app.speed.wall >= 1000) {  // sim seconds per wall second, over about 1 s
-        if (app.speed) app.speed.factor = ((app.k - app.speed.k) * app.cfg.control_dt * 1000) / (now - app.speed.wall);
-        app.speed = { wall: now, k: app.k, factor: app.speed?.factor ?? null };
-      }
+      const s = app.speed;  // sim seconds and frames per wall second, over about 1 s
+      if (!s) app.speed = { wall: now, k: app.k, frames: 0, factor: null, fps: 0 };
+      else if (now - s.wall >= 1000) {
+        Object.assign(s, { factor: ((app.k - s.k) * dtMs) / (now - s.wall), fps: (1000 * (s.frames + 1)) / (now - s.wall),
+          wall: now, k: app.k, frames: 0 });
+      } else s.frames++;
       updateStatus();
       draw();
     } catch (e) {
@@ -186,28 +259,25 @@ async function frame(now) {
   if (app.running) requestAnimationFrame(frame);
 }
 
-function startPush(opts) {
+/** Push now with `p` {force_n, angle_deg, duration_s, label?}; false while loading or fallen. */
+function startPush(p) {
   if (!app.sim || app.fell) return false;
-  const push = { start_s: app.k * app.cfg.control_dt, frame: "heading", ...opts };
+  const push = { start_s: app.k * app.cfg.control_dt, frame: "heading", ...p };
   app.push = { sched: pushSchedule(push, app.cfg.control_dt), info: { ...push, t: push.start_s } };
   updateStatus();
   return true;
 }
 
-function readPushInputs() {
-  return { force_n: Number($("push-force").value), angle_deg: Number($("push-angle").value), duration_s: Number($("push-duration").value) };
+function pushFromForm() {
+  const r = readPushForm();
+  return r.ok ? { ok: startPush(r.push), error: null } : r;
 }
 
 // ---- controls --------------------------------------------------------------------------------------------
 const SLIDERS = [["vx", 0, "vx"], ["vy", 1, "vy"], ["yaw", 2, "yaw_rate"]];
 
 function setupCommandSliders() {
-  for (const [id, , lim] of SLIDERS) {
-    const [lo, hi] = app.cfg.command_limits[lim];
-    const s = $(`cmd-${id}`);
-    s.min = lo;
-    s.max = hi;
-  }
+  for (const [id, , lim] of SLIDERS) Object.assign($(`cmd-${id}`), { min: app.cfg.command_limits[lim][0], max: app.cfg.command_limits[lim][1] });
   setCommand(app.command);
 }
 
@@ -220,8 +290,25 @@ function setCommand(c) {
   });
 }
 
+const actions = {
+  bump: (i, delta) => {
+    const c = [...app.command];
+    c[i] = Math.round((c[i] + delta) * 10) / 10;
+    setCommand(c);
+  },
+  push: () => pushFromForm(),
+  pushPaper: () => startPush({ ...pushOf(app.manifest.pushes.paper), label: "the paper's" }),
+  reset: () => app.sim && resetEpisode(),
+  pause: () => (app.running ? pause() : start()),
+  stop: () => setCommand([0, 0, 0]),
+  camera: () => { if (app.sim) { app.view?.home(app.sim.d.qpos); draw(); } },
+};
+const pushOf = ({ force_n, angle_deg, duration_s }) => ({ force_n, angle_deg, duration_s });
+
 function bindControls() {
-  $("mode").addEventListener("change", (e) => loadMode(e.target.value));
+  $("mode").addEventListener("change", (e) => { e.target.blur(); loadMode(e.target.value); });
+  $("scenario").addEventListener("change", (e) => { e.target.blur(); setScenario(e.target.value); });
+  $("quality").addEventListener("change", (e) => { e.target.blur(); setQuality(e.target.value); });
   for (const [id, i] of SLIDERS) {
     $(`cmd-${id}`).addEventListener("input", (e) => {
       const c = [...app.command];
@@ -229,82 +316,24 @@ function bindControls() {
       setCommand(c);
     });
   }
-  $("push-btn").addEventListener("click", () => startPush(readPushInputs()));
-  $("reset").addEventListener("click", () => app.sim && resetEpisode());
-  $("pause").addEventListener("click", () => (app.running ? pause() : start()));
-  $("stop-cmd").addEventListener("click", () => setCommand([0, 0, 0]));
-  window.addEventListener("keydown", (e) => {
-    if (e.target instanceof HTMLInputElement || e.target instanceof HTMLSelectElement) return;
-    const c = [...app.command], k = e.key.toLowerCase();
-    const bump = { w: [0, 0.1], arrowup: [0, 0.1], s: [0, -0.1], arrowdown: [0, -0.1], q: [1, 0.1], e: [1, -0.1],
-      a: [2, 0.1], arrowleft: [2, 0.1], d: [2, -0.1], arrowright: [2, -0.1] }[k];
-    if (bump) {
-      c[bump[0]] = Math.round((c[bump[0]] + bump[1]) * 10) / 10;
-      setCommand(c);
-    } else if (k === " ") startPush(readPushInputs());
-    else if (k === "r") app.sim && resetEpisode();
-    else if (k === "p") (app.running ? pause() : start());
-    else if (k === "x") setCommand([0, 0, 0]);
-    else return;
-    e.preventDefault();
-  });
+  bindKeys(actions);
+  bindPad(actions);
+  bindPushForm();
 }
 
-// ---- the test hook -------------------------------------------------------------------------------------
+// ---- the test hook (window.vsDemo) ----------------------------------------------------------------------
 function getState() {
   const st = app.cfg ? statusNow() : [app.error ? "error" : "loading", $("status").textContent];
   return {
-    mode: app.mode, error: app.error, ready: !!app.sim, running: app.running,
-    t: app.cfg ? app.k * app.cfg.control_dt : 0, ticks: app.k, command: [...app.command],
+    mode: app.mode, scenario: app.scenario, quality: app.quality, error: app.error, notice: app.notice, ready: !!app.sim,
+    running: app.running, t: app.cfg ? app.k * app.cfg.control_dt : 0, ticks: app.k, command: [...app.command],
     status: st[0], status_text: $("status").textContent, fell: app.fell, fall_time: app.fallTime,
     pushing: !!app.push, qpos: app.sim ? Array.from(app.sim.d.qpos) : null,
-    kp: app.last?.kp ? Array.from(app.last.kp) : null,
+    kp: app.last?.kp ? Array.from(app.last.kp) : null, speed: app.speed ? { factor: app.speed.factor, fps: app.speed.fps } : null,
+    view: app.view?.facts() ?? null, plot: app.plot?.summary() ?? null,
+    trunk_mass: app.sim ? app.sim.m.body_mass[app.sim.trunk] : null, ngeom: app.sim?.m.ngeom ?? null,
   };
 }
-
-async function exclusive(fn) {
-  const wasRunning = app.running;
-  app.running = false;
-  while (app.busy) await new Promise((r) => setTimeout(r, 5));
-  app.busy = true;
-  try {
-    return await fn();
-  } finally {
-    app.busy = false;
-    if (wasRunning && !app.paused) start();
-  }
-}
-
-window.vsDemo = {
-  /** Versions and the build's manifest. */
-  info: () => ({ manifest: app.manifest, mujoco: app.mujoco?.mj_versionString(), ort: ort.env.versions?.web }),
-  load: (mode) => loadMode(mode),
-  getState,
-  pause: () => { app.paused = true; pause(); },
-  resume: () => { app.paused = false; start(); },
-  /** A whole episode from the start state (see scenario.runScenario); the page then shows its last state. */
-  run: (opts) => exclusive(async () => {
-    if (!app.sim) throw new Error(app.error ?? "no export loaded");
-    const r = await runScenario(app.sim, app.policy, { ...opts, log: true });
-    if (opts?.command) setCommand(opts.command);
-    Object.assign(app, { k: r.ticks, fell: r.fell, fallTime: r.fall_time, push: null, lastPushInfo: null,
-      last: { kp: r.kp.at(-1), force: null }, vxHistory: r.vx.slice(-Math.round(1 / app.cfg.control_dt)) });
-    updateStatus();
-    draw();
-    return r;
-  }),
-  /** `n` ticks of the interactive robot now (current command and push), faster than real time. */
-  step: (n = 1) => exclusive(async () => {
-    if (!app.sim) throw new Error(app.error ?? "no export loaded");
-    for (let i = 0; i < n; i++) await advance();
-    updateStatus();
-    draw();
-    return getState();
-  }),
-  reset: () => exclusive(async () => { if (app.sim) resetEpisode(); return getState(); }),
-  setCommand: (c) => { setCommand(c); return [...app.command]; },
-  push: (opts) => startPush({ ...readPushInputs(), ...opts }),
-};
 
 // ---- start-up ---------------------------------------------------------------------------------------------
 async function main() {
@@ -312,17 +341,19 @@ async function main() {
   const params = new URL(location.href).searchParams;
   app.paused = params.get("paused") === "1";
   if (app.paused) pause();
+  const asked = { mode: params.get("mode"), scenario: params.get("scenario"), quality: params.get("quality") };
   try {
     ort.env.wasm.numThreads = 1;  // no cross-origin isolation needed; one thread is plenty for a 50 Hz MLP
     ort.env.wasm.wasmPaths = new URL("../vendor/ort/", import.meta.url).href;
-    const [mujoco, manifest, xmlBytes] = await Promise.all([
+    const [mujoco, manifest, xmlBytes, terrain] = await Promise.all([
       loadMujoco(),
-      fetchOk("manifest.json", "the build manifest").then((r) => r.json()),
+      fetchJson("manifest.json", "the build manifest").then((m) => checkManifest(m)),
       fetchOk("assets/go2.xml", "the Go2 model").then((r) => r.arrayBuffer()),
+      fetchJson("rough_terrain.json", "the rough terrain"),
     ]);
-    Object.assign(app, { mujoco, manifest, xml: new TextDecoder().decode(xmlBytes), xmlSha: await sha256Hex(xmlBytes) });
+    Object.assign(app, { mujoco, manifest, terrain, xml: new TextDecoder().decode(xmlBytes), xmlSha: await sha256Hex(xmlBytes) });
     for (const name of manifest.tables) {
-      app.tables[name] = parseCsv(await (await fetchOk(`tables/${name}.csv`, `table ${name}`)).text());
+      app.tables[name] = parseCsv(await (await fetchOk(`tables/${name}.csv`, `table ${name}`)).text(), `tables/${name}.csv`, COLUMNS[name] ?? []);
     }
     $("versions").textContent = `MuJoCo ${mujoco.mj_versionString()} (WebAssembly, mujoco-js ${manifest.versions["mujoco-js"]}) · ` +
       `ONNX Runtime Web ${manifest.versions["onnxruntime-web"]} · three.js ${manifest.versions.three} · built from ${manifest.commit}`;
@@ -330,32 +361,31 @@ async function main() {
     fail(e instanceof ExportError ? e.message : `start-up failed: ${e?.message ?? e}`);
     return;
   }
+  const notes = [];
+  const pick = (what, value, valid, fallback) => {
+    if (value === null || valid.includes(value)) return value ?? fallback;
+    notes.push(`${what} "${value}" is not one of ${valid.join(", ")}: showing ${fallback}.`);
+    return fallback;
+  };
+  const mode = pick("?mode=", asked.mode, app.manifest.modes, app.manifest.default_mode);
+  app.scenario = pick("?scenario=", asked.scenario, Object.keys(SCENARIOS), "flat");
+  app.quality = pick("?quality=", asked.quality, ["auto", ...Object.keys(QUALITY)], DEFAULT_QUALITY);
+  notice(notes.length ? notes.join(" ") : null);
   const sel = $("mode");
   for (const m of app.manifest.modes) sel.add(new Option(m, m));
-  const first = params.get("mode") ?? app.manifest.default_mode;
+  $("scenario").value = app.scenario;
+  setPushForm(app.manifest.pushes.default);
   try {
-    const feet = JSON.parse(await (await fetchOk(`export/${app.manifest.default_mode}/deploy.json`, "an export")).text())
-      .model?.training_colliding_geoms ?? [];
-    app.view = new View($("view"), app.mujoco, await modelForView(), feet);
+    app.view = new View($("view"));
+    setQuality(app.quality);
   } catch (e) {
     app.view = null;
     $("overlay").textContent = `No 3D view (${e?.message ?? e}); the simulation still runs.`;
     $("overlay").hidden = false;
   }
-  if (!app.manifest.modes.includes(first)) {
-    sel.value = "";
-    fail(`mode "${first}" has no export in this build (modes: ${app.manifest.modes.join(", ")}); pick one above`);
-    return;
-  }
-  await loadMode(first);
+  await loadMode(mode);
 }
 
-/** The view is built once from the plain model (geoms do not change between modes). */
-async function modelForView() {
-  const path = "/vs_paper/view.xml";
-  if (!app.mujoco.FS.analyzePath("/vs_paper").exists) app.mujoco.FS.mkdir("/vs_paper");
-  app.mujoco.FS.writeFile(path, app.xml);
-  return app.mujoco.MjModel.loadFromXML(path);
-}
-
+window.vsDemo = makeHook({ app, ort, getState, loadMode, setScenario, setQuality, setCommand, startPush, pushFromForm,
+  resetEpisode, updateStatus, draw, start, pause, stopLoop, runScenario, pushTrials, advance });
 window.vsDemo.ready = main();

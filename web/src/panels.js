@@ -1,5 +1,5 @@
 // What the side panels and the overlay show, written into index.html's elements: the fell / recovered
-// indicator, the Kp bars, the mode's stiffness rule, the paper's numbers and ours, the error message.
+// indicator, the mode's stiffness rule, the paper's numbers and ours, the error message and the notice.
 
 import { modeRows } from "./tables.js";
 
@@ -14,7 +14,7 @@ export function indicator({ k, dt, fell, fallTime, push, lastPush }, recoverS) {
   if (fell) return ["fell", `fell at t = ${fallTime.toFixed(2)} s — press Reset (R)`];
   const p = push?.info ?? lastPush;
   if (!p) return ["walking", "walking"];
-  const what = `${p.force_n} N push at t = ${p.t.toFixed(2)} s`;
+  const what = `${p.force_n} N push${p.label ? ` (${p.label})` : ""} at t = ${p.t.toFixed(2)} s`;
   if (push) return ["pushed", `pushing: ${what}`];
   if (lastPush.endTick + Math.round(recoverS / dt) > k) return ["pushed", `recovering from the ${what}…`];
   return ["recovered", `recovered from the ${what}`];
@@ -35,34 +35,10 @@ export function showError(msg) {
   if (msg !== null) setStatus("error", "not running: see the message above");
 }
 
-/** One bar per joint, grouped by leg; bar j (data-index) is joint j of deploy.json joint_order. */
-export function buildKpBars(jointOrder, axisMax) {
-  const box = $("kp");
-  box.innerHTML = "";
-  for (const leg of [...new Set(jointOrder.map((n) => n.split("_")[0]))]) {
-    const col = document.createElement("div");
-    col.className = "kp-leg";
-    col.innerHTML = `<div class="leg-name">${leg}</div>`;
-    jointOrder.forEach((n, j) => {
-      if (!n.startsWith(`${leg}_`)) return;
-      const bar = document.createElement("div");
-      bar.className = "kp-bar";
-      Object.assign(bar.dataset, { joint: n, index: j });
-      bar.innerHTML = `<span class="jn">${n.split("_")[1]}</span><span class="track"><span class="fill"></span></span><span class="val">–</span>`;
-      col.appendChild(bar);
-    });
-    box.appendChild(col);
-  }
-  $("kp-axis").textContent = `0 – ${axisMax} N·m/rad`;
-}
-
-/** `kp` [12] in joint_order (N·m/rad), or null for none yet. */
-export function updateKpBars(kp, axisMax) {
-  document.querySelectorAll(".kp-bar").forEach((el) => {
-    const v = kp ? kp[Number(el.dataset.index)] : NaN;
-    el.querySelector(".fill").style.width = `${Number.isFinite(v) ? Math.min(100, (100 * v) / axisMax) : 0}%`;
-    el.querySelector(".val").textContent = Number.isFinite(v) ? v.toFixed(1) : "–";
-  });
+/** A notice that is not an error (a fallback the page took): `null` hides it. */
+export function showNotice(msg) {
+  $("notice").textContent = msg ?? "";
+  $("notice").hidden = msg === null;
 }
 
 /** The mode's network sizes and stiffness rule, in deploy.json's own words; `cfg` null: nothing loaded. */
@@ -70,6 +46,7 @@ export function modeNote(mode, cfg) {
   if (!cfg) {
     $("mode-note").textContent = `${mode}: no export loaded.`;
     $("kp").innerHTML = "";
+    $("kp-legend").innerHTML = "";
     return;
   }
   const st = cfg.action.stiffness;
@@ -102,4 +79,19 @@ export function renderNumbers(tables, mode, manifest) {
   const prov = manifest.tables_provenance;
   $("numbers-note").textContent = (inPaper ? "" : `${mode} is not in the paper (ours only). `) +
     `Ours, from figures/tables/: ${manifest.tables.filter((t) => prov[t]).map((t) => `${t}: ${prov[t]}`).join("; ")}.`;
+}
+
+/** What the default and the paper's push are, why, and what `mode` did with them (web/pushes.json). */
+export function pushNote(pushes, mode) {
+  const { default: d, paper: p } = pushes;
+  const dir = (a) => ({ 90: "toward its left", "-90": "toward its right", 0: "forward", 180: "backward", 225: "backward and to its right" }[a] ?? `at ${a}°`);
+  const here = (x) => x.measured.filter((r) => r.mode === mode);
+  const fmt = (rows) => rows.map((r) => `${r.recovered}/${r.trials} at ${r.vx} m/s`).join(", ");
+  const dm = here(d), pm = here(p);
+  $("push-note").textContent = `Default: ${d.force_n} N ${dir(d.angle_deg)} for ${d.duration_s} s, the largest push of ` +
+    `${d.sweep.map((s) => s.force_n).join(", ")} N that every variable-stiffness export (${d.modes.join(", ")}; seed 0) ` +
+    `survived at ≥ 9 of ${d.times_s.length} push times, at ${d.speeds_mps.join(" and ")} m/s, on this page's physics` +
+    `${dm.length ? ` (${mode}: ${fmt(dm)})` : ""}. "Paper's push": ${p.force_n} N ${dir(p.angle_deg)} for ` +
+    `${p.duration_s} s, from the paper's stiffness figure${pm.length ? ` (${mode}: ${fmt(pm)})` : ""}. ` +
+    `Directions relative to the robot's heading: 0° forward, 90° toward its left; the force acts on the trunk's centre of mass.`;
 }

@@ -4,7 +4,8 @@
 //
 //   node web/test/drive.mjs --dist web/dist --out out/web [--modes P20,PLS] [--seconds 8]
 //
-// Writes OUT/results.json and screenshots OUT/*.png. Exit 0 when every step ran (whatever the numbers),
+// Writes OUT/results.json and screenshots OUT/*.png (the README's: OUT/screenshot_desktop.png and
+// OUT/screenshot_phone.png). Exit 0 when every step ran (whatever the numbers),
 // 1 when the browser or the page could not be driven (the message says why).
 
 import fs from "node:fs";
@@ -12,6 +13,8 @@ import os from "node:os";
 import path from "node:path";
 import { chromium } from "playwright-core";
 import { serve } from "../serve.mjs";
+import { fallbacks, runBad } from "./drive_bad.mjs";
+import { camera, kpReadout, keysAfterMouse, layouts, pushForm, quality } from "./drive_ui.mjs";
 
 const FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
   "--disable-background-networking", "--disable-component-update", "--disable-sync"];
@@ -55,41 +58,29 @@ async function timed(fn) {
   return [r, (performance.now() - t0) / 1000];
 }
 
-/**
- * Bad exports, served by rewriting the page's requests (nothing on disk changes). `fresh`: open the page
- * with it (start-up path); else load it with vsDemo.load on a page that is already running another mode.
- */
-function badInputs(dist) {
-  const read = (p) => fs.readFileSync(path.join(dist, p));
-  const pls = JSON.parse(read("export/PLS/deploy.json"));
-  const p20 = JSON.parse(read("export/P20/deploy.json"));
-  return {
-    missing_policy: { fresh: true, mode: "PLS", routes: { "export/PLS/policy.onnx": null } },
-    other_model: { fresh: true, mode: "PLS", routes: { "assets/go2.xml": Buffer.concat([read("assets/go2.xml"), Buffer.from("<!-- edited -->\n")]) } },
-    unknown_mode: { fresh: true, mode: "NOPE", routes: {} },
-    missing_deploy: { mode: "PLS", routes: { "export/PLS/deploy.json": null } },
-    wrong_sha256: { mode: "PLS", routes: { "export/PLS/deploy.json": { ...pls, policy_sha256: "0".repeat(64) } } },
-    // P20's network (48 -> 12) behind PLS's deploy.json (52 -> 16), its checksum made to match
-    mixed_export: { mode: "PLS", routes: { "export/PLS/policy.onnx": read("export/P20/policy.onnx"),
-      "export/PLS/deploy.json": { ...pls, policy_sha256: p20.policy_sha256 } } },
-    wrong_action_size: { mode: "PLS", routes: { "export/PLS/deploy.json": { ...pls, action: { ...pls.action, size: 12 } } } },
-  };
-}
+const VS_MODES = ["PJS", "PLS", "IJS", "HJLS", "PLS_blind"];  // the variable-stiffness exports
+const SCENARIO_RUNS = ["rough", "payload"];  // PLS in sim2sim's other scenarios, compared like the walks
 
-async function addRoutes(page, base, routes) {
-  for (const [rel, body] of Object.entries(routes)) {
-    await page.route(`${base}/${rel}*`, (route) => (body === null
-      ? route.fulfill({ status: 404, body: "not found" })
-      : route.fulfill({ status: 200, body: Buffer.isBuffer(body) ? body : JSON.stringify(body) })));
+/** The manifest's default push at 10 times, standing and at 0.5 m/s, each variable-stiffness mode. */
+async function defaultPush(page, modes, manifest) {
+  const d = manifest.pushes.default, out = {};
+  const push = { force_n: d.force_n, angle_deg: d.angle_deg, duration_s: d.duration_s, frame: "heading" };
+  for (const mode of modes) {
+    await page.evaluate((m) => window.vsDemo.load(m), mode);
+    out[mode] = {};
+    for (const vx of d.speeds_mps) {
+      const r = await page.evaluate((a) => window.vsDemo.pushTrials(a), { command: [vx, 0, 0], push, times: d.times_s, after_s: d.after_s });
+      out[mode][vx] = r.map(({ t, fell, fall_time, ticks }) => ({ t, fell, fall_time, ticks }));
+    }
   }
+  // a trial is the episode a fresh run with that push gives: the same final state, to the bit
+  await page.evaluate(() => window.vsDemo.load("PLS"));
+  const t = d.times_s[3], trial = (await page.evaluate((a) => window.vsDemo.pushTrials(a),
+    { command: [0.5, 0, 0], push, times: [d.times_s[0], t], after_s: 1 }))[1];
+  const fresh = await page.evaluate((a) => window.vsDemo.run(a),
+    { seconds: trial.ticks * 0.02, command: [0.5, 0, 0], push: { ...push, start_s: t } });
+  return { trials: out, same_as_fresh: { trial: trial.qpos_end, fresh: fresh.qpos.at(-1), ticks: [trial.ticks, fresh.ticks] } };
 }
-
-/** After a bad export the page must stay usable: another mode loads and runs. */
-const recoverWith = (page, mode) => page.evaluate(async (m) => {
-  const r = await window.vsDemo.load(m);
-  const s = r.ok ? await window.vsDemo.step(25) : null;
-  return { ...r, state: s };
-}, mode);
 
 async function main() {
   const o = opts();
@@ -101,13 +92,14 @@ async function main() {
   const base = `http://127.0.0.1:${server.address().port}`;
   const profile = fs.mkdtempSync(path.join(os.tmpdir(), "vs-paper-chromium-"));
   const ctx = await chromium.launchPersistentContext(profile, { executablePath: o.chromium, headless: true, args: FLAGS });
-  const res = { base, chromium: ctx.browser()?.version() ?? null, walks: {}, push_sim2sim: null, ui_push: null, bad: {}, console: [], timing: {} };
+  const res = { base, chromium: ctx.browser()?.version() ?? null, walks: {}, push_sim2sim: null, ui_push: null, scenarios: {}, bad: {}, console: [], timing: {} };
   try {
     const log = res.console;
     const [page, tLoad] = await timed(() => openPage(ctx, base, "mode=PLS&paused=1", log));
     res.timing.first_load_s = tLoad;
     res.info = await page.evaluate(() => window.vsDemo.info());
     res.first_state = await pageState(page);
+    res.first_form = await page.evaluate(() => ["push-force", "push-angle", "push-duration"].map((id) => document.getElementById(id).value));
     const modes = o.modes ?? res.info.manifest.modes;
     for (const mode of modes) {
       const [loaded, tl] = await timed(() => page.evaluate((m) => window.vsDemo.load(m), mode));
@@ -156,28 +148,37 @@ async function main() {
     }
 
     res.console_good = [...log];  // before the bad exports below make their own 404s on this page
-    for (const [name, c] of Object.entries(badInputs(o.dist))) {
-      let p = page, errors = [];
-      if (c.fresh) {
-        p = await ctx.newPage();
-        await addRoutes(p, base, c.routes);
-        p.on("pageerror", (e) => errors.push(`pageerror: ${e.message}`));
-        await p.setViewportSize(VIEWPORT);
-        await p.goto(`${base}/index.html?mode=${c.mode}`);
-        await p.waitForFunction(() => window.vsDemo?.ready !== undefined);
-        await p.evaluate(() => window.vsDemo.ready);
-      } else {
-        await p.evaluate(() => window.vsDemo.load("P50"));
-        await addRoutes(p, base, c.routes);
-        await p.evaluate((m) => window.vsDemo.load(m), c.mode);
-      }
-      const st = await pageState(p);
-      await p.screenshot({ path: path.join(o.out, `bad_${name}.png`) });
-      await p.unrouteAll();
-      const recover = name === "other_model" ? null : await recoverWith(p, "P50");
-      res.bad[name] = { ...st, page_errors: errors, recover };
-      if (c.fresh) await p.close();
+    const [dp, tPush] = await timed(() => defaultPush(page, modes.filter((m) => VS_MODES.includes(m)), res.info.manifest));
+    res.default_push = { ...dp, wall_s: tPush };
+    await page.evaluate(() => window.vsDemo.load("PLS"));
+    await page.evaluate(() => window.vsDemo.setCommand([0.3, 0, 0]));
+    await page.evaluate(() => window.vsDemo.step(100));
+    await page.click("#push-paper");
+    const paper = await page.evaluate(() => window.vsDemo.step(2)).then(() => pageState(page));
+    res.paper_push = { during: paper, note: await page.$eval("#push-note", (e) => e.textContent),
+      form: await page.$eval("#push-force", (e) => e.value) };
+    for (const sc of SCENARIO_RUNS) {
+      const st = await page.evaluate((x) => window.vsDemo.scenario(x), sc);
+      const r = await page.evaluate(([s, c]) => window.vsDemo.run({ seconds: s, command: c }), [o.seconds, COMMAND]);
+      res.scenarios[sc] = { ...r, load: st, page: await pageState(page) };
+      await page.screenshot({ path: path.join(o.out, `scenario_${sc}.png`) });
     }
+    await page.evaluate(() => window.vsDemo.scenario("flat"));
+    const ui = {};
+    for (const [name, fn] of Object.entries({ keys: keysAfterMouse, push_form: pushForm, kp: kpReadout, camera, quality })) {
+      ui[name] = await fn(page);
+    }
+    res.ui = ui;
+    const [lay, tLay] = await timed(() => layouts(ctx, base, o.out, log));
+    res.layouts = lay;
+    res.timing.layouts_s = tLay;
+    fs.copyFileSync(path.join(o.out, "screen_1400x980.png"), path.join(o.out, "screenshot_desktop.png"));
+    fs.copyFileSync(path.join(o.out, "screen_390x844.png"), path.join(o.out, "screenshot_phone.png"));
+    res.console_ui = log.slice(res.console_good.length);
+    const [bad, tBad] = await timed(() => runBad(ctx, base, o.dist, page, pageState, VIEWPORT, (f) => path.join(o.out, f)));
+    res.bad = bad;
+    res.timing.bad_s = tBad;
+    res.fallbacks = await fallbacks(ctx, base, o.dist, pageState, VIEWPORT);
     await page.close();
   } finally {
     await ctx.close();

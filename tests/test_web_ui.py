@@ -1,0 +1,224 @@
+"""The page as a first visitor uses it, in headless Chromium (measured by web/test/drive.mjs, its UI parts in
+drive_ui.mjs and drive_bad.mjs): the default push that every variable-stiffness export survives, keys that
+act on the robot whatever has the focus, the push form refusing bad values, the layout at phone, laptop and
+desktop sizes (element boxes), the Kp bars and plot on the Kp range, the camera above the floor, the quality
+levels, and a clear message for every malformed input. The physics checks are in tests/test_web.py."""
+import json
+
+import pytest
+
+from web_browser import OUT, ROOT, WEB
+
+EXPORTS = ROOT / "data" / "export"
+VS_MODES = ["PJS", "PLS", "IJS", "HJLS", "PLS_blind"]  # the variable-stiffness exports
+NEED = 9  # of the 10 push times, for the default push
+SIZES = ["390x844", "1000x700", "1400x980"]
+
+BAD = {  # case -> what the page's message must name (web/test/drive_bad.mjs makes each)
+    "missing_policy": ["export/PLS/policy.onnx", "not found"],
+    "missing_deploy": ["export/PLS/deploy.json", "not found"],
+    "not_json": ["export/PLS/deploy.json", "not valid JSON"],
+    "wrong_sha256": ["export/PLS/policy.onnx", "policy_sha256"],
+    "mixed_export": ["48 observations to 12 actions", "observation.size 52, action.size 16"],
+    "wrong_action_size": ["export/PLS/deploy.json", "action.size 12"],
+    "no_kp_range": ["export/PLS/deploy.json", "action.stiffness.kp_range is missing"],
+    "empty_command_limits": ["export/PLS/deploy.json", "command_limits.vx is missing"],
+    "short_start": ["export/PLS/deploy.json", "start.sim_qpos must be 19 numbers"],
+    "other_model": ["assets/go2.xml", "model.sha256"],
+    "bad_manifest": ["manifest.json", "pushes.default.force_n is missing"],
+    "bad_table": ["tables/tracking.csv", 'column "ours_sd" is missing'],
+}
+STUCK = {"other_model", "bad_manifest", "bad_table"}  # files every mode needs: no other mode loads after them
+
+
+@pytest.fixture(scope="module")
+def page(web_page):
+    return web_page
+
+
+def _deploy(mode):
+    return json.loads((EXPORTS / mode / "deploy.json").read_text())
+
+
+# ---- item 1: a default push the variable-stiffness exports survive, the paper's one click away ----------
+@pytest.mark.parametrize("mode", VS_MODES)
+def test_every_variable_stiffness_export_survives_the_default_push(page, mode):
+    d = page["info"]["manifest"]["pushes"]["default"]
+    assert d == json.loads((WEB / "pushes.json").read_text())["default"]  # the build copied what the sweep chose
+    trials = page["default_push"]["trials"][mode]
+    for vx in d["speeds_mps"]:
+        got = trials[str(vx) if str(vx) in trials else f"{vx:g}"]
+        assert len(got) == len(d["times_s"]) == 10
+        up = sum(not t["fell"] for t in got)
+        assert up >= NEED, f"{mode} at {vx} m/s: recovered {up}/10 from {d['force_n']} N ({got})"
+        # each trial ran until after_s past the push, unless it fell
+        assert all(t["fell"] or t["ticks"] == round(t["t"] / 0.02) + round(d["duration_s"] / 0.02) + round(d["after_s"] / 0.02)
+                   for t in got)
+
+
+def test_default_push_is_the_form_and_the_papers_is_one_click(page):
+    d, p = (page["info"]["manifest"]["pushes"][k] for k in ("default", "paper"))
+    assert page["first_form"] == [f"{d['force_n']:g}", f"{d['angle_deg']:g}", f"{d['duration_s']:g}"]
+    assert (d["force_n"], d["angle_deg"], d["duration_s"]) == (120, 90, 0.1)  # as chosen, README
+    assert min(s["min_recovered"] for s in d["sweep"] if s["force_n"] <= d["force_n"]) >= NEED
+    assert all(s["min_recovered"] < NEED for s in d["sweep"] if s["force_n"] > d["force_n"])  # the largest such
+    same = page["default_push"]["same_as_fresh"]  # a trial from the saved walk is a fresh episode, to the bit
+    assert same["ticks"][0] == same["ticks"][1] and same["trial"] == same["fresh"]
+    during = page["paper_push"]["during"]
+    assert during["pushing"] and during["status_box"].startswith(f"pushing: {p['force_n']:g} N push (the paper's)")
+    note = page["paper_push"]["note"]
+    assert f"Default: {d['force_n']:g} N toward its left for {d['duration_s']:g} s" in note and "9 of 10" in note
+    assert f"{p['force_n']:g} N backward and to its right" in note and "PLS: 10/10" in note
+
+
+# ---- item 2: keys act on the robot whatever has the focus, except a text field ---------------------------
+def test_keys_act_on_the_robot_after_a_mouse_mode_change(page):
+    k = page["ui"]["keys"]
+    assert k["picked"]["mode"] == "IJS" and k["picked"]["ready"]
+    sel = k["on_select"]  # X, ↑, ↑, W with the select focused: the command, not another policy
+    assert sel["focus"] == "mode" and sel["mode"] == sel["select_value"] == "IJS" and sel["command"] == [0.3, 0, 0]
+    assert sel["ticks"] == 0 and sel["error"] is None  # not reloaded
+    assert k["on_slider"]["command"] == [0.3, 0, 0.2]  # ← ← on the yaw slider: +0.1 rad/s each, as the key says
+    btn = k["on_button"]  # Space on the focused Reset button: a push, not a reset
+    assert btn["pushing"] and btn["ticks"] == btn["before_ticks"] == 50
+    assert k["in_field"]["command"] == [0.3, 0, 0.2]  # typing S into the force field is typing
+    assert k["after_escape"]["command"] == [0.2, 0, 0.2] and k["after_escape"]["focus"] != "push-force"
+
+
+# ---- item 8: the push form refuses bad values; every malformed file says which file and field ----------
+@pytest.mark.parametrize("case,field", [("negative_force", "force [N]"), ("zero_duration", "duration [s]"),
+                                        ("empty_angle", "direction [°]"), ("huge_force", "force [N]")])
+def test_push_form_refuses_bad_values(page, case, field):
+    r = page["ui"]["push_form"][case]
+    assert not r["pushing"] and r["status"] == "walking", r["status_box"] if "status_box" in r else r["status"]
+    assert r["message"] and r["message"].startswith("Push refused: ") and field in r["message"], r["message"]
+    assert r["invalid"] == "true"
+    good = page["ui"]["push_form"]["good"]
+    assert good["pushing"] and good["message"] is None
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_input_shows_a_clear_message(page, case):
+    b = page["bad"][case]
+    assert b["error_box"], f"{case}: no message on the page"
+    for s in BAD[case]:
+        assert s in b["error_box"], f"{case}: {s!r} not in {b['error_box']!r}"
+    assert b["overlay"] and b["error_box"] in b["overlay"]  # over the canvas too, not a frozen picture
+    assert b["status_kind"] == "error" and not b["ready"] and not b["running"]
+    assert b["page_errors"] == []  # handled, not an uncaught exception
+    assert b["status_box"].startswith("not running")  # not stuck on "loading …"
+    if case not in STUCK:  # the page stays usable: another export loads and runs
+        assert b["recover"]["ok"] and b["recover"]["state"]["ticks"] == 25 and b["recover"]["state"]["error"] is None
+
+
+def test_file_url_and_unknown_parameters(page):
+    f = page["fallbacks"]["file"]  # opened from disk: modules cannot load; say so instead of "loading…"
+    assert f["error_box"] and "served over HTTP" in f["error_box"] and "make demo" in f["error_box"]
+    assert f["overlay"] == f["error_box"] and f["status"] == "error"
+    u = page["fallbacks"]["unknown"]  # ?mode=NOPE&scenario=moon&quality=ultra: the defaults, with a notice
+    assert u["ready"] and u["error"] is None and u["mode"] == u["select"] == "PLS"
+    assert u["scenario"] == "flat" and u["quality"] == "auto" and u["page_errors"] == []
+    for s in ['"NOPE"', "showing PLS", '"moon"', "showing flat", '"ultra"', "showing auto"]:
+        assert s in u["notice_box"], (s, u["notice_box"])
+
+
+# ---- item 3: the layout at a phone's, a laptop's and a desktop's size ------------------------------------
+def _overlap(a, b) -> float:
+    """Area [CSS px²] two boxes share."""
+    w = min(a["x"] + a["w"], b["x"] + b["w"]) - max(a["x"], b["x"])
+    h = min(a["y"] + a["h"], b["y"] + b["h"]) - max(a["y"], b["y"])
+    return max(0.0, w) * max(0.0, h)
+
+
+def _inside(inner, outer, tol=0.5) -> bool:
+    return (inner["x"] >= outer["x"] - tol and inner["y"] >= outer["y"] - tol and
+            inner["x"] + inner["w"] <= outer["x"] + outer["w"] + tol and inner["y"] + inner["h"] <= outer["y"] + outer["h"] + tol)
+
+
+def _no_overlaps(items, what):
+    shown = [b for b in items if b["visible"]]
+    for i, a in enumerate(shown):
+        for b in shown[i + 1:]:
+            assert _overlap(a, b) < 1.0, f"{what}: {a['id']} and {b['id']} overlap ({a}, {b})"
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_layout_holds_at_each_size(page, size):
+    L = page["layouts"][size]
+    vw, vh = L["viewport"]
+    assert f"{vw}x{vh}" == size
+    assert L["scroll_width"] <= vw, f"sideways scroll: the page is {L['scroll_width']} px wide in a {vw} px window"
+    for group in ("blocks", "panel", "tables", "touch", "overlays"):
+        _no_overlaps(L[group], f"{size} {group}")
+    for b in L["blocks"] + L["panel"] + L["tables"]:
+        assert b["visible"] and b["x"] >= -0.5 and b["x"] + b["w"] <= vw + 0.5, f"{size}: {b['id']} leaves the window"
+    view = next(b for b in L["blocks"] if b["id"] == "viewbox")
+    assert all(_inside(o, view) for o in L["overlays"]), f"{size}: the clock, camera box or status is off the view"
+    results = next(b for b in L["blocks"] if b["id"] == "results")
+    assert all(_inside(t, results) for t in L["tables"]), f"{size}: a results table sticks out of its box"
+    assert len(L["tracks"]) == 12 and min(t["w"] for t in L["tracks"]) >= 60, f"{size}: Kp bars too short to read"
+    assert L["plot"][0]["w"] >= 300 and L["plot"][0]["h"] >= 120
+    assert len(L["touch"]) == 7  # push, the paper's push, five drive buttons: touch-sized
+    assert all(b["w"] >= 44 and b["h"] >= 40 for b in L["touch"]), L["touch"]
+    push = next(b for b in L["touch"] if b["id"] == "push-btn")
+    assert push["y"] + push["h"] <= vh and push["y"] - (view["y"] + view["h"]) <= 30  # right under the view, on screen
+    assert (OUT / f"layout_{size}.png").stat().st_size > 20_000 and (OUT / f"screen_{size}.png").stat().st_size > 20_000
+
+
+def test_readme_screenshots_were_written(page):
+    import matplotlib.image as mpimg
+
+    for name, (h, w) in {"desktop": (980, 1400), "phone": (844, 390)}.items():
+        img = mpimg.imread(OUT / f"screenshot_{name}.png")
+        assert img.shape[:2] == (h, w) and img[..., :3].std() > 0.05
+
+
+# ---- item 4: Kp bars on the Kp range, the floor marked; Kp over time per group, the push shaded -----------
+@pytest.mark.parametrize("mode", ["PLS", "HJLS", "P20"])
+def test_kp_bars_and_plot(page, mode):
+    r = page["ui"]["kp"][mode]
+    lo, hi = page["info"]["manifest"]["kp_axis_min"], page["info"]["manifest"]["kp_axis_max"]
+    assert (lo, hi) == (20, 60)
+    assert f"floor {lo:g}" in r["axis"] and f"{hi:g} N·m/rad" in r["axis"]
+    kp = r["kp"]
+    for b in r["bars"]:
+        v = kp[b["index"]]
+        assert b["floor_mark"] and b["text"] == f"{v:.1f}"
+        assert b["frac"] == pytest.approx(min(1, max(0, (v - lo) / (hi - lo))), abs=1e-4)
+        assert b["at_floor"] == (v <= lo + 1e-3)
+    st = _deploy(mode)["action"]["stiffness"]
+    plot = r["plot"]
+    want_groups = ["all joints"] if st["kind"] == "fixed" else st["group_names"]
+    assert plot["groups"] == want_groups and all(g in r["legend"] for g in want_groups) and "push" in r["legend"]
+    assert plot["n"] == 160 and plot["t1"] == pytest.approx(3.2)  # 100 + 60 ticks, one row each
+    assert plot["push_windows"] == [[pytest.approx(2.02), pytest.approx(2.1)]]  # ticks 100-104, t at each tick's end
+    if st["kind"] == "fixed":
+        assert all(b["at_floor"] for b in r["bars"]) == (st["kp"] == lo) and plot["last"] == [st["kp"]]
+    else:  # each line: the mean Kp of the joints its group sets
+        for g, row in enumerate(st["membership"]):
+            js = [j for j, w in enumerate(row) if w]
+            assert plot["last"][g] == pytest.approx(sum(kp[j] for j in js) / len(js), rel=1e-9)
+
+
+# ---- item 9: the camera stays above the floor, resets, says how -------------------------------------------
+def test_camera_stays_above_the_floor_and_resets(page):
+    c = page["ui"]["camera"]
+    d = c["after_drag"]  # dragged far past looking up from below
+    assert d["camera_z"] > d["target_z"] >= 0.05, d
+    z = c["zoomed"]
+    assert d["distance"] < z["distance"] <= 6 + 1e-6  # zoomed out to the limit, not beyond
+    for v in (c["reset"], c["button"]):  # C key, ⟲ button: back behind the robot
+        assert v["camera_z"] == pytest.approx(0.7) and v["target_z"] == pytest.approx(0.28)
+    assert "drag" in c["hint"] and "zoom" in c["hint"]
+
+
+# ---- item 7: quality levels; auto on a software renderer is low; the rate is shown ----------------------
+def test_quality_levels_and_the_rate_shown(page):
+    q = page["ui"]["quality"]
+    assert (q["low"]["pixel_ratio"], q["low"]["shadows"]) == (0.5, False)
+    assert (q["medium"]["pixel_ratio"], q["medium"]["shadows"]) == (1, False)
+    assert q["high"]["shadows"] and q["high"]["pixel_ratio"] >= 1.5
+    assert q["low"]["buffer"][0] * 2 == q["medium"]["buffer"][0]
+    assert "SwiftShader" in q["auto"]["renderer"] and q["auto"]["quality"] == "low"  # headless: software WebGL
+    assert "× real time" in q["clock"] and "fps" in q["clock"], q["clock"]
+    assert q["running"]["running"] and q["running"]["speed"]["factor"] > 0
