@@ -222,3 +222,20 @@ def test_quality_levels_and_the_rate_shown(page):
     assert "SwiftShader" in q["auto"]["renderer"] and q["auto"]["quality"] == "low"  # headless: software WebGL
     assert "× real time" in q["clock"] and "fps" in q["clock"], q["clock"]
     assert q["running"]["running"] and q["running"]["speed"]["factor"] > 0
+
+
+# ---- item 5: the Go2's own look, menagerie's meshes on the simulated bodies -------------------------------
+def test_go2_meshes_are_drawn_on_the_bodies(page, web_dist):
+    if not (web_dist / "assets" / "go2_meshes.bin").exists():
+        pytest.skip("no web/.go2_meshes/go2_meshes.bin in this checkout (make web-meshes fetches it from PyPI)")
+    man = page["info"]["manifest"]["meshes"]
+    lic = (web_dist / man["license"]).read_text()
+    assert "Unitree Robotics" in lic and "Redistribution and use" in lic  # BSD-3-Clause, its notice kept
+    first, spheres, meshes = page["looks"]["first"], page["looks"]["spheres"], page["looks"]["meshes"]
+    assert first["look"] == "meshes" and first["body_meshes"] == 33 and first["drawn_geoms"] == 1  # meshes + the floor
+    assert spheres["look"] == "spheres" and spheres["body_meshes"] == 0 and spheres["drawn_geoms"] > 20
+    assert meshes == {**first, "camera_z": meshes["camera_z"], "distance": meshes["distance"]}
+    assert "Menagerie" in page["looks"]["footer"] and "BSD-3-Clause" in page["looks"]["footer"]
+    bad = page["fallbacks"]["bad_meshes"]  # a mesh file that does not parse: the spheres and a notice, still running
+    assert bad["ready"] and bad["error"] is None and bad["view"]["look"] == "spheres" and bad["page_errors"] == []
+    assert "assets/go2_meshes.bin" in bad["notice_box"] and "spheres" in bad["notice_box"]

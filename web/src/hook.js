@@ -22,6 +22,7 @@ export function makeHook(h) {
     load: (mode) => h.loadMode(mode),
     scenario: (name) => h.setScenario(name),
     quality: (name) => { h.setQuality(name); return h.getState().view; },
+    look: (name) => { h.setLook(name); return h.getState().view; },
     getState: h.getState,
     pause: () => { app.paused = true; h.pause(); },
     resume: () => { app.paused = false; h.start(); },

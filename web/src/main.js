@@ -13,7 +13,7 @@ import { Policy } from "./policy.js";
 import { SCENARIOS, pushSchedule, pushTrials, runScenario, scenarioXml } from "./scenario.js";
 import { Sim, sha256Hex } from "./sim.js";
 import { COLUMNS, parseCsv } from "./tables.js";
-import { QUALITY, View } from "./view.js";
+import { QUALITY, View, parseMeshes } from "./view.js";
 
 const $ = (id) => document.getElementById(id);
 const RECOVER_S = 2.0;  // [s] after a push ends without a fall, the indicator says "recovered"
@@ -25,7 +25,7 @@ const PAYLOAD_BOX = { body: "trunk", size: [0.09, 0.06, 0.03] };  // [m] half si
 
 const app = {
   mujoco: null, xml: null, xmlSha: null, manifest: null, tables: {}, terrain: null, view: null, plot: null,
-  mode: null, scenario: "flat", quality: DEFAULT_QUALITY, cfg: null, sim: null, policy: null, error: null, notice: null,
+  meshes: null, look: "meshes", mode: null, scenario: "flat", quality: DEFAULT_QUALITY, cfg: null, sim: null, policy: null, error: null, notice: null,
   command: [0, 0, 0], k: 0, fell: false, fallTime: null, push: null, lastPushInfo: null, last: null, vxHistory: [],
   running: false, busy: false, paused: false, lag: 0, lastFrame: null, speed: null,
 };
@@ -76,7 +76,8 @@ function buildSim() {
     app.scenario === "rough" ? "go2.xml + rough_terrain.json" : "go2.xml", sc.payloadKg);
   app.sim?.dispose();
   app.sim = sim;
-  app.view?.setModel(app.mujoco, sim.m, app.cfg.model.training_colliding_geoms ?? [], sc.payloadKg ? PAYLOAD_BOX : null);
+  app.view?.setModel(app.mujoco, sim.m, app.cfg.model.training_colliding_geoms ?? [], sc.payloadKg ? PAYLOAD_BOX : null,
+    app.meshes, app.look);
   $("scenario-note").textContent = `Scenario: ${sc.note}.`;
 }
 
@@ -142,6 +143,16 @@ async function setScenario(name) {
   resetEpisode(true);
   if (wasRunning && !app.paused) start();
   return { ok: true, error: null };
+}
+
+function setLook(name) {
+  app.look = name;
+  $("look").value = name;
+  if (app.sim && app.view) {
+    app.view.setModel(app.mujoco, app.sim.m, app.cfg.model.training_colliding_geoms ?? [],
+      SCENARIOS[app.scenario].payloadKg ? PAYLOAD_BOX : null, app.meshes, name);
+    draw();
+  }
 }
 
 function setQuality(name) {
@@ -309,6 +320,7 @@ function bindControls() {
   $("mode").addEventListener("change", (e) => { e.target.blur(); loadMode(e.target.value); });
   $("scenario").addEventListener("change", (e) => { e.target.blur(); setScenario(e.target.value); });
   $("quality").addEventListener("change", (e) => { e.target.blur(); setQuality(e.target.value); });
+  $("look").addEventListener("change", (e) => { e.target.blur(); setLook(e.target.value); });
   for (const [id, i] of SLIDERS) {
     $(`cmd-${id}`).addEventListener("input", (e) => {
       const c = [...app.command];
@@ -325,7 +337,7 @@ function bindControls() {
 function getState() {
   const st = app.cfg ? statusNow() : [app.error ? "error" : "loading", $("status").textContent];
   return {
-    mode: app.mode, scenario: app.scenario, quality: app.quality, error: app.error, notice: app.notice, ready: !!app.sim,
+    mode: app.mode, scenario: app.scenario, quality: app.quality, look: app.look, error: app.error, notice: app.notice, ready: !!app.sim,
     running: app.running, t: app.cfg ? app.k * app.cfg.control_dt : 0, ticks: app.k, command: [...app.command],
     status: st[0], status_text: $("status").textContent, fell: app.fell, fall_time: app.fallTime,
     pushing: !!app.push, qpos: app.sim ? Array.from(app.sim.d.qpos) : null,
@@ -341,7 +353,7 @@ async function main() {
   const params = new URL(location.href).searchParams;
   app.paused = params.get("paused") === "1";
   if (app.paused) pause();
-  const asked = { mode: params.get("mode"), scenario: params.get("scenario"), quality: params.get("quality") };
+  const asked = { mode: params.get("mode"), scenario: params.get("scenario"), quality: params.get("quality"), look: params.get("look") };
   try {
     ort.env.wasm.numThreads = 1;  // no cross-origin isolation needed; one thread is plenty for a 50 Hz MLP
     ort.env.wasm.wasmPaths = new URL("../vendor/ort/", import.meta.url).href;
@@ -370,11 +382,22 @@ async function main() {
   const mode = pick("?mode=", asked.mode, app.manifest.modes, app.manifest.default_mode);
   app.scenario = pick("?scenario=", asked.scenario, Object.keys(SCENARIOS), "flat");
   app.quality = pick("?quality=", asked.quality, ["auto", ...Object.keys(QUALITY)], DEFAULT_QUALITY);
-  notice(notes.length ? notes.join(" ") : null);
   const sel = $("mode");
   for (const m of app.manifest.modes) sel.add(new Option(m, m));
   $("scenario").value = app.scenario;
   setPushForm(app.manifest.pushes.default);
+  if (app.manifest.meshes) {  // the Go2's meshes, drawn only: a file that will not parse leaves the spheres
+    try {
+      app.meshes = parseMeshes(await (await fetchOk(app.manifest.meshes.file, "the Go2 meshes")).arrayBuffer(), app.manifest.meshes.file);
+      $("versions").textContent += ` · Go2 meshes: ${app.manifest.meshes.source}`;
+    } catch (e) {
+      notes.push(`${e?.message ?? e}; drawing the simulated spheres instead.`);
+    }
+  }
+  app.look = pick("?look=", asked.look, app.meshes ? ["meshes", "spheres"] : ["spheres"], app.meshes ? "meshes" : "spheres");
+  notice(notes.length ? notes.join(" ") : null);
+  $("look").value = app.look;
+  $("look").disabled = !app.meshes;
   try {
     app.view = new View($("view"));
     setQuality(app.quality);
@@ -386,6 +409,6 @@ async function main() {
   await loadMode(mode);
 }
 
-window.vsDemo = makeHook({ app, ort, getState, loadMode, setScenario, setQuality, setCommand, startPush, pushFromForm,
+window.vsDemo = makeHook({ app, ort, getState, loadMode, setScenario, setQuality, setLook, setCommand, startPush, pushFromForm,
   resetEpisode, updateStatus, draw, start, pause, stopLoop, runScenario, pushTrials, advance });
 window.vsDemo.ready = main();

@@ -22,6 +22,7 @@ export const QUALITY = {
   high: { scale: null, shadows: true },
 };
 const SOFTWARE = /swiftshader|llvmpipe|softpipe|software|microsoft basic render/i;
+const BODY_NAMES = { base: "trunk" };  // menagerie's body names -> assets/go2.xml's (the same frames)
 const HOME = { back: 1.1, side: -1.4, height: 0.7, targetZ: 0.28 };  // camera behind-right of the start
 
 function checkerTexture() {
@@ -86,6 +87,8 @@ export class View {
     this.scene.add(this.arrow);
     this.group = null;
     this.meshes = [];
+    this.bodyMeshes = [];
+    this.look = "spheres";
     this.setQuality(quality);
   }
 
@@ -111,17 +114,25 @@ export class View {
   /**
    * Draw `model` (an MjModel; the data passed to draw() must be of the same model): its geoms, collision
    * spheres see-through except `solid` (geom names, the feet); `payload` {body, size [3], kg}: a box on it.
+   * `meshes` (see parseMeshes) and `look` "meshes": the Go2's meshes on the robot's bodies instead of the
+   * robot's own geoms (the floor and terrain stay); "spheres": the simulated geoms.
    */
-  setModel(mujoco, model, solid = [], payload = null) {
+  setModel(mujoco, model, solid = [], payload = null, meshes = null, look = "meshes") {
     if (this.group) {
       this.scene.remove(this.group);
-      this.group.traverse((o) => { o.geometry?.dispose(); o.material?.map?.dispose(); o.material?.dispose(); });
+      this.group.traverse((o) => {  // the Go2 meshes' geometries are shared between models: kept
+        if (!o.userData.shared) o.geometry?.dispose();
+        o.material?.map?.dispose();
+        o.material?.dispose();
+      });
     }
     this.group = new THREE.Group();
     this.meshes = [];
     const size = model.geom_size, rgba = model.geom_rgba, types = model.geom_type, groups = model.geom_group;
+    const drawMeshes = !!meshes && look === "meshes";
+    this.look = drawMeshes ? "meshes" : "spheres";
     for (let g = 0; g < model.ngeom; g++) {
-      if (!SHOWN_GROUPS.has(groups[g])) continue;
+      if (!SHOWN_GROUPS.has(groups[g]) || (drawMeshes && groups[g] !== 0)) continue;
       const type = types[g];
       let mesh;
       if (type === GEOM.PLANE) {
@@ -142,6 +153,22 @@ export class View {
       mesh.matrixAutoUpdate = false;
       this.group.add(mesh);
       this.meshes.push([g, mesh]);
+    }
+    this.bodyMeshes = [];
+    if (drawMeshes) {
+      for (const g of meshes.geoms) {
+        const body = mujoco.mj_name2id(model, BODY_OBJ, BODY_NAMES[g.body] ?? g.body);
+        if (body < 0) throw new Error(`assets/go2_meshes.bin: the model has no body "${g.body}" to draw mesh ${g.mesh} on`);
+        const mesh = new THREE.Mesh(meshes.geometry[g.mesh], new THREE.MeshStandardMaterial({
+          color: new THREE.Color(g.rgba[0], g.rgba[1], g.rgba[2]), roughness: 0.6, metalness: 0.15 }));
+        const [w, x, y, z] = g.quat;
+        const local = new THREE.Matrix4().compose(new THREE.Vector3(...g.pos), new THREE.Quaternion(x, y, z, w), new THREE.Vector3(1, 1, 1));
+        mesh.castShadow = true;
+        mesh.matrixAutoUpdate = false;
+        mesh.userData.shared = true;
+        this.group.add(mesh);
+        this.bodyMeshes.push({ mesh, body, local });
+      }
     }
     this.payload = null;
     if (payload) {  // a visual only: the physics adds the mass to the trunk (vs_paper.sim2sim's payload scenario)
@@ -172,6 +199,12 @@ export class View {
     const xpos = data.geom_xpos, xmat = data.geom_xmat;
     for (const [g, mesh] of this.meshes) {
       setPose(mesh.matrix, xmat, 9 * g, xpos, 3 * g);
+      mesh.matrixWorldNeedsUpdate = true;
+    }
+    const world = new THREE.Matrix4();
+    for (const { mesh, body, local } of this.bodyMeshes) {
+      setPose(world, data.xmat, 9 * body, data.xpos, 3 * body);
+      mesh.matrix.multiplyMatrices(world, local);
       mesh.matrixWorldNeedsUpdate = true;
     }
     if (this.payload) {
@@ -211,8 +244,37 @@ export class View {
   /** Camera and renderer facts for the test. */
   facts() {
     const c = this.renderer.domElement;
-    return { camera_z: this.camera.position.z, target_z: this.controls.target.z,
+    return { look: this.look, body_meshes: this.bodyMeshes.length, drawn_geoms: this.meshes.length, camera_z: this.camera.position.z, target_z: this.controls.target.z,
       distance: this.camera.position.distanceTo(this.controls.target), quality: this.quality, renderer: this.rendererName(),
       shadows: this.renderer.shadowMap.enabled, pixel_ratio: this.renderer.getPixelRatio(), buffer: [c.width, c.height] };
   }
+}
+
+/**
+ * web/meshes.mjs's file (an ArrayBuffer) -> {header, geoms, geometry: {mesh name: BufferGeometry}}; throws
+ * naming the file and what is wrong.
+ */
+export function parseMeshes(buf, where = "assets/go2_meshes.bin") {
+  const bad = (m) => new Error(`${where}: ${m} (rebuild it: make web-deps, then make demo)`);
+  if (buf.byteLength < 8) throw bad("too short");
+  const n = new DataView(buf).getUint32(0, true);
+  let header;
+  try {
+    header = JSON.parse(new TextDecoder().decode(new Uint8Array(buf, 4, n)));
+  } catch (e) {
+    throw bad(`header is not JSON (${e.message})`);
+  }
+  if (!Array.isArray(header.meshes) || !Array.isArray(header.geoms)) throw bad("header has no meshes or geoms list");
+  const base = 4 + n, geometry = {};
+  for (const m of header.meshes) {
+    const end = base + m.offset_idx + 2 * 3 * m.triangles;
+    if (end > buf.byteLength) throw bad(`mesh ${m.name} runs past the end of the file`);
+    const g = new THREE.BufferGeometry();
+    g.setAttribute("position", new THREE.BufferAttribute(new Float32Array(buf, base + m.offset_pos, 3 * m.vertices), 3));
+    g.setAttribute("normal", new THREE.BufferAttribute(new Int8Array(buf, base + m.offset_nrm, 3 * m.vertices), 3, true));
+    g.setIndex(new THREE.BufferAttribute(new Uint16Array(buf, base + m.offset_idx, 3 * m.triangles), 1));
+    geometry[m.name] = g;
+  }
+  for (const g of header.geoms) if (!geometry[g.mesh]) throw bad(`geom on ${g.body} names mesh ${g.mesh}, which the file lacks`);
+  return { header, geoms: header.geoms, geometry };
 }

@@ -99,6 +99,8 @@ async function main() {
     res.timing.first_load_s = tLoad;
     res.info = await page.evaluate(() => window.vsDemo.info());
     res.first_state = await pageState(page);
+    res.looks = { first: (await pageState(page)).view, footer: await page.$eval("#versions", (e) => e.textContent),
+      spheres: await page.evaluate(() => window.vsDemo.look("spheres")), meshes: await page.evaluate(() => window.vsDemo.look("meshes")) };
     res.first_form = await page.evaluate(() => ["push-force", "push-angle", "push-duration"].map((id) => document.getElementById(id).value));
     const modes = o.modes ?? res.info.manifest.modes;
     for (const mode of modes) {

@@ -100,5 +100,15 @@ export async function fallbacks(ctx, base, dist, pageState, viewport) {
   out.unknown = { ...(await pageState(p)), notice_box: await p.$eval("#notice", (e) => (e.hidden ? null : e.textContent)),
     select: await p.$eval("#mode", (e) => e.value), page_errors: errors };
   await p.close();
+  if (JSON.parse(fs.readFileSync(path.join(dist, "manifest.json"))).meshes) {  // a broken mesh file: the spheres, a notice
+    const [m, errs] = await open(`${base}/index.html?paused=1`);
+    await m.route(`${base}/assets/go2_meshes.bin*`, (r) => r.fulfill({ status: 200, body: Buffer.from("\x05\x00\x00\x00{nope") }));
+    await m.reload();
+    await m.waitForFunction(() => window.vsDemo?.ready !== undefined);
+    await m.evaluate(() => window.vsDemo.ready);
+    out.bad_meshes = { ...(await pageState(m)), notice_box: await m.$eval("#notice", (e) => (e.hidden ? null : e.textContent)),
+      page_errors: errs };
+    await m.close();
+  }
   return out;
 }

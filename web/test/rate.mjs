@@ -3,7 +3,8 @@
 // (simulated seconds per wall second, frames per second) as its clock shows it. The page's default quality
 // (src/main.js DEFAULT_QUALITY) is the best level that kept >= 1x real time here.
 //
-//   node web/test/rate.mjs --dist web/dist [--levels low,medium,high] [--sizes 1400x980,390x844] [--seconds 6]
+//   node web/test/rate.mjs --dist web/dist [--levels low,medium,high] [--looks meshes,spheres]
+//        [--sizes 1400x980,390x844] [--seconds 6] [--out rate.json]
 
 import fs from "node:fs";
 import os from "node:os";
@@ -19,6 +20,7 @@ const dist = path.resolve(get("--dist", "web/dist"));
 const levels = get("--levels", "low,medium,high").split(",");
 const sizes = get("--sizes", "1400x980,390x844").split(",").map((s) => s.split("x").map(Number));
 const seconds = Number(get("--seconds", "6"));
+const looks = get("--looks", "meshes,spheres").split(",");
 
 const server = await serve(dist, 0);
 const base = `http://127.0.0.1:${server.address().port}`;
@@ -34,7 +36,8 @@ try {
     await page.waitForFunction(() => window.vsDemo?.ready);
     await page.evaluate(() => window.vsDemo.ready);
     await page.evaluate(() => window.vsDemo.setCommand([0.5, 0, 0]));
-    for (const q of levels) {
+    for (const [q, look] of levels.flatMap((l) => looks.map((k) => [l, k]))) {
+      await page.evaluate((x) => window.vsDemo.look(x), look);
       const v = await page.evaluate((x) => window.vsDemo.quality(x), q);
       await page.waitForTimeout(2000);  // the rate is measured over about 1 s; let the last level's frames go
       const samples = [];
@@ -44,9 +47,9 @@ try {
       }
       const ok = samples.filter((s) => s?.factor != null);
       const mean = (k) => ok.reduce((s, x) => s + x[k], 0) / ok.length;
-      rows.push({ size: `${w}x${h}`, quality: q, buffer: v.buffer, shadows: v.shadows, real_time: +mean("factor").toFixed(2),
+      rows.push({ size: `${w}x${h}`, quality: q, look: v.look, buffer: v.buffer, shadows: v.shadows, real_time: +mean("factor").toFixed(2),
         fps: +mean("fps").toFixed(1) });
-      console.log(`${w}x${h} ${q.padEnd(6)} buffer ${v.buffer.join("x")} shadows ${v.shadows ? "on " : "off"}: ` +
+      console.log(`${w}x${h} ${q.padEnd(6)} ${v.look.padEnd(7)} buffer ${v.buffer.join("x")} shadows ${v.shadows ? "on " : "off"}: ` +
         `${mean("factor").toFixed(2)}x real time, ${mean("fps").toFixed(1)} fps`);
     }
     await page.close();
