@@ -81,14 +81,15 @@ const boxes = (page) => page.evaluate(() => {
   };
 });
 
-/** Each screen size: the PLS page walking at 0.5 m/s through the default push; boxes and a screenshot. */
+/** Each screen size: the PLS page walking at 0.5 m/s through the default push; boxes and screenshots. */
 export async function layouts(ctx, base, out, log) {
   const res = {};
   for (const [w, h] of SIZES) {
     const page = await ctx.newPage();
     page.on("pageerror", (e) => log.push(`pageerror: ${e.message}`));
     await page.setViewportSize({ width: w, height: h });
-    await page.goto(`${base}/index.html?mode=PLS&paused=1`);
+    // high quality: a still picture, so software WebGL's frame rate does not matter
+    await page.goto(`${base}/index.html?mode=PLS&paused=1&quality=high`);
     await page.waitForFunction(() => window.vsDemo?.ready);
     await page.evaluate(() => window.vsDemo.ready);
     await page.evaluate(async () => {
