@@ -83,6 +83,7 @@ async function defaultPush(page, modes, manifest) {
 }
 
 async function main() {
+  const t0 = performance.now();
   const o = opts();
   if (!fs.existsSync(o.chromium)) {
     throw new Error(`no Chromium at ${o.chromium}: install Debian's package (apt-get install -y chromium) or set CHROMIUM=/path/to/chromium`);
@@ -103,6 +104,7 @@ async function main() {
       spheres: await page.evaluate(() => window.vsDemo.look("spheres")), meshes: await page.evaluate(() => window.vsDemo.look("meshes")) };
     res.first_form = await page.evaluate(() => ["push-force", "push-angle", "push-duration"].map((id) => document.getElementById(id).value));
     const modes = o.modes ?? res.info.manifest.modes;
+    const tWalks = performance.now();
     for (const mode of modes) {
       const [loaded, tl] = await timed(() => page.evaluate((m) => window.vsDemo.load(m), mode));
       if (!loaded.ok) {
@@ -120,6 +122,7 @@ async function main() {
       res.walks[mode] = r;
       await page.screenshot({ path: path.join(o.out, `walk_${mode}.png`) });
     }
+    res.timing.walks_s = (performance.now() - tWalks) / 1000;
     if (modes.includes("PLS")) {
       await page.evaluate(() => window.vsDemo.load("PLS"));
       const [r, t] = await timed(() => page.evaluate(([s, c, p]) => window.vsDemo.run({ seconds: s, command: c, push: p }),
@@ -168,7 +171,9 @@ async function main() {
     await page.evaluate(() => window.vsDemo.scenario("flat"));
     const ui = {};
     for (const [name, fn] of Object.entries({ keys: keysAfterMouse, push_form: pushForm, kp: kpReadout, camera, quality })) {
-      ui[name] = await fn(page);
+      const [r, t] = await timed(() => fn(page));
+      ui[name] = r;
+      res.timing[`ui_${name}_s`] = t;
     }
     res.ui = ui;
     const [lay, tLay] = await timed(() => layouts(ctx, base, o.out, log));
@@ -180,13 +185,16 @@ async function main() {
     const [bad, tBad] = await timed(() => runBad(ctx, base, o.dist, page, pageState, VIEWPORT, (f) => path.join(o.out, f)));
     res.bad = bad;
     res.timing.bad_s = tBad;
-    res.fallbacks = await fallbacks(ctx, base, o.dist, pageState, VIEWPORT);
+    const [fb, tFb] = await timed(() => fallbacks(ctx, base, o.dist, pageState, VIEWPORT));
+    res.fallbacks = fb;
+    res.timing.fallbacks_s = tFb;
     await page.close();
   } finally {
     await ctx.close();
     server.close();
     fs.rmSync(profile, { recursive: true, force: true });
   }
+  res.timing.total_s = (performance.now() - t0) / 1000;
   fs.writeFileSync(path.join(o.out, "results.json"), JSON.stringify(res));
   console.log(`web/test/drive.mjs: wrote ${path.join(o.out, "results.json")} and screenshots`);
 }

@@ -69,7 +69,7 @@ export async function runBad(ctx, base, dist, page, pageState, viewport, shot) {
     }
     const st = await pageState(p);
     st.numbers_mode = await p.$eval("#mode-note", (e) => e.textContent);
-    await p.screenshot({ path: shot(`bad_${name}.png`) });
+    if (name === "no_kp_range") await p.screenshot({ path: shot(`bad_${name}.png`) });  // one, to see how it looks
     await p.unrouteAll();
     const recover = c.stuck ? null : await recoverWith(p, "P50");
     res[name] = { ...st, page_errors: errors, recover };

@@ -88,8 +88,8 @@ export async function layouts(ctx, base, out, log) {
     const page = await ctx.newPage();
     page.on("pageerror", (e) => log.push(`pageerror: ${e.message}`));
     await page.setViewportSize({ width: w, height: h });
-    // high quality: a still picture, so software WebGL's frame rate does not matter
-    await page.goto(`${base}/index.html?mode=PLS&paused=1&quality=high`);
+    // the README's two at high quality (a still picture: software WebGL's frame rate does not matter)
+    await page.goto(`${base}/index.html?mode=PLS&paused=1&quality=${w === 1000 ? "auto" : "high"}`);
     await page.waitForFunction(() => window.vsDemo?.ready);
     await page.evaluate(() => window.vsDemo.ready);
     await page.evaluate(async () => {

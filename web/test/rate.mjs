@@ -36,6 +36,7 @@ try {
     await page.waitForFunction(() => window.vsDemo?.ready);
     await page.evaluate(() => window.vsDemo.ready);
     await page.evaluate(() => window.vsDemo.setCommand([0.5, 0, 0]));
+    await page.waitForTimeout(4000);  // warm up (shaders, the meshes' upload, the JIT): the first level read low without
     for (const [q, look] of levels.flatMap((l) => looks.map((k) => [l, k]))) {
       await page.evaluate((x) => window.vsDemo.look(x), look);
       const v = await page.evaluate((x) => window.vsDemo.quality(x), q);
