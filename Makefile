@@ -43,6 +43,7 @@ help:  # the targets, and how to see a notebook's parameters
 	@echo "make venv      create .venv from environment.lock (GPU=1: and CUDA 12 jax over it, environment.gpu.lock;"
 	@echo "               make paper then runs on the GPU)"
 	@echo "make demo      build web/ and serve the policies in the browser (PORT=8000; needs Node.js >= 20)"
+	@echo "make web-meshes  the Go2 meshes for the page (PyPI wheel pinned in web/go2_meshes.txt; demo and web-deps run it)"
 	@echo "make notebook-help NOTEBOOK=03_push   the typed parameters of notebooks/NOTEBOOK.py (papermill --help-notebook)"
 	@echo "Run one notebook with other parameters: .venv/bin/python scripts/run_notebook.py IN.ipynb OUT.ipynb -p n_trials 200"
 	@echo "  (IN.ipynb from .venv/bin/python -m jupytext --to ipynb notebooks/03_push.py; a list: -y 'modes: [PLS, HJLS]')"

@@ -78,7 +78,7 @@ function buildSim() {
   app.sim = sim;
   app.view?.setModel(app.mujoco, sim.m, app.cfg.model.training_colliding_geoms ?? [], sc.payloadKg ? PAYLOAD_BOX : null,
     app.meshes, app.look);
-  $("scenario-note").textContent = `Scenario: ${sc.note}.`;
+  $("scenario-note").textContent = `Scenario: ${sc.note.replace("{steps}", app.terrain.lines.length)}.`;
 }
 
 async function loadMode(mode) {

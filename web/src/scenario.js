@@ -7,7 +7,7 @@ import { ExportError, toBody } from "./deploy.js";
 /** The page's scenarios, as vs_paper.sim2sim's: flat; rough (its step boxes); payload (+5 kg on the trunk). */
 export const SCENARIOS = {
   flat: { payloadKg: 0, note: "the flat floor of training" },
-  rough: { payloadKg: 0, note: "sim2sim's rough terrain: 395 steps of 0.5–4 cm around the start (never seen in training); walk forward onto them" },
+  rough: { payloadKg: 0, note: "sim2sim's rough terrain: {steps} steps of 0.5–4 cm around the start (never seen in training); walk forward onto them" },
   payload: { payloadKg: 5, note: "+5 kg on the trunk (the orange box), as sim2sim's payload scenario; training saw −1 to +3 kg" },
 };
 
