@@ -10,6 +10,7 @@ the same MJCF, and the comparison below measures how far apart they and the two 
 Screenshots and the page's raw numbers go to out/web/ (git-ignored).
 """
 import json
+import os
 import math
 import subprocess
 from pathlib import Path
@@ -334,3 +335,20 @@ def test_screenshots_show_the_robot(page):
     assert canvas.std() > 0.05 and not math.isnan(float(canvas.std()))
     red = (canvas[..., 0] > 0.7) & (canvas[..., 1] < 0.3) & (canvas[..., 2] < 0.3)
     assert red.sum() > 200, "no push arrow in the screenshot taken while the push acts"
+
+
+def test_go2_meshes_script_without_pypi_keeps_the_spheres(tmp_path):
+    """web/go2_meshes.sh where PyPI cannot be reached: exit 0 with a message saying the page keeps the spheres,
+    nothing written (make demo and make web-deps go on)."""
+    import shutil as sh
+
+    (tmp_path / "web").mkdir()
+    for f in ("go2_meshes.sh", "go2_meshes.txt", "meshes.mjs"):
+        sh.copy(WEB / f, tmp_path / "web" / f)
+    env = {**os.environ, "PIP_CONFIG_FILE": os.devnull, "PIP_INDEX_URL": "http://127.0.0.1:9/simple",
+           "PIP_RETRIES": "0", "PIP_TIMEOUT": "2", "PIP_NO_CACHE_DIR": "1"}
+    r = subprocess.run(["bash", str(tmp_path / "web" / "go2_meshes.sh")], capture_output=True, text=True, env=env,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "could not download" in r.stderr and "simulated spheres" in r.stderr, r.stderr
+    assert not (tmp_path / "web" / ".go2_meshes").exists()
