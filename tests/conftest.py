@@ -19,6 +19,9 @@ def pytest_collection_modifyitems(items):
     for item in items:
         if item.name in _SLOW_CASES:
             item.add_marker(pytest.mark.slow)
+        if item.module.__name__ in ("test_web", "test_web_ui"):
+            # one worker drives the browser once for both files (session fixtures; it writes out/web/)
+            item.add_marker(pytest.mark.xdist_group("browser"))
     # the smoke pipeline (minutes, one test) first: pytest-xdist hands it to a worker at once, and the
     # other workers share the rest
     items.sort(key=lambda it: it.get_closest_marker("pipeline") is None)
@@ -60,3 +63,18 @@ def scratch_repo(repo) -> list[str]:
     subprocess.run([*git, "add", "."], check=True)
     subprocess.run([*git, "commit", "-qm", "scratch"], check=True)
     return git
+
+
+# the page in headless Chromium, built and driven once for tests/test_web.py and tests/test_web_ui.py
+@pytest.fixture(scope="session")
+def web_dist(tmp_path_factory):
+    import web_browser
+
+    return web_browser.build(tmp_path_factory.mktemp("web") / "dist")
+
+
+@pytest.fixture(scope="session")
+def web_page(web_dist):
+    import web_browser
+
+    return web_browser.drive(web_dist)
