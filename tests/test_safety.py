@@ -625,7 +625,12 @@ def test_run_notebook_stopped_by_sigterm_stops_the_kernel_and_its_workers(tmp_pa
 
 # ---- 8. the small items --------------------------------------------------------------------------
 def test_readme_numbers_are_the_committed_files():
-    text = " ".join((ROOT / "README.md").read_text().split())
+    """The README's and docs/library.md's numbers are those of the committed files, and the README's cell
+    count is the report's (figures/vs_paper.md counts them: vs_paper.tolerances)."""
+    text = " ".join((ROOT / "README.md").read_text().split() + (ROOT / "docs" / "library.md").read_text().split())
+    report = (ROOT / "figures" / "vs_paper.md").read_text()
+    n_in, n_all = re.search(r"\*\*(\d+) of (\d+) compared cells are within", report).groups()
+    assert f"**{n_in} of the {n_all} compared cells are within the paper's tolerances**" in text
     blind = json.loads((POLICIES / "PLS_blind" / "seed0" / "walking_check.json").read_text())
     assert f"mean {blind['vx_mean']:.3f} m/s for a 0.5 m/s command, no fall" in text and not blind["fell"]
     checks = {d: json.loads((d / "walking_check.json").read_text()) for d in sorted(POLICIES.glob("*/seed*"))}
