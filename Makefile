@@ -36,12 +36,13 @@ POLICIES := $(if $(wildcard $(SUMS)),$(SUMS) $(addprefix data/policies/,$(shell 
 ASSETS := $(wildcard assets/*)
 MODES ?= P20 P50 PJS PLS IJS HJLS
 
-.PHONY: help paper test unit smoke lab train clean-smoke venv notebook-help web-deps web-meshes demo check-policies
+.PHONY: help paper test unit smoke lab train clean-smoke venv notebook-help web-deps web-meshes demo check-policies lint
 help:  # the targets, and how to see a notebook's parameters
 	@echo "make paper     regenerate every figure and table from the committed policies (CPU; README: its times)"
 	@echo "TRAIN=1 make paper   train every mode and the blind PLS first (GPU), then the above"
 	@echo "make test      unit tests in two processes, then the notebook pipeline on smoke sizes (out/smoke/)"
 	@echo "make unit      only the unit tests (SLOW=1: also the slow ones)"
+	@echo "make lint      ruff (pyproject.toml's rules); make test runs it first"
 	@echo "make smoke     only the smoke pipeline"
 	@echo "make lab       JupyterLab in the project's env (LAB_ARGS=\"--port 8890 --no-browser\")"
 	@echo "make venv      create .venv from environment.lock (GPU=1: and CUDA 12 jax over it, environment.gpu.lock;"
@@ -129,8 +130,12 @@ test unit smoke: export XLA_FLAGS := $(TEST_XLA_FLAGS)
 
 # the unit tests and the smoke pipeline in one pytest session over every core (pytest-xdist), with a
 # running count of the total; tests marked slow only with SLOW=1 (`make test SLOW=1`)
-test: $(STAMP) web-deps
+test: $(STAMP) web-deps lint
 	PY=$(PY) SLOW=$(SLOW) PIPELINE=1 bash scripts/unit.sh
+
+# ruff, as configured in pyproject.toml (a few seconds); `make test` runs it first
+lint: $(STAMP)
+	.venv/bin/ruff check vs_paper tests scripts benchmarks examples notebooks
 
 # the unit tests alone (no smoke pipeline)
 unit: $(STAMP) web-deps

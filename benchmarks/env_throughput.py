@@ -3,8 +3,8 @@
 
     python benchmarks/env_throughput.py --num-envs 4096 --modes PLS --tasks 7 --steps 50
 
-Prints a markdown table, each row as soon as it is measured. "full env" = DR, pushes, delay, rewards, auto-reset on. "raw physics" runs a
-jitted ``lax.fori_loop`` of 4 plain ``mjx.step`` substeps per call (one control step's physics with no
+Prints a markdown table, each row as soon as it is measured. "full env" = DR, pushes, delay, rewards, auto-reset
+on. "raw physics" runs a jitted ``lax.fori_loop`` of 4 plain ``mjx.step`` substeps per call (one control step's physics with no
 PD law, rewards or randomization), which is the env's ceiling. The tasks row steps ``--tasks`` policies'
 envs (``num_envs`` each, actions padded to the largest mode) in one batch, as ``train_many`` does.
 """
@@ -50,7 +50,8 @@ def main(argv=None):
     variants += [(f"MJCF (6, 6), jacobian {j}", {"jacobian": j}) for j in a.jacobian]
     dev = jax.devices()[0]
     print(f"\ndevice: {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}")
-    print("| env | envs | physics settings (solver iterations, ls; jacobian) | full env ctrl steps/s | raw physics ctrl steps/s | env / raw |")
+    print("| env | envs | physics settings (solver iterations, ls; jacobian) | full env ctrl steps/s "
+          "| raw physics ctrl steps/s | env / raw |")
     print("|---|---|---|---|---|---|", flush=True)
 
     def row(mode, n, tag, e, r):  # printed as measured: a time limit keeps the rows before it

@@ -61,7 +61,8 @@ def main(argv=None):
         before, t_b = _timed(_before_push, mode, params, a.n_trials, dr, 0, cfg, a.batch)
         after, t_a = _timed(evaluate.push_trials, mode, params, a.n_trials, dr, 0, cfg, a.batch)
         _, t_w = _timed(evaluate.push_trials, mode, params2, a.n_trials, dr, 0, cfg, a.batch)
-        same = float(np.mean(before["success"] == after["success"])) if np.array_equal(before["force"], after["force"]) else float("nan")
+        same = (float(np.mean(before["success"] == after["success"]))
+                if np.array_equal(before["force"], after["force"]) else float("nan"))
         rows.append((f"push_trials {a.n_trials} ({'narrow DR' if dr else 'DR off'})", t_b, t_a, t_w, same))
     dev = jax.devices()[0]
     print(f"\npolicy {a.policy} ({mode}); {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}")

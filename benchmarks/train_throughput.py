@@ -71,7 +71,8 @@ def main(argv=None):
     dev = jax.devices()[0]
     print(f"\ndevice: {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}; {a.iterations} iterations a row"
           + (f"; overrides: {' '.join(a.overrides)}" if a.overrides else "; default TrainConfig and EnvConfig"))
-    print("| policies in the program | envs | env steps/s per policy | env steps/s, all | first iteration (compile) [s] | row wall [s] |")
+    print("| policies in the program | envs | env steps/s per policy | env steps/s, all "
+          "| first iteration (compile) [s] | row wall [s] |")
     print("|---|---|---|---|---|---|")
     for n, envs, sps, tot, first, wall in rows:
         print(f"| {n} | {envs} | {sps:,.0f} | {tot:,.0f} | {first:.0f} | {wall:.0f} |")

@@ -120,8 +120,9 @@ def main(argv=None) -> int:
     for n in notes:
         print(n)
     bad = [r for r in rows if r["ok"] is False]
+    where = [f"{r['table']} {r['mode']} {r.get('force_bin', r.get('speed_mps'))}" for r in bad]
     print(f"\n{len(rows) - len(bad)} of {len(rows)} values within the old interval"
-          + (f"; outside: {', '.join(r['table'] + ' ' + r['mode'] + ' ' + str(r.get('force_bin', r.get('speed_mps'))) for r in bad)}" if bad else ""))
+          + (f"; outside: {', '.join(where)}" if bad else ""))
     return 1 if bad else 0
 
 

@@ -18,7 +18,7 @@ def main(argv=None) -> int:
     p.add_argument("policy_dirs", nargs="+", type=Path, metavar="POLICY_DIR",
                    help="policy folders (params.npz, env_config.json, train_config.json, meta.json)")
     a = p.parse_args(argv)
-    from vs_paper import checkpoint, evaluate, report
+    from vs_paper import checkpoint, evaluate, provenance
 
     not_policies = [str(d) for d in a.policy_dirs if not all((d / n).is_file() for n in checkpoint.POLICY_FILES)]
     if not_policies:
@@ -34,7 +34,7 @@ def main(argv=None) -> int:
     print("| policy | env steps | device | commit | mean v_x [m/s] | error [m/s] | fell | passes |")
     print("|---|---|---|---|---|---|---|---|")
     for d, meta, c in rows:
-        commit = report.short_commit(meta.get("commit", "?"))  # a GPU job records the full SHA
+        commit = provenance.short_commit(meta.get("commit", "?"))  # a GPU job records the full SHA
         print(f"| {d.parent.name}/{d.name} | {meta['env_steps'] / 1e6:.1f} M | {meta.get('device', '?')} | {commit} | "
               f"{c['vx_mean']:.3f} | {c['vel_error']:.3f} | {c['fell']} | {'yes' if c['passes'] else 'NO'} |")
     failed = [f"{d.parent.name}/{d.name}" for d, _, c in rows if not c["passes"]]

@@ -2,11 +2,12 @@ import os
 
 os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+# the imports below come after these settings, which must be made before anything imports jax
 
-import functools  # noqa: E402
-import weakref  # noqa: E402
+import functools
+import weakref
 
-import pytest  # noqa: E402
+import pytest
 
 
 # parametrized cases that repeat a default case's code path for another mode: left out of `make test` (CI)

@@ -135,7 +135,7 @@ def test_report_modules_import_without_mujoco():
     """Tables, statistics, claims and the report (figures/vs_paper.md) are pandas and SciPy only."""
     r = _run("""
         from vs_paper import claims, outputs, policies, provenance, report, stats, tables
-        assert report.keep_notebook_if_same and stats.wilson(5, 10)[0] < 0.5 < stats.wilson(5, 10)[1]
+        assert outputs.keep_notebook_if_same and stats.wilson(5, 10)[0] < 0.5 < stats.wilson(5, 10)[1]
         assert not [m for m in sys.modules if m.split(".")[0] == "mujoco"]
         print("ok")
     """)

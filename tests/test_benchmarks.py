@@ -88,8 +88,8 @@ def test_walk_row_stops_at_the_first_passing_check(tmp_path):
     assert r["errors"] == [0.3, 0.2, 0.04] and calls == ["PLS"] * 3
     assert r["train_s"] > 0 and r["check_s"] >= 0
 
-    never = tt.walk_row(functools.partial(train, env=ReachEnv()), lambda *a, **k: {"vel_error": 0.01, "fell": True, "passes": False},
-                        None, cfg, check_every=10)
+    never = tt.walk_row(functools.partial(train, env=ReachEnv()),
+                        lambda *a, **k: {"vel_error": 0.01, "fell": True, "passes": False}, None, cfg, check_every=10)
     assert not never["passed"] and never["env_steps"] == 40 * cfg.steps_per_iteration and len(never["errors"]) == 4
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from vs_paper import config, paper, pipeline, randomization, report, rewards, run_config, stiffness, train
+from vs_paper import config, outputs, paper, pipeline, randomization, rewards, run_config, stiffness, train
 from vs_paper.env import EnvConfig
 from vs_paper.train import SMOKE, TrainConfig, configs_from
 
@@ -129,15 +129,15 @@ def test_notebooks_hold_no_mode_lists_or_smoke_settings():
 # ---- notebook parameters -------------------------------------------------------------------------------
 def test_smoke_keeps_injected_parameters_and_paths_are_from_the_repo_root():
     p = pipeline.notebook_params("03_push", True, figures_dir="elsewhere/figs", n_trials=None)
-    assert p.figures_dir == report.ROOT / "elsewhere" / "figs"  # injected: kept, from the repo root
-    assert p.policy_root == report.ROOT / "out" / "smoke" / "policies" and p.n_trials == 16
+    assert p.figures_dir == outputs.ROOT / "elsewhere" / "figs"  # injected: kept, from the repo root
+    assert p.policy_root == outputs.ROOT / "out" / "smoke" / "policies" and p.n_trials == 16
     full = pipeline.notebook_params("03_push", False)
-    assert (full.policy_root, full.figures_dir, full.n_trials, full.modes) == (report.POLICY_ROOT, report.FIGURES,
+    assert (full.policy_root, full.figures_dir, full.n_trials, full.modes) == (outputs.POLICY_ROOT, outputs.FIGURES,
                                                                                2000, paper.MODES)
     assert pipeline.notebook_params("05_sim2real_export", False).modes == paper.POLICIES
     assert pipeline.notebook_params("02_tracking", False, figures_dir="/abs/x").figures_dir == Path("/abs/x")
     p = pipeline.notebook_params("01_train", True, out=None, policy_root=None, num_timesteps=None)
-    assert p.out is None and p.num_timesteps is None and p.policy_root == report.ROOT / "out/smoke/policies"
+    assert p.out is None and p.num_timesteps is None and p.policy_root == outputs.ROOT / "out/smoke/policies"
     assert pipeline.notebook_params("01_train", False).num_timesteps == 100_000_000
     with pytest.raises(ValueError, match="04_cot parameter seconds: not declared in the parameters cell"):
         pipeline.notebook_params("04_cot", False, seconds=3.0)

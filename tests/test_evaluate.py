@@ -5,7 +5,7 @@ import jax
 import numpy as np
 import pytest
 
-from vs_paper import evaluate, paper, ppo, report, stats
+from vs_paper import claims, evaluate, paper, ppo, report, stats, tables
 
 
 @pytest.fixture(scope="module")
@@ -68,12 +68,12 @@ def test_report_tables_and_claims(tmp_path):
     raw = pd.DataFrame([{"mode": m, "seed": s, "speed_mps": v, "tracking_error": e, "cot": 0.5, "n_runs": 8}
                         for m, e in (("PLS", 0.01), ("PJS", 0.02), ("IJS", 0.03), ("HJLS", 0.04))
                         for s in (0, 1) for v in (0.5, 0.8, 1.0)])
-    tr = report.speed_table(raw, "tracking_error", {"PLS": (0.0132, 0.01448, 0.0191)})
+    tr = tables.speed_table(raw, "tracking_error", {"PLS": (0.0132, 0.01448, 0.0191)})
     row = tr[(tr["mode"] == "PLS") & (tr["speed_mps"] == 0.5)].iloc[0]
     assert row["paper"] == pytest.approx(0.0132) and row["ours_mean"] == pytest.approx(0.01) and row["n_seeds"] == 2
-    report.write_table(tr, "tracking", "test", tmp_path)
-    claims = report.check_claims(tmp_path)
-    assert claims["pls_tracks_best"] is True and claims["hjls_lowest_cot"] is None
+    tables.write_table(tr, "tracking", "test", tmp_path)
+    verdicts = claims.check_claims(tmp_path)
+    assert verdicts["pls_tracks_best"] is True and verdicts["hjls_lowest_cot"] is None
     text = report.write_vs_paper(tmp_path / "vs_paper.md", tmp_path)
     assert "| PLS | 0.5 | 0.0132 |" in text and "PASS" in text
 

@@ -197,7 +197,7 @@ def test_blind_export_is_hardware_ready_and_non_blind_says_why(tmp_path):
     sighted = export.export_policy(COMMITTED_PLS, tmp_path / "PLS")
     assert sighted["hardware_ready"] is False
     assert any("linear velocity" in r and "blind" in r for r in sighted["hardware_not_ready_because"])
-    # the committed blind policy, with its passing walking check of these params (test_safety.py: the
+    # the committed blind policy, with its passing walking check of these params (test_hardware_ready.py: the
     # check must be of these very files; the sighted PLS weights declared blind fail it)
     pol = tmp_path / "PLS_blind_policy"
     shutil.copytree(COMMITTED_PLS.parent.parent / "PLS_blind" / "seed0", pol)

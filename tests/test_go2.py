@@ -47,7 +47,8 @@ def test_collision_geometry():
     assert m.geom("base_0").size[0] == pytest.approx(0.057)
     np.testing.assert_allclose(m.geom("FR").friction, [0.8, 0.02, 0.01])
     feet_only = go2.load_model(contacts="feet")
-    colliding = [m.geom(g).name for g in range(m.ngeom) if (feet_only.geom_contype[g] or feet_only.geom_conaffinity[g]) and m.geom_bodyid[g] != 0]
+    colliding = [m.geom(g).name for g in range(m.ngeom)
+                 if (feet_only.geom_contype[g] or feet_only.geom_conaffinity[g]) and m.geom_bodyid[g] != 0]
     assert sorted(colliding) == sorted(go2.FOOT_GEOMS)
 
 

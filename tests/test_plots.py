@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from vs_paper import paper, plots, report
+from vs_paper import paper, plots, tables
 
 
 @pytest.fixture
@@ -99,7 +99,7 @@ def test_learning_curves_explain_the_sawtooth(captured):
 
 
 def test_saved_figure_is_byte_identical_when_unchanged(tmp_path):
-    df = report.speed_table(pd.DataFrame([{"mode": "PLS", "seed": 0, "speed_mps": float(np.float32(s)),
+    df = tables.speed_table(pd.DataFrame([{"mode": "PLS", "seed": 0, "speed_mps": float(np.float32(s)),
                                            "tracking_error": 0.05, "n_runs": 8} for s in paper.SPEEDS]),
                             "tracking_error", paper.TRACKING_ERROR)
     plots.tracking_error(df, tmp_path / "t", "note")

@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from vs_paper import paper, report
+from vs_paper import claims, outputs, paper, policies, provenance, report, tables
 from vs_paper.stats import wilson
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -26,11 +26,11 @@ def _raw(errors: dict, speeds=paper.SPEEDS, seeds=(0,)):
 
 
 def test_float32_speeds_are_rounded_where_tables_are_made_and_read(tmp_path):
-    tr = report.speed_table(_raw({"PLS": 0.05}), "tracking_error", paper.TRACKING_ERROR)
+    tr = tables.speed_table(_raw({"PLS": 0.05}), "tracking_error", paper.TRACKING_ERROR)
     assert list(tr["speed_mps"]) == [0.5, 0.8, 1.0]  # exact, so reindex/isin on paper.SPEEDS finds them
     assert tr["paper"].tolist() == list(paper.TRACKING_ERROR["PLS"])
-    report.write_table(_raw({"PLS": 0.05}), "tracking_raw", "test", tmp_path)
-    assert report.read_table("tracking_raw", tmp_path)["speed_mps"].tolist() == [0.5, 0.8, 1.0]
+    tables.write_table(_raw({"PLS": 0.05}), "tracking_raw", "test", tmp_path)
+    assert tables.read_table("tracking_raw", tmp_path)["speed_mps"].tolist() == [0.5, 0.8, 1.0]
 
 
 def _push_df(rates: dict, n=2000, with_paper=True):
@@ -48,8 +48,8 @@ def _push_df(rates: dict, n=2000, with_paper=True):
 
 def test_dr_off_push_section_has_no_paper_number(tmp_path):
     df = _push_df({"PLS": (1.0, 0.9, 0.8, 0.7, 0.6)})
-    report.write_table(df, "push_success", "narrow", tmp_path)
-    report.write_table(df, "push_success_nodr", "off", tmp_path)
+    tables.write_table(df, "push_success", "narrow", tmp_path)
+    tables.write_table(df, "push_success_nodr", "off", tmp_path)
     text = report.write_vs_paper(tmp_path / "vs_paper.md", tmp_path, tmp_path / "no_policies")
     dr, nodr = text.split("## Push recovery success [%], narrow DR")[1].split("## Push recovery success [%], all")
     nodr = nodr.split("\n## ")[0]
@@ -63,9 +63,9 @@ def test_dr_off_push_section_has_no_paper_number(tmp_path):
 
 
 def test_report_rounds_to_stable_digits(tmp_path):
-    tr = report.speed_table(_raw({"PLS": 0.0598123}), "tracking_error", paper.TRACKING_ERROR)
-    report.write_table(tr, "tracking", "t", tmp_path)
-    report.write_table(_push_df({"PLS": (1.0, 0.9, 0.8, 0.7, 0.61234)}), "push_success", "p", tmp_path)
+    tr = tables.speed_table(_raw({"PLS": 0.0598123}), "tracking_error", paper.TRACKING_ERROR)
+    tables.write_table(tr, "tracking", "t", tmp_path)
+    tables.write_table(_push_df({"PLS": (1.0, 0.9, 0.8, 0.7, 0.61234)}), "push_success", "p", tmp_path)
     text = report.write_vs_paper(tmp_path / "vs_paper.md", tmp_path, tmp_path / "none")
     assert "| PLS | 0.8 | 0.01448 | 0.0598 (1 seed: no CI) |" in text  # 3 significant digits for errors
     assert re.search(r"\| PLS \| <300 \| 85.65 \| 61\.2 \[\d+\.\d, \d+\.\d\]", text)  # 1 decimal for %
@@ -82,8 +82,8 @@ VIC_GOOD = {"PJS": (1, .99, .97, .93, .88), "PLS": (1, .99, .97, .93, .88), "IJS
     ({**VIC_GOOD, "PJS": (1, .9, .7, .5, .4)}, "FAIL"),  # PJS clearly worse than P20
 ])
 def test_push_claim_verdicts(tmp_path, rates, verdict):
-    report.write_table(_push_df(rates), "push_success", "p", tmp_path)
-    r = report.evaluate_claims(tmp_path)["vic_beats_p20_push"]
+    tables.write_table(_push_df(rates), "push_success", "p", tmp_path)
+    r = claims.evaluate_claims(tmp_path)["vic_beats_p20_push"]
     assert r.verdict == verdict, r
     assert "Newcombe" in r.test and "P20" in r.modes and r.n
     if verdict == "FAIL":
@@ -94,23 +94,23 @@ def test_single_trial_cannot_pass_and_missing_modes_are_named(tmp_path):
     # the old report printed PASS for the payload claim from one mode and one rollout
     pay = pd.DataFrame([{"mode": "PLS", "group": g, "kp_0kg": 20.2, "kp_5kg": 23.5, "fell_0kg": False,
                          "fell_5kg": False} for g in ("hip", "thigh", "calf")])
-    report.write_table(pay, "payload_stiffness", "p", tmp_path)
-    r = report.evaluate_claims(tmp_path)["payload_raises_stiffness"]
+    tables.write_table(pay, "payload_stiffness", "p", tmp_path)
+    r = claims.evaluate_claims(tmp_path)["payload_raises_stiffness"]
     assert r.verdict == "n/a (modes PJS, IJS, HJLS not trained)" and r.ok is None
     assert "+3.3" in r.weakest
     four = pd.concat([pay.assign(mode=m, kp_5kg=pay["kp_5kg"] + i) for i, m in enumerate(paper.VARIABLE_MODES)])
-    report.write_table(four, "payload_stiffness", "p", tmp_path)
-    assert report.evaluate_claims(tmp_path)["payload_raises_stiffness"].verdict == "PASS"
-    report.write_table(four.assign(kp_5kg=four["kp_0kg"] + np.repeat([3.0, -3.0, 1.0, -1.5], 3)),
+    tables.write_table(four, "payload_stiffness", "p", tmp_path)
+    assert claims.evaluate_claims(tmp_path)["payload_raises_stiffness"].verdict == "PASS"
+    tables.write_table(four.assign(kp_5kg=four["kp_0kg"] + np.repeat([3.0, -3.0, 1.0, -1.5], 3)),
                        "payload_stiffness", "p", tmp_path)
-    assert report.evaluate_claims(tmp_path)["payload_raises_stiffness"].verdict == "inconclusive"
+    assert claims.evaluate_claims(tmp_path)["payload_raises_stiffness"].verdict == "inconclusive"
 
 
 def test_tracking_claim_per_heading_and_per_seed(tmp_path):
     # one seed per mode and no per-heading values: no interval, so no verdict either way
     raw = _raw({"PLS": 0.01, "PJS": 0.02, "IJS": 0.03, "HJLS": 0.04})
-    report.write_table(report.speed_table(raw, "tracking_error", paper.TRACKING_ERROR), "tracking", "t", tmp_path)
-    r = report.evaluate_claims(tmp_path)["pls_tracks_best"]
+    tables.write_table(tables.speed_table(raw, "tracking_error", paper.TRACKING_ERROR), "tracking", "t", tmp_path)
+    r = claims.evaluate_claims(tmp_path)["pls_tracks_best"]
     assert r.verdict == "inconclusive" and "Welch" in r.test
     # per-heading values: PLS better at every heading -> PASS; HJLS (highest error) cannot have the lowest CoT
     rng = np.random.default_rng(0)
@@ -118,11 +118,11 @@ def test_tracking_claim_per_heading_and_per_seed(tmp_path):
              "tracking_error": base + 0.002 * rng.standard_normal(), "cot": 0.6 + 10 * base}
             for m, base in (("PLS", 0.01), ("PJS", 0.02), ("IJS", 0.03), ("HJLS", 0.04))
             for v in paper.SPEEDS for h in range(8)]
-    report.write_table(pd.DataFrame(rows), "tracking_headings", "t", tmp_path)
-    res = report.evaluate_claims(tmp_path)
+    tables.write_table(pd.DataFrame(rows), "tracking_headings", "t", tmp_path)
+    res = claims.evaluate_claims(tmp_path)
     assert res["pls_tracks_best"].verdict == "PASS" and "paired t" in res["pls_tracks_best"].test
     assert res["hjls_lowest_cot"].verdict == "FAIL"
-    assert report.check_claims(tmp_path)["pls_tracks_best"] is True
+    assert claims.check_claims(tmp_path)["pls_tracks_best"] is True
 
 
 # ---- policies, sim2sim ---------------------------------------------------------------------------------
@@ -154,13 +154,13 @@ def test_policy_section_flags_under_trained(tmp_path):
 
 # ---- rewrite only on change ------------------------------------------------------------------------------
 def test_unchanged_tables_and_report_keep_their_files(tmp_path):
-    df = report.speed_table(_raw({"PLS": 0.05}), "tracking_error", paper.TRACKING_ERROR)
-    n1 = report.write_table(df, "tracking", "vs_paper abc1234 | seeds: 1 | 2026-01-01", tmp_path)
-    n2 = report.write_table(df, "tracking", "vs_paper def5678+dirty | seeds: 1 | 2026-02-02", tmp_path)
+    df = tables.speed_table(_raw({"PLS": 0.05}), "tracking_error", paper.TRACKING_ERROR)
+    n1 = tables.write_table(df, "tracking", "vs_paper abc1234 | seeds: 1 | 2026-01-01", tmp_path)
+    n2 = tables.write_table(df, "tracking", "vs_paper def5678+dirty | seeds: 1 | 2026-02-02", tmp_path)
     assert n1 == n2 and "abc1234" in (tmp_path / "tracking.meta.json").read_text()  # old commit/date kept
-    n3 = report.write_table(df, "tracking", "vs_paper def5678 | seeds: 3 | 2026-02-02", tmp_path)
+    n3 = tables.write_table(df, "tracking", "vs_paper def5678 | seeds: 3 | 2026-02-02", tmp_path)
     assert "seeds: 3" in n3 and "def5678" in (tmp_path / "tracking.meta.json").read_text()  # content changed
-    n4 = report.write_table(df.assign(ours_mean=0.06), "tracking", "vs_paper aaa9999 | seeds: 3 | 2026-03-03", tmp_path)
+    n4 = tables.write_table(df.assign(ours_mean=0.06), "tracking", "vs_paper aaa9999 | seeds: 3 | 2026-03-03", tmp_path)
     assert "aaa9999" in n4 and "0.06" in (tmp_path / "tracking.csv").read_text()  # new numbers, new provenance
 
     md = tmp_path / "vs_paper.md"
@@ -170,7 +170,7 @@ def test_unchanged_tables_and_report_keep_their_files(tmp_path):
     assert fake != first
     md.write_text(fake)
     assert report.write_vs_paper(md, tmp_path, tmp_path / "none") == fake  # only commit/date differ: kept
-    assert report.write_if_changed(tmp_path / "x.bin", b"1") and not report.write_if_changed(tmp_path / "x.bin", b"1")
+    assert outputs.write_if_changed(tmp_path / "x.bin", b"1") and not outputs.write_if_changed(tmp_path / "x.bin", b"1")
 
 
 def _nb(stdout: str, start: str, stderr: str):
@@ -186,9 +186,9 @@ def test_executed_notebook_kept_when_only_execution_metadata_differs(tmp_path):
     dest.write_text(json.dumps(_nb("Commit abc1234 err 0.05", "2026-01-01T10:00:00Z", "100%| 1/1 [00:29, 29.5s/it]")))
     new.write_text(json.dumps(_nb("Commit def5678 err 0.05", "2026-02-02T11:11:11Z", "100%| 1/1 [00:31, 31.0s/it]")))
     before = dest.read_text()
-    assert report.keep_notebook_if_same(new, dest) is False and dest.read_text() == before
+    assert outputs.keep_notebook_if_same(new, dest) is False and dest.read_text() == before
     new.write_text(json.dumps(_nb("Commit def5678 err 0.06", "2026-02-02T11:11:11Z", "")))
-    assert report.keep_notebook_if_same(new, dest) is True and "0.06" in dest.read_text()
+    assert outputs.keep_notebook_if_same(new, dest) is True and "0.06" in dest.read_text()
 
 
 def test_executed_notebook_shows_no_clone_folder(tmp_path):
@@ -196,12 +196,12 @@ def test_executed_notebook_shows_no_clone_folder(tmp_path):
     dest, new = tmp_path / "dest.ipynb", tmp_path / "new.ipynb"
     clone_a, clone_b = tmp_path / "clone_a", tmp_path / "clone_b"
     new.write_text(json.dumps(_nb(f"[PosixPath('{clone_a}/figures/x.png')]", "2026-01-01T10:00:00Z", "")))
-    assert report.keep_notebook_if_same(new, dest, root=clone_a) is True
+    assert outputs.keep_notebook_if_same(new, dest, root=clone_a) is True
     assert str(clone_a) not in dest.read_text() and "PosixPath('figures/x.png')" in dest.read_text()
     new.write_text(json.dumps(_nb(f"[PosixPath('{clone_b}/figures/x.png')]", "2026-02-02T11:11:11Z", "")))
-    assert report.keep_notebook_if_same(new, dest, root=clone_b) is False  # same notebook, other clone
+    assert outputs.keep_notebook_if_same(new, dest, root=clone_b) is False  # same notebook, other clone
     new.write_text(json.dumps(_nb(f"[PosixPath('{clone_b}/figures/y.png')]", "2026-02-02T11:11:11Z", "")))
-    assert report.keep_notebook_if_same(new, dest, root=clone_b) is True
+    assert outputs.keep_notebook_if_same(new, dest, root=clone_b) is True
 
 
 # ---- repeatability (same machine, bitwise) --------------------------------------------------------------
@@ -260,7 +260,7 @@ def test_tables_give_t_intervals_over_seeds():
     raw = pd.DataFrame([{"mode": "PLS", "seed": s, "speed_mps": 0.5, "tracking_error": v, "n_runs": 8}
                         for s, v in enumerate(vals)] + [{"mode": "PJS", "seed": 0, "speed_mps": 0.5,
                                                          "tracking_error": 0.05, "n_runs": 8}])
-    tr = report.speed_table(raw, "tracking_error", {}).set_index("mode")
+    tr = tables.speed_table(raw, "tracking_error", {}).set_index("mode")
     h = stats.t.ppf(0.975, 2) * np.std(vals, ddof=1) / np.sqrt(3)
     assert tr.at["PLS", "ours_ci_low"] == pytest.approx(0.03 - h) and tr.at["PLS", "ours_ci_high"] == pytest.approx(0.03 + h)
     assert math.isnan(tr.at["PJS", "ours_ci_low"])
@@ -269,7 +269,7 @@ def test_tables_give_t_intervals_over_seeds():
     # push: seeds with 100 %, 50 % and 0 % success below 100 N
     trials = [{"force": np.full(4, 80.0), "angle": np.zeros(4), "success": np.array(ok)}
               for ok in ([1, 1, 1, 1], [1, 1, 0, 0], [0, 0, 0, 0])]
-    pt = report.push_success_table({"PLS": trials}).iloc[0]
+    pt = tables.push_success_table({"PLS": trials}).iloc[0]
     h = stats.t.ppf(0.975, 2) * 50.0 / np.sqrt(3)
     assert pt["seed_mean"] == pytest.approx(50.0) and pt["seed_ci_high"] == pytest.approx(50.0 + h)
     assert pt["ours"] == pytest.approx(50.0) and pt["n_trials"] == 12 and pt["n_seeds"] == 3
@@ -291,23 +291,23 @@ def test_training_note_groups_equal_facts(tmp_path):
         put(m, 0, 202_500_000, "aaa")
         put(m, 1, 121_700_000, "bbb")
         put(m, 2, 121_700_000 if m != "IJS" else 91_600_000, "bbb" if m != "IJS" else "c" * 40)
-    found = report.find_policies(tmp_path, modes)
-    note = report.training_note(found)
+    found = policies.find_policies(tmp_path, modes)
+    note = policies.training_note(found)
     assert note.split("; ") == ["seed0 of all 3 policies: 202.5 M env steps on 1x GPU at aaa",
                                 "seed1 of all 3 policies: 121.7 M env steps on 1x GPU at bbb",
                                 "seed2 of P20 PLS: 121.7 M env steps on 1x GPU at bbb",
                                 "seed2 of IJS: 91.6 M env steps on 1x GPU at ccccccc"]  # full SHA shown short
     (tmp_path / "IJS" / "seed2" / "meta.json").write_text(json.dumps({"env_steps": 121_700_000, "device": "1x GPU",
                                                                     "commit": "bbb"}))
-    assert report.training_note(found).split("; ")[1:] == ["seed1, seed2 of all 3 policies: 121.7 M env steps on 1x GPU at bbb"]
+    assert policies.training_note(found).split("; ")[1:] == ["seed1, seed2 of all 3 policies: 121.7 M env steps on 1x GPU at bbb"]
     (tmp_path / "PLS" / "seed1" / "meta.json").unlink()
-    assert "seed1 of PLS: ? env steps on ? at ?" in report.training_note(report.find_policies(tmp_path, modes))
+    assert "seed1 of PLS: ? env steps on ? at ?" in policies.training_note(policies.find_policies(tmp_path, modes))
 
 
 def test_provenance_says_seeds_per_mode():
-    assert "seeds: 3 per mode |" in report.provenance({"P20": 3, "PLS": 3}, 8)
-    assert "seeds: P20 3, PLS 1 |" in report.provenance({"P20": 3, "PLS": 1}, 8)
-    assert "seeds: [0] |" in report.provenance("[0]")
+    assert "seeds: 3 per mode |" in provenance.provenance({"P20": 3, "PLS": 3}, 8)
+    assert "seeds: P20 3, PLS 1 |" in provenance.provenance({"P20": 3, "PLS": 1}, 8)
+    assert "seeds: [0] |" in provenance.provenance("[0]")
 
 
 def test_push_claim_over_seeds(tmp_path):
@@ -317,14 +317,14 @@ def test_push_claim_over_seeds(tmp_path):
         df = _push_df(rates)
         return df.assign(seed_mean=df["ours"], ours_sd_over_seeds=[sd.get(m, 1.0) for m in df["mode"]], n_seeds=3)
 
-    report.write_table(seeded(VIC_GOOD, {}), "push_success", "p", tmp_path)
-    r = report.evaluate_claims(tmp_path)["vic_beats_p20_push"]
+    tables.write_table(seeded(VIC_GOOD, {}), "push_success", "p", tmp_path)
+    r = claims.evaluate_claims(tmp_path)["vic_beats_p20_push"]
     assert r.verdict == "PASS" and "over seeds" in r.test and r.n.startswith("3 seeds per mode")
     assert r.these_policies.startswith("PASS (Newcombe")
     # IJS is clearly the most robust in VIC_GOOD, over seeds as over trials
-    assert report.evaluate_claims(tmp_path)["ijs_most_robust"].verdict == "PASS"
-    report.write_table(seeded(VIC_GOOD, {"P20": 15.0}), "push_success", "p", tmp_path)
-    r = report.evaluate_claims(tmp_path)["vic_beats_p20_push"]
+    assert claims.evaluate_claims(tmp_path)["ijs_most_robust"].verdict == "PASS"
+    tables.write_table(seeded(VIC_GOOD, {"P20": 15.0}), "push_success", "p", tmp_path)
+    r = claims.evaluate_claims(tmp_path)["vic_beats_p20_push"]
     assert r.verdict == "inconclusive" and r.these_policies.startswith("PASS")
     md = report.write_vs_paper(tmp_path / "vs_paper.md", tmp_path, tmp_path / "no_policies")
     assert "| on these policies only |" in md and "PASS (Newcombe" in md
@@ -336,22 +336,22 @@ def test_speed_claim_over_seeds(tmp_path):
     rng = np.random.default_rng(1)
     base = {"PLS": 0.01, "PJS": 0.02, "IJS": 0.03, "HJLS": 0.04}
 
-    def tables(spread):
+    def verdict(spread):
         rows = [{"mode": m, "seed": s, "speed_mps": float(np.float32(v)), "heading_deg": 45.0 * h,
                  "tracking_error": b + spread.get(m, 0.001) * off + 0.0005 * rng.standard_normal(), "cot": 0.6}
                 for m, b in base.items() for s, off in enumerate((-1.0, 0.0, 1.0))
                 for v in paper.SPEEDS for h in range(8)]
         heads = pd.DataFrame(rows)
         per_seed = heads.groupby(["mode", "seed", "speed_mps"], sort=False)["tracking_error"].mean().reset_index()
-        report.write_table(heads, "tracking_headings", "t", tmp_path)
-        report.write_table(report.speed_table(per_seed.assign(n_runs=8), "tracking_error", paper.TRACKING_ERROR),
+        tables.write_table(heads, "tracking_headings", "t", tmp_path)
+        tables.write_table(tables.speed_table(per_seed.assign(n_runs=8), "tracking_error", paper.TRACKING_ERROR),
                            "tracking", "t", tmp_path)
-        return report.evaluate_claims(tmp_path)["pls_tracks_best"]
+        return claims.evaluate_claims(tmp_path)["pls_tracks_best"]
 
-    r = tables({})
+    r = verdict({})
     assert r.verdict == "PASS" and "Welch t-interval over seeds" in r.test and r.n == "3 seed(s) per mode"
     assert r.these_policies.startswith("PASS (paired t-interval over headings")
-    r = tables({"PLS": 0.012})  # PLS seeds at about -0.002, 0.01, 0.022: over seeds PLS is not clearly best
+    r = verdict({"PLS": 0.012})  # PLS seeds at about -0.002, 0.01, 0.022: over seeds PLS is not clearly best
     assert r.verdict == "inconclusive" and r.these_policies.startswith("PASS")
 
 
@@ -372,27 +372,27 @@ def test_sim2sim_and_payload_over_seeds(tmp_path):
     sims = pd.DataFrame([{"mode": "PLS", "seed": s, "scenario": "push", "falls": int(s == 2), "trials": 1,
                           "fall_time_s": 4.0 if s == 2 else math.nan, "tracking_error": 0.01 * (s + 1)}
                          for s in range(3)])
-    report.write_table(sims, "sim2sim", "p", tmp_path)
+    tables.write_table(sims, "sim2sim", "p", tmp_path)
     deltas = {"PJS": (2.0, 3.0, 4.0), "PLS": (1.0, 2.0, 3.0), "IJS": (2.0, 2.5, 3.0), "HJLS": (0.5, 1.0, 1.5)}
     pay = pd.DataFrame([{"mode": m, "seed": s, "group": g, "kp_0kg": 20.0, "kp_5kg": 20.0 + d[s],
                          "fell_0kg": False, "fell_5kg": s == 0 and m == "PLS"}
                         for m, d in deltas.items() for s in range(3) for g in ("hip", "thigh", "calf")])
-    report.write_table(pay, "payload_stiffness", "p", tmp_path)
+    tables.write_table(pay, "payload_stiffness", "p", tmp_path)
     text = report.write_vs_paper(tmp_path / "vs_paper.md", tmp_path, tmp_path / "no_policies")
     assert "| PLS | push | 1 / 3 (3) | 4.00 | 0.0200 |" in text
     assert "| PLS | hip | 20.0 | 22.0 | +2.00 | 0 / 1 (3) |" in text
-    r = report.evaluate_claims(tmp_path)["payload_raises_stiffness"]
+    r = claims.evaluate_claims(tmp_path)["payload_raises_stiffness"]
     assert r.verdict == "PASS" and "mode × seed" in r.test and r.n.startswith("12 policies (4 modes × 3 seed(s))")
     # half of the policies lower their stiffness: no longer a supported claim
     pay2 = pay.assign(kp_5kg=np.where(pay["seed"] == 0, 17.0, pay["kp_5kg"]))
-    report.write_table(pay2, "payload_stiffness", "p", tmp_path)
-    assert report.evaluate_claims(tmp_path)["payload_raises_stiffness"].verdict == "inconclusive"
+    tables.write_table(pay2, "payload_stiffness", "p", tmp_path)
+    assert claims.evaluate_claims(tmp_path)["payload_raises_stiffness"].verdict == "inconclusive"
 
 
 def test_short_commit_shortens_only_full_shas():
     """A GPU job's meta.json holds the full SHA passed in with COMMIT; tables show git's 7 characters,
     and leave short SHAs, dirty markers and unknowns as they are."""
     sha = "0c024573cbe9b702e83a329b1df90a6faf9271db"
-    assert report.short_commit(sha) == "0c02457"
+    assert provenance.short_commit(sha) == "0c02457"
     for kept in ("ced7495", "ced7495+dirty", "?", "unknown", sha + "+dirty"):
-        assert report.short_commit(kept) == kept
+        assert provenance.short_commit(kept) == kept

@@ -2,7 +2,6 @@
 costs a device session, so every one must at least parse, and the wheel script must refuse bad input
 before it downloads anything."""
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -135,7 +134,8 @@ def test_stiffness_experiment_runs_its_phases_in_order(tmp_path):
     quick, finish, scratch = (run / "calls").read_text().splitlines()
     assert quick.startswith("abc123 -m vs_paper.train --out-root") and f"{run}/quick" in quick
     assert "--policies PLS IJS --seeds 0 --resume --iterations 1284" in quick
-    assert "--arm A reward_params.kp_limit_units=nm_per_rad --arm B reward_params.kp_limit_units=nm_per_rad clip_kp=false" in quick
+    assert ("--arm A reward_params.kp_limit_units=nm_per_rad "
+            "--arm B reward_params.kp_limit_units=nm_per_rad clip_kp=false") in quick
     for arm in ("A", "B"):
         for n in ("PLS", "IJS"):
             assert (run / "quick" / arm / n / "seed0" / "params.npz").read_text() == n

@@ -46,8 +46,8 @@ def test_hjls_outer_product_post_fix_formula():
     legs = np.array([1.0, -1.0, 0.0, 0.5])
     grp = np.array([1.0, 0.0, -1.0])
     kp, _ = S.stiffness_from_action("HJLS", act("HJLS", np.concatenate([legs, grp])))
-    l, g = 0.5 * legs + 0.5, 0.5 * grp + 0.5
-    expected = np.array([40.0 * (0.5 + l[j // 3] * g[j % 3]) for j in range(12)])
+    leg, g = 0.5 * legs + 0.5, 0.5 * grp + 0.5
+    expected = np.array([40.0 * (0.5 + leg[j // 3] * g[j % 3]) for j in range(12)])
     np.testing.assert_allclose(kp, expected, rtol=1e-6)
     assert kp[0] == pytest.approx(60.0) and kp[3] == pytest.approx(20.0)
 
@@ -106,7 +106,6 @@ def test_mode_as_arrays_matches_mode_functions(name):
 def test_fixed_modes_pay_no_kp_limit_at_either_scale(mode):
     """P20/P50 set no stiffness: their raw Kp is the fixed Kp, inside their (point) range, so the limit
     penalty's Kp part is 0 at the authors' scale and at ours, whatever the (padded) action holds."""
-    from vs_paper import rewards
 
     mp = S.mode_params(mode, 24)
     a = 3.0 * np.random.default_rng(0).normal(size=(64, 24)).astype(np.float32)

@@ -13,7 +13,6 @@ import json
 import os
 import math
 import subprocess
-from pathlib import Path
 from types import SimpleNamespace
 
 import mujoco

@@ -88,8 +88,8 @@ def render_panel(qpos, push, frames: Sequence[int], lookat=None, azimuth: float 
     """RGB frames of one rollout: ``qpos`` ``[T, 19]``, ``push`` ``[T, 2]`` [N] (world xy force per step).
 
     ``frames`` are the control-step indices to draw, seen by a fixed camera aimed at ``lookat`` [m]
-    (default: the trunk's start position) from ``azimuth`` [deg] (0 = from behind). Returns uint8 ``[len(frames), height, width, 3]``;
-    raises if no offscreen GL context can be created.
+    (default: the trunk's start position) from ``azimuth`` [deg] (0 = from behind). Returns uint8
+    ``[len(frames), height, width, 3]``; raises if no offscreen GL context can be created.
     """
     qpos, push = np.asarray(qpos, np.float64), np.asarray(push, np.float64)
     if qpos.ndim != 2 or push.shape != (len(qpos), 2):

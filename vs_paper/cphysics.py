@@ -1,16 +1,16 @@
 """MuJoCo's C simulator as the env's physics: the same env, with each control step's substeps run in C.
 
 :class:`CPhysics` is what a :class:`~vs_paper.env.Go2Env` made with ``physics="c"`` runs for its physics
-substeps (``go2.N_SUBSTEPS`` steps under the PD law, ``mjx.step`` in the MJX env): the whole batch in MuJoCo C (``mujoco.batch.Batch``, one simulation per env), called from inside the jitted
-program through ``jax.pure_callback``. Everything else — policy, action delay, pushes, randomization
-draws, terminations, observations, auto-reset — stays the env's own JAX code, so an episode draws
-the same pushes, delays and model parameters as with MJX. What differs is the engine: MuJoCo C in
-float64 (its state handed back to the env in float32 after each control step) instead of MJX in
-float32, with the mass matrix dense (the MJCF's sparse layout is the same physics to rounding, and
-slower in C), constraint islands off (MJX has none) and C's own reset of an unstable state off (a
-NaN reaches the env, which treats it as a physics NaN; a NaN state is not handed to C at all).
-Subtree masses follow the randomized body masses, as MJX computes them. The PD law runs at every substep in numpy,
-float64: τ = clip(ms·(Kp(q* − q) − Kd q̇), ±τ_max) as ``control.pd_torque``.
+substeps (``go2.N_SUBSTEPS`` steps under the PD law, ``mjx.step`` in the MJX env): the whole batch in MuJoCo C
+(``mujoco.batch.Batch``, one simulation per env), called from inside the jitted program through
+``jax.pure_callback``. Everything else — policy, action delay, pushes, randomization draws, terminations,
+observations, auto-reset — stays the env's own JAX code, so an episode draws the same pushes, delays and model
+parameters as with MJX. What differs is the engine: MuJoCo C in float64 (its state handed back to the env in
+float32 after each control step) instead of MJX in float32, with the mass matrix dense (the MJCF's sparse
+layout is the same physics to rounding, and slower in C), constraint islands off (MJX has none) and C's own
+reset of an unstable state off (a NaN reaches the env, which treats it as a physics NaN; a NaN state is not
+handed to C at all). Subtree masses follow the randomized body masses, as MJX computes them. The PD law runs
+at every substep in numpy, float64: τ = clip(ms·(Kp(q* − q) − Kd q̇), ±τ_max) as ``control.pd_torque``.
 
 Trajectories agree at first and drift apart chaotically; what a protocol measures agrees within its
 statistics (``tests/test_cphysics.py``; ``scripts/engine_check.py`` for the committed policies). On a

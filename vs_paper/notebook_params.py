@@ -12,7 +12,7 @@ import types
 import typing
 from pathlib import Path
 
-from vs_paper import paper, report, stiffness
+from vs_paper import outputs, paper, stiffness
 
 #: each notebook's parameters: (full run, smoke run). A parameter a notebook leaves at None takes the
 #: value here, so ``papermill -p smoke True -p figures_dir X`` keeps X. Paths are from the repo root.
@@ -53,7 +53,7 @@ def notebook_params(notebook: str, smoke: bool = False, **given) -> types.Simple
     out.update({k: v for k, v in given.items() if v is not None or k not in out})  # e.g. out=None: the default
     for k in _PATH_PARAMS:
         if out.get(k):
-            out[k] = report.ROOT / Path(out[k]) if not Path(out[k]).is_absolute() else Path(out[k])
+            out[k] = outputs.ROOT / Path(out[k]) if not Path(out[k]).is_absolute() else Path(out[k])
     if "modes" in out:
         out["modes"] = tuple(out["modes"])
         if given.get("modes") is not None:
@@ -66,7 +66,7 @@ def declared_parameters(notebook: str) -> dict[str, typing.Any]:
     """``{name: type}`` of the ``parameters`` cell of ``notebooks/<notebook>.py``, from its annotations
     (``n_trials: Optional[int] = None``): the one declaration that ``papermill --help-notebook`` lists
     and :func:`notebook_params` checks against."""
-    path = report.ROOT / "notebooks" / f"{notebook}.py"
+    path = outputs.ROOT / "notebooks" / f"{notebook}.py"
     src = path.read_text()
     marker = '# %% tags=["parameters"]'
     if marker not in src:

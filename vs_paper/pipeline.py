@@ -18,15 +18,17 @@ import pandas as pd
 # make paper shows the notebooks' stderr on the console as it comes (scripts/run_notebook.py)
 from tqdm.std import tqdm
 
-#: progress line of a step: what is done of how many, elapsed and remaining time (no bar: it reads the same
-#: in a log file as on a terminal)
-_BAR = "{desc}: {percentage:3.0f}% {n_fmt}/{total_fmt} {unit} [{elapsed} elapsed, {remaining} to go{postfix}]"
-
-from vs_paper import evaluate, go2, paper, plots, policies, report, stiffness
+from vs_paper import evaluate, go2, outputs, paper, plots, policies, stiffness
+from vs_paper.provenance import provenance
+from vs_paper.tables import push_success_table, round_speeds, speed_table, write_table
 from vs_paper.checkpoint import load_policy
 # the notebooks call pipeline.notebook_params (and name pipeline.NOTEBOOK_DEFAULTS), as their executed copies
 # in figures/notebooks/ record
 from vs_paper.notebook_params import NOTEBOOK_DEFAULTS, notebook_params  # noqa: F401
+
+#: progress line of a step: what is done of how many, elapsed and remaining time (no bar: it reads the same
+#: in a log file as on a terminal)
+_BAR = "{desc}: {percentage:3.0f}% {n_fmt}/{total_fmt} {unit} [{elapsed} elapsed, {remaining} to go{postfix}]"
 
 
 def show_figures(figures_dir, *names: str) -> list[Path]:
@@ -50,8 +52,8 @@ def show_figures(figures_dir, *names: str) -> list[Path]:
 
 
 def _policies(policy_root, modes):
-    found = report.find_policies(policy_root, modes)
-    msg = report.missing_policies_message(found, modes, policy_root)
+    found = policies.find_policies(policy_root, modes)
+    msg = policies.missing_policies_message(found, modes, policy_root)
     if msg:
         print(msg)
     return found
@@ -135,7 +137,7 @@ def _trace_job(policy_dir):
 
 
 def train_policy(mode: str, env_config, train_config, out=None, resume: bool = True,
-                 policy_root=report.POLICY_ROOT, figures_dir=report.FIGURES, override=()):
+                 policy_root=outputs.POLICY_ROOT, figures_dir=outputs.FIGURES, override=()):
     """Train one mode with the configs of :func:`vs_paper.run_config.configs_from` into ``out`` (default
     ``policy_root/<mode>[_blind]/seed<seed>``) and plot its curve. Returns (TrainResult, policy_dir).
     ``resume`` and ``override``: as :func:`vs_paper.train.train`."""
@@ -148,7 +150,7 @@ def train_policy(mode: str, env_config, train_config, out=None, resume: bool = T
                 override=override)
     df = read_metrics_frame(out)
     plots.learning_curves({f"{name}/seed{seed}": df}, Path(figures_dir) / f"learning_curve_{name}",
-                          note=report.provenance(f"[{seed}]", extra=f"{res.env_steps:,} env steps, {res.wall_s:.0f} s"))
+                          note=provenance(f"[{seed}]", extra=f"{res.env_steps:,} env steps, {res.wall_s:.0f} s"))
     return res, out
 
 
@@ -161,19 +163,19 @@ def read_metrics_frame(policy_dir) -> pd.DataFrame:
     return pd.read_csv(Path(policy_dir) / "metrics.csv")
 
 
-def learning_curves(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.POLICIES):
+def learning_curves(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.POLICIES):
     """figures/learning_curves.{png,pdf} from every committed policy's metrics.csv."""
-    found = report.find_policies(policy_root, modes)
+    found = policies.find_policies(policy_root, modes)
     metrics = {f"{m}/{d.name}": read_metrics_frame(d) for m, dirs in found.items() for d in dirs
                if (d / "metrics.csv").is_file()}
     if not metrics:
-        print(report.missing_policies_message(found, modes, policy_root))
+        print(policies.missing_policies_message(found, modes, policy_root))
         return None
     # provenance from the policies themselves (no drawing date): unchanged policies give an unchanged figure
-    return plots.learning_curves(metrics, Path(out_dir) / "learning_curves", report.training_note(found))
+    return plots.learning_curves(metrics, Path(out_dir) / "learning_curves", policies.training_note(found))
 
 
-def tracking_and_cot(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MODES, seconds=8.0,
+def tracking_and_cot(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.MODES, seconds=8.0,
                      workers=None):
     """Heading test for every policy → tables tracking.csv, cot.csv (+ raw) and the tracking figure.
 
@@ -195,22 +197,22 @@ def tracking_and_cot(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, mod
                              for h, (e, c) in enumerate(zip(per_h["heading_tracking_error"], per_h["heading_cot"]))]
     if not raw:
         return None
-    raw = report.round_speeds(pd.DataFrame(raw))
+    raw = round_speeds(pd.DataFrame(raw))
     n_seeds = raw.groupby("mode")["seed"].nunique().to_dict()
-    note = report.provenance(n_seeds, "8 headings x 1 run (DR off, deterministic)", f"{seconds:g} s per heading")
+    note = provenance(n_seeds, "8 headings x 1 run (DR off, deterministic)", f"{seconds:g} s per heading")
     tables = out_dir / "tables"
-    report.write_table(raw, "tracking_raw", note, tables)
+    write_table(raw, "tracking_raw", note, tables)
     if headings:
-        report.write_table(pd.DataFrame(headings), "tracking_headings", note, tables)
-    tr = report.speed_table(raw, "tracking_error", paper.TRACKING_ERROR)
-    ct = report.speed_table(raw, "cot", paper.COT)
-    note = report.write_table(tr, "tracking", note, tables)
-    report.write_table(ct, "cot", note, tables)
+        write_table(pd.DataFrame(headings), "tracking_headings", note, tables)
+    tr = speed_table(raw, "tracking_error", paper.TRACKING_ERROR)
+    ct = speed_table(raw, "cot", paper.COT)
+    note = write_table(tr, "tracking", note, tables)
+    write_table(ct, "cot", note, tables)
     plots.tracking_error(tr, out_dir / "tracking_error", note)
     return tr, ct  # the CoT figure is notebook 04's (cot_from_tracking)
 
 
-def cot_from_tracking(out_dir=report.FIGURES):
+def cot_from_tracking(out_dir=outputs.FIGURES):
     """Redraw the CoT figure from the tables the tracking step wrote (no simulation)."""
     tables = Path(out_dir) / "tables"
     p = tables / "cot.csv"
@@ -222,7 +224,7 @@ def cot_from_tracking(out_dir=report.FIGURES):
     return ct
 
 
-def push(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MODES, n_trials=2000, batch=1000,
+def push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.MODES, n_trials=2000, batch=1000,
          trace_modes=paper.STIFFNESS_TRACE_MODES, workers=None):
     """Push tables (narrow DR and DR off), the SVM boundary figure and the stiffness-over-time figure.
 
@@ -247,30 +249,30 @@ def push(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MOD
     traces = dict(zip(traced, done[len(jobs):]))
     n_seeds = {m: len(v) for m, v in trials[True].items()}
     for dr, name in ((True, "push_success"), (False, "push_success_nodr")):
-        note = report.provenance(n_seeds, f"{n_trials} per mode and seed",
+        note = provenance(n_seeds, f"{n_trials} per mode and seed",
                                  "narrow DR (docs/model.md §10.2)" if dr else "DR off")
-        report.write_table(report.push_success_table(trials[dr]), name, note, tables)
+        write_table(push_success_table(trials[dr]), name, note, tables)
         raw = pd.concat([pd.DataFrame({"mode": m, "seed": i, **t}) for m, ts in trials[dr].items()
                          for i, t in enumerate(ts)])
-        report.write_table(raw, name + "_trials", note, tables)
+        write_table(raw, name + "_trials", note, tables)
     pooled = {m: {k: np.concatenate([t[k] for t in ts]) for k in ("force", "angle", "success")}
               for m, ts in trials[True].items()}
     bounds = {m: evaluate.push_boundary(t) for m, t in pooled.items()}
-    note = report.provenance(n_seeds, f"{n_trials} per mode and seed", "narrow DR; RBF-SVM C=0.4 gamma=0.1, 90 % contour")
+    note = provenance(n_seeds, f"{n_trials} per mode and seed", "narrow DR; RBF-SVM C=0.4 gamma=0.1, 90 % contour")
     bdf = pd.DataFrame([{"mode": m, "angle_rad": a, "force_n": r} for m, (th, rr) in bounds.items()
                         for a, r in zip(th, rr)])
-    note = report.write_table(bdf, "push_boundary", note, tables)
+    note = write_table(bdf, "push_boundary", note, tables)
     plots.push_boundaries(pooled, bounds, out_dir / "push_boundary_polar", note)
     if traces:
-        note = report.provenance(1, 1, "190 N at 225 deg for 0.1 s at t = 3 s, DR off, seed-0 policies")
+        note = provenance(1, 1, "190 N at 225 deg for 0.1 s at t = 3 s, DR off, seed-0 policies")
         tdf = pd.DataFrame([{"mode": m, "t_s": t, **{f"kp_{leg}_hip": tr["kp"][i, 3 * j] for j, leg in enumerate(go2.LEGS)}}
                             for m, tr in traces.items() for i, t in enumerate(tr["t"])])
-        note = report.write_table(tdf, "stiffness_push", note, tables)
+        note = write_table(tdf, "stiffness_push", note, tables)
         plots.stiffness_push(traces, out_dir / "stiffness_push", note=note)
     return trials, traces
 
 
-def sim2real(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, export_root=Path("data/export"),
+def sim2real(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, export_root=Path("data/export"),
              modes=paper.POLICIES, seconds=8.0, scenarios=None, video=True):
     """Export every mode's first seed (seed 0) to ONNX + deploy.json under ``export_root`` (the hardware
     artifact), the other seeds to a scratch folder, run the sim2sim scenarios and the payload rollouts
@@ -283,7 +285,7 @@ def sim2real(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, export_root
     no_seed0 = [f"{Path(policy_root) / m / 'seed0'} (found: {', '.join(d.name for d in dirs)})"
                 for m, dirs in found.items() if dirs[0].name != "seed0"]
     if no_seed0:  # the hardware export is seed 0's: another seed in its place would go unnoticed
-        raise report.PolicyFilesError("the export of each mode is made from its seed 0, which is missing: "
+        raise policies.PolicyFilesError("the export of each mode is made from its seed 0, which is missing: "
                                       + "; ".join(no_seed0))
     scenarios = scenarios or sim2sim.SCENARIOS
     rows, pay, blind = [], [], []
@@ -311,12 +313,12 @@ def sim2real(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, export_root
         return None
     tables = out_dir / "tables"
     n_seeds = {m: len(dirs) for m, dirs in found.items()}
-    note = report.provenance(n_seeds, "1 per mode, seed and scenario",
+    note = provenance(n_seeds, "1 per mode, seed and scenario",
                              "plain MuJoCo (C), ONNX via onnxruntime, 0.5 m/s forward command")
-    report.write_table(pd.DataFrame(rows), "sim2sim", note, tables)
+    write_table(pd.DataFrame(rows), "sim2sim", note, tables)
     if pay:
         df = pd.DataFrame(pay)
-        note = report.write_table(df, "payload_stiffness", note, tables)
+        note = write_table(df, "payload_stiffness", note, tables)
         plots.payload_stiffness(df, out_dir / "payload_stiffness", note)
     if video:
         # the hardware export (blind) if there is one
@@ -343,7 +345,7 @@ def render_video(deploy_dir, path, scenario: str = "rough", seconds: float = 4.0
     return path
 
 
-def push_clips(policy_root=report.POLICY_ROOT, out_dir=report.FIGURES, modes=paper.MODES, force: float = 200.0,
+def push_clips(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.MODES, force: float = 200.0,
                angle_deg: float = 225.0, push_time: float = 3.0, before: float = 2.0, after: float = 3.0,
                speed: float = 0.3, every: int = 2) -> Path | None:
     """``out_dir/push_clips.gif``: every seed-0 policy taking the same push, side by side (docs/model.md §10.6).

@@ -14,15 +14,15 @@ from pathlib import Path
 
 import matplotlib
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+matplotlib.use("Agg")  # before pyplot: figures are files here, never windows
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
-from vs_paper import go2, paper  # noqa: E402
-from vs_paper.outputs import write_if_changed  # noqa: E402
-from vs_paper.policies import split_policy_name  # noqa: E402
-from vs_paper.tables import round_speeds  # noqa: E402
+from vs_paper import go2, paper
+from vs_paper.outputs import write_if_changed
+from vs_paper.policies import split_policy_name
+from vs_paper.tables import round_speeds
 
 COLORS = {"P20": "#7f7f7f", "P50": "#2b2b2b", "PJS": "#1f77b4", "PLS": "#d62728", "IJS": "#2ca02c",
           "HJLS": "#9467bd", "PLS_blind": "#ff9896"}

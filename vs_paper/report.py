@@ -4,9 +4,9 @@ the policies' own records and the claims (:mod:`vs_paper.claims`).
 The report's parts each have a module: output folders and rewriting only what changed
 (:mod:`vs_paper.outputs`), commit/device/provenance lines (:mod:`vs_paper.provenance`), the policies
 (:mod:`vs_paper.policies`), the tables (:mod:`vs_paper.tables`), their statistics
-(:mod:`vs_paper.stats`) and the claims. The names the notebooks and scripts use are importable from here
-too. ``python -m vs_paper.report keep-if-same NEW DEST`` replaces an executed notebook only if more than
-its timings and metadata changed (the Makefile calls it).
+(:mod:`vs_paper.stats`) and the claims; import each from its own module. ``python -m vs_paper.report
+keep-if-same NEW DEST`` replaces an executed notebook only if more than its timings and metadata changed
+(the Makefile calls it).
 """
 from __future__ import annotations
 
@@ -19,15 +19,11 @@ from pathlib import Path
 import pandas as pd
 
 from vs_paper import paper
-from vs_paper.claims import ClaimResult, check_claims, evaluate_claims  # noqa: F401
-from vs_paper.outputs import (FIGURES, POLICY_ROOT, ROOT, TABLES, keep_notebook_if_same,  # noqa: F401
-                              relative_to_repo, strip_volatile, write_if_changed)
-from vs_paper.policies import (MIN_ENV_STEPS, PolicyFilesError, find_policies, missing_policies_message,  # noqa: F401
-                               policy_status, training_note)
-from vs_paper.provenance import device_string, git_commit, provenance, short_commit  # noqa: F401
-from vs_paper.tables import (SPEED_DECIMALS, push_success_table, read_table, round_speeds,  # noqa: F401
-                             speed_table, write_table)
-
+from vs_paper.claims import evaluate_claims
+from vs_paper.outputs import FIGURES, POLICY_ROOT, TABLES, keep_notebook_if_same, write_if_changed
+from vs_paper.policies import MIN_ENV_STEPS, find_policies, policy_status
+from vs_paper.provenance import device_string, git_commit
+from vs_paper.tables import read_table
 
 def _num(x, fmt: str) -> str:
     """``x`` formatted, or "—" for a missing number; fmt "sig3"/"+sig3" = 3 significant digits, zeros kept."""
@@ -122,7 +118,8 @@ def _sim2sim_md(tables: Path) -> list[str]:
     for (mode, sc), g in s.groupby(["mode", "scenario"], sort=False):
         ft = g["fall_time_s"].dropna()
         out.append(f"| {mode} | {sc} | {int(g['falls'].sum())} / {int(g['trials'].sum())} ({g['seed'].nunique()}) | "
-                   f"{_num(float(ft.mean()) if len(ft) else math.nan, '.2f')} | {_num(float(g['tracking_error'].mean()), 'sig3')} |")
+                   f"{_num(float(ft.mean()) if len(ft) else math.nan, '.2f')} | "
+                   f"{_num(float(g['tracking_error'].mean()), 'sig3')} |")
     p = read_table("payload_stiffness", tables)
     out += ["", "Mean commanded Kp [N·m/rad] per joint group, flat ground, 0 vs +5 kg on the trunk "
             "(after the first second), mean over seeds:", ""]

@@ -272,8 +272,8 @@ def mode_params(mode: str | StiffnessMode, action_size: int | None = None) -> Mo
     rng = (m.fixed_kp, m.fixed_kp) if fixed else m.kp_range
     f = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
     return ModeParams(membership=f(w), row=f(row), act_mask=f(mask), grouped=f(m.kind == "grouped"),
-                      outer=f(m.kind == "outer"), variable=f(m.variable), fixed_kp=f(m.fixed_kp), fixed_kd=f(m.fixed_kd), p_gain=f(p_gain),
-                      kp_range=f(rng))
+                      outer=f(m.kind == "outer"), variable=f(m.variable), fixed_kp=f(m.fixed_kp),
+                      fixed_kd=f(m.fixed_kd), p_gain=f(p_gain), kp_range=f(rng))
 
 
 def raw_kp_params(mp: ModeParams, action):
