@@ -385,14 +385,10 @@ def test_malformed_metrics_are_errors_naming_file_and_line(tmp_path, text, messa
     assert (tmp_path / "metrics.csv").read_bytes() == text
 
 
-def test_fuzz_deploy_json_against_the_onnx_is_checked_by_both_loops(tmp_path):
+def test_fuzz_deploy_json_against_the_onnx_is_checked_before_any_tick(tmp_path):
     """A deploy.json whose layout does not fit the network (or itself) is refused, naming the file and the
-    entry, by vs_paper.export.DeployedPolicy and by examples/deploy_loop.py, before any control tick."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("deploy_loop", ROOT / "examples" / "deploy_loop.py")
-    loop = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(loop)
+    entry, by the one reader (vs_paper.deploy.DeployedPolicy, which sim2sim, vs_paper.robot and
+    examples/deploy_loop.py use), before any control tick; the example's CLI says so without a traceback."""
     src = tmp_path / "src"
     shutil.copytree(ROOT / "data" / "export" / "PLS_blind", src)
     cases = [
@@ -410,31 +406,23 @@ def test_fuzz_deploy_json_against_the_onnx_is_checked_by_both_loops(tmp_path):
         cfg = json.loads((d / "deploy.json").read_text())
         fn(cfg)
         (d / "deploy.json").write_text(json.dumps(cfg))
-        for make in (export.DeployedPolicy, loop.Policy):
-            with pytest.raises(ValueError) as e:
-                make(d)
-            assert "deploy.json" in str(e.value) and str(d) in str(e.value) and message in str(e.value), \
-                (make, message, str(e.value))
+        with pytest.raises(ValueError) as e:
+            export.DeployedPolicy(d)
+        assert "deploy.json" in str(e.value) and str(d) in str(e.value) and message in str(e.value), \
+            (message, str(e.value))
     r = subprocess.run([sys.executable, str(ROOT / "examples" / "deploy_loop.py"), str(tmp_path / "case0"),
                         "--seconds", "0.1"], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2 and "deploy.json: action.size 20 but the network outputs 16" in r.stderr
+    assert r.returncode == 2 and "deploy.json: action.size 20 and stiffness_slice [12, 20] do not fit" in r.stderr
     assert "Traceback" not in r.stderr
 
 
 # ---- 6. NaN in the stiffness mapping --------------------------------------------------------------
-def test_nan_stiffness_is_an_error_in_both_numpy_loops():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("deploy_loop", ROOT / "examples" / "deploy_loop.py")
-    loop = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(loop)
+def test_nan_stiffness_is_an_error_in_the_numpy_loop():
     d = ROOT / "data" / "export" / "PLS_blind"
     a = np.zeros(16, np.float32)
     a[13] = np.nan
     with pytest.raises(FloatingPointError, match=r"non-finite stiffness components \[0.0, nan, 0.0, 0.0\]"):
         export.DeployedPolicy(d).gains_and_targets(a)
-    with pytest.raises(FloatingPointError, match="not finite: no gains to send"):
-        loop.Policy(d).gains(a)
     a[13], a[2] = 0.0, np.nan
     with pytest.raises(FloatingPointError, match="joint-target components"):
         export.DeployedPolicy(d).gains_and_targets(a)

@@ -1,4 +1,5 @@
-"""examples/deploy_loop.py (deploy.json + ONNX + MuJoCo only) against vs_paper.sim2sim, committed PLS policy."""
+"""examples/deploy_loop.py (deploy.json + ONNX + MuJoCo + vs_paper.deploy only) against vs_paper.sim2sim,
+committed PLS policy."""
 import importlib.util
 import json
 import shutil
@@ -16,14 +17,15 @@ EXAMPLE = ROOT / "examples" / "deploy_loop.py"
 POLICY = ROOT / "data" / "policies" / "PLS" / "seed0"
 SECONDS, COMMAND = 4.0, (0.5, 0.0, 0.0)
 
-# Runs the example as __main__ with vs_paper made unimportable (python -I: no PYTHONPATH, no cwd on sys.path).
+# Runs the example as __main__ (python -I: no PYTHONPATH, no cwd on sys.path) with JAX and every vs_paper
+# module but vs_paper.deploy made unimportable: the loop needs only what a robot's computer has.
 _ISOLATED = """
 import importlib.abc, runpy, sys
-class NoVsPaper(importlib.abc.MetaPathFinder):
+class OnlyDeploy(importlib.abc.MetaPathFinder):
     def find_spec(self, name, path=None, target=None):
-        if name.split(".")[0] == "vs_paper":
-            raise ImportError("examples/deploy_loop.py must not depend on vs_paper")
-sys.meta_path.insert(0, NoVsPaper())
+        if name.split(".")[0] == "jax" or (name.startswith("vs_paper.") and name != "vs_paper.deploy"):
+            raise ImportError(f"examples/deploy_loop.py must not depend on {name}")
+sys.meta_path.insert(0, OnlyDeploy())
 sys.argv = sys.argv[1:]
 runpy.run_path(sys.argv[0], run_name="__main__")
 """
@@ -77,7 +79,7 @@ def test_committed_policy_walks_forward_in_both(both_runs):
 
 def test_standup_then_policy(pls_export):
     dl = _example()
-    pol = dl.Policy(pls_export)
+    pol = dl.DeployedPolicy(pls_export)
     robot = dl.SimRobot(ROOT / pol.cfg["model"]["file"], pol.cfg)
     dl.lie_down(robot, pol.cfg)
     lying = robot.read()
@@ -85,14 +87,14 @@ def test_standup_then_policy(pls_export):
     dl.stand_up(robot, pol.cfg)
     s = robot.read()
     assert np.abs(s["q"] - pol.default).max() < 0.15, s["q"] - pol.default
-    assert s["base_pos"][2] > 0.25 and not dl.fallen(s)
+    assert s["base_pos"][2] > 0.25 and not dl.fallen(s["quat"])
     r = dl.run(pls_export, seconds=2.0, command=COMMAND, standup=True)
     assert not r["fell"] and r["qpos"][-1, 0] - r["qpos"][0, 0] > 0.3
 
 
 def test_example_rejects_wrong_model_and_format(pls_export, tmp_path):
     dl = _example()
-    pol = dl.Policy(pls_export)
+    pol = dl.DeployedPolicy(pls_export)
     other = tmp_path / "go2_edited.xml"
     other.write_text((ROOT / "assets" / "go2.xml").read_text() + "\n<!-- edited -->\n")
     with pytest.raises(ValueError, match="not the model the policy was trained on"):
@@ -102,30 +104,34 @@ def test_example_rejects_wrong_model_and_format(pls_export, tmp_path):
     old = (pls_export / "deploy.json").read_text().replace(export.FORMAT, "vs_paper.deploy/1")
     (bad / "deploy.json").write_text(old)
     with pytest.raises(ValueError, match="format"):
-        dl.Policy(bad)
+        dl.DeployedPolicy(bad)
 
 
 @pytest.mark.parametrize("blind", [False, True])
-def test_example_observation_matches_deployed_policy(pls_export, tmp_path, blind):
+def test_observation_from_sensors_matches_the_simulator_s(pls_export, tmp_path, blind):
+    """DeployedPolicy.from_sensors' observation (gravity from the IMU quaternion, as on a robot) is the one
+    sim2sim builds from MuJoCo's rotation matrix; a blind policy sees zero base velocity."""
     d = tmp_path / "exp"
     shutil.copytree(pls_export, d)
     cfg = json.loads((d / "deploy.json").read_text())
     cfg["observation"]["blind"] = blind
     (d / "deploy.json").write_text(json.dumps(cfg))
-    dl = _example()
-    ex, ref = dl.Policy(d), export.DeployedPolicy(d)
+    pol = export.DeployedPolicy(d)
     rng = np.random.default_rng(0)
     quat = rng.normal(size=4)
-    state = {"q": ex.default + rng.normal(0, 0.1, 12), "dq": rng.normal(0, 2, 12), "quat": quat / np.linalg.norm(quat),
+    state = {"q": pol.default + rng.normal(0, 0.1, 12), "dq": rng.normal(0, 2, 12), "quat": quat / np.linalg.norm(quat),
              "gyro": rng.normal(0, 1, 3), "lin_vel": rng.normal(0, 1, 3)}
-    ex.last_action = ref.last_action = rng.uniform(-1, 1, cfg["action"]["size"]).astype(np.float32)
+    pol.last_action = rng.uniform(-1, 1, cfg["action"]["size"]).astype(np.float32)
     import mujoco
 
     rot = np.empty(9)
     mujoco.mju_quat2Mat(rot, state["quat"])
     rot = rot.reshape(3, 3)
     parts = {"base_lin_vel": state["lin_vel"], "base_ang_vel": state["gyro"], "projected_gravity": rot.T @ [0, 0, -1.0],
-             "joint_pos_minus_default": state["q"] - ex.default, "joint_vel": state["dq"], "command": COMMAND}
-    got, want = ex.observation(state, COMMAND), ref.build_obs(parts)
+             "joint_pos_minus_default": state["q"] - pol.default, "joint_vel": state["dq"], "command": COMMAND}
+    got, want = pol.build_obs(pol.sensor_parts(state, COMMAND)), pol.build_obs(parts)
     np.testing.assert_allclose(got, want, atol=1e-6)
     assert np.all(got[:3] == 0.0) == blind
+    if not blind:
+        with pytest.raises(ValueError, match="not blind"):
+            pol.sensor_parts({k: v for k, v in state.items() if k != "lin_vel"}, COMMAND)

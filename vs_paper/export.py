@@ -6,8 +6,8 @@ output ``action`` float32 ``[N, action_size]`` = tanh(actor(clip(obs, ±100))), 
 layout, how to turn the action into joint targets, Kp and Kd, the joint order and its Unitree SDK
 motor indices, the start state and a stand-up procedure, torque limits, rates, the model the policy
 was trained on (file, sha256, contact set) and the training delay and observation noise.
-:func:`DeployedPolicy` is such a loop's core, and ``examples/deploy_loop.py`` a whole loop with no
-vs_paper import; both are written against ``deploy.json`` alone.
+:class:`vs_paper.deploy.DeployedPolicy` reads them back (the one robot-side control law: used by
+``vs_paper.sim2sim``, ``vs_paper.robot`` on a Go2 and ``examples/deploy_loop.py``).
 """
 from __future__ import annotations
 
@@ -20,9 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from vs_paper import control, go2, observation, stiffness
+# the reader of what this module writes lives in vs_paper.deploy (numpy + onnxruntime only: a robot's
+# computer needs no JAX); re-exported here, where callers have always found it
+from vs_paper.deploy import FORMAT, DeployedPolicy, check_deploy  # noqa: F401
 from vs_paper.observation import CLIP as OBS_CLIP
 
-FORMAT = "vs_paper.deploy/2"  # /2: distinct target_slice / stiffness_slice keys, start, model, training_randomization
 SDK_MOTOR_INDEX = {name: i for i, name in enumerate(go2.JOINT_NAMES)}  # Unitree SDK order = ours (docs/model.md §11)
 
 # Stand-up on the robot (new here, not from training): from wherever the joints are to the default pose
@@ -284,142 +286,6 @@ def export_policy(policy_dir: str | os.PathLike, out_dir: str | os.PathLike, wal
     cfg = deploy_config(meta["mode"], meta["obs_size"], env_cfg, meta, sha, chk, why)
     checkpoint.write_bytes(out / "deploy.json", (json.dumps(cfg, indent=2) + "\n").encode())
     return cfg
-
-
-class DeployedPolicy:
-    """The robot-side policy step, from ``deploy.json`` + ONNX only.
-
-    ``step(obs_parts) -> dict(obs, action, q_target, kp, kd)`` where ``obs_parts`` maps the layout's
-    block names to unscaled values (``last_action`` and ``blind`` handled here).
-    """
-
-    def __init__(self, deploy_dir: str | os.PathLike):
-        import onnxruntime as ort
-
-        d = Path(deploy_dir)
-        if not (d / "deploy.json").is_file():
-            raise FileNotFoundError(f"{d}/deploy.json not found; create it with vs_paper.export.export_policy")
-        from vs_paper.checkpoint import read_json
-
-        self.cfg = read_json(d / "deploy.json")
-        if self.cfg.get("format") != FORMAT:
-            raise ValueError(f"{d}/deploy.json has format {self.cfg.get('format')!r}, expected {FORMAT}; "
-                             "re-export the policy with vs_paper.export.export_policy")
-        onnx_path = d / str(self.cfg.get("policy", "policy.onnx"))
-        if not onnx_path.is_file():
-            raise FileNotFoundError(f"{onnx_path} (deploy.json 'policy') not found; re-export the policy")
-        onnx_bytes = onnx_path.read_bytes()
-        if self.cfg.get("policy_sha256") and hashlib.sha256(onnx_bytes).hexdigest() != self.cfg["policy_sha256"]:
-            raise ValueError(f"{onnx_path} does not match the checksum in deploy.json (re-export)")
-        try:
-            self.session = ort.InferenceSession(onnx_bytes, providers=["CPUExecutionProvider"])
-        except Exception as e:  # noqa: BLE001 - onnxruntime raises its own exception types
-            raise ValueError(f"{onnx_path}: not an ONNX model onnxruntime can load ({e})") from None
-        check_deploy(self.cfg, d / "deploy.json", self.session)
-        self.last_action = np.zeros(self.cfg["action"]["size"], np.float32)
-        self.default = np.asarray(self.cfg["default_joint_pos"], np.float32)
-
-    def reset(self):
-        self.last_action[:] = 0.0
-
-    def build_obs(self, parts: dict) -> np.ndarray:
-        obs = np.zeros(self.cfg["observation"]["size"], np.float32)
-        for blk in self.cfg["observation"]["layout"]:
-            if blk["name"] == "last_action":
-                v = self.last_action
-            elif blk["name"] == "base_lin_vel" and self.cfg["observation"]["blind"]:
-                v = np.zeros(3, np.float32)
-            else:
-                v = np.asarray(parts[blk["name"]], np.float32)
-            obs[blk["start"]:blk["stop"]] = v * blk["scale"]
-        return obs
-
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        return self.session.run(["action"], {"obs": obs[None].astype(np.float32)})[0][0]
-
-    def gains_and_targets(self, action: np.ndarray, clip_targets: bool = True):
-        """``(q_target, kp, kd)``, each ``[12]`` ([rad], [N·m/rad], [N·m·s/rad]), from an action."""
-        a = self.cfg["action"]
-        t0, t1 = a["target_slice"]
-        if not np.all(np.isfinite(action[t0:t1])):
-            raise FloatingPointError(f"non-finite joint-target components in action[{t0}:{t1}] = "
-                                     f"{action[t0:t1].tolist()}: no targets to command. On a robot: stop the "
-                                     "policy and damp (kp = 0, kd = start.standup.kd)")
-        q = self.default + action[t0:t1] * np.asarray(a["target_scale"], np.float32)
-        if clip_targets:
-            lim = np.asarray(self.cfg["soft_joint_limits"], np.float32)
-            q = np.clip(q, lim[:, 0], lim[:, 1])
-        st = a["stiffness"]
-        if st["kind"] == "fixed":
-            return q, np.full(12, st["kp"], np.float32), np.full(12, st["kd"], np.float32)
-        s0, s1 = a["stiffness_slice"]
-        s = action[s0:s1]
-        if not np.all(np.isfinite(s)):
-            # one NaN would spread through the group sums to every joint's Kp and Kd
-            raise FloatingPointError(f"non-finite stiffness components {s.tolist()} (action[{s0}:{s1}]): no Kp/Kd "
-                                     "to command. On a robot: stop the policy and damp (kp = 0, kd = start.standup.kd)")
-        w = np.asarray(st["membership"], np.float32)
-        if st["kind"] == "grouped":
-            kp = st["p_gain"] * (1.0 + 0.5 * s @ w)
-        else:
-            r = st["n_rows"]
-            kp = st["p_gain"] * (0.5 + ((0.5 * s[:r] + 0.5) @ w[:r]) * ((0.5 * s[r:] + 0.5) @ w[r:]))
-        kp = np.clip(kp, *st["kp_range"]).astype(np.float32)
-        return q, kp, (st["kd_factor"] * np.sqrt(kp)).astype(np.float32)
-
-    def step(self, parts: dict, clip_targets: bool = True) -> dict:
-        obs = self.build_obs(parts)
-        action = self.act(obs)
-        q, kp, kd = self.gains_and_targets(action, clip_targets)
-        self.last_action = action.astype(np.float32)
-        return {"obs": obs, "action": action, "q_target": q, "kp": kp, "kd": kd}
-
-
-def check_deploy(cfg: dict, where, session=None) -> None:
-    """Raise ValueError, naming ``where`` (the deploy.json) and the entry, unless ``cfg``'s observation and
-    action layouts fit together and, with an onnxruntime ``session``, fit the network's input and output
-    sizes. Run before the first control tick: a wrong slice would otherwise give numpy broadcast errors, or
-    silently wrong gains, on the robot."""
-    def fail(msg):
-        raise ValueError(f"{where}: {msg}; re-export the policy (vs_paper.export.export_policy)")
-
-    try:
-        obs, act, st = cfg["observation"], cfg["action"], cfg["action"]["stiffness"]
-        n_obs, n_act, kind = obs["size"], act["size"], st["kind"]
-        t_sl, s_sl = list(act["target_slice"]), list(act["stiffness_slice"])
-        layout = [(b["name"], b["start"], b["stop"]) for b in obs["layout"]]
-        n_joint, scale = len(cfg["default_joint_pos"]), act["target_scale"]
-    except (KeyError, TypeError) as e:
-        fail(f"missing or malformed entry {e}")
-    if not all(isinstance(x, int) and x > 0 for x in (n_obs, n_act)):
-        fail(f"observation.size {n_obs!r} and action.size {n_act!r} must be integers > 0")
-    pos = 0
-    for name, start, stop in layout:
-        if start != pos or not stop > start:
-            fail(f"observation.layout block {name!r} spans [{start}, {stop}), expected to start at {pos}")
-        pos = stop
-    if pos != n_obs:
-        fail(f"observation.layout covers {pos} entries, observation.size is {n_obs}")
-    if t_sl != [0, n_joint] or len(scale) != n_joint:
-        fail(f"action.target_slice {t_sl} / target_scale ({len(scale)} entries) do not fit {n_joint} joints")
-    n_stiff = {"fixed": 0}.get(kind, len(st.get("membership", [])))
-    if kind not in ("fixed", "grouped", "outer"):
-        fail(f"action.stiffness.kind {kind!r} is not fixed, grouped or outer")
-    if kind != "fixed" and any(len(row) != n_joint for row in st["membership"]):
-        fail(f"action.stiffness.membership rows must have {n_joint} entries (one per joint)")
-    if kind == "outer" and not (isinstance(st.get("n_rows"), int) and 0 < st["n_rows"] < n_stiff):
-        fail(f"action.stiffness.n_rows {st.get('n_rows')!r} must split the {n_stiff} membership rows")
-    if kind != "fixed" and not (len(st.get("kp_range", ())) == 2 and st["kp_range"][0] <= st["kp_range"][1]):
-        fail(f"action.stiffness.kp_range {st.get('kp_range')!r} must be [low, high]")
-    if s_sl != [n_joint, n_joint + n_stiff] or n_act != n_joint + n_stiff:
-        fail(f"action.size {n_act} and stiffness_slice {s_sl} do not fit {n_joint} joint targets + {n_stiff} "
-             f"stiffness components ({kind} stiffness, {n_stiff} membership rows)")
-    if session is not None:
-        (inp,), (out,) = session.get_inputs(), session.get_outputs()
-        if inp.shape[-1] != n_obs:
-            fail(f"observation.size is {n_obs} but {cfg.get('policy')} takes {inp.shape[-1]} inputs")
-        if out.shape[-1] != n_act:
-            fail(f"action.size is {n_act} but {cfg.get('policy')} outputs {out.shape[-1]} actions")
 
 
 def to_sdk_order(values, joint_order) -> np.ndarray:

@@ -1,6 +1,6 @@
 """Sim-to-sim: run an exported policy (ONNX + deploy.json) in plain MuJoCo, as a robot loop would.
 
-The loop reads only ``deploy.json`` through :class:`vs_paper.export.DeployedPolicy`: 50 Hz policy,
+The loop reads only ``deploy.json`` through :class:`vs_paper.deploy.DeployedPolicy`: 50 Hz policy,
 PD at the physics rate (200 Hz) with the torque clip, observations built from simulator state the
 way the robot builds them from its IMU and encoders. It uses the C simulator (``mujoco``), all 23
 collision spheres, so it is a second, independent physics path next to the MJX training env.
@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from vs_paper import go2
-from vs_paper.export import DeployedPolicy
+from vs_paper.deploy import DeployedPolicy
 
 SCENARIOS = ("flat", "payload", "rough", "push")
 
