@@ -193,3 +193,22 @@ def test_env_profile_runs_tiny(tmp_path, capsys):
     assert len(rows) == 2 and not any("failed" in r for r in rows), out
     assert "| batched (DR) |" in rows[0] and "| shared |" in rows[1]
     assert rows[1].split("|")[5].strip() == "16"  # 4 foot contacts x 4 pyramid rows: only the feet collide
+
+
+def test_robot_latency_joins_a_tick_to_its_state_and_command_by_value():
+    """benchmarks/robot_latency.py: a tick's state is found among robot_sim's LowStates and its targets among
+    the LowCmd frames by exact float32 value; the first frame of a command counts, stand-up ticks do not."""
+    join = _script("robot_latency").join
+    q = [np.full(12, v, np.float32) for v in (0.1, 0.2, 0.3)]
+    sim = {"pub_q": np.array(q), "pub_wall": np.array([10.000, 10.005, 10.010]),
+           "cmd_q": np.array([q[1] + 1, q[1] + 1, q[2] + 1, q[0] + 1]),
+           "cmd_written": np.array([10.007, 10.009, 10.027, 10.030])}
+    ctl = {"phase": np.array([0, 1, 1]), "q": np.array(q, float), "q_des": np.array(q, float) + 1,
+           "t": np.array([0.0, 0.02, 0.04]), "start": np.array([0.0, 0.021, 0.0405]),
+           "seen": np.array([0.0, 0.0195, 0.039]), "sent": np.array([0.001, 0.0215, 0.0415])}
+    out = join(sim, ctl)
+    np.testing.assert_allclose(out["end to end (LowState written -> LowCmd written)"], [0.002, 0.017])
+    np.testing.assert_allclose(out["tick jitter (start - schedule)"], [0.001, 0.0005])
+    np.testing.assert_allclose(out["in the loop (state first read -> command to the SDK)"], [0.002, 0.0025])
+    np.testing.assert_allclose(out["tick interval at the robot"], [0.020])
+    np.testing.assert_allclose(out["SDK re-send interval (all LowCmd frames)"], [0.002, 0.018, 0.003])

@@ -20,6 +20,8 @@ folded as a Go2 lies) or standing at the default pose (``--start standing``). ``
 ``--log`` writes what happened (trunk trajectory, received commands, rejected frames) to an .npz.
 
 On ``lo`` it configures CycloneDDS for unicast discovery, as the SDK does there (go2_dds.dds_config).
+A physics step that comes more than 20 ms late (the machine stalled this process) is logged, and the
+simulation resumes from then rather than catching up on physics no one could watch or control.
 """
 from __future__ import annotations
 
