@@ -278,14 +278,13 @@ class Controller:
     def _dry_run(self, standup, n: int) -> int:
         q_des, kp, kd = standup
         s = self.state
-        self.say(f"robot: dry run, nothing is sent. State: q = {np.round(s['q'], 3).tolist()} rad, "
-                 f"quat = {np.round(s['quat'], 3).tolist()}")
+        r = lambda v, n=3: np.round(np.asarray(v, np.float64), n).tolist()  # noqa: E731 - float32 prints long
+        self.say(f"robot: dry run, nothing is sent. State: q = {r(s['q'])} rad, quat = {r(s['quat'])}")
         for k in range(min(n, len(q_des))):
-            self.say(f"  stand-up command {k + 1}: q_des = {np.round(q_des[k], 3).tolist()}, kp = {kp[0]:g}, "
+            self.say(f"  stand-up command {k + 1}: q_des = {r(q_des[k])}, kp = {kp[0]:g}, "
                      f"kd = {kd[0]:.3f}")
         out = self.policy.from_sensors(s, np.zeros(3))
-        self.say(f"  policy on this state: q_target = {np.round(out['q_target'], 3).tolist()}, "
-                 f"kp = {np.round(out['kp'], 1).tolist()}")
+        self.say(f"  policy on this state: q_target = {r(out['q_target'])}, kp = {r(out['kp'], 1)}")
         return 0
 
     def damp(self, why: str) -> None:
