@@ -116,8 +116,6 @@ def test_refuses_an_export_that_is_not_hardware_ready_unless_sim(capsys, monkeyp
     clock = Clock()
     monkeypatch.setattr(robot, "SdkLink", lambda net, c, odometry: FakeGo2(clock, c["default_joint_pos"],
                                                                            lin_vel=odometry))
-    monkeypatch.setattr(robot.time, "sleep", clock.sleep)
-    monkeypatch.setattr(robot.time, "monotonic", clock.now)
     assert robot.main([str(PLS), "--net", "lo", "--sim", "--dry-run"]) == 0
     assert "dry run" in capsys.readouterr().out
 
@@ -222,10 +220,20 @@ def test_ctrl_c_damps_before_exiting(policy):
         assert_damping(policy.cfg, s)
 
 
-def test_no_first_state_is_an_error_and_sends_nothing(policy):
+def test_an_unexpected_error_damps_then_raises(policy, monkeypatch):
+    ctl, link, clock, said = controller(policy)
+    monkeypatch.setattr(policy, "act", lambda obs: (_ for _ in ()).throw(RuntimeError("onnxruntime broke")))
+    with pytest.raises(RuntimeError, match="onnxruntime broke"):
+        ctl.run(seconds=2.0)
+    assert ctl.damped_because == "RuntimeError: onnxruntime broke"
+    assert_damping(policy.cfg, link.sent[-1])
+
+
+def test_no_first_state_within_2_s_is_an_error_and_damps(policy):
     ctl, link, clock, said = controller(policy)
     link.read = lambda: None
     assert ctl.run(seconds=1.0) == 3 and "no LowState on rt/lowstate within 2 s" in ctl.damped_because
+    assert link.sent and all((s[2] == 0).all() for s in link.sent)  # only damping was ever sent
 
 
 def test_dry_run_reads_the_state_prints_commands_and_sends_nothing(policy):

@@ -269,6 +269,9 @@ class Controller:
         except KeyboardInterrupt:
             self.damp("Ctrl-C")
             return 130
+        except Exception as e:  # a bug or an SDK error: still damp before the traceback
+            self.damp(f"{type(e).__name__}: {e}")
+            raise
 
     def _record(self, t, start, seen, q_des, kp, kd, cmd, phase) -> None:
         for key, v in (("t", t), ("start", start), ("seen", seen), ("sent", self.clock()), ("phase", phase),
@@ -337,8 +340,11 @@ def main(argv=None) -> int:
     policy = DeployedPolicy(a.export, threads=1)
     link = SdkLink(a.net, cfg, odometry=a.sim and not cfg["observation"]["blind"])
     ctl = Controller(policy, link, say=lambda m: print(m, flush=True))
-    signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM damps like Ctrl-C
-    rc = ctl.run(a.seconds, dry_run=3 if a.dry_run else 0)
+    old = signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM damps like Ctrl-C
+    try:
+        rc = ctl.run(a.seconds, dry_run=3 if a.dry_run else 0)
+    finally:
+        signal.signal(signal.SIGTERM, old)
     if a.log:
         np.savez(a.log, **{k: np.asarray(v) for k, v in ctl.log.items()}, stalls=ctl.stalls,
                  damped_because=np.str_(ctl.damped_because or ""), damped_at=np.float64(ctl.damped_at or np.nan))
