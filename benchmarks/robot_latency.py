@@ -38,9 +38,9 @@ def run_pair(export: str, seconds: float, cpu: int, out: Path) -> tuple[dict, di
     env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"}
 
     def spawn(args, prio, log):
-        return subprocess.Popen([sys.executable, "-m", *args, *(["--realtime", str(prio)] if rt else [])],
-                                cwd=ROOT, env=env, stdout=log.open("w"), stderr=subprocess.STDOUT,
-                                preexec_fn=lambda: os.sched_setaffinity(0, {cpu}))
+        return subprocess.Popen(["taskset", "-c", str(cpu), sys.executable, "-m", *args,
+                                 *(["--realtime", str(prio)] if rt else [])],
+                                cwd=ROOT, env=env, stdout=log.open("w"), stderr=subprocess.STDOUT)
 
     sim_txt = out / "sim.txt"
     sim = spawn(["vs_paper.robot_sim", "--start", "standing", "--log", str(out / "sim.npz")], 60, sim_txt)
