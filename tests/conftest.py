@@ -54,6 +54,16 @@ def jitted(env):
     return _JITTED[env]
 
 
+def copy_policy(tmp_path, name="PLS_blind", seed=0):
+    """A copy of the committed policy folder ``data/policies/<name>/seed<seed>`` under ``tmp_path``."""
+    import shutil
+    from pathlib import Path
+
+    dst = tmp_path / f"{name}_seed{seed}"
+    shutil.copytree(Path(__file__).resolve().parent.parent / "data" / "policies" / name / f"seed{seed}", dst)
+    return dst
+
+
 def scratch_repo(repo) -> list[str]:
     """``git init`` the folder ``repo``, commit everything in it, and return the git command prefix that
     runs there (``[*git, "status"]``), with a throwaway author so it runs without a git config."""

@@ -1,11 +1,11 @@
 """Hardware readiness: an export is hardware-ready only on a passing walking check of its very params."""
 import json
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from conftest import copy_policy
 
 from vs_paper import checkpoint, export
 
@@ -13,14 +13,8 @@ ROOT = Path(__file__).resolve().parent.parent
 POLICIES = ROOT / "data" / "policies"
 
 
-def _copy(tmp_path, name="PLS_blind", seed=0):
-    dst = tmp_path / f"{name}_seed{seed}"
-    shutil.copytree(POLICIES / name / f"seed{seed}", dst)
-    return dst
-
-
 def test_blind_policy_is_ready_only_with_a_passing_check_of_these_params(tmp_path, monkeypatch):
-    d = _copy(tmp_path)
+    d = copy_policy(tmp_path)
     assert export.export_policy(d, tmp_path / "ok", walking_check="require")["hardware_ready"] is True
     # no check: not ready, and the export says how to get one
     (d / "walking_check.json").unlink()
@@ -47,7 +41,7 @@ def test_export_runs_the_walking_check_itself_and_an_untrained_policy_is_not_rea
     files, and says not ready."""
     from vs_paper import evaluate
 
-    d = _copy(tmp_path)
+    d = copy_policy(tmp_path)
     (d / "walking_check.json").unlink()
     calls = []
     result = {"mode": "PLS", "vx_mean": 0.001, "vel_error": 0.499, "vx_abs_error": 0.499, "speed_error": 0.49,
@@ -84,7 +78,7 @@ def test_walking_check_script_exits_non_zero_on_a_fail_and_has_help(tmp_path, mo
     with pytest.raises(SystemExit) as e:
         script["main"]([str(tmp_path)])
     assert e.value.code == 2 and "not policy folders" in capsys.readouterr().err
-    d = _copy(tmp_path)
+    d = copy_policy(tmp_path)
     for passes, rc in ((False, 1), (True, 0)):
         monkeypatch.setattr(evaluate, "walking_check", lambda *a, passes=passes, **k: {
             "mode": "PLS", "vx_mean": 0.3, "vel_error": 0.2 if not passes else 0.01, "vx_abs_error": 0.2,

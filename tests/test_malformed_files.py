@@ -9,17 +9,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import copy_policy
 
 from vs_paper import checkpoint, export, metrics
 
 ROOT = Path(__file__).resolve().parent.parent
 POLICIES = ROOT / "data" / "policies"
-
-
-def _copy(tmp_path, name="PLS_blind", seed=0):
-    dst = tmp_path / f"{name}_seed{seed}"
-    shutil.copytree(POLICIES / name / f"seed{seed}", dst)
-    return dst
 
 
 def _mutations(rng):
@@ -57,7 +52,7 @@ def _edit(fn):
 
 def test_fuzz_malformed_policy_files_give_errors_naming_the_file(tmp_path):
     rng = np.random.default_rng(28)
-    src = _copy(tmp_path, "PLS_blind", 1)
+    src = copy_policy(tmp_path, "PLS_blind", 1)
     for i, (name, breaker, message) in enumerate(_mutations(rng)):
         d = tmp_path / f"case{i}"
         shutil.copytree(src, d)
@@ -68,7 +63,7 @@ def test_fuzz_malformed_policy_files_give_errors_naming_the_file(tmp_path):
 
 
 def test_params_with_nan_are_refused(tmp_path):
-    d = _copy(tmp_path, "PLS_blind", 1)
+    d = copy_policy(tmp_path, "PLS_blind", 1)
     arrays = checkpoint.read_npz(d / "params.npz")
     key = sorted(arrays)[0]
     arrays[key] = np.full_like(arrays[key], np.nan)

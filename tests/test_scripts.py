@@ -160,16 +160,7 @@ def test_gpu_retrain_starts_the_five_variable_modes_at_the_chosen_arm(tmp_path, 
     """``ARM=<arm> gpu.sh retrain`` launches one detached train program: the five variable-stiffness policies,
     seeds 0-2, 1030 iterations, with the arm's overrides (the experiment's, as train flags); an unknown arm
     is refused before anything starts."""
-    bin_ = tmp_path / "bin"
-    bin_.mkdir()
-    (bin_ / "python3").write_text(_ARMS_REAL + 'echo "$VS_PAPER_COMMIT $*" >> "$RUN/calls"\n'
-                                  'case "$*" in *vs_paper.train*) sleep 5 ;; esac\n')
-    (bin_ / "nvidia-smi").write_text("#!/bin/sh\necho stand-in GPU\n")
-    for f in bin_.iterdir():
-        f.chmod(0o755)
-    run = tmp_path / "run"
-    env = {"PATH": f"{bin_}:/usr/bin:/bin", "RUN": str(run), "COMMIT": "abc123", "WAIT": "0",
-           "HOME": str(tmp_path)}
+    run, env = _stand_in_gpu(tmp_path, job_seconds=5)
     root = Path(__file__).parents[1]
     r = subprocess.run(["bash", "scripts/gpu.sh", "retrain"], cwd=root, env={**env, "ARM": arm},
                        capture_output=True, text=True, timeout=60)
@@ -196,13 +187,13 @@ def test_gpu_retrain_starts_the_five_variable_modes_at_the_chosen_arm(tmp_path, 
     assert not (run / "calls").exists() or "vs_paper.train" not in (run / "calls").read_text()
 
 
-def _stand_in_gpu(tmp_path):
-    """A bin/ folder with a python3 that records its calls (the training call lingers, as a detached job
-    does) and an nvidia-smi, and the env gpu.sh runs with."""
+def _stand_in_gpu(tmp_path, job_seconds=1):
+    """A bin/ folder with a python3 that records its calls (the training call lingers ``job_seconds``, as a
+    detached job does) and an nvidia-smi, and the env gpu.sh runs with."""
     bin_ = tmp_path / "bin"
     bin_.mkdir()
     (bin_ / "python3").write_text(_ARMS_REAL + 'echo "$VS_PAPER_COMMIT $*" >> "$RUN/calls"\n'
-                                  'case "$*" in *vs_paper.train*) sleep 1 ;; esac\n')
+                                  f'case "$*" in *vs_paper.train*) sleep {job_seconds} ;; esac\n')
     (bin_ / "nvidia-smi").write_text("#!/bin/sh\necho stand-in GPU\n")
     for f in bin_.iterdir():
         f.chmod(0o755)
