@@ -20,6 +20,9 @@ def pytest_collection_modifyitems(items):
     for item in items:
         if item.name in _SLOW_CASES:
             item.add_marker(pytest.mark.slow)
+        if item.module.__name__ == "test_robot_dds":
+            # two real-time processes on one core: scripts/unit.sh runs these alone, after the others
+            item.add_marker(pytest.mark.alone)
         if item.module.__name__ in ("test_web", "test_web_ui"):
             # one worker drives the browser once for both files (session fixtures; it writes out/web/)
             item.add_marker(pytest.mark.xdist_group("browser"))
