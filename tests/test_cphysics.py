@@ -1,17 +1,24 @@
 """The env on MuJoCo C (vs_paper.cphysics) against the env on MJX: the same draws, the same physics to
 float rounding over a short horizon, the same push-trial outcomes but for a few chaotic ones."""
 import dataclasses
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from vs_paper import cphysics, evaluate, randomization
+from vs_paper import cphysics, evaluate, hostpins, randomization
 from vs_paper.checkpoint import load_policy
 from vs_paper.env import EnvConfig, make_env
 
 POLICY = "data/policies/PLS/seed0"
+ROOT = Path(__file__).resolve().parent.parent
 
 
 @pytest.fixture(scope="module")
@@ -115,3 +122,44 @@ def test_engine_choice_is_checked(monkeypatch):
     assert evaluate.default_engine() == ("c" if jax.default_backend() == "cpu" else "mjx")
     with pytest.raises(ValueError, match="valid choices"):
         evaluate._env_for("PLS", None, "warp")
+
+
+def test_c_engine_subtree_masses_are_sums_in_body_order(get_env):
+    """Each subtree mass is its bodies' masses summed one by one in body order, whatever the batch (a
+    matmul's order depends on the BLAS kernel, which OpenBLAS picks by the CPU: the next test)."""
+    c = cphysics.CPhysics(get_env("PLS", "eval").mj_model)
+    rng = np.random.default_rng(0)
+    for n in (1, 3, 24):
+        mass = np.asarray(c.model.body_mass) * rng.uniform(0.9, 1.1, (n, c.model.nbody))
+        got = c.subtree_mass(mass)
+        for b in range(c.model.nbody):
+            want = [0.0] * n
+            for k in np.flatnonzero(c._subtree[b]):
+                want = [w + float(mass[i, k]) for i, w in enumerate(want)]
+            np.testing.assert_array_equal(got[:, b], want)
+
+
+SUBTREE = textwrap.dedent("""
+    import json, sys
+    import numpy as np
+    from vs_paper import go2
+    from vs_paper.cphysics import CPhysics
+    c = CPhysics(go2.load_model())
+    mass = np.asarray(c.model.body_mass) * np.random.default_rng(0).uniform(0.9, 1.1, (200, 3, c.model.nbody))
+    mine = np.stack([c.subtree_mass(m) for m in mass]); blas = np.stack([m @ c._subtree.T for m in mass])
+    print(json.dumps([mine.tobytes().hex(), blas.tobytes().hex()]))
+""")
+
+
+@pytest.mark.skipif(not hostpins.is_x86_64_v3(), reason="runs OpenBLAS's Haswell kernels (AVX2, FMA)")
+def test_c_engine_subtree_masses_do_not_follow_openblas_core_type():
+    """OPENBLAS_CORETYPE stands in for the core OpenBLAS detects on another host: its matmul's bits follow
+    it (so the stand-in works), the C engine's subtree masses do not."""
+    out = {}
+    for core in ("Haswell", "Sandybridge"):
+        env = dict(os.environ, OPENBLAS_CORETYPE=core)
+        res = subprocess.run([sys.executable, "-c", SUBTREE], env=env, cwd=ROOT, capture_output=True, text=True)
+        assert res.returncode == 0, res.stderr[-2000:]
+        out[core] = json.loads(res.stdout.splitlines()[-1])
+    assert out["Haswell"][1] != out["Sandybridge"][1]
+    assert out["Haswell"][0] == out["Sandybridge"][0]

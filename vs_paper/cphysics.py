@@ -67,6 +67,8 @@ class CPhysics:
         self._subtree = np.eye(m.nbody)
         for c in range(m.nbody - 1, 0, -1):
             self._subtree[m.body_parentid[c]] += self._subtree[c]
+        #: per body c, the bodies whose subtree holds it (itself and its ancestors)
+        self._holders = [np.flatnonzero(self._subtree[:, c]) for c in range(m.nbody)]
 
     def _batch(self, n: int):
         from mujoco import batch
@@ -80,6 +82,18 @@ class CPhysics:
             views.update({k: b.expand(k) for k in DR_FIELDS + ("body_subtreemass",)})
             b = self._batches[n] = (b, views)
         return b
+
+    def subtree_mass(self, mass):
+        """``[n, nbody]`` subtree masses of per-env body masses ``[n, nbody]``: each a sum in body order.
+
+        Not ``mass @ subtree.T``: OpenBLAS picks its kernel by the CPU it detects, and for a batch of 1 or 3
+        (the DR-off walk, the traces) the kernels sum in different orders (another last bit, hence another
+        trajectory, on another host; docs/model.md §10.7). Body order is what its dgemm gave for batches of
+        16 and more (narrow-DR chunks, tracking), on every core type tried."""
+        out = np.zeros(mass.shape[:-1] + (self.model.nbody,), np.float64)
+        for c, holders in enumerate(self._holders):
+            out[..., holders] += mass[..., c:c + 1]
+        return out
 
     def _host(self, time, qpos, qvel, warm, q_t, kp, kd, push, ms, mass, friction, gravity):
         """One control step of the batch on the host. Inputs have leading batch dims (vmap's ``expand_dims``:
@@ -96,7 +110,7 @@ class CPhysics:
         v["qvel"][:] = np.where(bad[:, None], 0.0, qvel)
         v["qacc_warmstart"][:] = np.where(bad[:, None], 0.0, warm)
         v["body_mass"][:] = flat(mass)
-        v["body_subtreemass"][:] = v["body_mass"] @ self._subtree.T
+        v["body_subtreemass"][:] = self.subtree_mass(v["body_mass"])
         v["geom_friction"][..., 0] = flat(friction)
         v["opt.gravity"][:] = flat(gravity)
         q_t, kp, kd, push, ms = flat(q_t), flat(kp), flat(kd), flat(push), flat(ms)[:, None]

@@ -22,8 +22,10 @@ What each one pins (measured on the 2-core AMD EPYC VM, AVX2 and FMA without AVX
   x86-64-v3, as on this VM (a no-op here). Set only on an x86-64-v3 host (AVX2, FMA, BMI1/2, F16C,
   LZCNT, MOVBE): numpy refuses a feature the CPU lacks, and such a host computes other bits anyway.
 
-Not pinned, because nothing follows it (§10.7): the number of cores (XLA's and YNNPACK's threads
-split rows, not sums; ``mujoco.batch`` is bitwise at any thread count and runs one thread here). Left to the host, because no flag reaches them: libm (glibc picks its FMA
+Not pinned, because nothing follows them (§10.7): the number of cores (XLA's and YNNPACK's threads
+split rows, not sums; ``mujoco.batch`` is bitwise at any thread count and runs one thread here), and
+OpenBLAS's core type (the C engine does not call it; the push boundary's fit gave the same bits with
+every core type tried). Left to the host, because no flag reaches them: libm (glibc picks its FMA
 variants of sin, exp, pow, ... on every AVX2+FMA host; another glibc version may round otherwise) and
 onnxruntime's kernels (sim2sim).
 """
