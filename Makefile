@@ -82,6 +82,8 @@ $(GPU_STAMP): environment.gpu.lock $(LOCKED)
 paper: $(STAMP) $(if $(filter-out 0,$(GPU)),$(GPU_STAMP)) $(if $(TRAIN),train) check-policies figures/learning_curves.png figures/tracking_error.png figures/cot.png \
        figures/push_boundary_polar.png figures/payload_stiffness.png figures/vs_paper.md
 	@echo "paper regenerated: figures/vs_paper.md"
+	@# each file against its committed version: bitwise, or statistically equal (docs/model.md §10.7)
+	@$(PY) scripts/engine_check.py --verdict
 
 check-policies: $(STAMP) $(if $(TRAIN),train)
 	@$(if $(TRAIN),$(PY) -m vs_paper.policies sums && )$(PY) -m vs_paper.policies check

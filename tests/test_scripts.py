@@ -407,3 +407,54 @@ def test_engine_check_passes_within_the_old_intervals_and_fails_outside(tmp_path
     with pytest.raises(SystemExit) as e:
         ec.main([str(old), str(tmp_path / "off")])
     assert e.value.code == 2 and "cot.csv missing on the new side" in capsys.readouterr().err
+
+
+def test_verdict_counts_bitwise_statistically_equal_and_different_files(tmp_path, monkeypatch, capsys):
+    """make paper's last line: each file it writes against its commit. A changed push table within the
+    old intervals, its per-trial table and its figure are statistically equal; a changed table no
+    statistic covers, a figure whose tables did not change, or tables outside the intervals are different;
+    other policies than committed: no verdict."""
+    ec = _engine_check()
+    repo = tmp_path / "repo"
+    tables = repo / "figures" / "tables"
+    (repo / "figures").mkdir(parents=True)
+    _tables(tables)
+    (tables / "stiffness_push.csv").write_text("t_s,kp\n0.02,20\n")
+    (repo / "figures" / "push_boundary_polar.png").write_bytes(b"png")
+    (repo / "data" / "export" / "PLS").mkdir(parents=True)
+    (repo / "data" / "export" / "PLS" / "deploy.json").write_text("{}")
+    (repo / "data" / "policies").mkdir()
+    (repo / "data" / "policies" / "SHA256SUMS").write_text("x\n")
+    scratch_repo(repo)
+    monkeypatch.chdir(repo)
+    n = 9  # the files above under figures/ and data/export/
+
+    def run(*, rc):
+        assert ec.main(["--verdict"]) == rc
+        return capsys.readouterr().out.strip().splitlines()
+
+    assert run(rc=0) == [f"{n} files bitwise, 0 statistically equal (engine_check), 0 different"]
+
+    def put(**kw):  # the tables as another evaluation would write them
+        other = tmp_path / f"other{len(list(tmp_path.iterdir()))}"
+        _tables(other, **kw)
+        for f in other.iterdir():
+            shutil.copy(f, tables / f.name)
+
+    (repo / "figures" / "push_boundary_polar.png").write_bytes(b"png, redrawn")
+    assert run(rc=1)[-1] == f"{n - 1} files bitwise, 0 statistically equal (engine_check), 1 different"
+    put(push_ours=85.9, trial_flip=1)  # within [84, 86], one trial of ten flipped
+    (tables / "stiffness_push.csv").write_text("t_s,kp\n0.02,21\n")
+    out = run(rc=1)
+    assert "statistically equal: figures/push_boundary_polar.png" in out
+    assert "statistically equal: figures/tables/push_success_nodr_trials.csv" in out
+    assert "different: figures/tables/stiffness_push.csv" in out
+    assert out[-1] == f"{n - 6} files bitwise, 5 statistically equal (engine_check), 1 different"
+    (tables / "stiffness_push.csv").write_text("t_s,kp\n0.02,20\n")
+    assert run(rc=0)[-1] == f"{n - 5} files bitwise, 5 statistically equal (engine_check), 0 different"
+    put(push_ours=83.9, trial_flip=1)  # outside [84, 86]
+    out = run(rc=1)
+    assert "engine_check: push_success.csv outside the old 95 % intervals" in out
+    assert out[-1] == f"{n - 5} files bitwise, 0 statistically equal (engine_check), 5 different"
+    (repo / "data" / "policies" / "SHA256SUMS").write_text("y\n")
+    assert run(rc=0) == ["engine_check: no verdict, data/policies differs from HEAD (1 files)"]
