@@ -87,9 +87,9 @@ class CPhysics:
         """``[n, nbody]`` subtree masses of per-env body masses ``[n, nbody]``: each a sum in body order.
 
         Not ``mass @ subtree.T``: OpenBLAS picks its kernel by the CPU it detects, and for a batch of 1 or 3
-        (the DR-off walk, the traces) the kernels sum in different orders (another last bit, hence another
-        trajectory, on another host; docs/model.md §10.7). Body order is what its dgemm gave for batches of
-        16 and more (narrow-DR chunks, tracking), on every core type tried."""
+        (the DR-off walk, the traces) the kernels sum in different orders, so another host could get another
+        last bit (docs/model.md §10.7). Body order is what its dgemm gave for batches of 16 and more
+        (narrow-DR chunks, tracking), on every core type tried."""
         out = np.zeros(mass.shape[:-1] + (self.model.nbody,), np.float64)
         for c, holders in enumerate(self._holders):
             out[..., holders] += mass[..., c:c + 1]
