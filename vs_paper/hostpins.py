@@ -20,7 +20,8 @@ What each one pins (measured on the 2-core AMD EPYC VM, AVX2 and FMA without AVX
 * ``NPY_ENABLE_CPU_FEATURES=X86_V3``: numpy dispatches its own SIMD loops by the host's features, and
   on an AVX-512 host takes SVML's float64 sin, cos, exp, ... (other last bits than glibc's): capped at
   x86-64-v3, as on this VM (a no-op here). Set only on an x86-64-v3 host (AVX2, FMA, BMI1/2, F16C,
-  LZCNT, MOVBE): numpy refuses a feature the CPU lacks, and such a host computes other bits anyway.
+  LZCNT, MOVBE) with numpy 2.4 or later: numpy refuses a feature the CPU lacks (and such a host computes
+  other bits anyway) or a name it does not know.
 
 Not pinned, because nothing follows them (§10.7): the number of cores (XLA's and YNNPACK's threads
 split rows, not sums; ``mujoco.batch`` is bitwise at any thread count and runs one thread here), and
@@ -70,6 +71,18 @@ def xla_flags(current: str = "", pins: dict | None = None) -> str:
     return " ".join(kept + [f"--{k}={v}" for k, v in pins.items()])
 
 
+def _numpy_knows_x86_v3() -> bool:
+    """Whether the installed numpy names its dispatch targets X86_V2/V3/V4 (numpy 2.4, the lock's: an
+    older one refuses ``X86_V3`` at import), read without importing numpy (that would be too late)."""
+    from importlib import metadata
+
+    try:
+        major, minor = (int(x) for x in metadata.version("numpy").split(".")[:2])
+    except (metadata.PackageNotFoundError, ValueError):
+        return False
+    return (major, minor) >= (2, 4)
+
+
 def pinned_environment(environ=None, cpuinfo: str | None = None) -> dict:
     """The variables :func:`apply` sets in ``environ`` (default ``os.environ``); empty when
     ``VS_PAPER_HOST_PINS=0``."""
@@ -77,7 +90,7 @@ def pinned_environment(environ=None, cpuinfo: str | None = None) -> dict:
     if environ.get(SWITCH, "").strip() == "0":
         return {}
     out = {"XLA_FLAGS": xla_flags(environ.get("XLA_FLAGS", ""))}
-    if is_x86_64_v3(cpuinfo):
+    if is_x86_64_v3(cpuinfo) and _numpy_knows_x86_v3():
         out.update(V3_PINS)
     return out
 
