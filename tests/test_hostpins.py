@@ -28,16 +28,19 @@ def test_pinned_xla_flags_replace_the_callers_and_keep_the_rest():
 
 def test_numpy_pin_only_where_the_cpu_has_x86_64_v3():
     assert hostpins.is_x86_64_v3(V3_CPU) and not hostpins.is_x86_64_v3(NO_FMA_CPU)
-    v3 = hostpins.pinned_environment({}, cpuinfo=V3_CPU)
+    cpu = {"JAX_PLATFORMS": "cpu"}
+    v3 = hostpins.pinned_environment(cpu, cpuinfo=V3_CPU)
     assert v3["NPY_ENABLE_CPU_FEATURES"] == "X86_V3" and "xla_cpu_max_isa=AVX2" in v3["XLA_FLAGS"]
-    assert set(hostpins.pinned_environment({}, cpuinfo=NO_FMA_CPU)) == {"XLA_FLAGS"}
+    assert set(hostpins.pinned_environment(cpu, cpuinfo=NO_FMA_CPU)) == {"XLA_FLAGS"}
+    # JAX not told to run on the CPU (a GPU machine, whose jaxlib may not know the flags): no XLA flags
+    assert set(hostpins.pinned_environment({}, cpuinfo=V3_CPU)) == {"NPY_ENABLE_CPU_FEATURES"}
     assert hostpins.pinned_environment({hostpins.SWITCH: "0", "XLA_FLAGS": "--a=1"}, cpuinfo=V3_CPU) == {}
 
 
 def test_importing_vs_paper_sets_the_pins():
     code = ("import json, os, vs_paper; "
             "print(json.dumps({k: os.environ.get(k) for k in ('XLA_FLAGS', 'NPY_ENABLE_CPU_FEATURES')}))")
-    env = dict(os.environ, XLA_FLAGS="--xla_cpu_max_isa=AVX --xla_backend_optimization_level=0")
+    env = dict(os.environ, JAX_PLATFORMS="cpu", XLA_FLAGS="--xla_cpu_max_isa=AVX --xla_backend_optimization_level=0")
     env.pop("NPY_ENABLE_CPU_FEATURES", None)
     out = json.loads(subprocess.run([sys.executable, "-c", code], env=env, cwd=ROOT, capture_output=True, text=True,
                                     check=True).stdout)

@@ -5,7 +5,8 @@ pinned, and so do the worker processes they spawn (they inherit the environment)
 environment variable read when its library starts: XLA's flags when jax compiles its first program
 (after ``import jax`` is fine), numpy's when numpy is first imported (a process that imported numpy
 before ``vs_paper`` keeps numpy's own choice; notebooks 02-06 import vs_paper first).
-``VS_PAPER_HOST_PINS=0`` turns every pin off, to measure what they change.
+``VS_PAPER_HOST_PINS=0`` turns every pin off, to measure what they change. The XLA flags are set only where
+JAX runs on the CPU (``JAX_PLATFORMS=cpu``, which ``make paper`` on a CPU and the tests set).
 
 What each one pins (measured on the 2-core AMD EPYC VM, AVX2 and FMA without AVX-512; §10.7):
 
@@ -89,7 +90,11 @@ def pinned_environment(environ=None, cpuinfo: str | None = None) -> dict:
     environ = os.environ if environ is None else environ
     if environ.get(SWITCH, "").strip() == "0":
         return {}
-    out = {"XLA_FLAGS": xla_flags(environ.get("XLA_FLAGS", ""))}
+    out = {}
+    # XLA's flags only where JAX runs on the CPU (JAX_PLATFORMS=cpu, as make paper and the tests set it): they
+    # pin nothing on a GPU, and a jaxlib that does not know a flag aborts (a GPU machine's may be another)
+    if environ.get("JAX_PLATFORMS", "").strip().lower() == "cpu":
+        out["XLA_FLAGS"] = xla_flags(environ.get("XLA_FLAGS", ""))
     if is_x86_64_v3(cpuinfo) and _numpy_knows_x86_v3():
         out.update(V3_PINS)
     return out
