@@ -18,12 +18,13 @@ POLICY = ROOT / "data" / "policies" / "PLS" / "seed0"
 SECONDS, COMMAND = 4.0, (0.5, 0.0, 0.0)
 
 # Runs the example as __main__ (python -I: no PYTHONPATH, no cwd on sys.path) with JAX and every vs_paper
-# module but vs_paper.deploy made unimportable: the loop needs only what a robot's computer has.
+# module but vs_paper.deploy (and vs_paper.hostpins, which ``import vs_paper`` runs: the standard library only)
+# made unimportable: the loop needs only what a robot's computer has.
 _ISOLATED = """
 import importlib.abc, runpy, sys
 class OnlyDeploy(importlib.abc.MetaPathFinder):
     def find_spec(self, name, path=None, target=None):
-        if name.split(".")[0] == "jax" or (name.startswith("vs_paper.") and name != "vs_paper.deploy"):
+        if name.split(".")[0] == "jax" or (name.startswith("vs_paper.") and name not in ("vs_paper.deploy", "vs_paper.hostpins")):
             raise ImportError(f"examples/deploy_loop.py must not depend on {name}")
 sys.meta_path.insert(0, OnlyDeploy())
 sys.argv = sys.argv[1:]
