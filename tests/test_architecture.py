@@ -153,7 +153,8 @@ def test_the_robot_side_imports_neither_jax_nor_mujoco():
                               [0.5, 0, 0])["kp"].shape == (12,)
         heavy = sorted({{m.split(".")[0] for m in sys.modules}} & {{"jax", "mujoco", "cyclonedds"}})
         assert not heavy, heavy
-        assert not [m for m in sys.modules if m.startswith("vs_paper.") and m not in ("vs_paper.robot", "vs_paper.deploy", "vs_paper.hostpins")]
+        own = ("vs_paper.robot", "vs_paper.deploy", "vs_paper.hostpins")
+        assert not [m for m in sys.modules if m.startswith("vs_paper.") and m not in own]
         print("ok")
     """)
     assert r.returncode == 0 and r.stdout.strip() == "ok", r.stdout + r.stderr[-3000:]
