@@ -33,7 +33,7 @@ def main(argv=None):
     from vs_paper import go2
     from vs_paper.env import EnvConfig, make_env
     from vs_paper.paper import POLICIES as PAPER_POLICIES
-    from vs_paper.train import policy_spec
+    from vs_paper.policies import policy_spec
 
     p = argparse.ArgumentParser()
     p.add_argument("--num-envs", type=int, nargs="+", default=[4096])

@@ -129,7 +129,7 @@ def configs(num_envs: int, iterations: int, overrides=()):
     """``(EnvConfig, TrainConfig)`` of the benchmark: ``num_envs`` per policy, ``iterations`` a row, no
     checkpoints, then the ``FIELD=VALUE`` overrides (``--set``); a bad one exits with the reason."""
     from vs_paper import config
-    from vs_paper.train import configs_from
+    from vs_paper.run_config import configs_from
 
     over = {"num_envs": num_envs, "num_iterations": iterations, "checkpoint_every": 10**9}
     for item in overrides:

@@ -76,8 +76,8 @@ def test_vs_paper_import_graph_has_no_cycle():
 
 
 def test_the_training_modules_are_layered_as_their_docstrings_say():
-    """train (one policy, the CLI) on many (several in one program) on resume, iteration and run_config;
-    metrics.csv's module on the policy folder's; the notebooks' parameters under the pipeline."""
+    """train (one policy, the CLI) on many (the trainer: one or several in one program) on resume, iteration
+    and run_config; metrics.csv's module on the policy folder's; the notebooks' parameters under the pipeline."""
     g = import_graph()
     assert {"many", "resume", "iteration", "run_config"} <= g["train"]
     assert {"resume", "iteration", "run_config"} <= g["many"] and "train" not in g["many"]

@@ -8,7 +8,8 @@ import pytest
 
 from vs_paper import config, outputs, paper, pipeline, randomization, rewards, run_config, stiffness, train
 from vs_paper.env import EnvConfig
-from vs_paper.train import SMOKE, TrainConfig, configs_from
+from vs_paper.config import SMOKE, TrainConfig
+from vs_paper.run_config import configs_from
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -138,6 +139,7 @@ def test_smoke_keeps_injected_parameters_and_paths_are_from_the_repo_root():
     assert pipeline.notebook_params("02_tracking", False, figures_dir="/abs/x").figures_dir == Path("/abs/x")
     p = pipeline.notebook_params("01_train", True, out=None, policy_root=None, num_timesteps=None)
     assert p.out is None and p.num_timesteps is None and p.policy_root == outputs.ROOT / "out/smoke/policies"
-    assert pipeline.notebook_params("01_train", False).num_timesteps == 100_000_000
+    full = pipeline.notebook_params("01_train", False, num_timesteps=None)  # the full run: TrainConfig's 2000 iterations
+    assert full.num_timesteps is None and configs_from({"num_timesteps": full.num_timesteps})[1].num_iterations == 2000
     with pytest.raises(ValueError, match="04_cot parameter seconds: not declared in the parameters cell"):
         pipeline.notebook_params("04_cot", False, seconds=3.0)

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from test_ppo import ReachEnv
 
-from vs_paper import checkpoint, many, metrics, resume, train
+from vs_paper import checkpoint, many, metrics, train
 from vs_paper.env import EnvConfig
 from vs_paper.config import TrainConfig
 from vs_paper.resume import ConfigMismatchError
@@ -111,8 +111,7 @@ def test_an_arm_resuming_a_committed_policy_may_change_its_arm_fields(tmp_path, 
 
 
 def test_cli_resume_base_takes_each_arms_fields_from_an_arm_that_does_not_override_them(tmp_path):
-    import types
-
+    from vs_paper import run_config
     from vs_paper.rewards import RewardParams
 
     saved_train = TrainConfig(learning_rate=3e-4)
@@ -121,15 +120,22 @@ def test_cli_resume_base_takes_each_arms_fields_from_an_arm_that_does_not_overri
         d = tmp_path / arm / "PLS" / "seed0"
         d.mkdir(parents=True)
         checkpoint.write_configs(d, env_cfg, saved_train)
-    args = types.SimpleNamespace(mode=None, out=None, out_root=str(tmp_path), policies=["PLS"], seeds=[0], seed=None)
     arms = {"A": {"reward_params.kp_limit_units": "nm_per_rad"}, "control": {}}
-    base = resume.resume_base(args, arms)
+    folders = run_config.run_folders(out_root=tmp_path, policies=["PLS"], seeds=[0], arms=arms)
+    assert folders == {"A": [tmp_path / "A" / "PLS" / "seed0"], "control": [tmp_path / "control" / "PLS" / "seed0"]}
+    base = run_config.saved_base(folders, arms, members=True)
     assert base["train_config"] == saved_train  # --learning-rate not given: the saved 3e-4, not the default
     assert base["env_config"] == EnvConfig()  # the arm's field from the control arm's folder
+    run = run_config.run_configs({"num_iterations": 7}, arms=arms, resume_from=folders, members=True)
+    assert run.train_config.learning_rate == 3e-4 and run.train_config.num_iterations == 7
+    assert run.arms["A"][0].reward_params.kp_limit_units == "nm_per_rad" and run.arms["control"][0] == EnvConfig()
     (tmp_path / "control" / "PLS" / "seed0" / "env_config.json").unlink()
-    base = resume.resume_base(args, arms)  # only A's folder: its field stays (every arm with it sets it)
+    base = run_config.saved_base(folders, arms, members=True)  # only A's folder: its field stays (every arm sets it)
     assert base["env_config"].reward_params.kp_limit_units == "nm_per_rad"
-    assert resume.resume_base(types.SimpleNamespace(**{**vars(args), "out_root": str(tmp_path / "none")}), arms) == {}
+    assert run_config.saved_base(run_config.run_folders(out_root=tmp_path / "none", policies=["PLS"], arms=arms),
+                                 arms, members=True) == {}
+    with pytest.raises(ValueError, match="--arm A 'clip_kp': write FIELD=VALUE"):
+        run_config.assignments(["clip_kp"], "--arm A")
 
 
 def test_the_report_does_not_show_a_check_of_other_params_as_this_policys(tmp_path):

@@ -211,3 +211,23 @@ def test_train_many_on_iteration_sees_each_policys_params_and_can_stop(tmp_path)
         d = tmp_path / name / "seed0"
         assert sorted(p.name for p in (d / "checkpoints").iterdir()) == ["ckpt_000002.npz"]
         assert json.loads((d / "meta.json").read_text())["iterations"] == 2
+
+
+def test_train_is_train_many_with_one_member(tmp_path):
+    """``train(mode, blind config, out_dir=...)`` is the one-member program of ``PLS_blind``: the same
+    params bit for bit and the same meta (but the time it was saved); a program of several members takes
+    no ``out_dir`` or ``env``, and ``out_root=None`` writes nothing."""
+    from vs_paper.train import train
+
+    one = train("PLS", EnvConfig(blind=True), _tiny(), out_dir=tmp_path / "one", progress=False)
+    many = train_many(["PLS_blind"], EnvConfig(), _tiny(), tmp_path / "many", progress=False)["PLS_blind"]
+    jax.tree.map(np.testing.assert_array_equal, one.params, many.params)
+    meta = [json.loads(p.read_text()) for p in (tmp_path / "one" / "meta.json",
+                                                 tmp_path / "many" / "PLS_blind" / "seed0" / "meta.json")]
+    for m in meta:
+        m.pop("saved_utc")
+    assert meta[0] == meta[1] and meta[0]["blind"] is True and meta[0]["program"] == ["PLS_blind"]
+    with pytest.raises(ValueError, match="one policy and one seed"):
+        train_many(["P20", "PLS"], EnvConfig(), _tiny(), tmp_path / "x", progress=False, out_dir=tmp_path / "y")
+    none = train_many(["P20"], EnvConfig(), _tiny(), None, progress=False)["P20"]
+    assert none.out_dir is None and none.iterations == 1 and not (tmp_path / "x").exists()

@@ -1,4 +1,6 @@
-"""Several policies trained side by side in one jitted program (docs/model.md §9.5).
+"""The trainer: one or several policies trained side by side in one jitted program (docs/model.md §9.5).
+
+:func:`train_many` is the only training loop; :func:`vs_paper.train.train` is it with one member.
 
 Layering: below train, whose command line runs :func:`train_many`; above iteration, resume and run_config.
 """
@@ -21,7 +23,7 @@ from vs_paper.iteration import TrainResult, TrainState, env_steps_counter, make_
 from vs_paper.policies import policy_spec
 from vs_paper.ppo import pad_params, unpad_params
 from vs_paper.resume import start_state
-from vs_paper.run_config import configs_from
+from vs_paper.run_config import arm_configs
 
 
 def _is_params(x) -> bool:
@@ -41,36 +43,42 @@ def _index(tree, i):
     return jax.tree.map(lambda x: x[i], tree)
 
 
-#: TrainConfig fields besides ``seed`` that may differ between the members of one program (each member's
-#: parameters are initialized on their own)
-PER_MEMBER_TRAIN_FIELDS = ("init_std",)
+def _device_count(cfg: TrainConfig) -> int:
+    """How many local devices the env batch is sharded over (``cfg.devices``, 0: all), checked."""
+    n_dev = len(jax.devices()) if cfg.devices == 0 else cfg.devices
+    if n_dev > len(jax.devices()):
+        raise ValueError(f"devices={cfg.devices} but only {len(jax.devices())} are visible")
+    if cfg.num_envs % n_dev:
+        raise ValueError(f"num_envs={cfg.num_envs} must divide evenly over {n_dev} devices")
+    return n_dev
 
 
-def arm_configs(arms: Mapping[str, Mapping[str, Any]] | None, env_config: EnvConfig,
-                train_config: TrainConfig) -> dict[str | None, tuple[EnvConfig, TrainConfig, dict]]:
-    """``{arm: (EnvConfig, TrainConfig, overrides)}`` of :func:`train_many`'s ``arms``, each arm's overrides
-    (as :func:`vs_paper.run_config.configs_from` takes them) applied to the run's configs;
-    ``{None: (env_config, train_config, {})}`` without arms. One program steps every member with one env
-    and one PPO, so an arm may change only :data:`vs_paper.env.PER_TASK_FIELDS` (but ``blind``: a policy's
-    name says that, ``PLS_blind``) and :data:`PER_MEMBER_TRAIN_FIELDS`; anything else raises, naming the
-    arm and the field."""
-    from vs_paper.env import PER_TASK_FIELDS
+def _shard_envs(tree, n_dev: int):
+    """``tree`` ([P, num_envs, ...] leaves) with its env axis split over ``n_dev`` devices."""
+    if n_dev <= 1:
+        return tree
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-    if not arms:
-        return {None: (env_config, train_config, {})}
-    out = {}
-    allowed = (set(PER_TASK_FIELDS) - {"blind"}) | set(PER_MEMBER_TRAIN_FIELDS)
-    for arm, over in arms.items():
-        if not arm or not str(arm).replace("_", "").replace("-", "").isalnum():
-            raise ValueError(f"arm name {arm!r}: use letters, digits, '_' and '-' (it names a folder)")
-        over = dict(over or {})
-        bad = sorted(k for k in over if k not in allowed)
-        if bad:
-            raise ValueError(f"arm {arm!r} sets {bad}, which one program cannot vary between its policies; "
-                             f"an arm may set {sorted(allowed)} (run other changes as separate programs)")
-        e, t = configs_from(over, env_config=env_config, train_config=train_config)
-        out[str(arm)] = (e, t, over)
-    return out
+    mesh = Mesh(np.array(jax.devices()[:n_dev]), ("envs",))
+    return jax.device_put(tree, NamedSharding(mesh, PartitionSpec(None, "envs")))
+
+
+def _resolve(item, custom_env: bool) -> tuple[str, Any, bool]:
+    """``(name, mode, blind)`` of one entry of :func:`train_many`'s ``policies``: a policy name (``"PLS"``,
+    ``"PLS_blind"``), a :class:`~vs_paper.stiffness.StiffnessMode`, or a ``(mode, blind)`` pair. With a
+    custom env any name is the mode's (a test's toy env has no stiffness mode)."""
+    if isinstance(item, tuple):
+        mode, blind = item
+        name = getattr(mode, "name", mode)
+        if not isinstance(name, str) or not isinstance(blind, bool):
+            raise ValueError(f"policies entry {item!r}: give (mode or mode name, blind: bool)")
+        return (f"{name}_blind" if blind else name), mode, blind
+    if not isinstance(item, str):
+        return item.name, item, False
+    if custom_env:
+        return item, item, False
+    mode, blind = policy_spec(item)
+    return item, mode, blind
 
 
 def _arm_policies(arm_policies, arm_cfgs, names) -> dict[str, list[str]]:
@@ -91,8 +99,9 @@ def _arm_policies(arm_policies, arm_cfgs, names) -> dict[str, list[str]]:
 @dataclass
 class _Member:
     name: str
-    mode: str
-    out: Path
+    mode: Any  # a registered mode's name or a StiffnessMode
+    blind: bool
+    out: Path | None
     obs_idx: np.ndarray
     priv_idx: np.ndarray
     sizes: Any  # observation_size / action_size of the policy's own (unpadded) env
@@ -105,19 +114,24 @@ class _Member:
 
 
 def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
-               train_config: TrainConfig | None = None, out_root: str | os.PathLike = "data/policies",
+               train_config: TrainConfig | None = None, out_root: str | os.PathLike | None = "data/policies",
                resume: bool = False, progress: bool = True, seeds=None,
                arms: Mapping[str, Mapping[str, Any]] | None = None, override: Sequence[str] = (),
                arm_policies: Mapping[str, Sequence[str]] | None = None,
-               on_iteration: Callable[[int, dict], bool] | None = None) -> dict:
+               on_iteration: Callable[[int, dict], bool] | None = None, *,
+               out_dir: str | os.PathLike | None = None, env: Any = None) -> dict:
     """Train several policies (e.g. every stiffness mode) side by side in one jitted program.
 
     Each policy gets ``train_config.num_envs`` envs; actions are padded to the largest mode's size and
     the padded dims masked, so each policy learns exactly what it would alone, while the GPU steps all
     envs in one batch (a bigger batch runs MJX far more efficiently than several processes sharing a
-    card). Each policy is written to ``out_root/<name>/seed<seed>/`` in the single-policy format of
-    :func:`vs_paper.train.train` (resumable by either function). ``policies``: names like ``"PLS"`` or
-    ``"PLS_blind"``.
+    card). Each policy is written to ``out_root/<name>/seed<seed>/`` in the policy-folder format of
+    :mod:`vs_paper.checkpoint` (``out_root=None``: nothing is written). ``policies``: names like ``"PLS"`` or
+    ``"PLS_blind"``, or (a grouping defined in a user's script) :class:`~vs_paper.stiffness.StiffnessMode`
+    objects or ``(mode, blind)`` pairs. A program of one policy and one seed may name its folder
+    (``out_dir``) and train on another ``env`` of the same interface (tests use a toy env; one without
+    ``task_for`` runs without tasks). ``train_config.devices`` > 1 splits every policy's envs over that
+    many local devices.
 
     ``seeds`` (e.g. ``(1, 2)``): train every policy once per seed in the same program, each member
     exactly as it would be with ``train_config.seed`` set to that seed (same keys, same folder
@@ -125,18 +139,22 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     ``{name: TrainResult}`` for one seed, ``{(name, seed): TrainResult}`` for several.
 
     ``arms`` (e.g. ``{"control": {}, "A": {"reward_params.kp_limit_units": "nm_per_rad"}}``): train every
-    policy and seed once per arm, each with the arm's config overrides (see :func:`arm_configs` for what an
+    policy and seed once per arm, each with the arm's config overrides (see :func:`vs_paper.run_config.arm_configs` for what an
     arm may change), into ``out_root/<arm>/<name>/seed<N>/``; meta.json records the arm and its overrides.
     The results are then keyed ``(arm, name, seed)``. ``arm_policies`` (e.g. ``{"A": ["PLS", "IJS"]}``):
     an arm named there trains only those of ``policies`` (an arm not named: every policy), so that a paired
     comparison on two modes rides along a full run under another arm in one program.
 
     SIGTERM (e.g. ``kill <pid>`` of a detached job) or SIGINT checkpoints every policy after the current
-    iteration and returns, as the time budget does. ``resume`` and ``override``: as
-    :func:`vs_paper.train.train`, for each policy (its saved configs against the run's, with its arm's,
-    blindness and seed). ``on_iteration(it, params)``: as :func:`vs_paper.train.train`'s, with ``params``
-    keyed as the result (each policy's own, unpadded, params); True stops every policy there, with a
-    checkpoint.
+    iteration and returns, as the time budget does. ``resume=True`` continues each policy from the newest
+    checkpoint in its folder with its saved configs (envs restart from a full reset, as the authors' loop
+    does after every evaluation): a config given now that differs from them (with the arm's, blindness
+    and seed) is a ValueError naming the fields, except the :data:`vs_paper.resume.RUN_CONTROL` ones and
+    those named in ``override`` (dotted names as ``--set``), which meta.json records
+    (``resume_overrides``). ``on_iteration(it, params)``, if given, runs after every iteration (``it``
+    counted across resumes, ``params`` keyed as the result: each policy's own, unpadded, params); True
+    stops every policy there, with a checkpoint as for the time budget. Its own wall time counts in the
+    metrics' ``wall_s``, not in the next ``steps_per_s``.
     """
     import types
     import zlib
@@ -145,41 +163,52 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
 
     cfg = (train_config or TrainConfig()).check()
     base_cfg = env_config or EnvConfig()
-    if cfg.devices != 1:
-        raise ValueError("train_many runs on one device (devices=1); several devices: one train_many per device")
-    if len(set(policies)) != len(policies) or not policies:
-        raise ValueError(f"policies must be distinct names, got {policies}")
+    n_dev = _device_count(cfg)
+    resolved = [_resolve(p, env is not None) for p in policies]
+    names = [n for n, _, _ in resolved]
+    if len(set(names)) != len(names) or not names:
+        raise ValueError(f"policies must be distinct names, got {names}")
+    spec_of = {n: (m, b) for n, m, b in resolved}
     seeds = (cfg.seed,) if seeds is None else tuple(seeds)
     if not seeds or len(set(seeds)) != len(seeds) or not all(isinstance(x, int) and x >= 0 for x in seeds):
         raise ValueError(f"seeds must be distinct integers >= 0, got {seeds}")
-    names = list(policies)
     arm_cfgs = arm_configs(arms, base_cfg, cfg)
     only = _arm_policies(arm_policies, arm_cfgs, names)
     # one member per (seed, arm, policy), seed-major
     combos = [(x, arm, n) for x in seeds for arm in arm_cfgs for n in names if n in only.get(arm, names)]
+    if (out_dir is not None or env is not None) and len(combos) != 1:
+        raise ValueError(f"out_dir and env are for a program of one policy and one seed, not {len(combos)}")
     policies = [n for _, _, n in combos]
     member_seeds = [x for x, _, _ in combos]
     member_arms = [arm for _, arm, _ in combos]
-    specs = [policy_spec(n) for n in policies]
-    pad = max(stiffness.get_mode(m).action_size for m, _ in specs)
-    # the program's env reports kp_nonpositive when any member runs unclipped
-    clip_all = all(e.clip_kp for e, _, _ in arm_cfgs.values())
-    env = make_env(specs[0][0], dataclasses.replace(base_cfg, blind=False, clip_kp=clip_all), action_size=pad)
-    tasks = _stack([env.task_for(m, b, arm_cfgs[arm][0]) for (m, b), arm in zip(specs, member_arms)])
+    specs = [spec_of[n] for n in policies]
+    if env is None:
+        pad = max(stiffness.get_mode(m).action_size for m, _ in specs)
+        # the program's env reports kp_nonpositive when any member runs unclipped
+        clip_all = all(e.clip_kp for e, _, _ in arm_cfgs.values())
+        env = make_env(specs[0][0], dataclasses.replace(base_cfg, blind=False, clip_kp=clip_all), action_size=pad)
+    else:
+        pad = env.action_size
+    tasks = (_stack([env.task_for(m, b, arm_cfgs[arm][0]) for (m, b), arm in zip(specs, member_arms)])
+             if hasattr(env, "task_for") else None)
     tx = make_optimizer(cfg)
     obs_p, priv_p = env.observation_size["state"][0], env.observation_size["privileged_state"][0]
     members, params_l, opt_l, lr_l, key_l = [], [], [], [], []
     for name, (mode, blind), seed, arm in zip(policies, specs, member_seeds, member_arms):
         env_cfg_a, cfg_a, arm_over = arm_cfgs[arm]
         cfg_m = dataclasses.replace(cfg_a, seed=seed)
-        a = stiffness.get_mode(mode).action_size
-        obs_idx, priv_idx = env.observation_index(a)
+        if hasattr(env, "observation_index"):
+            a = stiffness.get_mode(mode).action_size
+            obs_idx, priv_idx = env.observation_index(a)
+        else:
+            a, obs_idx, priv_idx = pad, np.arange(obs_p), np.arange(priv_p)
         # a stream per policy: seed 0 of two modes must not share noise
         key = jax.random.fold_in(jax.random.PRNGKey(seed), zlib.crc32(name.encode()) & 0x7FFFFFFF)
         key, k_init = jax.random.split(key)
         own = ppo.init_params(k_init, len(obs_idx), len(priv_idx), a, cfg.hidden, cfg.n_blocks, cfg_m.init_std,
                               cfg.actor_out_scale)
-        out = Path(out_root) / (arm or "") / name / f"seed{seed}"
+        out = (Path(out_dir) if out_dir is not None else None if out_root is None
+               else Path(out_root) / (arm or "") / name / f"seed{seed}")
         # an arm's overrides are named on purpose too: a resumed committed policy takes them (meta.json records both)
         own, opt, lr, key, start_it, rows, overrides = start_state(out, own, tx, cfg_m, key, resume,
                                                                    dataclasses.replace(env_cfg_a, blind=blind),
@@ -193,8 +222,10 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
         key_l.append(jax.random.fold_in(key, start_it))  # as train() does: a resumed run draws new noise
         sizes = types.SimpleNamespace(observation_size={"state": (len(obs_idx),), "privileged_state": (len(priv_idx),)},
                                       action_size=a)
-        members.append(_Member(name, mode, out, obs_idx, priv_idx, sizes, start_it, rows, cfg_m, arm, arm_over,
-                               overrides))
+        # a toy env's own mode, if it has one, for meta.json
+        saved_mode = getattr(env, "mode", mode) if tasks is None else mode
+        members.append(_Member(name, saved_mode, blind, out, obs_idx, priv_idx, sizes, start_it, rows, cfg_m, arm,
+                               arm_over, overrides))
     if len({m.start_it for m in members}) > 1:
         # one program advances all members together; mixed starts would overrun num_iterations
         raise ValueError("resumed policies are at different iterations ("
@@ -203,7 +234,7 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     steps_at = [env_steps_counter(cfg, m.start_it, m.rows) for m in members]  # each member's own history
     P = len(policies)
     iteration = jax.jit(jax.vmap(make_iteration(env, cfg, tx)), donate_argnums=(3,))
-    reset_fn = jax.jit(jax.vmap(lambda ks, t: jax.vmap(lambda k: env.reset(k, t))(ks)))
+    reset_fn = jax.jit(jax.vmap(lambda ks, t: jax.vmap(lambda k: env.reset(k) if t is None else env.reset(k, t))(ks)))
     result_keys = [(m.arm, m.name, m.cfg.seed) if arms else m.name if len(seeds) == 1 else (m.name, m.cfg.seed)
                    for m in members]
 
@@ -215,7 +246,7 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
 
     def reset(s: TrainState) -> TrainState:
         ks = jax.vmap(lambda k: jax.random.split(k, cfg.num_envs + 1))(s.key)  # [P, B+1, 2]
-        return s._replace(key=ks[:, 0], env_state=reset_fn(ks[:, 1:], tasks),
+        return s._replace(key=ks[:, 0], env_state=_shard_envs(reset_fn(ks[:, 1:], tasks), n_dev),
                           ep=(jnp.zeros((P, cfg.num_envs)), jnp.zeros((P, cfg.num_envs))))
 
     def iterate(s: TrainState):
@@ -229,7 +260,13 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
         for i, mem in enumerate(members):
             row = metrics_row({k: float(v[i]) for k, v in m.items()}, it, cfg, wall_s, dt, mem.name, steps_at[i](it))
             mem.rows.append(row)
-            metrics.append_metrics(mem.out, row, first=(len(mem.rows) == 1))
+            if mem.out is not None:
+                metrics.append_metrics(mem.out, row, first=(len(mem.rows) == 1))
+        if P == 1:
+            row = members[0].rows[-1]
+            return dict(steps=f"{row['env_steps']/1e6:.1f}M", sps=f"{row['steps_per_s']/1e3:.0f}k",
+                        ep_rew=f"{row['episode_return']:.2f}", ep_len=f"{row['episode_length']:.0f}",
+                        vel_err=f"{row['vel_error']:.2f}")
         return dict(sps=f"{P * cfg.steps_per_iteration / max(dt, 1e-9) / 1e3:.0f}k",
                     vel_err="/".join(f"{float(x):.2f}" for x in m["vel_error"]))
 
@@ -238,7 +275,7 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
             checkpoint.save_checkpoint(mem.out, it, own(s.params, i), own(s.opt_state, i), s.lr[i], s.key[i], mem.cfg,
                                        mem.mode, mem.sizes,
                                        extra={"program": names, "program_seeds": list(seeds),
-                                              "blind": policy_spec(mem.name)[1], "started_at_iteration": mem.start_it,
+                                              "blind": mem.blind, "started_at_iteration": mem.start_it,
                                               **({"arm": mem.arm, "arm_overrides": mem.arm_overrides,
                                                   "program_arms": list(arm_cfgs)} if mem.arm else {}),
                                               **({"resume_overrides": mem.overrides} if mem.overrides else {})},
@@ -248,9 +285,10 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
         return on_iteration(it, {k: own(s.params, i) for i, k in enumerate(result_keys)})
 
     state = TrainState(_stack(params_l), _stack(opt_l), jnp.stack(lr_l), None, None, jnp.stack(key_l))
-    s, it, wall = loop.drive(state, members[0].start_it, cfg, iterate, record, reset, save=save,
+    s, it, wall = loop.drive(state, members[0].start_it, cfg, iterate, record, reset,
+                             save=save if members[0].out is not None else None,
                              on_iteration=None if on_iteration is None else each,
-                             progress=f"train {P} policies" if progress else None)
+                             progress=(f"train {names[0]}" if P == 1 else f"train {P} policies") if progress else None)
     return {k: TrainResult(params=own(s.params, i), metrics=mem.rows, out_dir=mem.out, iterations=it,
                            env_steps=steps_at[i](it), wall_s=wall)
             for i, (k, mem) in enumerate(zip(result_keys, members))}

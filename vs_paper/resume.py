@@ -1,5 +1,5 @@
-"""Resuming a run: its saved configs against the ones given now, the state it starts from, and the saved
-configs a resume from the command line starts from (docs/model.md §9.4).
+"""Resuming a run: its saved configs against the ones given now and the state it starts from (docs/model.md
+§9.4; the configs a resume from the command line starts from: :func:`vs_paper.run_config.saved_base`).
 
 Layering: below train and many, which both start their runs with :func:`start_state`.
 """
@@ -12,22 +12,12 @@ import jax.numpy as jnp
 
 from vs_paper import checkpoint, metrics
 from vs_paper.config import TrainConfig
-from vs_paper.run_config import configs_from, override_names
+from vs_paper.run_config import flat_fields, override_names
 
 
 #: TrainConfig fields a resume may change without naming them: how long and how the run is driven, not
 #: what it learns (gpu.sh passes its own --iterations, --time-budget and --checkpoint-every each time)
 RUN_CONTROL = ("num_iterations", "time_budget_s", "checkpoint_every", "devices")
-
-
-def _flat(d: dict, prefix: str = "") -> dict:
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(_flat(v, f"{prefix}{k}."))
-        else:
-            out[prefix + k] = v
-    return out
 
 
 def config_changes(saved, given) -> dict[str, tuple]:
@@ -37,7 +27,7 @@ def config_changes(saved, given) -> dict[str, tuple]:
     def flat(cs):
         out = {}
         for c in cs if isinstance(cs, tuple) else (cs,):
-            out.update(_flat(checkpoint.config_to_dict(c)))
+            out.update(flat_fields(checkpoint.config_to_dict(c)))
         return out
 
     a, b = flat(saved), flat(given)
@@ -106,34 +96,3 @@ def start_state(out: Path | None, params, tx, cfg: TrainConfig, key, resume: boo
     if not same:
         checkpoint.write_configs(out, env_config, cfg)
     return params, opt_state, lr, key, start_it, rows, overrides
-
-
-def resume_base(a, arms) -> dict:
-    """``{"env_config", "train_config"}`` that a resume from the command line starts from: the configs
-    saved in the run's folders (``--out``, or the first existing ``<out-root>/[<arm>/]<policy>/seed<N>``),
-    so that a flag not given keeps its saved value; ``{}`` without a saved run. Blindness and seed are each
-    member's own (train_many sets them); so are an arm's overrides: a field one arm overrides is taken from
-    a folder of an arm that does not (an arm without overrides saved the run's own configs)."""
-    if a.mode:
-        folders = {None: [Path(a.out)]}
-    else:
-        folders = {arm: [Path(a.out_root) / (arm or "") / n / f"seed{s}" for s in (a.seeds or [a.seed or 0])
-                         for n in a.policies] for arm in (list(arms) if arms else [None])}
-    over = {arm: dict((arms or {}).get(arm) or {}) for arm in folders}
-    saved = {}
-    for arm in sorted(folders, key=lambda x: len(over[x])):
-        d = next((d for d in folders[arm] if (d / "env_config.json").is_file() and (d / "train_config.json").is_file()),
-                 None)
-        if d is not None:
-            saved[arm] = checkpoint.read_configs(d)
-    if not saved:
-        return {}
-    first = next(iter(saved))
-    env_saved, train_saved = saved[first]
-    for field in over[first]:
-        donor = next((arm for arm in saved if field not in over[arm]), None)
-        if donor is not None:
-            value = {k: v for c in saved[donor] for k, v in _flat(checkpoint.config_to_dict(c)).items()}[field]
-            env_saved, train_saved = configs_from({field: value}, env_config=env_saved, train_config=train_saved)
-    return {"env_config": dataclasses.replace(env_saved, blind=False) if a.policies else env_saved,
-            "train_config": train_saved}

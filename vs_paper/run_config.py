@@ -1,16 +1,24 @@
-"""A training run's ``(EnvConfig, TrainConfig)`` built from layers of overrides: one way for the
-notebook, the CLI and scripts.
+"""A training run's configs, built in one place for the CLI (and so the GPU jobs), the notebooks and
+:func:`vs_paper.many.train_many`.
+
+* :func:`configs_from`: ``(EnvConfig, TrainConfig)`` from layers of overrides (a notebook's parameters,
+  ``--set``, an arm's fields);
+* :func:`assignments`: ``FIELD=VALUE`` texts (``--set``, ``--arm NAME FIELD=VALUE``) as overrides;
+* :func:`arm_configs`: each arm's configs, checked against what one program can vary between members;
+* :func:`saved_base`: the configs a resume starts from, read from the run's folders;
+* :func:`run_configs`: all of it, as the CLI asks for a run.
 
 Layering: below resume, many and train, which all build their configs with it.
 """
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Mapping
+from pathlib import Path
+from typing import Any, Mapping, NamedTuple, Sequence
 
-from vs_paper import config
+from vs_paper import checkpoint, config
 from vs_paper.config import TrainConfig
-from vs_paper.env import EnvConfig
+from vs_paper.env import PER_TASK_FIELDS, EnvConfig
 
 
 #: the length of a run can be given either way; a later override of one replaces the other
@@ -55,3 +63,113 @@ def configs_from(*overrides: Mapping[str, Any] | None, env_config: EnvConfig | N
         steps = config.coerce(steps, int, "num_timesteps")
         tcfg = dataclasses.replace(tcfg, num_iterations=max(1, steps // tcfg.steps_per_iteration))
     return config.replace(env_config or EnvConfig(), env_over), tcfg
+
+
+def assignments(items: Sequence[str], flag: str = "--set") -> dict[str, Any]:
+    """``["FIELD=VALUE", ...]`` as ``{field: value}`` (values parsed as :func:`vs_paper.config.parse_value`
+    does: ``3e-4``, ``false``, ``nm_per_rad``); an item without ``=`` is a ValueError naming ``flag``."""
+    out = {}
+    for item in items:
+        key, eq, value = item.partition("=")
+        if not eq or not key.strip():
+            raise ValueError(f"{flag} {item!r}: write FIELD=VALUE")
+        out[key.strip()] = config.parse_value(value)
+    return out
+
+
+#: TrainConfig fields besides ``seed`` that may differ between the members of one program (each member's
+#: parameters are initialized on their own)
+PER_MEMBER_TRAIN_FIELDS = ("init_std",)
+
+
+def arm_configs(arms: Mapping[str, Mapping[str, Any]] | None, env_config: EnvConfig,
+                train_config: TrainConfig) -> dict[str | None, tuple[EnvConfig, TrainConfig, dict]]:
+    """``{arm: (EnvConfig, TrainConfig, overrides)}`` of :func:`vs_paper.many.train_many`'s ``arms``, each
+    arm's overrides (as :func:`configs_from` takes them) applied to the run's configs;
+    ``{None: (env_config, train_config, {})}`` without arms. One program steps every member with one env
+    and one PPO, so an arm may change only :data:`vs_paper.env.PER_TASK_FIELDS` (but ``blind``: a policy's
+    name says that, ``PLS_blind``) and :data:`PER_MEMBER_TRAIN_FIELDS`; anything else raises, naming the
+    arm and the field."""
+    if not arms:
+        return {None: (env_config, train_config, {})}
+    out = {}
+    allowed = (set(PER_TASK_FIELDS) - {"blind"}) | set(PER_MEMBER_TRAIN_FIELDS)
+    for arm, over in arms.items():
+        if not arm or not str(arm).replace("_", "").replace("-", "").isalnum():
+            raise ValueError(f"arm name {arm!r}: use letters, digits, '_' and '-' (it names a folder)")
+        over = dict(over or {})
+        bad = sorted(k for k in over if k not in allowed)
+        if bad:
+            raise ValueError(f"arm {arm!r} sets {bad}, which one program cannot vary between its policies; "
+                             f"an arm may set {sorted(allowed)} (run other changes as separate programs)")
+        e, t = configs_from(over, env_config=env_config, train_config=train_config)
+        out[str(arm)] = (e, t, over)
+    return out
+
+
+def flat_fields(d: dict, prefix: str = "") -> dict:
+    """A config's nested dict (:func:`vs_paper.checkpoint.config_to_dict`) as ``{dotted field: value}``."""
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(flat_fields(v, f"{prefix}{k}."))
+        else:
+            out[prefix + k] = v
+    return out
+
+
+def run_folders(out: str | Path | None = None, out_root: str | Path | None = None, policies: Sequence[str] = (),
+                seeds: Sequence[int] = (0,), arms: Mapping[str, Any] | None = None) -> dict[str | None, list[Path]]:
+    """The policy folders of a run, per arm: ``{None: [out]}`` for one policy, else
+    ``{arm: [<out_root>/[<arm>/]<policy>/seed<N>, ...]}`` (arm None without arms)."""
+    if out is not None:
+        return {None: [Path(out)]}
+    return {arm: [Path(out_root) / (arm or "") / n / f"seed{s}" for s in seeds for n in policies]
+            for arm in (list(arms) if arms else [None])}
+
+
+def saved_base(folders: Mapping[str | None, Sequence[Path]], arms: Mapping[str, Mapping[str, Any]] | None = None,
+               members: bool = False) -> dict:
+    """``{"env_config", "train_config"}`` that a resume starts from: the configs saved in the first of the
+    run's ``folders`` (:func:`run_folders`) that has them, so that a setting not given keeps its saved value;
+    ``{}`` without a saved run. ``members=True`` (a program of several policies): blindness and seed are
+    each member's own (train_many sets them), and so are an arm's overrides: a field one arm overrides is
+    taken from a folder of an arm that does not (an arm without overrides saved the run's own configs)."""
+    over = {arm: dict((arms or {}).get(arm) or {}) for arm in folders}
+    saved = {}
+    for arm in sorted(folders, key=lambda x: len(over[x])):
+        d = next((d for d in folders[arm] if (d / "env_config.json").is_file() and (d / "train_config.json").is_file()),
+                 None)
+        if d is not None:
+            saved[arm] = checkpoint.read_configs(d)
+    if not saved:
+        return {}
+    first = next(iter(saved))
+    env_saved, train_saved = saved[first]
+    for field in over[first]:
+        donor = next((arm for arm in saved if field not in over[arm]), None)
+        if donor is not None:
+            value = {k: v for c in saved[donor] for k, v in flat_fields(checkpoint.config_to_dict(c)).items()}[field]
+            env_saved, train_saved = configs_from({field: value}, env_config=env_saved, train_config=train_saved)
+    return {"env_config": dataclasses.replace(env_saved, blind=False) if members else env_saved,
+            "train_config": train_saved}
+
+
+class RunConfigs(NamedTuple):
+    """A run's configs: the shared ones and each arm's (:func:`arm_configs`)."""
+
+    env_config: EnvConfig
+    train_config: TrainConfig
+    arms: dict
+
+
+def run_configs(*overrides: Mapping[str, Any] | None, arms: Mapping[str, Mapping[str, Any]] | None = None,
+                resume_from: Mapping[str | None, Sequence[Path]] | None = None, members: bool = False) -> RunConfigs:
+    """The configs of a run as the CLI asks for one: ``overrides`` layered (:func:`configs_from`) over the
+    defaults, or over the configs saved in ``resume_from`` (:func:`saved_base`) for a resume; checked
+    (:meth:`TrainConfig.check`); and each arm's (:func:`arm_configs`). ``members``: a program of several
+    policies (blindness is each policy's own, from its name). Raises ValueError or TypeError naming the field."""
+    base = saved_base(resume_from, arms, members) if resume_from is not None else {}
+    env_cfg, cfg = configs_from(*overrides, **base)
+    cfg.check()
+    return RunConfigs(env_cfg, cfg, arm_configs(arms, env_cfg, cfg))

@@ -1,9 +1,8 @@
 """PPO training of one policy, and the command line ``python -m vs_paper.train`` (docs/model.md §9).
 
 ``train(mode, ...)`` trains one stiffness mode and writes a policy folder into ``out_dir`` (the format:
-:mod:`vs_paper.checkpoint`), with a checkpoint every ``checkpoint_every`` iterations;
-:func:`vs_paper.many.train_many` (``--policies``) trains several side by side in one program. Both hand
-the loop (resets, checkpoints, time budget, signals, ``on_iteration``) to :func:`vs_paper.loop.drive`.
+:mod:`vs_paper.checkpoint`), with a checkpoint every ``checkpoint_every`` iterations. It is the trainer,
+:func:`vs_paper.many.train_many` (``--policies``: several side by side in one program), with one member.
 
 ``resume=True`` continues from the newest checkpoint in ``out_dir`` (envs restart from a full reset,
 as the authors' loop does after every evaluation; :mod:`vs_paper.resume`).
@@ -13,105 +12,32 @@ Layering: the top of the training modules; it imports run_config, iteration, res
 from __future__ import annotations
 
 import os
-from pathlib import Path
 from typing import Any, Callable, Sequence
 
-import jax
-import jax.numpy as jnp
-import numpy as np
-
-from vs_paper import checkpoint, config, loop, metrics, paper, ppo
-from vs_paper.config import SMOKE, TrainConfig  # noqa: F401  (their home is config.py)
-from vs_paper.env import EnvConfig, make_env
-from vs_paper.iteration import TrainResult, TrainState, env_steps_counter, make_iteration, make_optimizer, metrics_row
+from vs_paper import paper, run_config
+from vs_paper.config import TrainConfig
+from vs_paper.env import EnvConfig
+from vs_paper.iteration import TrainResult
 from vs_paper.many import train_many
 from vs_paper.policies import policy_spec
-from vs_paper.resume import ConfigMismatchError, resume_base, start_state
-from vs_paper.run_config import configs_from
-
-
-def _shard(tree, n_dev: int):
-    if n_dev <= 1:
-        return tree
-    from jax.sharding import Mesh, NamedSharding, PartitionSpec
-
-    mesh = Mesh(np.array(jax.devices()[:n_dev]), ("envs",))
-    batch = NamedSharding(mesh, PartitionSpec("envs"))
-    return jax.device_put(tree, batch)
+from vs_paper.resume import ConfigMismatchError
 
 
 def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig | None = None,
           out_dir: str | os.PathLike | None = None, resume: bool = False, progress: bool = True,
           env: Any = None, on_iteration: Callable[[int, Any], bool] | None = None,
           override: Sequence[str] = ()) -> TrainResult:
-    """Train ``mode`` with PPO. ``env`` may be any env with the same interface (tests use a toy env).
-
-    ``resume=True`` continues the run in ``out_dir`` with its saved configs: a config given now that
-    differs from them is a ValueError naming the fields, except the :data:`vs_paper.resume.RUN_CONTROL` ones and those
-    named in ``override`` (dotted names as ``--set``), which meta.json records (``resume_overrides``).
-    SIGTERM or SIGINT checkpoints after the current iteration and returns, as the time budget does.
-
-    ``on_iteration(it, params)``, if given, runs after every iteration (``it`` counted across resumes,
-    ``params`` the current ones); returning True stops the run there, with a checkpoint as for the time
-    budget. Its own wall time counts in the metrics' ``wall_s``, not in the next ``steps_per_s``."""
-    cfg = (train_config or TrainConfig()).check()
+    """Train ``mode`` (a registered name or a :class:`~vs_paper.stiffness.StiffnessMode`) with PPO into
+    ``out_dir`` (None: nothing written): :func:`vs_paper.many.train_many` with one member, blind where
+    ``env_config.blind`` is. ``env`` may be any env with the same interface (tests use a toy env).
+    ``resume``, ``override``, ``on_iteration(it, params)``: as :func:`~vs_paper.many.train_many`'s, with this
+    policy's params."""
     env_config = env_config or EnvConfig()
-    mode_spec, mode = mode, getattr(mode, "name", mode)  # a StiffnessMode object or a registered name
-    env = env or make_env(mode_spec, env_config)
-    n_dev = len(jax.devices()) if cfg.devices == 0 else cfg.devices
-    if n_dev > len(jax.devices()):
-        raise ValueError(f"devices={cfg.devices} but only {len(jax.devices())} are visible")
-    if cfg.num_envs % n_dev:
-        raise ValueError(f"num_envs={cfg.num_envs} must divide evenly over {n_dev} devices")
-    out = Path(out_dir) if out_dir is not None else None
-    tx = make_optimizer(cfg)
-    key = jax.random.PRNGKey(cfg.seed)
-    key, k_init = jax.random.split(key)
-    obs_size = env.observation_size["state"][0]
-    priv_size = env.observation_size["privileged_state"][0]
-    params = ppo.init_params(k_init, obs_size, priv_size, env.action_size, cfg.hidden, cfg.n_blocks, cfg.init_std,
-                             cfg.actor_out_scale)
-    params, opt_state, lr, key, start_it, rows, overrides = start_state(out, params, tx, cfg, key, resume,
-                                                                        env_config, override)
-    steps_at = env_steps_counter(cfg, start_it, rows)
-    task = getattr(env, "task", None)
-
-    iteration = jax.jit(make_iteration(env, cfg, tx), donate_argnums=(3,))
-    reset_fn = jax.jit(jax.vmap(env.reset) if task is None else jax.vmap(lambda k: env.reset(k, task)))
-
-    key = jax.random.fold_in(key, start_it)  # a resumed run draws new noise
-
-    def reset(s: TrainState) -> TrainState:
-        key, k_reset = jax.random.split(s.key)
-        return s._replace(key=key, env_state=_shard(reset_fn(jax.random.split(k_reset, cfg.num_envs)), n_dev),
-                          ep=(jnp.zeros(cfg.num_envs), jnp.zeros(cfg.num_envs)))
-
-    def iterate(s: TrainState):
-        key, k_it = jax.random.split(s.key)
-        params, opt_state, lr, env_state, ep, m = iteration(s.params, s.opt_state, s.lr, s.env_state, s.ep, k_it, task)
-        return TrainState(params, opt_state, lr, env_state, ep, key), m
-
-    def record(it, m, wall_s, dt):
-        m = metrics_row({k: float(v) for k, v in m.items()}, it, cfg, wall_s, dt, mode, steps_at(it))
-        rows.append(m)
-        if out is not None:
-            metrics.append_metrics(out, m, first=(len(rows) == 1))
-        return dict(steps=f"{m['env_steps']/1e6:.1f}M", sps=f"{m['steps_per_s']/1e3:.0f}k",
-                    ep_rew=f"{m['episode_return']:.2f}", ep_len=f"{m['episode_length']:.0f}",
-                    vel_err=f"{m['vel_error']:.2f}")
-
-    def save(it, s: TrainState):
-        # the env's StiffnessMode: meta.json records its definition, registered or not
-        checkpoint.save_checkpoint(out, it, s.params, s.opt_state, s.lr, s.key, cfg, getattr(env, "mode", mode_spec),
-                                   env, extra={"resume_overrides": overrides} if overrides else None,
-                                   env_steps=steps_at(it))
-
-    s, it, wall = loop.drive(TrainState(params, opt_state, lr, None, None, key), start_it, cfg, iterate, record, reset,
-                             save=save if out is not None else None,
-                             on_iteration=None if on_iteration is None else lambda it, s: on_iteration(it, s.params),
-                             progress=f"train {mode}" if progress else None)
-    return TrainResult(params=s.params, metrics=rows, out_dir=out, iterations=it, env_steps=steps_at(it),
-                       wall_s=wall)
+    item = (mode, bool(env_config.blind))
+    each = None if on_iteration is None else (lambda it, params: on_iteration(it, next(iter(params.values()))))
+    (result,) = train_many([item], env_config, train_config, out_root=None, resume=resume, progress=progress,
+                           override=override, on_iteration=each, out_dir=out_dir, env=env).values()
+    return result
 
 
 def main(argv=None) -> None:
@@ -162,12 +88,10 @@ def main(argv=None) -> None:
         for name, *items in a.arms:
             if name in arms:
                 p.error(f"--arm {name} given twice")
-            arms[name] = {}
-            for item in items:
-                key, eq, value = item.partition("=")
-                if not eq:
-                    p.error(f"--arm {name} {item!r}: write FIELD=VALUE")
-                arms[name][key.strip()] = config.parse_value(value)
+            try:
+                arms[name] = run_config.assignments(items, f"--arm {name}")
+            except ValueError as e:
+                p.error(str(e))
     arm_policies = None
     if a.arm_policies:
         if not arms:
@@ -188,23 +112,16 @@ def main(argv=None) -> None:
         over["blind"] = True
     if a.no_dr:
         over["domain_rand.enabled"] = False
-    for item in a.overrides:
-        key, eq, value = item.partition("=")
-        if not eq:
-            p.error(f"--set {item!r}: write FIELD=VALUE")
-        over[key.strip()] = config.parse_value(value)
-    base = {}
-    if a.resume:  # what is not given now is the saved run's, not the default
-        try:
-            base = resume_base(a, arms)
-        except ValueError as e:
-            p.error(str(e))
-    set_names = [item.partition("=")[0].strip() for item in a.overrides]
+    # a resume starts from the run's saved configs: what is not given now is the saved run's, not the default
+    folders = (run_config.run_folders(a.out if a.mode else None, a.out_root, a.policies or (),
+                                      a.seeds or [a.seed or 0], arms) if a.resume else None)
     try:
-        env_cfg, cfg = configs_from(over, **base)
-        cfg.check()
+        set_over = run_config.assignments(a.overrides)
+        env_cfg, cfg, _ = run_config.run_configs({**over, **set_over}, arms=arms, resume_from=folders,
+                                                 members=bool(a.policies))
     except (TypeError, ValueError) as e:
         p.error(str(e))
+    set_names = list(set_over)
     if a.policies:
         if env_cfg.blind:
             p.error("with --policies, name blind policies <MODE>_blind instead of --blind")
