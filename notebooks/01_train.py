@@ -13,7 +13,8 @@
 # Trains one mode (P20, P50, PJS, PLS, IJS, HJLS or your own grouping registered in
 # `vs_paper.stiffness`) and plots its learning curve; then redraws `figures/learning_curves` from every
 # committed policy. `make paper` runs it with `train=False` (plots only); `TRAIN=1 make paper` trains.
-# A full run wants a GPU: ~4096 envs, tens of millions of steps.
+# A full run (TrainConfig's defaults, the paper's budget: 2000 iterations of 4096 envs x 48 steps, 393 M env
+# steps) wants a GPU.
 
 # %% tags=["parameters"]
 from typing import Optional
@@ -21,7 +22,7 @@ from typing import Optional
 # None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS / vs_paper.train (smoke or full run)
 mode: str = "PLS"  # stiffness mode to train
 seed: int = 0
-num_timesteps: Optional[int] = None  # env steps; default 100 M (smoke: 3 tiny iterations)
+num_timesteps: Optional[int] = None  # env steps; default the full run's 393 M (smoke: 3 tiny iterations)
 num_envs: Optional[int] = None  # default 4096 (smoke: 16)
 blind: bool = False  # zero the base linear velocity observation (hardware policies)
 overrides: dict = {}  # any TrainConfig / EnvConfig field, e.g. {"learning_rate": 3e-4, "domain_rand.enabled": False}
@@ -35,15 +36,14 @@ figures_dir: Optional[str] = None  # default figures (smoke: out/smoke/figures)
 # %%
 import pandas as pd
 
-from vs_paper import pipeline
-from vs_paper import train as training
+from vs_paper import config, pipeline, run_config
 
 p = pipeline.notebook_params("01_train", smoke, mode=mode, seed=seed, num_timesteps=num_timesteps, num_envs=num_envs,
                              blind=blind, overrides=overrides, train=train, out=out, resume=resume,
                              policy_root=policy_root, figures_dir=figures_dir)
 if p.train:
-    env_config, train_config = training.configs_from(
-        training.SMOKE if p.smoke else None,
+    env_config, train_config = run_config.configs_from(
+        config.SMOKE if p.smoke else None,
         {"num_timesteps": p.num_timesteps, "num_envs": p.num_envs, "seed": p.seed, "blind": p.blind}, p.overrides)
     # a resume keeps the run's saved configs; the overrides change them on purpose (meta.json records it)
     result, out = pipeline.train_policy(p.mode, env_config, train_config, p.out, p.resume, p.policy_root,

@@ -197,7 +197,9 @@ class TrainConfig:
     unroll_length: int = 48
     """[steps] rollout length per env per iteration."""
     num_iterations: int = 2000
-    """PPO iterations (rollout + update) of the whole run, counted across resumes."""
+    """PPO iterations (rollout + update) of the whole run, counted across resumes. The full run, wherever
+    the project says so (CLI, notebook 01, ``TRAIN=1 make paper``): the paper's ≈ 2000 (393 M env steps at
+    the default batch); the committed policies are shorter (data/policies/README.md)."""
     num_epochs: int = 5
     """Passes over each rollout batch."""
     num_minibatches: int = 16

@@ -17,7 +17,7 @@ from vs_paper import outputs, paper, stiffness
 #: each notebook's parameters: (full run, smoke run). A parameter a notebook leaves at None takes the
 #: value here, so ``papermill -p smoke True -p figures_dir X`` keeps X. Paths are from the repo root.
 NOTEBOOK_DEFAULTS: dict[str, dict[str, tuple]] = {
-    "01_train": {"num_timesteps": (100_000_000, None)},  # smoke: train.SMOKE's 3 iterations
+    "01_train": {},  # full run: TrainConfig's defaults (config.py); smoke: config.SMOKE's 3 iterations
     "02_tracking": {"modes": (paper.MODES, paper.MODES), "seconds": (8.0, 0.5)},
     "03_push": {"modes": (paper.MODES, paper.MODES), "n_trials": (2000, 16), "batch": (1000, 16), "clip": (True, True),
                 # push-clip timing [s]: the default clip, and a 0.4 s one on the same code path in smoke runs
