@@ -23,7 +23,8 @@ t0=$(date +%s)
 # 1. everything but the tests marked alone, over every core
 sel="$(join "${marks[@]}" "not alone")"
 echo "pytest on $jobs worker(s): $sel"
-"$PY" -m pytest -q -o console_output_style=count "${par[@]}" -m "$sel" tests
+# the 20 slowest steps (setup, call, teardown) at the end, so that a test that got slow shows in every log
+"$PY" -m pytest -q -o console_output_style=count --durations=20 --durations-min=10 "${par[@]}" -m "$sel" tests
 rc=$?
 # 2. the timing-bound ones (two real-time processes on one core) with the machine to themselves
 sel="$(join "${marks[@]}" "alone")"
