@@ -71,7 +71,7 @@ def test_find_cycle_finds_a_circle_through_a_lazy_import(tmp_path):
 def test_vs_paper_import_graph_has_no_cycle():
     g = import_graph()
     assert {"train", "checkpoint", "report", "pipeline", "config"} <= set(g)  # it read the real package
-    assert "checkpoint" in g["train"] and "config" in g["checkpoint"]
+    assert "checkpoint" in g["many"] and "config" in g["checkpoint"]
     assert find_cycle(g) is None, f"import circle: {' -> '.join(find_cycle(g))}"
 
 
