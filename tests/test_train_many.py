@@ -229,5 +229,7 @@ def test_train_is_train_many_with_one_member(tmp_path):
     assert meta[0] == meta[1] and meta[0]["blind"] is True and meta[0]["program"] == ["PLS_blind"]
     with pytest.raises(ValueError, match="one policy and one seed"):
         train_many(["P20", "PLS"], EnvConfig(), _tiny(), tmp_path / "x", progress=False, out_dir=tmp_path / "y")
-    none = train_many(["P20"], EnvConfig(), _tiny(), None, progress=False)["P20"]
+    # the same program again (compiled once): nothing written, the same params
+    none = train_many(["PLS_blind"], EnvConfig(), _tiny(), None, progress=False)["PLS_blind"]
     assert none.out_dir is None and none.iterations == 1 and not (tmp_path / "x").exists()
+    jax.tree.map(np.testing.assert_array_equal, none.params, many.params)
