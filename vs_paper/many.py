@@ -182,6 +182,7 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     member_seeds = [x for x, _, _ in combos]
     member_arms = [arm for _, arm, _ in combos]
     specs = [spec_of[n] for n in policies]
+    given_env = env is not None
     if env is None:
         pad = max(stiffness.get_mode(m).action_size for m, _ in specs)
         # the program's env reports kp_nonpositive when any member runs unclipped
@@ -189,7 +190,8 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
         env = make_env(specs[0][0], dataclasses.replace(base_cfg, blind=False, clip_kp=clip_all), action_size=pad)
     else:
         pad = env.action_size
-    tasks = (_stack([env.task_for(m, b, arm_cfgs[arm][0]) for (m, b), arm in zip(specs, member_arms)])
+    # a Go2 env given ready-made keeps its own config's per-task fields
+    tasks = (_stack([env.task_for(m, b, None if given_env else arm_cfgs[arm][0]) for (m, b), arm in zip(specs, member_arms)])
              if hasattr(env, "task_for") else None)
     tx = make_optimizer(cfg)
     obs_p, priv_p = env.observation_size["state"][0], env.observation_size["privileged_state"][0]
@@ -219,7 +221,7 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
         zeros = jax.tree.map(jnp.zeros_like, template)
         opt_l.append(_map_params(lambda q: pad_params(q, zeros, obs_idx, priv_idx, a), opt))
         lr_l.append(lr)
-        key_l.append(jax.random.fold_in(key, start_it))  # as train() does: a resumed run draws new noise
+        key_l.append(jax.random.fold_in(key, start_it))  # a resumed run draws new noise
         sizes = types.SimpleNamespace(observation_size={"state": (len(obs_idx),), "privileged_state": (len(priv_idx),)},
                                       action_size=a)
         # a toy env's own mode, if it has one, for meta.json
@@ -288,7 +290,7 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     s, it, wall = loop.drive(state, members[0].start_it, cfg, iterate, record, reset,
                              save=save if members[0].out is not None else None,
                              on_iteration=None if on_iteration is None else each,
-                             progress=(f"train {names[0]}" if P == 1 else f"train {P} policies") if progress else None)
+                             progress=(f"train {members[0].name}" if P == 1 else f"train {P} policies") if progress else None)
     return {k: TrainResult(params=own(s.params, i), metrics=mem.rows, out_dir=mem.out, iterations=it,
                            env_steps=steps_at[i](it), wall_s=wall)
             for i, (k, mem) in enumerate(zip(result_keys, members))}
