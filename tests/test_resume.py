@@ -87,7 +87,7 @@ def test_cli_resume_keeps_saved_configs_and_refuses_contradicting_flags(tmp_path
 
 
 def test_an_arm_resuming_a_committed_policy_may_change_its_arm_fields(tmp_path, monkeypatch):
-    """scripts/stiffness_experiment.sh's quick phase resumes copies of committed policies under arms A and
+    """The continuation's job 1 (vs_paper.jobs continue) resumes copies of committed policies under arms A and
     B: the arm's overrides are named on purpose, so they are allowed (and recorded), nothing else is."""
     arm = {"reward_params.kp_limit_units": "nm_per_rad", "clip_kp": False}
     shutil.copytree(POLICIES / "PLS" / "seed0", tmp_path / "B" / "PLS" / "seed0")

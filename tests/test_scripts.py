@@ -5,7 +5,6 @@ import json
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -112,92 +111,63 @@ def test_device_slim_keeps_a_folder_below_a_results_folder(tmp_path):
 _ARMS_REAL = f'#!/bin/sh\ncase "$*" in *vs_paper.arms*) exec {sys.executable} "$@" ;; esac\n'
 
 
-def test_stiffness_experiment_runs_its_phases_in_order(tmp_path):
-    """The experiment job, with a stand-in python3 that records its arguments: the quick look resumes copies
-    of the shipped seed-0 PLS/IJS policies under arms A and B, the finish phase P20/P50 seeds 1-2 to 1030
-    iterations, and the scratch phase trains control, A and B (B with the unclipped Kp and init std 1.0)."""
-    repo = tmp_path / "repo"
-    (repo / "scripts").mkdir(parents=True)
-    shutil.copy(Path(__file__).parents[1] / "scripts" / "stiffness_experiment.sh", repo / "scripts")
-    for n, s in [("PLS", 0), ("IJS", 0), ("P20", 1), ("P20", 2), ("P50", 1), ("P50", 2)]:
-        (repo / "data" / "policies" / n / f"seed{s}").mkdir(parents=True)
-        (repo / "data" / "policies" / n / f"seed{s}" / "params.npz").write_text(n)
-    bin_ = tmp_path / "bin"
-    bin_.mkdir()
-    (bin_ / "python3").write_text(_ARMS_REAL + 'echo "$VS_PAPER_COMMIT $*" >> "$RUN/calls"\n')
-    (bin_ / "python3").chmod(0o755)
-    run = tmp_path / "run"
-    env = {"PATH": f"{bin_}:/usr/bin:/bin", "RUN": str(run), "COMMIT": "abc123", "PYTHONPATH": str(Path(__file__).parents[1])}
-    r = subprocess.run(["bash", "scripts/stiffness_experiment.sh"], cwd=repo, env=env, capture_output=True, text=True,
-                       timeout=60)
-    assert r.returncode == 0, r.stderr
-    quick, finish, scratch = (run / "calls").read_text().splitlines()
-    assert quick.startswith("abc123 -m vs_paper.train --out-root") and f"{run}/quick" in quick
-    assert "--policies PLS IJS --seeds 0 --resume --iterations 1284" in quick
-    assert ("--arm A reward_params.kp_limit_units=nm_per_rad "
-            "--arm B reward_params.kp_limit_units=nm_per_rad clip_kp=false") in quick
-    for arm in ("A", "B"):
-        for n in ("PLS", "IJS"):
-            assert (run / "quick" / arm / n / "seed0" / "params.npz").read_text() == n
-    assert "--policies P20 P50 --seeds 1 2 --resume --iterations 1030" in finish
-    assert (run / "finish" / "P50" / "seed2" / "params.npz").is_file()
-    assert "--iterations 509" in scratch and "--resume" not in scratch
-    assert "--arm control --arm A reward_params.kp_limit_units=nm_per_rad --arm B" in scratch
-    assert scratch.endswith("clip_kp=false init_std=1.0")
-    assert (run / "phases.log").read_text().count(" exit 0 ") == 3
-    r = subprocess.run(["bash", "scripts/stiffness_experiment.sh"], cwd=repo, env={**env, "COMMIT": ""},
-                       capture_output=True, text=True, timeout=60)
-    assert r.returncode != 0 and "COMMIT" in r.stderr
-
-
-
 @pytest.mark.parametrize("arm, flags", [
     ("control", ""),
     ("A", "--set reward_params.kp_limit_units=nm_per_rad"),
     ("B", "--set reward_params.kp_limit_units=nm_per_rad --set clip_kp=false --set init_std=1.0"),
 ])
 def test_gpu_retrain_starts_the_five_variable_modes_at_the_chosen_arm(tmp_path, arm, flags):
-    """``ARM=<arm> gpu.sh retrain`` launches one detached train program: the five variable-stiffness policies,
-    seeds 0-2, 1030 iterations, with the arm's overrides (the experiment's, as train flags); an unknown arm
-    is refused before anything starts."""
-    run, env = _stand_in_gpu(tmp_path, job_seconds=5)
+    """``ARM=<arm> gpu.sh retrain`` is one ``vs_paper.jobs start``: the five variable-stiffness policies,
+    seeds 0-2, 1030 iterations, with the arm's overrides as train flags; an unknown arm is refused before
+    anything starts."""
+    run, env = _stand_in_gpu(tmp_path)
     root = Path(__file__).parents[1]
     r = subprocess.run(["bash", "scripts/gpu.sh", "retrain"], cwd=root, env={**env, "ARM": arm},
                        capture_output=True, text=True, timeout=60)
-    assert r.returncode == 0, r.stdout + r.stderr
-
-    def train_calls():  # the job is detached: under load it may record its call after gpu.sh returned
-        calls = run / "calls"
-        return [c for c in calls.read_text().splitlines() if "vs_paper.train" in c] if calls.exists() else []
-
-    for _ in range(100):
-        if train_calls():
-            break
-        time.sleep(0.1)
-    train = train_calls()
-    assert len(train) == 1
-    call = " ".join(train[0].split())
-    assert call.startswith("abc123 -m vs_paper.train --policies PJS PLS IJS HJLS PLS_blind --seeds 0 1 2")
-    assert "--iterations 1030" in call and "--resume" not in call
-    assert call.endswith(f"--checkpoint-every 20 {flags}".strip())
+    assert r.returncode == 1 and "the job exited already" in r.stderr  # the stand-in started nothing
+    calls = [" ".join(c.split()) for c in (run / "calls").read_text().splitlines() if "jobs start" in c]
+    assert calls == [" ".join(f"-m vs_paper.jobs start {run} --commit abc123 -- --policies PJS PLS IJS HJLS "
+                              f"PLS_blind --seeds 0 1 2 --iterations 1030 --time-budget 1500 --checkpoint-every 20 "
+                              f"{flags}".split())]
     (run / "calls").unlink()
     r = subprocess.run(["bash", "scripts/gpu.sh", "retrain"], cwd=root, env={**env, "ARM": "C"},
                        capture_output=True, text=True, timeout=60)
     assert r.returncode != 0 and "valid arms are control, A, B" in r.stderr
-    assert not (run / "calls").exists() or "vs_paper.train" not in (run / "calls").read_text()
+    assert not (run / "calls").exists() or "vs_paper.jobs" not in (run / "calls").read_text()
 
 
-def _stand_in_gpu(tmp_path, job_seconds=1):
-    """A bin/ folder with a python3 that records its calls (the training call lingers ``job_seconds``, as a
-    detached job does) and an nvidia-smi, and the env gpu.sh runs with."""
+def test_gpu_start_resumes_copies_of_the_shipped_policies(tmp_path):
+    """``RESUME=1 gpu.sh start`` copies ROOT's folders of POLICIES x SEEDS into the run folder and starts
+    ``vs_paper.jobs start ... --resume`` on them; a policy that was not shipped is left out."""
+    run, env = _stand_in_gpu(tmp_path)
+    root = tmp_path / "repo"
+    shutil.copytree(Path(__file__).parents[1] / "scripts", root / "scripts")
+    (root / ".whl").mkdir()
+    for n in ("PLS", "IJS"):
+        (root / "data" / "training" / n / "seed1").mkdir(parents=True)
+        (root / "data" / "training" / n / "seed1" / "params.npz").write_text(n)
+    r = subprocess.run(["bash", "scripts/gpu.sh", "start"], cwd=root, capture_output=True, text=True, timeout=60,
+                       env={**env, "RESUME": "1", "ROOT": "data/training", "POLICIES": "PLS IJS HJLS", "SEEDS": "1",
+                            "BENCH_S": "0", "SITE": str(tmp_path / "site")})
+    assert r.returncode == 1 and "the job exited already" in r.stderr
+    calls = [" ".join(c.split()) for c in (run / "calls").read_text().splitlines() if "jobs start" in c]
+    assert calls == [f"-m vs_paper.jobs start {run} --commit abc123 -- --policies PLS IJS HJLS --seeds 1 "
+                     "--iterations 100000 --time-budget 1200 --checkpoint-every 20 --resume"]
+    assert sorted(p.parent.name for p in (run / "policies").glob("*/seed1")) == ["IJS", "PLS"]
+    assert (run / "policies" / "IJS" / "seed1" / "params.npz").read_text() == "IJS"
+
+
+def _stand_in_gpu(tmp_path):
+    """A bin/ folder with a python3 that records its calls and an nvidia-smi, the run folder, and the env
+    gpu.sh runs with."""
     bin_ = tmp_path / "bin"
     bin_.mkdir()
-    (bin_ / "python3").write_text(_ARMS_REAL + 'echo "$VS_PAPER_COMMIT $*" >> "$RUN/calls"\n'
-                                  f'case "$*" in *vs_paper.train*) sleep {job_seconds} ;; esac\n')
+    (bin_ / "python3").write_text(_ARMS_REAL + 'echo "$VS_PAPER_COMMIT $*" >> "$RUN/calls"\n')
     (bin_ / "nvidia-smi").write_text("#!/bin/sh\necho stand-in GPU\n")
     for f in bin_.iterdir():
         f.chmod(0o755)
     run = tmp_path / "run"
+    run.mkdir()
     return run, {"PATH": f"{bin_}:/usr/bin:/bin", "RUN": str(run), "COMMIT": "abc123", "WAIT": "0",
                  "HOME": str(tmp_path)}
 
@@ -207,7 +177,6 @@ def test_gpu_continue_hands_the_job_to_vs_paper_jobs(tmp_path):
     iteration target and the budget (the job itself: tests/test_jobs.py); ARM and EXTRA pass through;
     continue-collect waits, then packs four policies a tarball into $OUT."""
     run, env = _stand_in_gpu(tmp_path)
-    run.mkdir()
     root = Path(__file__).parents[1]
     r = subprocess.run(["bash", "scripts/gpu.sh", "continue"], cwd=root, env={**env, "JOB": "1", "BUDGET": "900", "WAIT": "0"},
                        capture_output=True, text=True, timeout=60)
