@@ -40,7 +40,7 @@ MODES ?= P20 P50 PJS PLS IJS HJLS
 help:  # the targets, and how to see a notebook's parameters
 	@echo "make paper     regenerate every figure and table from the committed policies (CPU; README: its times)"
 	@echo "TRAIN=1 make paper   train every mode and the blind PLS first (GPU), then the above"
-	@echo "make test      unit tests in two processes, then the notebook pipeline on smoke sizes (out/smoke/)"
+	@echo "make test      lint, then the unit tests and the notebook pipeline on smoke sizes (out/smoke/) in one pytest-xdist session"
 	@echo "make unit      only the unit tests (SLOW=1: also the slow ones)"
 	@echo "make lint      ruff (pyproject.toml's rules); make test runs it first"
 	@echo "make smoke     only the smoke pipeline"
@@ -123,14 +123,16 @@ figures/vs_paper.md: $(NB)/06_report.py $(wildcard figures/tables/*.csv) $(POLIC
 
 # ---- tests ------------------------------------------------------------------------------------------
 # Tests and the smoke pipeline run tiny batches, so XLA's compile time is most of their time: they compile
-# with LLVM at -O0 (2-core VM, empty compilation cache, 2874976: 13 min 23 s for `make test`
-# against 18 min 7 s at the default -O2, both before the smoke pipeline ran beside the tests). The tests pass
-# at either level (no fast-math at either); -O0 code runs slower, which tiny batches don't notice.
-# `make paper`, training and the benchmarks keep XLA's default. Another level: XLA_FLAGS=--xla_backend_optimization_level=2
-TEST_XLA_FLAGS := $(strip $(if $(findstring xla_backend_optimization_level,$(XLA_FLAGS)),$(XLA_FLAGS),--xla_backend_optimization_level=0 $(XLA_FLAGS)))
+# with LLVM at -O0 (2-core VM, empty compilation cache, 2874976: 13 min 23 s for `make test` against
+# 18 min 7 s at the default -O2) and with XLA's older elemental emitters in place of its fusion emitters
+# (one env step: 7.1 s to compile against 11.0 s; the tests' in-process compile time 424 s against 732 s,
+# benchmarks/RESULTS.md). The tests pass either way (no fast-math either way); the code they make runs
+# slower, which tiny batches don't notice. `make paper`, training and the benchmarks keep XLA's defaults.
+# Other flags: XLA_FLAGS=--xla_backend_optimization_level=2 (given, it replaces both)
+TEST_XLA_FLAGS := $(strip $(if $(findstring xla_backend_optimization_level,$(XLA_FLAGS)),$(XLA_FLAGS),--xla_backend_optimization_level=0 --xla_cpu_use_fusion_emitters=false $(XLA_FLAGS)))
 test unit smoke: export XLA_FLAGS := $(TEST_XLA_FLAGS)
 
-# the unit tests and the smoke pipeline in one pytest session over every core (pytest-xdist), with a
+# the unit tests and the smoke pipeline in one pytest session over the cores (pytest-xdist), with a
 # running count of the total; tests marked slow only with SLOW=1 (`make test SLOW=1`)
 test: $(STAMP) web-deps lint
 	PY=$(PY) SLOW=$(SLOW) PIPELINE=1 bash scripts/unit.sh

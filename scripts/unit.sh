@@ -6,7 +6,8 @@
 # (tests/test_smoke_pipeline.py: every notebook on tiny sizes), collected first so that its ≈ 4 minutes
 # start at once beside the other tests. The tests marked alone (the robot over DDS: two real-time processes
 # on one core) run after the others, with the machine to themselves. JOBS: workers (default: the usable
-# cores; 1: no xdist).
+# cores plus one, since a worker waits part of the time on subprocesses, the browser and the disk: on the
+# 2-core VM 3 workers took 722 s where 2 took 806 s, benchmarks/RESULTS.md; 1: no xdist).
 # Exit status: pytest's (5, no tests collected, is a failure: a broken tests/ must not pass).
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -16,7 +17,7 @@ marks=()
 [ "${PIPELINE:-0}" = 1 ] || marks+=("not pipeline")
 join() { local IFS='|'; local m="$*"; echo "${m//|/ and }"; }
 cores=$(nproc 2>/dev/null || echo 1)
-jobs=${JOBS:-$cores}
+jobs=${JOBS:-$((cores + 1))}
 par=()
 [ "$jobs" -gt 1 ] && par=(-n "$jobs" --dist loadgroup)
 t0=$(date +%s)

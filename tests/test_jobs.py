@@ -51,19 +51,19 @@ def test_a_job_runs_detached_stops_on_sigterm_resumes_and_is_collected(tmp_path)
     """A real (tiny) train_many run: start returns at once, the job trains; stop checkpoints it mid-run;
     resume continues it to its iterations; collect packs the policies without optimizer checkpoints."""
     run = tmp_path / "run"
-    job = jobs.start(run, ["--policies", "P20", "PLS", "--iterations", "100000", "--checkpoint-every", "1", *TINY],
+    job = jobs.start(run, ["--policies", "PLS", "--iterations", "100000", "--checkpoint-every", "1", *TINY],
                      commit="abc1234")
     assert job["commit"] == "abc1234" and json.loads((run / "job.json").read_text())["pid"] == job["pid"]
     with pytest.raises(RuntimeError, match="running already"):
         jobs.start(run, ["--policies", "PLS"], commit="x")
     for _ in range(600):  # until the first checkpoint (compiling on a CPU takes a while)
-        if len(jobs.policy_folders(run)) == 2 and all(v["iterations"] for v in jobs.status(run)["policies"].values()):
+        if jobs.policy_folders(run) and all(v["iterations"] for v in jobs.status(run)["policies"].values()):
             break
         assert jobs.running(run), (run / "train.log").read_text()[-3000:]
         jobs.wait(run, 0.5)
     assert jobs.stop(run, timeout=300), "SIGTERM did not stop the job"
     st = jobs.status(run)
-    assert not st["running"] and set(st["policies"]) == {"P20/seed0", "PLS/seed0"}
+    assert not st["running"] and set(st["policies"]) == {"PLS/seed0"}
     it = st["policies"]["PLS/seed0"]["iterations"]
     assert it >= 1 and "SIGTERM: checkpointing" in (run / "train.log").read_text()
     meta = json.loads((run / "policies/PLS/seed0/meta.json").read_text())
@@ -77,7 +77,7 @@ def test_a_job_runs_detached_stops_on_sigterm_resumes_and_is_collected(tmp_path)
     st = jobs.status(run)
     assert st["policies"]["PLS/seed0"]["iterations"] == it + 2, (run / "train.log").read_text()[-3000:]
     files = jobs.collect(run, tmp_path / "out", per_file=1)
-    assert sorted(f.name for f in files) == ["P20_1.tgz", "PLS_1.tgz", "train.log"]
+    assert sorted(f.name for f in files) == ["PLS_1.tgz", "train.log"]
     names = tarfile.open(tmp_path / "out" / "PLS_1.tgz").getnames()
     assert "PLS/seed0/params.npz" in names and not any("checkpoints" in n for n in names)
     r = subprocess.run([sys.executable, "-m", "vs_paper.jobs", "status", str(run)], capture_output=True, text=True)

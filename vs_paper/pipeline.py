@@ -64,10 +64,16 @@ def default_workers() -> int:
 
     One XLA:CPU process runs an MJX rollout on about one core (measured on 2 cores: 1.0 core, and two
     processes side by side ≈ 1.85× the trials per second), so the push and tracking steps spread their
-    independent jobs over processes.
+    independent jobs over processes. ``$VS_PAPER_WORKERS`` (an integer >= 1) sets the number instead,
+    e.g. 1 where other processes fill the cores already (the smoke pipeline in ``make test``).
     """
     import jax
 
+    given = os.environ.get("VS_PAPER_WORKERS", "").strip()
+    if given:
+        if not given.isdigit() or int(given) < 1:
+            raise ValueError(f"VS_PAPER_WORKERS={given!r}: an integer >= 1 (processes for the evaluation steps)")
+        return int(given)
     if jax.default_backend() != "cpu":
         return 1
     return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
