@@ -212,3 +212,30 @@ def test_robot_latency_joins_a_tick_to_its_state_and_command_by_value():
     np.testing.assert_allclose(out["in the loop (state first read -> command to the SDK)"], [0.002, 0.0025])
     np.testing.assert_allclose(out["tick interval at the robot"], [0.020])
     np.testing.assert_allclose(out["SDK re-send interval (all LowCmd frames)"], [0.002, 0.018, 0.003])
+
+
+def test_compile_profile_records_each_tests_compiles(tmp_path):
+    """benchmarks/pytest_compile_profile.py as a plugin of a pytest run: a test that compiles two programs
+    shows them, one that compiles nothing shows none; the summary names both."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    (tmp_path / "test_two.py").write_text(
+        "import jax\n\n"
+        "def test_compiles():\n"
+        "    assert int(jax.jit(lambda x: x + 1)(1)) == 2 and int(jax.jit(lambda x: x * 3)(2)) == 6\n\n"
+        "def test_nothing():\n"
+        "    assert True\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(_BENCHMARKS.parent), str(_BENCHMARKS)]),
+           "COMPILE_PROFILE_DIR": str(tmp_path / "prof"), "JAX_PLATFORMS": "cpu"}
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "pytest_compile_profile", "-p", "no:cacheprovider",
+                        str(tmp_path / "test_two.py")], cwd=tmp_path, env=env, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = {row["test"].split("::")[1]: row for row in json.loads((tmp_path / "prof" / "rows_main.json").read_text())}
+    assert rows["test_compiles"]["counts"].get("/jax/core/compile/backend_compile_duration", 0) >= 2
+    assert rows["test_nothing"]["counts"] == {}
+    text = _script("pytest_compile_profile").summary(tmp_path / "prof")
+    assert text.startswith("2 tests") and "test_two.py::test_compiles" in text
