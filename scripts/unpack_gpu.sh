@@ -3,7 +3,7 @@
 # or <arm>/<name>/seed<N>/) into data/policies/, print each policy's iterations and last training metrics. Usage: bash scripts/unpack_gpu.sh <files_at folder> [dest]
 # (dest: data/policies, or data/training for runs still short of the budget)
 set -euo pipefail
-src=$(cd "${1:?folder with <name>.tgz files}" && pwd)
+src=$(cd "${1:?folder with the collected .tgz files}" && pwd)
 dest=${2:-data/policies}
 cd "$(dirname "$0")/.."
 mkdir -p "$dest"
