@@ -61,7 +61,7 @@ start)
     timeout ${BENCH_S:-150} python3 benchmarks/env_throughput.py --num-envs 4096 --modes PLS --tasks 7 --steps 40 \
       > $RUN/bench_env.txt 2>&1
     grep -v -i warp $RUN/bench_env.txt | tail -8
-    cp $RUN/bench_env.txt "$OUT/" 2>/dev/null
+    [ -n "${OUT:-}" ] && cp $RUN/bench_env.txt "$OUT/"
   fi
   started
   ;;
@@ -79,6 +79,7 @@ continue)
   started
   ;;
 collect|continue-collect)
+  : "${OUT:?set OUT to the folder to pack the policies into (the device call sets it)}"
   jobs wait $RUN --seconds ${WAIT:-240}
   jobs collect $RUN "$OUT" --per-file 4
   [ -f $RUN/train_throughput.txt ] && cp $RUN/train_throughput.txt "$OUT/" && grep -v -i warp $RUN/train_throughput.txt | tail -25
