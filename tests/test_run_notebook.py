@@ -6,7 +6,7 @@ import sys
 import time
 from pathlib import Path
 
-
+import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -39,7 +39,17 @@ def test_run_notebook_shows_the_notebooks_stderr_and_no_kernel_warning(tmp_path)
     assert any("table 2" in o.get("text", "") for o in out.cells[-1].outputs)  # the notebook keeps its outputs
 
 
-def test_run_notebook_refuses_an_unknown_parameter_before_the_kernel_starts(tmp_path):
+def _run_notebook_module():
+    """scripts/run_notebook.py as a module (scripts/ is not a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("run_notebook", ROOT / "scripts" / "run_notebook.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_run_notebook_refuses_an_unknown_parameter_before_the_kernel_starts(tmp_path, capsys):
     """A misspelt parameter (-p, -y or -f) is an error naming the closest declared one, before any cell runs
     (papermill alone warns and runs the notebook's full default job)."""
     import time
@@ -54,14 +64,20 @@ def test_run_notebook_refuses_an_unknown_parameter_before_the_kernel_starts(tmp_
     (tmp_path / "p.yaml").write_text("modes: [PLS]\nmode: PLS\n")
     base = [sys.executable, str(ROOT / "scripts" / "run_notebook.py"), "-k", "python3", str(tmp_path / "in.ipynb"),
             str(tmp_path / "out.ipynb")]
-    for extra, bad, hint in ((["-p", "n_trails", "10"], "n_trails", "n_trials"),
-                             (["-p", "n_trials", "2", "-y", "{modess: [PLS]}"], "modess", "modes"),
+    # the command line once (exit status 2, no kernel), then the same check in this process for -y and -f
+    t0 = time.time()
+    r = subprocess.run(base + ["-p", "n_trails", "10"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert "declares no parameter 'n_trails' (did you mean 'n_trials'?)" in r.stderr
+    assert "its parameters: n_trials, modes" in r.stderr and time.time() - t0 < 60
+    script = _run_notebook_module()
+    for extra, bad, hint in ((["-p", "n_trials", "2", "-y", "{modess: [PLS]}"], "modess", "modes"),
                              (["-f", str(tmp_path / "p.yaml")], "mode", "modes")):
-        t0 = time.time()
-        r = subprocess.run(base + extra, capture_output=True, text=True, timeout=120)
-        assert r.returncode == 2, r.stderr
-        assert f"declares no parameter {bad!r} (did you mean {hint!r}?)" in r.stderr
-        assert "its parameters: n_trials, modes" in r.stderr and time.time() - t0 < 60
+        with pytest.raises(SystemExit) as stop:
+            script.check_parameters(base[2:] + extra)
+        assert stop.value.code == 2
+        err = capsys.readouterr().err
+        assert f"declares no parameter {bad!r} (did you mean {hint!r}?)" in err and "its parameters: n_trials, modes" in err
     assert not (tmp_path / "ran").exists() and not (tmp_path / "out.ipynb").exists()
     r = subprocess.run(base + ["-p", "n_trials", "2", "-y", "modes: [PLS]"], capture_output=True, text=True,
                        timeout=300)
