@@ -47,8 +47,14 @@ def _listen() -> None:
     _listening[0] = True
 
 
+def _worker(config) -> str | None:
+    """This process's pytest-xdist worker id (``gw0``), None in the controller or without xdist. From the
+    config, not the environment: a pytest started by a test inherits that worker's variables."""
+    return getattr(config, "workerinput", {}).get("workerid")
+
+
 def pytest_sessionstart(session):
-    if not os.environ.get("PYTEST_XDIST_WORKER"):  # the controller (or a session without xdist)
+    if _worker(session.config) is None:  # the controller (or a session without xdist)
         folder = _folder()
         folder.mkdir(parents=True, exist_ok=True)
         for f in folder.glob("rows_*.json"):
@@ -67,7 +73,7 @@ def pytest_runtest_protocol(item, nextitem):
 
 
 def pytest_sessionfinish(session):
-    worker = os.environ.get("PYTEST_XDIST_WORKER", "main")
+    worker = _worker(session.config) or "main"
     if worker == "main" and not _rows:
         return  # the xdist controller runs no tests
     folder = _folder()
