@@ -35,13 +35,16 @@ fi
 export PYTHONPATH="$S:$PWD" PYTHONUNBUFFERED=1 JAX_COMPILATION_CACHE_DIR=$RUN/jax_cache
 jobs() { python3 -m vs_paper.jobs "$@"; }
 card() { nvidia-smi --query-gpu=name,memory.total,memory.used --format=csv,noheader; }
+running() { head -1 <<< "$1" | grep -q ': running'; }  # $1: what `jobs status` printed
 # exit 0 only while the job runs, so that `gpu.sh start && WAIT=... gpu.sh collect` chains safely
 started() {
   sleep ${WAIT:-60}
-  jobs status $RUN
-  jobs status $RUN | head -1 | grep -q ': running' || { echo "the job exited already: see the log above" >&2; exit 1; }
+  local st; st=$(jobs status $RUN); echo "$st"
+  running "$st" || { echo "the job exited already: see the log above" >&2; exit 1; }
 }
-already() { jobs status $RUN 2>/dev/null | head -1 | grep -q ': running' && echo "a job is running already"; }
+already() { running "$(jobs status $RUN 2>/dev/null)" && echo "a job is running already"; }
+# a detached bench (bench DETACH=1) is no vs_paper.jobs job: its pid file, alive?
+bench_alive() { [ -f $RUN/bench.pid ] && kill -0 "$(cat $RUN/bench.pid)" 2>/dev/null; }
 case $cmd in
 start)
   : "${COMMIT:?set COMMIT to the commit this tree was made from}"
@@ -80,13 +83,19 @@ continue)
   ;;
 collect|continue-collect)
   : "${OUT:?set OUT to the folder to pack the policies into (the device call sets it)}"
-  jobs wait $RUN --seconds ${WAIT:-240}
+  if bench_alive; then  # wait for the detached bench as jobs wait does for a training job
+    end=$(( $(date +%s) + ${WAIT:-240} ))
+    while [ $(date +%s) -lt $end ] && bench_alive; do sleep 5; done
+  else
+    jobs wait $RUN --seconds ${WAIT:-240}
+  fi
   jobs collect $RUN "$OUT" --per-file 4
   [ -f $RUN/train_throughput.txt ] && cp $RUN/train_throughput.txt "$OUT/" && grep -v -i warp $RUN/train_throughput.txt | tail -25
   ls -la "$OUT"
   ;;
 stop)
-  jobs stop $RUN
+  bench_alive && kill -TERM "$(cat $RUN/bench.pid)" && echo "bench stopped"
+  [ ! -f $RUN/job.json ] || jobs stop $RUN
   ;;
 bench)
   card
@@ -109,9 +118,11 @@ bench)
   bench=(python3 benchmarks/train_throughput.py --iterations ${BENCH_IT:-20} --walk-iterations ${WALK_IT:-0}
          --peer-timesteps ${PEER_STEPS:-30000000} $peer ${BENCH_SET:-} "${variants[@]}")
   if [ "${DETACH:-0}" = 1 ]; then  # longer than a call: collect copies its table back
+    { already || bench_alive; } && { echo "a job or bench is running already: stop it first"; exit 1; }
     mkdir -p $RUN
     XLA_PYTHON_CLIENT_PREALLOCATE=false setsid nohup timeout ${T_BENCH:-1500} "${bench[@]}" \
       > $RUN/train_throughput.txt 2>&1 < /dev/null &
+    echo $! > $RUN/bench.pid
     echo "bench pid $! detached: bring its table back with collect"
     sleep ${WAIT:-20}
     grep -v -i warp $RUN/train_throughput.txt | tail -8

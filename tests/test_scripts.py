@@ -5,6 +5,7 @@ import json
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -199,6 +200,30 @@ def test_gpu_continue_hands_the_job_to_vs_paper_jobs(tmp_path):
     calls = [" ".join(c.split()) for c in (run / "calls").read_text().splitlines() if "vs_paper.jobs" in c]
     assert any(c.endswith(f"vs_paper.jobs wait {run} --seconds 0") for c in calls)
     assert any(c.endswith(f"vs_paper.jobs collect {run} {out} --per-file 4") for c in calls)
+
+
+def test_gpu_collect_and_stop_know_a_detached_bench(tmp_path):
+    """A detached bench (``DETACH=1 gpu.sh bench``) is no vs_paper.jobs job: collect waits for its pid (not
+    ``jobs wait``) before it packs, and stop sends it SIGTERM."""
+    run, env = _stand_in_gpu(tmp_path)
+    root = Path(__file__).parents[1]
+    out = tmp_path / "out"
+    out.mkdir()
+    bench = subprocess.run(["bash", "-c", "sleep 2 >/dev/null 2>&1 & echo $!"], capture_output=True, text=True)
+    (run / "bench.pid").write_text(bench.stdout.strip())
+    t0 = time.monotonic()
+    r = subprocess.run(["bash", "scripts/gpu.sh", "collect"], cwd=root, env={**env, "OUT": str(out), "WAIT": "30"},
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert time.monotonic() - t0 >= 1.5  # it waited for the bench
+    calls = (run / "calls").read_text()
+    assert "vs_paper.jobs collect" in calls and "vs_paper.jobs wait" not in calls
+    sleeper = subprocess.run(["bash", "-c", "sleep 60 >/dev/null 2>&1 & echo $!"], capture_output=True, text=True)
+    (run / "bench.pid").write_text(sleeper.stdout.strip())
+    r = subprocess.run(["bash", "scripts/gpu.sh", "stop"], cwd=root, env=env, capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0 and "bench stopped" in r.stdout, r.stdout + r.stderr
+    assert "vs_paper.jobs stop" not in (run / "calls").read_text()  # no training job here
 
 
 def test_unpack_replaces_each_arm_policy_folder_and_keeps_its_siblings(tmp_path):
