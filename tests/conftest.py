@@ -67,6 +67,19 @@ def copy_policy(tmp_path, name="PLS_blind", seed=0):
     return dst
 
 
+def load_module(path, name: str | None = None):
+    """The Python file ``path`` (a script or example, not in a package) as a module, named ``name`` (default:
+    the file's stem)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(path)
+    spec = importlib.util.spec_from_file_location(name or path.stem, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def scratch_repo(repo) -> list[str]:
     """``git init`` the folder ``repo``, commit everything in it, and return the git command prefix that
     runs there (``[*git, "status"]``), with a throwaway author so it runs without a git config."""

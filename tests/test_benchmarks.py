@@ -1,22 +1,18 @@
 """The benchmark scripts' own helpers: the Playground peer's jax shim and its menagerie check, train_throughput's overrides."""
-import importlib.util
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import scratch_repo
+from conftest import load_module, scratch_repo
 
 _BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
 
 
 def _script(name: str):
     """benchmarks/<name>.py as a module (the folder is not a package)."""
-    spec = importlib.util.spec_from_file_location(name, _BENCHMARKS / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_module(_BENCHMARKS / f"{name}.py")
 
 
 def _peer():

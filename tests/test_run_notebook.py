@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import load_module
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -39,16 +40,6 @@ def test_run_notebook_shows_the_notebooks_stderr_and_no_kernel_warning(tmp_path)
     assert any("table 2" in o.get("text", "") for o in out.cells[-1].outputs)  # the notebook keeps its outputs
 
 
-def _run_notebook_module():
-    """scripts/run_notebook.py as a module (scripts/ is not a package)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("run_notebook", ROOT / "scripts" / "run_notebook.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_run_notebook_refuses_an_unknown_parameter_before_the_kernel_starts(tmp_path, capsys):
     """A misspelt parameter (-p, -y or -f) is an error naming the closest declared one, before any cell runs
     (papermill alone warns and runs the notebook's full default job)."""
@@ -70,7 +61,7 @@ def test_run_notebook_refuses_an_unknown_parameter_before_the_kernel_starts(tmp_
     assert r.returncode == 2, r.stderr
     assert "declares no parameter 'n_trails' (did you mean 'n_trials'?)" in r.stderr
     assert "its parameters: n_trials, modes" in r.stderr and time.time() - t0 < 60
-    script = _run_notebook_module()
+    script = load_module(ROOT / "scripts" / "run_notebook.py")
     for extra, bad, hint in ((["-p", "n_trials", "2", "-y", "{modess: [PLS]}"], "modess", "modes"),
                              (["-f", str(tmp_path / "p.yaml")], "mode", "modes")):
         with pytest.raises(SystemExit) as stop:

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import scratch_repo
+from conftest import load_module, scratch_repo
 
 SCRIPTS = sorted((Path(__file__).parents[1] / "scripts").glob("*.sh"))
 
@@ -255,13 +255,7 @@ def test_unpack_replaces_each_arm_policy_folder_and_keeps_its_siblings(tmp_path)
 
 def _script(name: str):
     """scripts/<name>.py as a module (the folder is not a package)."""
-    import importlib.util
-
-    path = Path(__file__).parents[1] / "scripts" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_module(Path(__file__).parents[1] / "scripts" / f"{name}.py")
 
 
 def _stiffness_table():

@@ -1,6 +1,5 @@
 """examples/deploy_loop.py (deploy.json + ONNX + MuJoCo + vs_paper.deploy only) against vs_paper.sim2sim,
 committed PLS policy."""
-import importlib.util
 import json
 import shutil
 import subprocess
@@ -9,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import load_module
 
 from vs_paper import export, sim2sim
 
@@ -33,10 +33,7 @@ runpy.run_path(sys.argv[0], run_name="__main__")
 
 
 def _example():
-    spec = importlib.util.spec_from_file_location("deploy_loop", EXAMPLE)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_module(EXAMPLE, "deploy_loop")
 
 
 @pytest.fixture(scope="module")

@@ -18,6 +18,7 @@ from types import SimpleNamespace
 import mujoco
 import numpy as np
 import pytest
+from conftest import load_module
 
 from vs_paper import sim2sim
 from vs_paper.export import DeployedPolicy
@@ -253,11 +254,7 @@ def test_pls_recovers_from_a_150_newton_push(page):
 
 def test_rough_terrain_is_sim2sims():
     """web/rough_terrain.json holds sim2sim's rough-terrain step geoms (scripts/web_rough_terrain.py made it)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("web_rough_terrain", ROOT / "scripts" / "web_rough_terrain.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_module(ROOT / "scripts" / "web_rough_terrain.py")
     assert json.loads((WEB / "rough_terrain.json").read_text()) == mod.terrain(0), \
         "web/rough_terrain.json is stale: rerun .venv/bin/python scripts/web_rough_terrain.py"
 
