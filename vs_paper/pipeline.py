@@ -67,13 +67,13 @@ def default_workers() -> int:
     independent jobs over processes. ``$VS_PAPER_WORKERS`` (an integer >= 1) sets the number instead,
     e.g. 1 where other processes fill the cores already (the smoke pipeline in ``make test``).
     """
-    import jax
-
     given = os.environ.get("VS_PAPER_WORKERS", "").strip()
     if given:
         if not given.isdigit() or int(given) < 1:
             raise ValueError(f"VS_PAPER_WORKERS={given!r}: an integer >= 1 (processes for the evaluation steps)")
         return int(given)
+    import jax
+
     if jax.default_backend() != "cpu":
         return 1
     return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
