@@ -5,6 +5,10 @@ pytest-xdist worker; run as a script, it sums those files up.
     PYTHONPATH=.:benchmarks XLA_FLAGS="--xla_backend_optimization_level=0 --xla_cpu_use_fusion_emitters=false" \\
         .venv/bin/python -m pytest -p pytest_compile_profile -n 3 --dist loadgroup -m "not slow and not alone" tests
     .venv/bin/python benchmarks/pytest_compile_profile.py          # the totals, per module, the slowest tests
+    .venv/bin/python benchmarks/pytest_compile_profile.py --write-durations tests/durations.json
+
+The last writes each test module's summed wall time, which tests/conftest.py orders the modules by (the
+longest first, each on one pytest-xdist worker; see scripts/unit.sh).
 
 ``COMPILE_PROFILE_DIR`` (default ``out/compile_profile``) is where the files go; a new session empties it.
 Tests that run their work in a subprocess (notebooks, spawned workers, detached jobs) show wall time only.
@@ -111,5 +115,34 @@ def summary(folder: Path, top: int = 25) -> str:
     return "\n".join(lines)
 
 
+def module_durations(folder: Path) -> dict[str, float]:
+    """Each test module's summed test wall time [s] in the rows under ``folder``, as ``{"test_env.py": 294.9}``,
+    the longest first."""
+    rows = [r for f in sorted(folder.glob("rows_*.json")) for r in json.loads(f.read_text())]
+    if not rows:
+        raise SystemExit(f"{folder}: no rows_*.json (run pytest with -p pytest_compile_profile first)")
+    mods: collections.Counter = collections.Counter()
+    for r in rows:
+        mods[Path(r["test"].split("::")[0]).name] += r["wall"]
+    return {m: round(s, 1) for m, s in mods.most_common()}
+
+
+def main(argv: list[str]) -> None:
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("folder", nargs="?", type=Path, default=_folder(), help="where the rows_*.json are")
+    ap.add_argument("--write-durations", type=Path, metavar="JSON",
+                    help="write each module's summed wall time there (tests/durations.json) instead of the summary")
+    a = ap.parse_args(argv)
+    if a.write_durations is None:
+        print(summary(a.folder))
+        return
+    tmp = a.write_durations.with_name(a.write_durations.name + ".tmp")
+    tmp.write_text(json.dumps(module_durations(a.folder), indent=1) + "\n")
+    tmp.replace(a.write_durations)
+    print(f"wrote {a.write_durations}")
+
+
 if __name__ == "__main__":
-    print(summary(Path(sys.argv[1]) if len(sys.argv) > 1 else _folder()))
+    main(sys.argv[1:])

@@ -19,7 +19,7 @@ join() { local IFS='|'; local m="$*"; echo "${m//|/ and }"; }
 cores=$(nproc 2>/dev/null || echo 1)
 jobs=${JOBS:-$((cores + 1))}
 par=()
-[ "$jobs" -gt 1 ] && par=(-n "$jobs" --dist loadgroup)
+[ "$jobs" -gt 1 ] && par=(-n "$jobs" --dist loadgroup --no-loadscope-reorder)
 t0=$(date +%s)
 # 1. everything but the tests marked alone, over every core
 sel="$(join "${marks[@]}" "not alone")"

@@ -5,7 +5,9 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 # the imports below come after these settings, which must be made before anything imports jax
 
 import functools
+import json
 import weakref
+from pathlib import Path
 
 import pytest
 
@@ -16,6 +18,11 @@ _SLOW_CASES = {f"{test}[{mode}]" for mode in ("HJLS", "P20")
                for test in ("test_onnx_matches_jax_policy", "test_obs_built_from_deploy_json_matches_env")}
 
 
+#: each test module's summed wall time [s] as last measured (benchmarks/pytest_compile_profile.py
+#: --write-durations): the order in which pytest-xdist hands the modules out, the longest first
+_DURATIONS = json.loads((Path(__file__).with_name("durations.json")).read_text())
+
+
 def pytest_collection_modifyitems(items):
     for item in items:
         if item.name in _SLOW_CASES:
@@ -23,12 +30,26 @@ def pytest_collection_modifyitems(items):
         if item.module.__name__ == "test_robot_dds":
             # two real-time processes on one core: scripts/unit.sh runs these alone, after the others
             item.add_marker(pytest.mark.alone)
-        if item.module.__name__ in ("test_web", "test_web_ui"):
-            # one worker drives the browser once for both files (session fixtures; it writes out/web/)
-            item.add_marker(pytest.mark.xdist_group("browser"))
-    # the smoke pipeline (minutes, one test) first: pytest-xdist hands it to a worker at once, and the
-    # other workers share the rest
-    items.sort(key=lambda it: it.get_closest_marker("pipeline") is None)
+        # one module, one xdist worker (scripts/unit.sh: --dist loadgroup): its tests share that process's
+        # jitted functions and compiled programs, which spread over the workers were traced and compiled again
+        # in each (the XLA compile time of the suite went from 424 s on two workers to 625 s on three)
+        item.add_marker(pytest.mark.xdist_group(_group(item)))
+    # the smoke pipeline (minutes, one test) first, then the modules longest first (a module not measured
+    # yet last), so that no long one starts near the end
+    items.sort(key=lambda it: (it.get_closest_marker("pipeline") is None, -_cost(_group(it))))
+
+
+def _group(item) -> str:
+    """The xdist group of a test: its module's file name; the two browser files are one group (one worker
+    drives the browser once for both: session fixtures, and it writes out/web/)."""
+    name = Path(str(item.fspath)).name
+    return "browser" if name in ("test_web.py", "test_web_ui.py") else name
+
+
+def _cost(group: str) -> float:
+    if group == "browser":
+        return _DURATIONS.get("test_web.py", 0.0) + _DURATIONS.get("test_web_ui.py", 0.0)
+    return _DURATIONS.get(group, 0.0)
 
 
 @functools.lru_cache(maxsize=None)

@@ -233,5 +233,28 @@ def test_compile_profile_records_each_tests_compiles(tmp_path):
     rows = {row["test"].split("::")[1]: row for row in json.loads((tmp_path / "prof" / "rows_main.json").read_text())}
     assert rows["test_compiles"]["counts"].get("/jax/core/compile/backend_compile_duration", 0) >= 2
     assert rows["test_nothing"]["counts"] == {}
-    text = _script("pytest_compile_profile").summary(tmp_path / "prof")
+    prof = _script("pytest_compile_profile")
+    text = prof.summary(tmp_path / "prof")
     assert text.startswith("2 tests") and "test_two.py::test_compiles" in text
+    prof.main([str(tmp_path / "prof"), "--write-durations", str(tmp_path / "durations.json")])
+    durations = json.loads((tmp_path / "durations.json").read_text())
+    assert list(durations) == ["test_two.py"]
+    assert durations["test_two.py"] == pytest.approx(sum(row["wall"] for row in rows.values()), abs=0.1)
+    with pytest.raises(SystemExit, match="no rows_"):
+        prof.main([str(tmp_path), "--write-durations", str(tmp_path / "d.json")])
+    assert not (tmp_path / "d.json").exists()
+
+
+def test_durations_name_every_test_module():
+    """tests/durations.json (the order pytest-xdist hands the modules out in) names each test module that
+    exists, and every one but the robot's DDS tests (run alone, after the others)."""
+    import json
+    from pathlib import Path
+
+    here = Path(__file__).parent
+    durations = json.loads((here / "durations.json").read_text())
+    modules = {p.name for p in here.glob("test_*.py")}
+    assert not set(durations) - modules, "modules gone: measure again (benchmarks/pytest_compile_profile.py)"
+    assert not modules - set(durations) - {"test_robot_dds.py"}, (
+        "modules not measured yet: run the profile and --write-durations (benchmarks/pytest_compile_profile.py)")
+    assert all(s >= 0 for s in durations.values())
