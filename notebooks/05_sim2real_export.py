@@ -24,6 +24,7 @@ modes: Optional[list[str]] = None  # default vs_paper.paper.POLICIES (the six mo
 export_root: Optional[str] = None  # default data/export (smoke: out/smoke/export)
 seconds: Optional[float] = None  # per scenario; default 8 (smoke: 0.3)
 video: Optional[bool] = None  # default True
+video_seconds: Optional[float] = None  # the GIF's length; default 4 (smoke: 0.4)
 figures_dir: Optional[str] = None  # default figures (smoke: out/smoke/figures)
 smoke: bool = False
 
@@ -31,8 +32,10 @@ smoke: bool = False
 from vs_paper import pipeline
 
 p = pipeline.notebook_params("05_sim2real_export", smoke, policy_root=policy_root, modes=modes,
-                             export_root=export_root, seconds=seconds, video=video, figures_dir=figures_dir)
-pipeline.sim2real(p.policy_root, p.figures_dir, p.export_root, p.modes, seconds=p.seconds, video=p.video)
+                             export_root=export_root, seconds=seconds, video=video, video_seconds=video_seconds,
+                             figures_dir=figures_dir)
+pipeline.sim2real(p.policy_root, p.figures_dir, p.export_root, p.modes, seconds=p.seconds, video=p.video,
+                  video_seconds=p.video_seconds)
 
 # %%
 pipeline.show_figures(p.figures_dir, "payload_stiffness");

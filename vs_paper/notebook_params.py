@@ -24,6 +24,8 @@ NOTEBOOK_DEFAULTS: dict[str, dict[str, tuple]] = {
                 "clip_times": ({}, {"push_time": 0.2, "before": 0.2, "after": 0.2})},
     "04_cot": {},
     "05_sim2real_export": {"modes": (paper.POLICIES, paper.POLICIES), "seconds": (8.0, 0.3), "video": (True, True),
+                           # the GIF's length [s]: a 0.4 s one on the same code path in smoke runs
+                           "video_seconds": (4.0, 0.4),
                            "export_root": ("data/export", "out/smoke/export")},
     "06_report": {},
 }
@@ -96,7 +98,8 @@ def _positive(v) -> bool:
 _VALUE_CHECKS = {
     "n_trials": (_positive, "an integer >= 1"), "batch": (_positive, "an integer >= 1"),
     "num_envs": (_positive, "an integer >= 1"), "num_timesteps": (_positive, "an integer >= 1"),
-    "seconds": (_positive, "a number of seconds > 0"), "seed": (lambda v: v >= 0, "an integer >= 0"),
+    "seconds": (_positive, "a number of seconds > 0"),
+    "video_seconds": (_positive, "a number of seconds > 0"), "seed": (lambda v: v >= 0, "an integer >= 0"),
 }
 
 

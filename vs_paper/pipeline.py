@@ -279,11 +279,11 @@ def push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.M
 
 
 def sim2real(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, export_root=Path("data/export"),
-             modes=paper.POLICIES, seconds=8.0, scenarios=None, video=True):
+             modes=paper.POLICIES, seconds=8.0, scenarios=None, video=True, video_seconds=4.0):
     """Export every mode's first seed (seed 0) to ONNX + deploy.json under ``export_root`` (the hardware
     artifact), the other seeds to a scratch folder, run the sim2sim scenarios and the payload rollouts
     for every seed, write their tables (one row per mode, seed, scenario / joint group), the payload
-    figure and the video."""
+    figure and the video (``video_seconds`` [s] of the rough scenario)."""
     from vs_paper import export, sim2sim
 
     out_dir, export_root = Path(out_dir), Path(export_root)
@@ -328,7 +328,7 @@ def sim2real(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, export_ro
         plots.payload_stiffness(df, out_dir / "payload_stiffness", note)
     if video:
         # the hardware export (blind) if there is one
-        render_video((blind or [export_root / next(iter(found))])[0], out_dir / "rollout.gif")
+        render_video((blind or [export_root / next(iter(found))])[0], out_dir / "rollout.gif", seconds=video_seconds)
     return pd.DataFrame(rows)
 
 
