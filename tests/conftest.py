@@ -30,9 +30,8 @@ def pytest_collection_modifyitems(items):
         if item.module.__name__ == "test_robot_dds":
             # two real-time processes on one core: scripts/unit.sh runs these alone, after the others
             item.add_marker(pytest.mark.alone)
-        # one module, one xdist worker (scripts/unit.sh: --dist loadgroup): its tests share that process's
-        # jitted functions and compiled programs, which spread over the workers were traced and compiled again
-        # in each (the XLA compile time of the suite went from 424 s on two workers to 625 s on three)
+        # one module, one xdist worker (scripts/unit.sh: --dist loadgroup): its module-scoped fixtures (a
+        # trained policy, a built env) are made once, not on every worker that ran one of its tests
         item.add_marker(pytest.mark.xdist_group(_group(item)))
     # the smoke pipeline (minutes, one test) first, then the modules longest first (a module not measured
     # yet last), so that no long one starts near the end
