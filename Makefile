@@ -50,8 +50,8 @@ help:  # the targets, and how to see a notebook's parameters
 	@echo "make demo      build web/ and serve the policies in the browser (PORT=8000; needs Node.js >= 20)"
 	@echo "make web-meshes  the Go2 meshes for the page (PyPI wheel pinned in web/go2_meshes.txt; demo and web-deps run it)"
 	@echo "make notebook-help NOTEBOOK=03_push   the typed parameters of notebooks/NOTEBOOK.py (papermill --help-notebook)"
-	@echo "Run one notebook with other parameters: .venv/bin/python scripts/run_notebook.py IN.ipynb OUT.ipynb -p n_trials 200"
-	@echo "  (IN.ipynb from .venv/bin/python -m jupytext --to ipynb notebooks/03_push.py; a list: -y 'modes: [PLS, HJLS]')"
+	@echo "Run one notebook with other parameters: .venv/bin/python scripts/run_notebook.py notebooks/03_push.py out/03_push.ipynb -p n_trials 200"
+	@echo "  (a list: -y 'modes: [PLS, HJLS]'; an .ipynb input works too)"
 
 NOTEBOOK ?= 03_push
 notebook-help: $(STAMP)
@@ -92,19 +92,18 @@ check-policies: $(STAMP) $(if $(TRAIN),train)
 
 train: $(STAMP)   # TRAIN=1 make paper (GPU): trains every mode + the blind PLS, then everything below reruns
 	@mkdir -p $(EXEC) $(NBTMP)
-	$(PY) -m jupytext --to ipynb -o $(NBTMP)/01_train.in.ipynb $(NB)/01_train.py >/dev/null
 	for m in $(MODES); do \
-	  $(PM) $(NBTMP)/01_train.in.ipynb $(NBTMP)/01_train_$$m.ipynb -p mode $$m && \
+	  $(PM) $(NB)/01_train.py $(NBTMP)/01_train_$$m.ipynb -p mode $$m && \
 	  $(PY) -m vs_paper.report keep-if-same $(NBTMP)/01_train_$$m.ipynb $(EXEC)/01_train_$$m.ipynb || exit 1; \
 	done
-	$(PM) $(NBTMP)/01_train.in.ipynb $(NBTMP)/01_train_PLS_blind.ipynb -p mode PLS -p blind True
+	$(PM) $(NB)/01_train.py $(NBTMP)/01_train_PLS_blind.ipynb -p mode PLS -p blind True
 	$(PY) -m vs_paper.report keep-if-same $(NBTMP)/01_train_PLS_blind.ipynb $(EXEC)/01_train_PLS_blind.ipynb
 
-# execute into out/, then replace the committed notebook only if more than timings/metadata changed
+# execute into out/ (run_notebook converts the source beside it), then replace the committed notebook only if
+# more than timings/metadata changed
 $(EXEC)/%.ipynb: $(NB)/%.py
 	@mkdir -p $(EXEC) $(NBTMP)
-	$(PY) -m jupytext --to ipynb -o $(NBTMP)/$*.in.ipynb $< >/dev/null
-	$(PM) $(NBTMP)/$*.in.ipynb $(NBTMP)/$*.ipynb $(ARGS)
+	$(PM) $< $(NBTMP)/$*.ipynb $(ARGS)
 	$(PY) -m vs_paper.report keep-if-same $(NBTMP)/$*.ipynb $@
 
 figures/learning_curves.png: $(NB)/01_train.py $(LIB) $(POLICIES) | $(STAMP) check-policies
@@ -149,8 +148,7 @@ unit: $(STAMP) web-deps
 smoke: $(STAMP) clean-smoke
 	@mkdir -p out/smoke/notebooks
 	for nb in 01_train 02_tracking 03_push 04_cot 05_sim2real_export 06_report; do \
-	  $(PY) -m jupytext --to ipynb -o out/smoke/notebooks/$$nb.in.ipynb $(NB)/$$nb.py >/dev/null && \
-	  $(PM) out/smoke/notebooks/$$nb.in.ipynb out/smoke/notebooks/$$nb.ipynb -p smoke True || exit 1; \
+	  $(PM) $(NB)/$$nb.py out/smoke/notebooks/$$nb.ipynb -p smoke True || exit 1; \
 	done
 	test -s out/smoke/figures/vs_paper.md && test -s out/smoke/figures/tables/push_success.csv
 	@echo "smoke pipeline OK"

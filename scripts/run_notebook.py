@@ -1,6 +1,11 @@
 """Run a notebook as ``make paper`` does: papermill's command line, plus two things it lacks.
 
     python scripts/run_notebook.py IN.ipynb OUT.ipynb [papermill options, e.g. -p n_trials 16]
+    python scripts/run_notebook.py notebooks/03_push.py out/03_push.ipynb -p n_trials 16
+
+IN may be one of the notebooks/ sources (jupytext ``py:percent``): it is converted in this process to
+``OUT``'s name with ``.in.ipynb`` (out/03_push.in.ipynb), which papermill then runs (no separate
+``jupytext`` run, whose start costs as much as this one's).
 
 * The notebook's stderr (where its steps draw their progress bars: trials done / total, elapsed time)
   goes to this console as it comes, so a 40-minute step is not a silent ``Executing: 17%``. It also
@@ -64,6 +69,59 @@ def _stop_descendants(signum, _frame):
     print(f"run_notebook.py: stopped by signal {signum}; the kernel and {len(kids) - 1 if kids else 0} other "
           "process(es) below it were stopped too", file=sys.stderr)
     sys.exit(128 + signum)
+
+
+#: papermill options that take a value (-p and -r take two), so that the notebook paths are told from values
+_VALUE_OPTIONS = {"-y", "--parameters_yaml", "--parameters-yaml", "-f", "--parameters_file", "--parameters-file",
+                  "-b", "--parameters_base64", "--parameters-base64", "-k", "--kernel", "-l", "--language",
+                  "--cwd", "--engine", "--log-level", "--start-timeout", "--start_timeout", "--execution-timeout",
+                  "--stdout-file", "--stderr-file", "--inject-paths"}
+
+
+def positionals(argv: list[str]) -> list[int]:
+    """The indices in ``argv`` of papermill's positional arguments (the input and output notebook)."""
+    out, i = [], 0
+    while i < len(argv):
+        a = argv[i]
+        if a in ("-p", "--parameters", "-r", "--parameters_raw", "--parameters-raw"):
+            i += 3
+        elif a in _VALUE_OPTIONS:
+            i += 2
+        else:
+            if not a.startswith("-"):
+                out.append(i)
+            i += 1
+    return out
+
+
+def convert_source(argv: list[str]) -> list[str]:
+    """``argv`` with a jupytext ``.py`` input notebook replaced by its conversion, written (whole or not at
+    all) beside the output notebook as ``<output stem>.in.ipynb``; ``argv`` unchanged for an ``.ipynb`` input.
+    A missing ``.py`` file is an error naming it."""
+    from pathlib import Path
+
+    pos = positionals(argv)
+    if not pos or not argv[pos[0]].endswith(".py"):
+        return argv
+    src = Path(argv[pos[0]])
+    if not src.is_file():
+        raise SystemExit(f"run_notebook.py: no notebook source {src}")
+    if len(pos) < 2:
+        raise SystemExit(f"run_notebook.py: {src} needs an output notebook (OUT.ipynb) after it")
+    import jupytext
+
+    out = Path(argv[pos[1]])
+    dest = out.with_name(out.name.removesuffix(".ipynb") + ".in.ipynb")
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dest.with_name(dest.name + ".tmp")
+    nb = jupytext.read(src)
+    # as `jupytext --to ipynb -o` writes it: the source's pairing is not the copy's
+    nb.metadata.get("jupytext", {}).pop("formats", None)
+    if not nb.metadata.get("jupytext", True):
+        del nb.metadata["jupytext"]
+    tmp.write_text(jupytext.writes(nb, fmt="ipynb"))
+    tmp.replace(dest)
+    return [*argv[:pos[0]], str(dest), *argv[pos[0] + 1:]]
 
 
 def given_parameters(argv: list[str]) -> list[str]:
@@ -132,7 +190,7 @@ def main(argv=None):
     for sig in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, _stop_descendants)
     papermill_engines.register("vs_paper", _engine())
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = convert_source(list(sys.argv[1:] if argv is None else argv))
     check_parameters(argv)
     if "--engine" not in argv:
         argv += ["--engine", "vs_paper"]

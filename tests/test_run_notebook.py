@@ -110,3 +110,27 @@ def test_run_notebook_stopped_by_sigterm_stops_the_kernel_and_its_workers(tmp_pa
         runner.kill()
         if pid_file.exists() and pid_file.read_text() and psutil.pid_exists(int(pid_file.read_text())):
             psutil.Process(int(pid_file.read_text())).kill()  # a failed run leaves no sleeper behind
+
+
+def test_run_notebook_converts_a_notebook_source_beside_the_output(tmp_path):
+    """A jupytext ``.py`` input (notebooks/*.py) is converted in the script's process to ``<output>.in.ipynb``
+    and papermill is handed that; an ``.ipynb`` input and the values of options are left alone."""
+    import nbformat
+
+    script = load_module(ROOT / "scripts" / "run_notebook.py")
+    src = ROOT / "notebooks" / "03_push.py"
+    out = tmp_path / "out" / "03_push.ipynb"
+    argv = ["--cwd", "x.py", "-k", "python3", str(src), str(out), "-p", "script", "a.py", "-y", "modes: [PLS]"]
+    assert [argv[i] for i in script.positionals(argv)] == [str(src), str(out)]
+    got = script.convert_source(argv)
+    dest = tmp_path / "out" / "03_push.in.ipynb"
+    assert got == [*argv[:4], str(dest), *argv[5:]]
+    nb = nbformat.read(dest, as_version=4)
+    assert any("parameters" in c.metadata.get("tags", []) for c in nb.cells)
+    assert sorted(p.name for p in dest.parent.iterdir()) == ["03_push.in.ipynb"]  # no temporary file left
+    ipynb = ["-k", "python3", str(dest), str(out)]
+    assert script.convert_source(ipynb) == ipynb
+    with pytest.raises(SystemExit, match="no notebook source .*nope.py"):
+        script.convert_source(["-k", "python3", str(tmp_path / "nope.py"), str(out)])
+    with pytest.raises(SystemExit, match="needs an output notebook"):
+        script.convert_source([str(src)])
