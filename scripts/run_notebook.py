@@ -75,7 +75,7 @@ def _stop_descendants(signum, _frame):
 _VALUE_OPTIONS = {"-y", "--parameters_yaml", "--parameters-yaml", "-f", "--parameters_file", "--parameters-file",
                   "-b", "--parameters_base64", "--parameters-base64", "-k", "--kernel", "-l", "--language",
                   "--cwd", "--engine", "--log-level", "--start-timeout", "--start_timeout", "--execution-timeout",
-                  "--stdout-file", "--stderr-file", "--inject-paths"}
+                  "--autosave-cell-every", "--stdout-file", "--stderr-file"}
 
 
 def positionals(argv: list[str]) -> list[int]:

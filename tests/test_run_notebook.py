@@ -120,11 +120,12 @@ def test_run_notebook_converts_a_notebook_source_beside_the_output(tmp_path):
     script = load_module(ROOT / "scripts" / "run_notebook.py")
     src = ROOT / "notebooks" / "03_push.py"
     out = tmp_path / "out" / "03_push.ipynb"
-    argv = ["--cwd", "x.py", "-k", "python3", str(src), str(out), "-p", "script", "a.py", "-y", "modes: [PLS]"]
+    argv = ["--cwd", "x.py", "--inject-paths", "-k", "python3", str(src), str(out), "-p", "script", "a.py", "-y",
+            "modes: [PLS]", "--autosave-cell-every", "10"]
     assert [argv[i] for i in script.positionals(argv)] == [str(src), str(out)]
     got = script.convert_source(argv)
     dest = tmp_path / "out" / "03_push.in.ipynb"
-    assert got == [*argv[:4], str(dest), *argv[5:]]
+    assert got == [*argv[:5], str(dest), *argv[6:]]
     nb = nbformat.read(dest, as_version=4)
     assert any("parameters" in c.metadata.get("tags", []) for c in nb.cells)
     assert sorted(p.name for p in dest.parent.iterdir()) == ["03_push.in.ipynb"]  # no temporary file left
