@@ -18,9 +18,17 @@ _SLOW_CASES = {f"{test}[{mode}]" for mode in ("HJLS", "P20")
                for test in ("test_onnx_matches_jax_policy", "test_obs_built_from_deploy_json_matches_env")}
 
 
+def _read_durations() -> dict[str, float]:
+    path = Path(__file__).with_name("durations.json")
+    try:
+        return {str(k): float(v) for k, v in json.loads(path.read_text()).items()}
+    except (OSError, ValueError, TypeError, AttributeError) as e:
+        raise pytest.UsageError(f"{path}: {e} (benchmarks/pytest_compile_profile.py --write-durations writes it)") from e
+
+
 #: each test module's summed wall time [s] as last measured (benchmarks/pytest_compile_profile.py
 #: --write-durations): the order in which pytest-xdist hands the modules out, the longest first
-_DURATIONS = json.loads((Path(__file__).with_name("durations.json")).read_text())
+_DURATIONS = _read_durations()
 
 
 def pytest_collection_modifyitems(items):
