@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # `make unit` / `make test`: the pytest suite in one pytest session spread over the machine's cores by
-# pytest-xdist (--dist loadgroup: each worker takes the next test when it is free, so no hand-balanced
-# split; the two browser test files share one worker, which drives the page once for both), printing a running count of the total ([ 57/323]) as the tests finish, both workers' results in
-# one stream. SLOW=1 runs the tests marked slow too. PIPELINE=1 (make test) adds the smoke pipeline
-# (tests/test_smoke_pipeline.py: every notebook on tiny sizes), collected first so that its ≈ 4 minutes
+# pytest-xdist (--dist loadgroup --no-loadscope-reorder: each worker takes the next test module when it is
+# free, in tests/conftest.py's order, the longest first by tests/durations.json, so no hand-balanced split;
+# the two browser test files are one group, whose worker drives the page once for both), printing a
+# running count of the total ([ 57/423]) as the tests finish, every worker's results in one stream.
+# SLOW=1 runs the tests marked slow too. PIPELINE=1 (make test) adds the smoke pipeline
+# (tests/test_smoke_pipeline.py: every notebook on tiny sizes), collected first so that its ≈ 3 minutes
 # start at once beside the other tests. The tests marked alone (the robot over DDS: two real-time processes
 # on one core) run after the others, with the machine to themselves. JOBS: workers (default: the usable
 # cores plus one, since a worker waits part of the time on subprocesses, the browser and the disk: on the
