@@ -85,10 +85,16 @@ def pytest_sessionfinish(session):
     (folder / f"rows_{worker}.json").write_text(json.dumps(_rows))
 
 
-def summary(folder: Path, top: int = 25) -> str:
+def _read_rows(folder: Path) -> list[dict]:
+    """Every test's row in the rows_*.json under ``folder``, or SystemExit naming the folder."""
     rows = [r for f in sorted(folder.glob("rows_*.json")) for r in json.loads(f.read_text())]
     if not rows:
         raise SystemExit(f"{folder}: no rows_*.json (run pytest with -p pytest_compile_profile first)")
+    return rows
+
+
+def summary(folder: Path, top: int = 25) -> str:
+    rows = _read_rows(folder)
 
     def trace(r):
         return sum(r["seconds"].get(k, 0.0) for k in TRACE)
@@ -118,9 +124,7 @@ def summary(folder: Path, top: int = 25) -> str:
 def module_durations(folder: Path) -> dict[str, float]:
     """Each test module's summed test wall time [s] in the rows under ``folder``, as ``{"test_env.py": 294.9}``,
     the longest first."""
-    rows = [r for f in sorted(folder.glob("rows_*.json")) for r in json.loads(f.read_text())]
-    if not rows:
-        raise SystemExit(f"{folder}: no rows_*.json (run pytest with -p pytest_compile_profile first)")
+    rows = _read_rows(folder)
     mods: collections.Counter = collections.Counter()
     for r in rows:
         mods[Path(r["test"].split("::")[0]).name] += r["wall"]

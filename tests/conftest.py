@@ -46,17 +46,20 @@ def pytest_collection_modifyitems(items):
     items.sort(key=lambda it: (it.get_closest_marker("pipeline") is None, -_cost(_group(it))))
 
 
+#: the two browser test files: one xdist group, whose worker drives the browser once for both (session
+#: fixtures, and it writes out/web/)
+_BROWSER = ("test_web.py", "test_web_ui.py")
+
+
 def _group(item) -> str:
-    """The xdist group of a test: its module's file name; the two browser files are one group (one worker
-    drives the browser once for both: session fixtures, and it writes out/web/)."""
+    """The xdist group of a test: its module's file name, or "browser" for :data:`_BROWSER`."""
     name = Path(str(item.fspath)).name
-    return "browser" if name in ("test_web.py", "test_web_ui.py") else name
+    return "browser" if name in _BROWSER else name
 
 
 def _cost(group: str) -> float:
-    if group == "browser":
-        return _DURATIONS.get("test_web.py", 0.0) + _DURATIONS.get("test_web_ui.py", 0.0)
-    return _DURATIONS.get(group, 0.0)
+    """The measured seconds of a group's modules (0 for a module not measured yet)."""
+    return sum(_DURATIONS.get(f, 0.0) for f in (_BROWSER if group == "browser" else (group,)))
 
 
 @functools.lru_cache(maxsize=None)
@@ -99,7 +102,6 @@ def load_module(path, name: str | None = None):
     """The Python file ``path`` (a script or example, not in a package) as a module, named ``name`` (default:
     the file's stem)."""
     import importlib.util
-    from pathlib import Path
 
     path = Path(path)
     spec = importlib.util.spec_from_file_location(name or path.stem, path)
