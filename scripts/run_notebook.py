@@ -71,9 +71,13 @@ def _stop_descendants(signum, _frame):
     sys.exit(128 + signum)
 
 
-#: papermill options that take a value (-p and -r take two), so that the notebook paths are told from values
-_VALUE_OPTIONS = {"-y", "--parameters_yaml", "--parameters-yaml", "-f", "--parameters_file", "--parameters-file",
-                  "-b", "--parameters_base64", "--parameters-base64", "-k", "--kernel", "-l", "--language",
+#: papermill's options that pass parameters: NAME VALUE pairs, and a YAML text, file or base64 text
+_PAIR_OPTIONS = ("-p", "--parameters", "-r", "--parameters_raw", "--parameters-raw")
+_YAML_OPTIONS, _FILE_OPTIONS, _BASE64_OPTIONS = (("-y", "--parameters_yaml", "--parameters-yaml"),
+                                                 ("-f", "--parameters_file", "--parameters-file"),
+                                                 ("-b", "--parameters_base64", "--parameters-base64"))
+#: papermill options that take one value, so that the notebook paths are told from values
+_VALUE_OPTIONS = {*_YAML_OPTIONS, *_FILE_OPTIONS, *_BASE64_OPTIONS, "-k", "--kernel", "-l", "--language",
                   "--cwd", "--engine", "--log-level", "--start-timeout", "--start_timeout", "--execution-timeout",
                   "--autosave-cell-every", "--stdout-file", "--stderr-file"}
 
@@ -83,7 +87,7 @@ def positionals(argv: list[str]) -> list[int]:
     out, i = [], 0
     while i < len(argv):
         a = argv[i]
-        if a in ("-p", "--parameters", "-r", "--parameters_raw", "--parameters-raw"):
+        if a in _PAIR_OPTIONS:
             i += 3
         elif a in _VALUE_OPTIONS:
             i += 2
@@ -135,17 +139,16 @@ def given_parameters(argv: list[str]) -> list[str]:
     while i < len(argv):
         a, nxt = argv[i], argv[i + 1] if i + 1 < len(argv) else ""
         opt, eq, inline = a.partition("=")
-        if a in ("-p", "--parameters", "-r", "--parameters_raw", "--parameters-raw"):
+        if a in _PAIR_OPTIONS:
             names.append(nxt)
             i += 3
             continue
-        if opt in ("-y", "--parameters_yaml", "--parameters-yaml", "-f", "--parameters_file", "--parameters-file",
-                   "-b", "--parameters_base64", "--parameters-base64"):
+        if opt in _YAML_OPTIONS + _FILE_OPTIONS + _BASE64_OPTIONS:
             value = inline if eq else nxt
-            if opt in ("-f", "--parameters_file", "--parameters-file"):
+            if opt in _FILE_OPTIONS:
                 with open(value) as fh:
                     value = fh.read()
-            elif opt in ("-b", "--parameters_base64", "--parameters-base64"):
+            elif opt in _BASE64_OPTIONS:
                 value = base64.b64decode(value).decode()
             loaded = yaml.safe_load(value) or {}
             if not isinstance(loaded, dict):
