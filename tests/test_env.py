@@ -85,15 +85,26 @@ def _stiffness_action(env, value):
     return jnp.asarray(a)
 
 
-def test_unclipped_kp_reaches_the_pd_law_and_kp_at_or_below_zero_terminates():
+def test_unclipped_kp_reaches_the_pd_law_and_kp_at_or_below_zero_terminates(get_env):
     """clip_kp=False (the authors' code): Kp below 20 N·m/rad drives the physics and costs the limit
-    penalty in N·m/rad; a Kp <= 0 ends the episode with reward 0, the start state and no NaN."""
-    from vs_paper.env import eval_config
+    penalty in N·m/rad; a Kp <= 0 ends the episode with reward 0, the start state and no NaN. The env that
+    a program shares (``shared_config``) gives the same steps, bitwise, from the policy's Task alone, and
+    a clipping task never reports ``kp_nonpositive``."""
+    from vs_paper.env import PER_TASK_FIELDS, eval_config, shared_config
     from vs_paper.rewards import RewardParams
 
     cfg = eval_config(clip_kp=False, reward_params=RewardParams(kp_limit_units="nm_per_rad"))
+    assert len(PER_TASK_FIELDS) == 3 and shared_config(dataclasses.replace(cfg, blind=True)) == eval_config()
     env = make_env("PLS", cfg)
     s, step = _one(env)
+    shared = get_env("PLS", "eval")
+    shared_step = jax.jit(shared.step)
+    for value in (-1.6, -2.5):
+        jax.tree.map(np.testing.assert_array_equal, step(s, _stiffness_action(env, value)),
+                     shared_step(s, _stiffness_action(env, value), shared.task_for("PLS", config=cfg)))
+    clipped = shared_step(s, _stiffness_action(env, -2.5), shared.task)
+    assert float(clipped.metrics["kp_nonpositive"]) == 0.0 and float(clipped.done) == 0.0
+
     out = step(s, _stiffness_action(env, -1.6))  # Kp = 40·(1 − 0.8) = 8 on the FR joints
     np.testing.assert_allclose(out.info["kp"][:3], 8.0, rtol=1e-6)
     np.testing.assert_allclose(out.info["kp"][3:], 40.0, rtol=1e-6)

@@ -135,7 +135,7 @@ def _tiny(**kw):
 
 def test_train_many_arms_write_each_arms_configs(tmp_path):
     """Two arms of one policy in one program: a folder per arm with that arm's configs and meta.json; the
-    unclipped arm logs kp_nonpositive; an arm that changes a field the program shares is refused before
+    unclipped arm logs kp_nonpositive (the clipped one does not); an arm that changes a field the program shares is refused before
     any folder is made."""
     res = train_many(["PLS"], EnvConfig(), _tiny(), tmp_path / "arms", progress=False,
                      arms={"control": {}, "B": _ARM_B})
@@ -147,6 +147,8 @@ def test_train_many_arms_write_each_arms_configs(tmp_path):
     assert (e.clip_kp, e.reward_params.kp_limit_units, t.init_std) == (True, "p_gain", TrainConfig().init_std)
     header = (tmp_path / "arms" / "B" / "PLS" / "seed0" / "metrics.csv").read_text().splitlines()[0]
     assert "kp_nonpositive" in header.split(",")
+    header = (tmp_path / "arms" / "control" / "PLS" / "seed0" / "metrics.csv").read_text().splitlines()[0]
+    assert "kp_nonpositive" not in header.split(",")  # a clipping policy has no Kp <= 0 path
     for bad, field in (({"num_envs": 8}, "num_envs"), ({"push.enabled": False}, "push.enabled"),
                        ({"blind": True}, "blind")):
         with pytest.raises(ValueError, match=field):

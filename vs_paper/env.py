@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from vs_paper import control, go2, observation, randomization, rewards, stiffness
-from vs_paper.config import check_choices
+from vs_paper.config import check_choices, replace as replace_fields
 
 logging.getLogger("mujoco").setLevel(logging.ERROR)
 
@@ -48,7 +48,8 @@ class EnvConfig:
     episode_length: int = 1000
     """[steps] 20 s, then time-out."""
     blind: bool = False
-    """Zero the base linear velocity observation (hardware policies; docs/model.md §11)."""
+    """Zero the base linear velocity observation (hardware policies; docs/model.md §11). Per policy: the env
+    reads it only into a :class:`Task` (:data:`PER_TASK_FIELDS`)."""
     contacts: go2.Contacts = "feet"
     """"feet": only the feet collide, the other spheres are analytic floor distances; "all": every sphere collides."""
     auto_reset: bool = True
@@ -61,7 +62,8 @@ class EnvConfig:
     """Clip a variable mode's Kp to its range ([20, 60] N·m/rad) before the PD law (ours, docs/model.md §12
     #35). False = the authors' code: Kp unclipped, so a Gaussian action sample can take it outside the
     range, and a Kp ≤ 0 ends the episode as a termination with that step's reward 0 and the robot back at
-    the start state (their NaN path, made explicit: no NaN enters the state; metric ``kp_nonpositive``)."""
+    the start state (their NaN path, made explicit: no NaN enters the state; metric ``kp_nonpositive``).
+    Per policy, as ``blind``."""
     jacobian: Literal["mjcf", "dense", "sparse"] = "mjcf"
     """Layout of the mass matrix and Jacobians MJX computes with; "mjcf" = the MJCF's ("sparse", authors'
     code). "dense" is the same physics up to float rounding (MJX's own choice on GPUs for nv < 60)."""
@@ -82,8 +84,21 @@ class Task(NamedTuple):
     kp_limit_scale: jax.Array  # [] factor on the Kp excess [N·m/rad] in the limits term
 
 
-#: EnvConfig fields that a :class:`Task` carries, so that they may differ between the policies of one program
+#: EnvConfig fields that a :class:`Task` carries, so that they may differ between the policies of one program.
+#: They are each policy's own (its env_config.json records them); an env reads them only to build a Task.
 PER_TASK_FIELDS = ("blind", "clip_kp", "reward_params.kp_limit_units")
+
+
+def shared_config(config: EnvConfig) -> EnvConfig:
+    """``config`` with its :data:`PER_TASK_FIELDS` at their defaults: the config of the one env that a
+    program of several policies steps (each policy's values reach it through that policy's :class:`Task`)."""
+    def default(path):
+        value = EnvConfig()
+        for part in path.split("."):
+            value = getattr(value, part)
+        return value
+
+    return replace_fields(config, {f: default(f) for f in PER_TASK_FIELDS})
 
 
 try:  # brax's State when brax is installed, so brax's wrappers accept our states unchanged
@@ -216,9 +231,7 @@ class Go2Env:
         obs = self._observe(data, info, jax.random.fold_in(rng, 7), task)
         zero = jnp.zeros(())
         metrics = {f"reward/{k}": zero for k, w in self._weights.items() if w != 0.0}
-        metrics.update({k: zero for k in ("terminated", "truncated", "nan", "vel_error")})
-        if not self.config.clip_kp:
-            metrics["kp_nonpositive"] = zero
+        metrics.update({k: zero for k in ("terminated", "truncated", "nan", "vel_error", "kp_nonpositive")})
         return State(pipeline_state=data, obs=obs, reward=zero, done=zero, metrics=metrics, info=info)
 
     def step(self, state, action, task: Task | None = None):
@@ -263,9 +276,8 @@ class Go2Env:
         metrics.update(
             terminated=terminated.astype(jnp.float32), truncated=truncated.astype(jnp.float32),
             nan=(nan & ~bad_kp).astype(jnp.float32), vel_error=vel_error,
+            kp_nonpositive=bad_kp.astype(jnp.float32),  # always 0 where the task clips Kp
         )
-        if not cfg.clip_kp:
-            metrics["kp_nonpositive"] = bad_kp.astype(jnp.float32)
         if cfg.auto_reset:
             info, data = self._auto_reset(info, data, done, k_reset)
         obs = self._observe(data, info, k_noise, task)

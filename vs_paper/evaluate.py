@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from vs_paper import go2, paper, ppo, randomization, stiffness
-from vs_paper.env import EnvConfig, Go2Env, Task, eval_config, make_env
+from vs_paper.env import EnvConfig, Go2Env, Task, eval_config, make_env, shared_config
 
 GRAVITY = 9.81
 NO_SCHEDULE = 10**9  # command resampling / time-out disabled during protocols
@@ -105,7 +105,7 @@ def _env_for(mode, base: EnvConfig | None, engine: str | None = None, **changes)
     cfg = dataclasses.replace(eval_config(base, command_interval=NO_SCHEDULE, episode_length=NO_SCHEDULE), **changes)
     m = stiffness.get_mode(mode)
     pad = max(ACTION_SIZE, m.action_size)
-    shared = dataclasses.replace(cfg, blind=False)
+    shared = shared_config(cfg)
     key = (pad, repr(shared), engine)
     env = _ENVS.get(key)
     if env is None:
@@ -113,7 +113,7 @@ def _env_for(mode, base: EnvConfig | None, engine: str | None = None, **changes)
             _ENVS.clear()
             _RUNS.clear()
         env = _ENVS[key] = make_env(m, shared, action_size=pad, physics=engine)
-    return ProtocolEnv(env, env.task_for(m, cfg.blind), m.action_size)
+    return ProtocolEnv(env, env.task_for(m, config=cfg), m.action_size)
 
 
 def default_engine() -> str:

@@ -18,7 +18,7 @@ import numpy as np
 
 from vs_paper import checkpoint, loop, metrics, paper, ppo
 from vs_paper.config import TrainConfig
-from vs_paper.env import EnvConfig, make_env
+from vs_paper.env import EnvConfig, make_env, shared_config
 from vs_paper.iteration import TrainResult, TrainState, env_steps_counter, make_iteration, make_optimizer, metrics_row
 from vs_paper.policies import policy_spec
 from vs_paper.ppo import pad_params, unpad_params
@@ -185,14 +185,15 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     given_env = env is not None
     if env is None:
         pad = max(stiffness.get_mode(m).action_size for m, _ in specs)
-        # the program's env reports kp_nonpositive when any member runs unclipped
-        clip_all = all(e.clip_kp for e, _, _ in arm_cfgs.values())
-        env = make_env(specs[0][0], dataclasses.replace(base_cfg, blind=False, clip_kp=clip_all), action_size=pad)
+        env = make_env(specs[0][0], shared_config(base_cfg), action_size=pad)
     else:
         pad = env.action_size
     # a Go2 env given ready-made keeps its own config's per-task fields
     tasks = (_stack([env.task_for(m, b, None if given_env else arm_cfgs[arm][0]) for (m, b), arm in zip(specs, member_arms)])
              if hasattr(env, "task_for") else None)
+    # a member that clips Kp has no Kp <= 0 path: its metrics.csv leaves the env's always-0 kp_nonpositive out
+    clips = [(env.config if given_env else arm_cfgs[arm][0]).clip_kp if hasattr(env, "task_for") else True
+             for arm in member_arms]
     tx = make_optimizer(cfg)
     obs_p, priv_p = env.observation_size["state"][0], env.observation_size["privileged_state"][0]
     members, params_l, opt_l, lr_l, key_l = [], [], [], [], []
@@ -260,7 +261,8 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     def record(it, m, wall_s, dt):
         m = {k: np.asarray(v, np.float64) for k, v in m.items()}
         for i, mem in enumerate(members):
-            row = metrics_row({k: float(v[i]) for k, v in m.items()}, it, cfg, wall_s, dt, mem.name, steps_at[i](it))
+            row = metrics_row({k: float(v[i]) for k, v in m.items() if not (clips[i] and k == "kp_nonpositive")}, it,
+                              cfg, wall_s, dt, mem.name, steps_at[i](it))
             mem.rows.append(row)
             if mem.out is not None:
                 metrics.append_metrics(mem.out, row, first=(len(mem.rows) == 1))
