@@ -185,8 +185,16 @@ def check_parameters(argv: list[str]) -> None:
         raise SystemExit(2)
 
 
+#: optional packages that papermill's imports load when they are installed (the lock has them, through etils
+#: and jsonschema): gs:// paths (gcsfs, 1.4 s) and the "iri" format check (rfc3987_syntax builds a grammar,
+#: 1.7 s). A notebook run here reads and writes local files, and nbformat's schema has no "iri" format.
+SKIPPED_IMPORTS = ("gcsfs", "rfc3987_syntax")
+
+
 def main(argv=None):
     """papermill's command line with this module's engine (exits with papermill's status)."""
+    for name in SKIPPED_IMPORTS:
+        sys.modules.setdefault(name, None)  # `import name` then raises ImportError, which papermill expects
     from papermill import cli
     from papermill.engines import papermill_engines
 

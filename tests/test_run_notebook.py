@@ -40,6 +40,21 @@ def test_run_notebook_shows_the_notebooks_stderr_and_no_kernel_warning(tmp_path)
     assert any("table 2" in o.get("text", "") for o in out.cells[-1].outputs)  # the notebook keeps its outputs
 
 
+def test_run_notebook_starts_without_papermills_optional_imports():
+    """gcsfs and rfc3987_syntax are installed (the lock has them) but the runner does not load them: its
+    start-up is about 3 s shorter per notebook (the notebook run above still validates and writes)."""
+    code = ("import importlib.util, runpy, sys\n"
+            "m = runpy.run_path(sys.argv[1])\n"
+            "assert all(importlib.util.find_spec(n) for n in m['SKIPPED_IMPORTS']), 'not installed'\n"
+            "sys.argv = ['run_notebook.py', '--help']\n"
+            "try:\n    m['main']()\nexcept SystemExit:\n    pass\n"
+            "print([n for n in m['SKIPPED_IMPORTS'] if sys.modules.get(n) is not None], 'papermill' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code, str(ROOT / "scripts" / "run_notebook.py")], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[-1] == "[] True"
+
+
 def test_run_notebook_refuses_an_unknown_parameter_before_the_kernel_starts(tmp_path, capsys):
     """A misspelt parameter (-p, -y or -f) is an error naming the closest declared one, before any cell runs
     (papermill alone warns and runs the notebook's full default job)."""
