@@ -192,8 +192,7 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     tasks = (_stack([env.task_for(m, b, None if given_env else arm_cfgs[arm][0]) for (m, b), arm in zip(specs, member_arms)])
              if hasattr(env, "task_for") else None)
     # a member that clips Kp has no Kp <= 0 path: its metrics.csv leaves the env's always-0 kp_nonpositive out
-    clips = [(env.config if given_env else arm_cfgs[arm][0]).clip_kp if hasattr(env, "task_for") else True
-             for arm in member_arms]
+    clips = np.asarray(tasks.clip_kp) > 0 if tasks is not None else [True] * len(member_arms)
     tx = make_optimizer(cfg)
     obs_p, priv_p = env.observation_size["state"][0], env.observation_size["privileged_state"][0]
     members, params_l, opt_l, lr_l, key_l = [], [], [], [], []
