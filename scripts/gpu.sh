@@ -10,6 +10,8 @@
 #                                              # policies x seeds 0-2 to 1030 iterations at an arm of vs_paper/arms.py
 #   COMMIT=<sha> JOB=1 bash scripts/gpu.sh continue  # jobs continue $RUN --job JOB [--arm ARM]: the
 #                                              # continuation (docs/stiffness_experiment.md)
+#   COMMIT=<sha> BUDGET=<s> bash scripts/gpu.sh experiment  # jobs experiment $RUN: the authors'-code
+#                                              # experiment (docs/authors_code.md; RESUME=1: from ROOT)
 #   WAIT=270 bash scripts/gpu.sh collect       # jobs wait (<= WAIT s), then jobs collect: the policies to
 #                                              # $OUT/<top>_<k>.tgz, 4 a tarball, and the log; here:
 #                                              # bash scripts/unpack_gpu.sh <files_at> [data/policies]
@@ -24,7 +26,7 @@
 # PEER_STEPS, DETACH=1 (run it detached; collect brings back its table). profile: ENVS, T_PROFILE, T_ENV,
 # PROFILE_POLICY. paper: T_PAPER.
 set -uo pipefail
-cmd=${1:?start, retrain, continue, collect, continue-collect, stop, bench, profile or paper}
+cmd=${1:?start, retrain, continue, experiment, collect, stop, bench, profile or paper}
 RUN=${RUN:-/root/vs_run}
 POLICIES=${POLICIES:-"P20 P50 PJS PLS IJS HJLS PLS_blind"}
 SEEDS=${SEEDS:-${SEED:-0}}
@@ -81,7 +83,15 @@ continue)
     ${ARM:+--arm $ARM} --commit "$COMMIT" --iterations ${ITERATIONS:-1284} --budget ${BUDGET:-1500} ${EXTRA:+-- $EXTRA} || exit 1
   started
   ;;
-collect|continue-collect)
+experiment)  # the authors'-code experiment (docs/authors_code.md); RESUME=1: continue ROOT's (data/training) copies
+  : "${COMMIT:?set COMMIT to the commit this tree was made from}"
+  card
+  already && exit 0
+  jobs experiment $RUN --commit "$COMMIT" --budget ${BUDGET:-1500} ${ITERATIONS:+--iterations $ITERATIONS} \
+    $([ "${RESUME:-0}" = 1 ] && echo "--from ${ROOT:-data/training}") ${EXTRA:+-- $EXTRA} || exit 1
+  started
+  ;;
+collect|continue-collect|experiment-collect)
   : "${OUT:?set OUT to the folder to pack the policies into (the device call sets it)}"
   if bench_alive; then  # wait for the detached bench as jobs wait does for a training job
     end=$(( $(date +%s) + ${WAIT:-240} ))

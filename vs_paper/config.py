@@ -233,7 +233,12 @@ class TrainConfig:
     n_blocks: int = 2
     """Residual blocks: 2 -> 6 linear layers."""
     actor_out_scale: float = 0.01
-    """Scale of the actor's last layer at init. Ours: small, so training starts at the default pose."""
+    """Scale of the actor's last layer at init. Ours: small, so training starts at the default pose; 1.0 =
+    PyTorch's default init (authors' code)."""
+    critic_input: Literal["current", "stale"] = "current"
+    """What the critic sees: "current" = each step's privileged observation (ours, the paper); "stale" =
+    the privileged observation of each env's last full reset, for every step until the next one (authors'
+    code, docs/model.md §12 #23)."""
     seed: int = 0
     """Seed of parameters, env resets and rollouts."""
     checkpoint_every: int = 50
@@ -246,6 +251,7 @@ class TrainConfig:
     """Local devices to shard the env batch over; 0 = all."""
 
     def __post_init__(self):
+        check_choices(self)
         bad = [f"{k}={getattr(self, k)!r} ({why})" for k, ok, why in _TRAIN_CHECKS if not ok(getattr(self, k))]
         if bad:
             raise ValueError("TrainConfig: impossible settings: " + "; ".join(bad))

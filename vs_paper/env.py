@@ -224,9 +224,20 @@ class Go2Env:
     def unwrapped(self):
         return self
 
-    def reset(self, rng, task: Task | None = None):
-        """Start an episode at the default pose (docs/model.md §7). ``rng``: a PRNG key; ``task``: default the env's."""
+    @property
+    def draws_per_run(self) -> bool:
+        """True where the model parameters are drawn once per env for a whole run (``domain_rand.draw ==
+        "run"``): a trainer then hands each env's last ``info["dr"]`` to :meth:`reset` at a full reset."""
+        return self.config.domain_rand.enabled and self.config.domain_rand.draw == "run"
+
+    def reset(self, rng, task: Task | None = None, run_draws: dict | None = None):
+        """Start an episode at the default pose (docs/model.md §7). ``rng``: a PRNG key; ``task``: default the
+        env's. ``run_draws``: this env's ``info["dr"]`` before a full reset, whose model parameters
+        (:data:`~vs_paper.randomization.MODEL_PARAMS`) the new episode keeps where :attr:`draws_per_run`
+        (its gain factors are drawn anew, as the authors' full reset does)."""
         info = self._episode_info(rng)
+        if run_draws is not None and self.draws_per_run:
+            info["dr"] = {**info["dr"], **{k: run_draws[k] for k in randomization.MODEL_PARAMS}}
         data = self._init_data
         obs = self._observe(data, info, jax.random.fold_in(rng, 7), task)
         zero = jnp.zeros(())
@@ -336,8 +347,7 @@ class Go2Env:
         contact = k["foot_dist"] < 1e-3
         filt = contact | info["last_contact"]
         first = (info["air_time"] > 0) & filt
-        moving = jnp.linalg.norm(info["command"]) > self.config.reward_params.move_gate
-        air = info["air_time"] + self.dt * moving
+        air = info["air_time"] + self.dt * rewards.moving(info["command"], self.config.reward_params)
         return contact, filt, first, air
 
     def _termination(self, k: dict, data, nan):
@@ -377,9 +387,11 @@ class Go2Env:
 
     def _auto_reset(self, info, data, done, key):
         """Where ``done``: a new episode's info and start state. Diagnostics of the step that just ended and
-        the command survive (the authors' auto-reset does not resample it); everything else restarts."""
+        the command survive (the authors' auto-reset does not resample it), and so does the randomization
+        where :attr:`draws_per_run`; everything else restarts."""
         new = self._episode_info(key)
-        for n in ("push_applied", "contact", "kp", "torque", "truncation", "command"):
+        kept = ("push_applied", "contact", "kp", "torque", "truncation", "command") + (("dr",) if self.draws_per_run else ())
+        for n in kept:
             new[n] = info[n]
         info = jax.tree.map(lambda a, b: jnp.where(done, a, b), new, info)
         data = jax.tree.map(lambda a, b: jnp.where(done, a, b), self._init_data, data)

@@ -18,16 +18,31 @@ from vs_paper import ppo
 from vs_paper.config import TrainConfig
 
 
+def start_carry(env_state, cfg: TrainConfig) -> tuple:
+    """The per-env carry ``ep`` that :func:`make_iteration`'s ``iteration`` takes after a full reset to
+    ``env_state`` (``[..., num_envs]`` leaves): ``(episode return, episode length)`` so far, both 0, and
+    with ``critic_input="stale"`` the critic's input, frozen at this reset's privileged observation."""
+    priv = env_state.obs["privileged_state"]
+    zero = jnp.zeros(priv.shape[:-1])
+    # a copy: the iteration donates env_state's buffers, and the carry must not share one
+    return (zero, zero, jnp.copy(priv)) if cfg.critic_input == "stale" else (zero, zero)
+
+
 def make_iteration(env, cfg: TrainConfig, tx):
     """Return ``iteration(params, opt_state, lr, env_state, ep, key, task) -> (..., metrics)`` (jit it).
 
-    ``task``: the env's :class:`~vs_paper.env.Task` (stiffness mode as arrays), or None for an env without
-    tasks. vmap ``iteration`` over stacked params, states and tasks to train several policies in one program.
+    ``ep``: the per-env carry of :func:`start_carry`. ``task``: the env's :class:`~vs_paper.env.Task`
+    (stiffness mode as arrays), or None for an env without tasks. vmap ``iteration`` over stacked params,
+    states and tasks to train several policies in one program.
     """
     T, B = cfg.unroll_length, cfg.num_envs
     n = T * B
     if n % cfg.num_minibatches:
         raise ValueError(f"num_envs·unroll_length = {n} is not divisible by num_minibatches={cfg.num_minibatches}")
+    stale = cfg.critic_input == "stale"
+
+    def critic_obs(state, ep):
+        return ep[2] if stale else state.obs["privileged_state"]
 
     def rollout(params, env_state, ep, key, task):
         if task is None:
@@ -36,8 +51,9 @@ def make_iteration(env, cfg: TrainConfig, tx):
             step_fn, mask = jax.vmap(lambda s, a: env.step(s, a, task)), task.mode.act_mask
 
         def one(carry, k):
-            state, ep_ret, ep_len = carry
-            obs, priv = state.obs["state"], state.obs["privileged_state"]
+            state, ep = carry
+            ep_ret, ep_len, *rest = ep
+            obs, priv = state.obs["state"], critic_obs(state, ep)
             action, logp, mean = ppo.sample_action(params, obs, k, mask)
             v = ppo.value(params, priv)
             nxt = step_fn(state, action)
@@ -48,16 +64,16 @@ def make_iteration(env, cfg: TrainConfig, tx):
             out = dict(obs=obs, priv=priv, action=action, logp=logp, mean=mean, value=v, reward=nxt.reward,
                        done=d, trunc=nxt.info["truncation"], fin=fin,
                        metrics={k_: jnp.mean(v_) for k_, v_ in nxt.metrics.items()})
-            return (nxt, ep_ret, ep_len), out
+            return (nxt, (ep_ret, ep_len, *rest)), out
 
-        (state, ep_ret, ep_len), traj = jax.lax.scan(one, (env_state, *ep), jax.random.split(key, T))
-        return state, (ep_ret, ep_len), traj
+        (state, ep), traj = jax.lax.scan(one, (env_state, tuple(ep)), jax.random.split(key, T))
+        return state, ep, traj
 
     def iteration(params, opt_state, lr, env_state, ep, key, task=None):
         mask = None if task is None else task.mode.act_mask
         k_roll, k_perm = jax.random.split(key)
         env_state, ep, tr = rollout(params, env_state, ep, k_roll, task)
-        last_v = ppo.value(params, env_state.obs["privileged_state"])
+        last_v = ppo.value(params, critic_obs(env_state, ep))
         adv, ret = ppo.compute_gae(tr["reward"], tr["value"], tr["done"], last_v, cfg.gamma, cfg.gae_lambda,
                                    truncation=tr["trunc"])
         flat = lambda x: x.reshape((n,) + x.shape[2:])  # noqa: E731
@@ -102,7 +118,7 @@ class TrainState(NamedTuple):
     opt_state: Any
     lr: Any
     env_state: Any
-    ep: Any  # (episode return, episode length) so far, per env
+    ep: Any  # the per-env carry of start_carry: (episode return, episode length) so far[, stale critic input]
     key: Any
 
 

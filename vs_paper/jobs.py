@@ -3,6 +3,7 @@ preemptible cloud instance. Nothing here assumes how the machine was obtained.
 
     python -m vs_paper.jobs start RUN [--commit SHA] -- --policies PLS IJS --seeds 0 --iterations 1030
     python -m vs_paper.jobs continue RUN --job 1 [--from data/policies]   # the continuation's jobs (below)
+    python -m vs_paper.jobs experiment RUN [--from data/training]          # the authors'-code experiment
     python -m vs_paper.jobs status RUN                 # running?, each policy's iteration, the log's end
     python -m vs_paper.jobs wait RUN --seconds 300     # until the job ends or the time is up
     python -m vs_paper.jobs stop RUN                   # SIGTERM: checkpoint after this iteration, exit
@@ -40,6 +41,13 @@ _CHILDREN: dict[int, subprocess.Popen] = {}  # jobs this process started (to rea
 ALL_POLICIES = ("P20", "P50", "PJS", "PLS", "IJS", "HJLS", "PLS_blind")
 CONTINUE_TO = 1284
 CONTINUATION = {1: (0, {"B": ALL_POLICIES, "A": ("PLS", "IJS")}), 2: (1, None), 3: (2, None)}
+
+
+#: the authors'-code experiment (docs/authors_code.md): seed 0 from scratch, one training program per
+#: preset (one program cannot step two presets), run one after the other in one job into
+#: ``policies/<arm>/<policy>/seed0``: ``{arm: (preset, policies)}``; 510 iterations = 100.3 M env steps each
+EXPERIMENT = {"authors_code": ("authors_code", ("PLS", "P20", "IJS")), "ours_100M": ("ours", ("PLS",))}
+EXPERIMENT_ITERATIONS = 510
 
 
 def _write_json(path: Path, obj) -> None:
@@ -112,6 +120,92 @@ def start(run: str | os.PathLike, train_args: list[str], commit: str | None = No
     return job
 
 
+def start_programs(run: str | os.PathLike, programs: list[dict], commit: str | None = None,
+                   budget_s: float | None = None) -> dict:
+    """Start a job of several training programs run one after the other (``programs``: ``[{"name", "train_args"}]``)
+    in ``run``: a detached driver (``python -m vs_paper.jobs drive RUN``) runs each ``vs_paper.train
+    TRAIN_ARGS`` in turn, logging to ``run/train.log``, each with what is left of ``budget_s`` [s] as its
+    ``--time-budget``. ``stop`` (SIGTERM) checkpoints the program in flight and starts no other; ``resume``
+    starts the driver again, and each program continues its policies (its train args carry ``--resume``)."""
+    from vs_paper.provenance import git_commit
+
+    run = Path(run)
+    if running(run):
+        raise RuntimeError(f"{run}: a job is running already (pid {read_job(run)['pid']}); stop it first")
+    commit = commit or os.environ.get("VS_PAPER_COMMIT") or git_commit()
+    if commit == "unknown":
+        raise ValueError("no git checkout here: pass --commit <the commit this copy of the code was made from>")
+    run.mkdir(parents=True, exist_ok=True)
+    cmd = [sys.executable, "-m", "vs_paper.jobs", "drive", str(run)]
+    job = {"command": cmd, "programs": programs, "budget_s": budget_s, "commit": commit, "pid": None,
+           "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    _write_json(run / JOB, job)  # before the driver starts: it reads its programs from here
+    env = {**os.environ, "VS_PAPER_COMMIT": commit, "PYTHONUNBUFFERED": "1"}
+    with open(run / LOG, "ab") as log:
+        p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
+                             start_new_session=True)
+    _CHILDREN[p.pid] = p
+    job["pid"] = p.pid
+    _write_json(run / JOB, job)
+    return job
+
+
+def drive(run: str | os.PathLike) -> int:
+    """The driver of :func:`start_programs` (run detached by it): each program of ``run/job.json`` in turn;
+    SIGTERM is passed to the program in flight, and no later program starts. Returns the first nonzero
+    exit status, else 0."""
+    run = Path(run)
+    job = read_job(run)
+    deadline = None if job.get("budget_s") is None else time.monotonic() + float(job["budget_s"])
+    state = {"child": None, "stop": False}
+
+    def on_term(signum, frame):
+        state["stop"] = True
+        if state["child"] is not None and state["child"].poll() is None:
+            state["child"].send_signal(signal.SIGTERM)
+
+    signal.signal(signal.SIGTERM, on_term)
+    signal.signal(signal.SIGINT, on_term)
+    rc = 0
+    for prog in job["programs"]:
+        left = None if deadline is None else deadline - time.monotonic()
+        if state["stop"] or (left is not None and left < 30):
+            print(f"== {prog['name']}: not started ({'stopped' if state['stop'] else 'no time left'})", flush=True)
+            continue
+        args = list(prog["train_args"]) + ([] if left is None else ["--time-budget", f"{left:.0f}"])
+        cmd = [sys.executable, "-m", "vs_paper.train", *args]
+        print(f"\n== {time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())} {prog['name']}: {' '.join(cmd)}", flush=True)
+        state["child"] = subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
+        code = state["child"].wait()
+        print(f"== {prog['name']}: exit {code}", flush=True)
+        rc = rc or code
+    return rc
+
+
+def experiment(run: str | os.PathLike, commit: str | None = None, iterations: int = EXPERIMENT_ITERATIONS,
+               budget_s: float = 1500.0, source: str | os.PathLike | None = None, seed: int = 0,
+               checkpoint_every: int = 10, extra: list[str] = ()) -> dict:
+    """Start the authors'-code experiment (:data:`EXPERIMENT`) in ``run`` as one job of programs
+    (:func:`start_programs`). ``source`` (e.g. data/training): continue the copies of its
+    ``<arm>/<policy>/seed<N>`` folders found there (a run collected from a machine that went away)."""
+    import shutil
+
+    programs = []
+    for arm, (preset, pols) in EXPERIMENT.items():
+        for n in pols:
+            src = None if source is None else Path(source) / arm / n / f"seed{seed}"
+            if src is not None and (src / "params.npz").is_file():
+                dst = Path(run) / POLICIES / arm / n / f"seed{seed}"
+                if dst.exists():
+                    shutil.rmtree(dst)
+                shutil.copytree(src, dst)
+        programs.append({"name": arm, "train_args": [
+            "--preset", preset, "--policies", *pols, "--seeds", str(seed), "--iterations", str(iterations),
+            "--checkpoint-every", str(checkpoint_every), "--out-root", str(Path(run) / POLICIES / arm), "--resume",
+            *extra]})
+    return start_programs(run, programs, commit, budget_s)
+
+
 def policy_folders(run: str | os.PathLike) -> list[Path]:
     """Every policy folder (one with a params.npz) under ``run/policies``, sorted."""
     root = Path(run) / POLICIES
@@ -152,7 +246,10 @@ def stop(run: str | os.PathLike, timeout: float = 180.0) -> bool:
 def resume(run: str | os.PathLike, commit: str | None = None) -> dict:
     """Start the job of ``run/job.json`` again with ``--resume``: every policy continues from its last
     checkpoint in ``run/policies``."""
-    args = list(read_job(run)["train_args"])
+    job = read_job(run)
+    if "programs" in job:  # their train args carry --resume already
+        return start_programs(run, job["programs"], commit or job.get("commit"), job.get("budget_s"))
+    args = list(job["train_args"])
     if "--resume" not in args:
         args.append("--resume")
     return start(run, args, commit)
@@ -241,6 +338,15 @@ def main(argv=None) -> int:
     c.add_argument("--iterations", type=int, default=CONTINUE_TO)
     c.add_argument("--budget", type=float, default=1500.0, help="seconds of training before it checkpoints and stops")
     c.add_argument("--commit")
+    e = sub.add_parser("experiment", help="the authors'-code experiment (docs/authors_code.md); -- more train flags")
+    e.add_argument("run", type=Path)
+    e.add_argument("--commit")
+    e.add_argument("--iterations", type=int, default=EXPERIMENT_ITERATIONS)
+    e.add_argument("--budget", type=float, default=1500.0, help="seconds of training for all its programs together")
+    e.add_argument("--from", dest="source", type=Path, help="continue the copies found here (e.g. data/training)")
+    e.add_argument("--checkpoint-every", type=int, default=10)
+    d = sub.add_parser("drive", help=argparse.SUPPRESS)
+    d.add_argument("run", type=Path)
     for name in ("status", "stop", "resume"):
         x = sub.add_parser(name)
         x.add_argument("run", type=Path)
@@ -257,7 +363,7 @@ def main(argv=None) -> int:
     # what follows "--" goes to vs_paper.train (start: all its flags; continue: more of them)
     after = argv[argv.index("--") + 1:] if "--" in argv else []
     a = p.parse_args(argv[:argv.index("--")] if "--" in argv else argv)
-    if after and a.cmd not in ("start", "continue"):
+    if after and a.cmd not in ("start", "continue", "experiment"):
         p.error(f"{a.cmd} takes no train flags after --")
     try:
         if a.cmd in ("start", "continue"):
@@ -269,6 +375,13 @@ def main(argv=None) -> int:
                 targs = continuation(a.run, a.job, a.arm, a.source, a.iterations, a.budget, after)
             job = start(a.run, targs, a.commit)
             print(f"{a.run}: job pid {job['pid']}, commit {job['commit']}: {' '.join(job['command'][1:])}")
+        elif a.cmd == "experiment":
+            job = experiment(a.run, a.commit, a.iterations, a.budget, a.source, checkpoint_every=a.checkpoint_every,
+                             extra=after)
+            print(f"{a.run}: job pid {job['pid']}, commit {job['commit']}: "
+                  + "; then ".join(f"{p['name']} ({' '.join(p['train_args'][:6])} ...)" for p in job["programs"]))
+        elif a.cmd == "drive":
+            return drive(a.run)
         elif a.cmd == "resume":
             job = resume(a.run, a.commit)
             print(f"{a.run}: resumed, pid {job['pid']}")

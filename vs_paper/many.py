@@ -19,7 +19,8 @@ import numpy as np
 from vs_paper import checkpoint, loop, metrics, paper, ppo
 from vs_paper.config import TrainConfig
 from vs_paper.env import EnvConfig, make_env, shared_config
-from vs_paper.iteration import TrainResult, TrainState, env_steps_counter, make_iteration, make_optimizer, metrics_row
+from vs_paper.iteration import (TrainResult, TrainState, env_steps_counter, make_iteration, make_optimizer, metrics_row,
+                                start_carry)
 from vs_paper.policies import policy_spec
 from vs_paper.ppo import pad_params, unpad_params
 from vs_paper.resume import start_state
@@ -237,6 +238,9 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     P = len(policies)
     iteration = jax.jit(jax.vmap(make_iteration(env, cfg, tx)), donate_argnums=(3,))
     reset_fn = jax.jit(jax.vmap(lambda ks, t: jax.vmap(lambda k: env.reset(k) if t is None else env.reset(k, t))(ks)))
+    # the authors' randomization (domain_rand.draw="run"): a full reset keeps each env's model parameters
+    per_run = bool(getattr(env, "draws_per_run", False))
+    reset_keep = jax.jit(jax.vmap(lambda ks, t, dr: jax.vmap(lambda k, d: env.reset(k, t, run_draws=d))(ks, dr)))
     result_keys = [(m.arm, m.name, m.cfg.seed) if arms else m.name if len(seeds) == 1 else (m.name, m.cfg.seed)
                    for m in members]
 
@@ -248,8 +252,12 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
 
     def reset(s: TrainState) -> TrainState:
         ks = jax.vmap(lambda k: jax.random.split(k, cfg.num_envs + 1))(s.key)  # [P, B+1, 2]
-        return s._replace(key=ks[:, 0], env_state=_shard_envs(reset_fn(ks[:, 1:], tasks), n_dev),
-                          ep=(jnp.zeros((P, cfg.num_envs)), jnp.zeros((P, cfg.num_envs))))
+        if per_run and s.env_state is not None:
+            env_state = reset_keep(ks[:, 1:], tasks, s.env_state.info["dr"])
+        else:
+            env_state = reset_fn(ks[:, 1:], tasks)
+        env_state = _shard_envs(env_state, n_dev)
+        return s._replace(key=ks[:, 0], env_state=env_state, ep=start_carry(env_state, cfg))
 
     def iterate(s: TrainState):
         ks = jax.vmap(jax.random.split)(s.key)

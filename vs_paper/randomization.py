@@ -1,12 +1,14 @@
 """Domain randomization, action delay, observation noise and pushes (P Table 1; docs/model.md §8, §10.2).
 
-All draws are independent per parameter and per episode (docs/model.md §12 #18 recommends this over the
-authors' correlated, fixed-per-env draws). :func:`off` switches every randomization off for evaluation.
+By default all draws are independent per parameter and per episode (docs/model.md §12 #18 recommends this
+over the authors' correlated, fixed-per-env draws); ``DomainRandConfig(draw="run", shared_draw=True)`` is
+the authors' code. :func:`off` switches every randomization off for evaluation.
 """
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Literal
 
 import jax
 import jax.numpy as jnp
@@ -34,6 +36,14 @@ class DomainRandConfig:
     """Multiplies the torque"""
     gain_factors_fixed_only: bool = False
     """True = authors' code (Kp/Kd factors only in P modes)"""
+    draw: Literal["episode", "run"] = "episode"
+    """When the model parameters and gain factors are drawn. "episode": everything at every reset, auto-resets
+    included (ours). "run" (authors' code): friction, gravity and masses once per env for the whole
+    training run, the Kp/Kd/motor-strength factors at every full reset of the envs, nothing at an
+    auto-reset (docs/model.md §12 #18, #38)."""
+    shared_draw: bool = False
+    """True = authors' code: friction, gravity offset and payload from one uniform draw u (each lo + u·(hi − lo)),
+    so the three are perfectly correlated; False: independent draws."""
     delay_substeps_min: int = 0
     """Action delay d ∈ {min..max} physics substeps of 5 ms, drawn every control step."""
     delay_substeps_max: int = 3
@@ -110,6 +120,8 @@ def sample_model_params(key, cfg: DomainRandConfig, nominal: dict) -> dict:
             "kp_factor": jnp.float32(1.0), "kd_factor": jnp.float32(1.0), "motor_strength": jnp.float32(1.0),
         }
     k = jax.random.split(key, 7)
+    if cfg.shared_draw:  # one u for all three, as the authors' wrapper draws them from one key
+        k = k.at[1].set(k[0]).at[2].set(k[0])
     return {
         "friction": _u(k[0], cfg.friction),
         "gravity_z": nominal["gravity_z"] + _u(k[1], cfg.gravity_offset),
@@ -119,6 +131,10 @@ def sample_model_params(key, cfg: DomainRandConfig, nominal: dict) -> dict:
         "kd_factor": _u(k[5], cfg.kd_factor),
         "motor_strength": _u(k[6], cfg.motor_strength),
     }
+
+
+#: the entries of :func:`sample_model_params` that are the physical model (the rest are gain factors)
+MODEL_PARAMS = ("friction", "gravity_z", "trunk_mass", "hip_mass")
 
 
 def apply_model_params(sys, params: dict, cfg: DomainRandConfig, trunk_id: int, hip_ids):

@@ -64,7 +64,10 @@ class RewardParams:
     air_time_offset: float = 0.1
     """[s] air time below which the air-time term is negative."""
     move_gate: float = 0.1
-    """[m/s] ‖cmd‖ above which the air-time term counts (paper)"""
+    """[m/s] the command above which the air-time term counts and air time accrues (paper: ‖cmd‖ > 0.1)"""
+    move_gate_rule: Literal["norm", "any"] = "norm"
+    """How the command is held against ``move_gate``: "norm" = ‖cmd‖ > move_gate (paper); "any" = any
+    |cmd_i| > move_gate (authors' code, with move_gate 0.05; docs/model.md §12 #4)."""
     hip_gate: float = 0.05
     """Any |cmd_i| above this: the hip term counts (authors' code; the paper is silent)"""
     stand_gate: float = 0.05
@@ -73,6 +76,8 @@ class RewardParams:
     """[m] proximity counted as a collision (docs/model.md §6 #17)"""
     foot_slip_height: float = 0.01
     """[m] foot–floor distance below which a foot counts as on the floor"""
+    com_squared: bool = True
+    """The CoM term as the squared distance (paper); False = the unsquared distance (authors' code, §12 #8)."""
     kp_limit_units: Literal["nm_per_rad", "p_gain"] = "p_gain"
     """Units of the Kp part of ``limits``: "nm_per_rad" = Kp's excess over its range in N·m/rad, as the
     authors' code charges it; "p_gain" = that excess divided by p_gain (1/40 of theirs for p_gain 40),
@@ -83,8 +88,16 @@ class RewardParams:
         check_choices(self)
 
 
+def moving(command, p: RewardParams):
+    """[] bool: ``command`` ``[3]`` (vx, vy [m/s], ω [rad/s]) counts as "move" for the air-time term and
+    its clock (:attr:`RewardParams.move_gate_rule`)."""
+    if p.move_gate_rule == "any":
+        return jnp.any(jnp.abs(command) > p.move_gate)
+    return jnp.linalg.norm(command) > p.move_gate
+
+
 def _moving(x: RewardInputs, p: RewardParams):
-    return (jnp.linalg.norm(x.command) > p.move_gate).astype(jnp.float32)
+    return moving(x.command, p).astype(jnp.float32)
 
 
 def tracking_lin_vel(x: RewardInputs, p: RewardParams):
@@ -152,8 +165,10 @@ def foot_clearance(x: RewardInputs, p: RewardParams):
 
 
 def com(x: RewardInputs, p: RewardParams):
-    """Penalize the CoM leaving the feet centroid: ‖p_com,xy − mean_f p_f,xy‖² (paper's squared form)."""
-    return jnp.sum(jnp.square(x.com[:2] - jnp.mean(x.foot_pos[:, :2], axis=0)))
+    """Penalize the CoM leaving the feet centroid: ‖p_com,xy − mean_f p_f,xy‖² (paper's squared form), or
+    the unsquared distance [m] where ``p.com_squared`` is False (authors' code)."""
+    sq = jnp.sum(jnp.square(x.com[:2] - jnp.mean(x.foot_pos[:, :2], axis=0)))
+    return sq if p.com_squared else jnp.sqrt(sq)
 
 
 def joint_tracking(x: RewardInputs, p: RewardParams):

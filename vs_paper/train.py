@@ -14,7 +14,7 @@ from __future__ import annotations
 import os
 from typing import Any, Callable, Sequence
 
-from vs_paper import paper, run_config
+from vs_paper import paper, presets, run_config
 from vs_paper.config import TrainConfig
 from vs_paper.env import EnvConfig
 from vs_paper.iteration import TrainResult
@@ -45,6 +45,7 @@ def main(argv=None) -> None:
     or, several policies in one program: ``--policies P20 PLS PLS_blind --out-root data/policies``.
     ``--set FIELD=VALUE`` (repeatable) sets any TrainConfig or EnvConfig field, e.g. ``--set learning_rate=3e-4
     --set domain_rand.enabled=false --set reward_weights.power=-1e-4``; the other flags are shorthands.
+    ``--preset authors_code`` starts from the authors' code's values (:mod:`vs_paper.presets`), under them.
     ``--resume`` keeps the run's saved configs: a shorthand flag that contradicts them is an error; a
     ``--set`` changes the field on purpose, and meta.json records it. ``--iterations``, ``--time-budget``,
     ``--checkpoint-every`` and ``--devices`` may always change."""
@@ -66,6 +67,9 @@ def main(argv=None) -> None:
                        help=f"= --set {field}=VALUE (default {getattr(TrainConfig, field)})")
     p.add_argument("--blind", action="store_true", help="zero the base linear velocity observation")
     p.add_argument("--no-dr", action="store_true", help="train without domain randomization")
+    p.add_argument("--preset", choices=sorted(presets.PRESETS), default=None,
+                   help="start from a named set of overrides (the flags below and --set go on top): "
+                        "'authors_code' = the authors' code as it ran for the paper (docs/model.md §12); default 'ours'")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD=VALUE",
                    help="any TrainConfig / EnvConfig field, nested ones dotted (domain_rand.enabled=false)")
     p.add_argument("--seeds", type=int, nargs="+", help="with --policies: every policy once per seed, in one program")
@@ -117,8 +121,8 @@ def main(argv=None) -> None:
                                       a.seeds or [a.seed or 0], arms) if a.resume else None)
     try:
         set_over = run_config.assignments(a.overrides)
-        env_cfg, cfg, _ = run_config.run_configs({**over, **set_over}, arms=arms, resume_from=folders,
-                                                 members=bool(a.policies))
+        env_cfg, cfg, _ = run_config.run_configs(presets.overrides(a.preset or presets.DEFAULT), over, set_over,
+                                                 arms=arms, resume_from=folders, members=bool(a.policies))
     except (TypeError, ValueError) as e:
         p.error(str(e))
     set_names = list(set_over)

@@ -1,0 +1,97 @@
+"""Training presets: named sets of config overrides, the one definition that the training CLI (``--preset``),
+the Python API (:func:`configs`), the job runner (:mod:`vs_paper.jobs`) and the report read.
+
+* ``ours``: the project's defaults (the paper's text where paper and authors' code disagree, plus our own
+  departures; docs/model.md §12);
+* ``authors_code``: every value where the authors' code, as it ran for the paper, differs from our default
+  and that a config field can express (docs/model.md §12, column "authors_code").
+
+A preset is a flat ``{field: value}`` dict as :func:`vs_paper.run_config.configs_from` takes it, so that
+``--set`` and a notebook's parameters layer on top of it. Imports nothing heavy.
+"""
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "ours": {},
+    "authors_code": {
+        # rewards (§12 #4-#8): their weights and gates
+        "reward_weights.action_rate": -0.002,
+        "reward_weights.feet_air_time": 0.5,
+        "reward_weights.power_distribution": -5e-6,
+        "reward_weights.foot_clearance": 0.0,
+        "reward_params.move_gate": 0.05,
+        "reward_params.move_gate_rule": "any",
+        "reward_params.com_squared": False,
+        # commands every 10 s (§12 #3); no time-out (§12 #14): their step counter wraps without a reset, so
+        # an episode ends in a fall or at the full reset of all envs every 50 iterations (2400 steps)
+        "command_interval": 500,
+        "episode_length": 1_000_000,
+        # randomization (§12 #15, #18, #19, #38): Kp/Kd factors only in fixed modes, a 5 or 10 ms delay,
+        # the model drawn once per env for the run with friction, gravity and payload from one draw
+        "domain_rand.gain_factors_fixed_only": True,
+        "domain_rand.delay_substeps_min": 1,
+        "domain_rand.delay_substeps_max": 2,
+        "domain_rand.draw": "run",
+        "domain_rand.shared_draw": True,
+        # Kp unclipped, its excess charged in N·m/rad (§12 #35, #39)
+        "clip_kp": False,
+        "reward_params.kp_limit_units": "nm_per_rad",
+        # PPO (§12 #23, #33)
+        "init_std": 1.0,
+        "num_minibatches": 4,
+        "actor_out_scale": 1.0,
+        "critic_input": "stale",
+    },
+}
+
+#: the preset a run gets when it names none
+DEFAULT = "ours"
+
+
+def overrides(name: str) -> dict[str, Any]:
+    """The preset's ``{field: value}`` overrides; a ValueError naming the valid presets for another name."""
+    if name not in PRESETS:
+        raise ValueError(f"preset {name!r}: valid presets are {', '.join(PRESETS)} (docs/model.md §12)")
+    return dict(PRESETS[name])
+
+
+def configs(name: str = DEFAULT, *more: Mapping[str, Any] | None):
+    """``(EnvConfig, TrainConfig)`` of the preset, with ``more`` override layers on top (as
+    :func:`vs_paper.run_config.configs_from` takes them), e.g. ``configs("authors_code", {"seed": 1})``;
+    hand them to :func:`vs_paper.train.train` or :func:`vs_paper.many.train_many`."""
+    from vs_paper.run_config import configs_from
+
+    return configs_from(overrides(name), *more)
+
+
+def matching(env_config, train_config) -> list[str]:
+    """The presets whose every override holds in these configs (``ours`` only where none of another preset's
+    fields differ from the default), e.g. to label a policy from its saved configs."""
+    from vs_paper.run_config import configs_from
+
+    out = []
+    for name in PRESETS:
+        e, t = configs_from(overrides(name), env_config=env_config, train_config=train_config)
+        if (e, t) == (env_config, train_config) and all(
+                _get((env_config, train_config), k) == _get(configs(DEFAULT), k)
+                for other in PRESETS if other != name for k in PRESETS[other] if k not in PRESETS[name]):
+            out.append(name)
+    return out
+
+
+def _get(cfgs, path: str):
+    """A dotted field's value in the first of ``cfgs`` (an EnvConfig, a TrainConfig) that has it."""
+    for c in cfgs:
+        value, ok = c, True
+        for part in path.split("."):
+            if isinstance(value, Mapping):
+                ok, value = part in value, value.get(part)
+            else:
+                ok, value = hasattr(value, part), getattr(value, part, None)
+            if not ok:
+                break
+        if ok:
+            return value
+    raise KeyError(path)
