@@ -13,36 +13,40 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
+#: Sources: the authors' training code (github.com/DarioRepoRuler/varstif_locomotion at 713b1ff, as it ran
+#: for the paper's models), as file:line. UE = envs/robots/unitree_env.py, TW = envs/common/wrapper/
+#: training_wrapper.py, MJ = envs/common/mjx_env.py, TB = tasks/PPOTaskBase.py, AC = model/actor_critic.py,
+#: TR = config/train.yaml, PY = config/policy/ppo.yaml.
 PRESETS: dict[str, dict[str, Any]] = {
     "ours": {},
     "authors_code": {
-        # rewards (§12 #4-#8): their weights and gates
-        "reward_weights.action_rate": -0.002,
-        "reward_weights.feet_air_time": 0.5,
-        "reward_weights.power_distribution": -5e-6,
-        "reward_weights.foot_clearance": 0.0,
-        "reward_params.move_gate": 0.05,
+        # rewards (§12 #4-#8): their weights (TR:90-110) and gates
+        "reward_weights.action_rate": -0.002,  # TR:90-110, term UE:940-941
+        "reward_weights.feet_air_time": 0.5,  # TR:90-110, term UE:953-962
+        "reward_weights.power_distribution": -5e-6,  # TR:90-110, term UE:999-1005
+        "reward_weights.foot_clearance": 0.0,  # not in reward_scales (TR:90-110); computed, unused (UE:975-982)
+        "reward_params.move_gate": 0.05,  # any |cmd_i| > 0.05: air-time reward and clock (UE:628-635, 953-962)
         "reward_params.move_gate_rule": "any",
-        "reward_params.com_squared": False,
-        # commands every 10 s (§12 #3); no time-out (§12 #14): their step counter wraps without a reset, so
-        # an episode ends in a fall or at the full reset of all envs every 50 iterations (2400 steps)
+        "reward_params.com_squared": False,  # L2 norm, not squared (UE:1017-1020)
+        # commands every 10 s (§12 #3: TR:11, UE:721-725); no time-out (§12 #14): their step counter wraps
+        # without a reset (UE:693-737), so an episode ends in a fall or at the full reset of all envs every
+        # 50 iterations (2400 steps, TB:252, 291-294)
         "command_interval": 500,
         "episode_length": 1_000_000,
-        # randomization (§12 #15, #18, #19, #38): Kp/Kd factors only in fixed modes, a 5 or 10 ms delay,
-        # the model drawn once per env for the run with friction, gravity and payload from one draw
-        "domain_rand.gain_factors_fixed_only": True,
-        "domain_rand.delay_substeps_min": 1,
+        # randomization (§12 #15, #18, #19, #38)
+        "domain_rand.gain_factors_fixed_only": True,  # Kp/Kd factors in P modes only (UE:216-221, 268-270)
+        "domain_rand.delay_substeps_min": 1,  # randint(1, 3) substeps = 5 or 10 ms (UE:607-608, MJ:68-80)
         "domain_rand.delay_substeps_max": 2,
-        "domain_rand.draw": "run",
-        "domain_rand.shared_draw": True,
-        # Kp unclipped, its excess charged in N·m/rad (§12 #35, #39)
+        "domain_rand.draw": "run",  # model once per env (TW:120-189), gains per full reset (UE:216-221)
+        "domain_rand.shared_draw": True,  # friction, gravity, payload from one key (TW:143-158)
+        # Kp unclipped, its excess charged in N·m/rad (§12 #35, #39: UE:922-933, 667; NaN path TW:224-266)
         "clip_kp": False,
         "reward_params.kp_limit_units": "nm_per_rad",
         # PPO (§12 #23, #33)
-        "init_std": 1.0,
-        "num_minibatches": 4,
-        "actor_out_scale": 1.0,
-        "critic_input": "stale",
+        "init_std": 1.0,  # PY:6
+        "num_minibatches": 4,  # PY:29-43
+        "actor_out_scale": 1.0,  # PyTorch's default init, no scaled last layer (AC:57-78)
+        "critic_input": "stale",  # the critic reads the observation of the last full reset (TB:152, 171)
     },
 }
 
