@@ -48,7 +48,7 @@ def group_kp(mode: str, params, speed: float, seconds: float = 8.0, skip_s: floa
 def measure(folder: Path, trials: int) -> dict:
     from vs_paper import evaluate, stats
     from vs_paper.checkpoint import load_policy
-    from vs_paper.report import short_commit
+    from vs_paper.provenance import short_commit
 
     params, env_cfg, _, meta = load_policy(folder)
     mode = meta["mode"]
@@ -61,8 +61,10 @@ def measure(folder: Path, trials: int) -> dict:
         "clip_kp": env_cfg.clip_kp, "kp_limit_units": env_cfg.reward_params.kp_limit_units,
         "stiffness_std": [float(x) for x in std[12:]], "target_std_mean": float(std[:12].mean()),
         "kp_groups": {str(v): group_kp(mode, params, v) for v in SPEEDS_KP},
-        "cot": {f"{r['speed_mps']:g}": r["cot"] for r in evaluate.tracking(mode, params)},
     }
+    heading = evaluate.tracking(mode, params)  # the paper's heading test: CoT and tracking error per speed
+    out["cot"] = {f"{r['speed_mps']:g}": r["cot"] for r in heading}
+    out["tracking"] = {f"{r['speed_mps']:g}": r["tracking_error"] for r in heading}
     tr = evaluate.push_trials(mode, params, n_trials=trials, domain_rand=True)
     out["push"] = {r["force_bin"]: {k: r[k] for k in ("ours", "n_trials", "ci_low", "ci_high")}
                    for r in stats.push_table(tr, BINS)}

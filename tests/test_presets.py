@@ -195,3 +195,58 @@ def test_the_experiment_is_one_job_of_two_programs_and_a_stop_starts_no_more(tmp
     r = subprocess.run([sys.executable, "-m", "vs_paper.jobs", "drive", str(run)], capture_output=True, text=True,
                        cwd=ROOT, timeout=300)
     assert r.returncode == 0 and r.stdout.count("not started (no time left)") == 3
+
+
+def _row(mode: str, tracking, cot, push, walks=True) -> dict:
+    return {"folder": mode, "mode": mode, "arm": "x", "commit": "abc", "env_steps": 100_270_080, "iterations": 510,
+            "engine": "c", "clip_kp": True, "kp_limit_units": "p_gain", "stiffness_std": [0.5], "target_std_mean": 0.3,
+            "kp_groups": {"0.5": [30.0], "1.0": [31.0]}, "tracking": dict(zip(("0.5", "0.8", "1"), tracking)),
+            "cot": dict(zip(("0.5", "0.8", "1"), cot)),
+            "push": {f"<{b}": {"ours": v, "n_trials": 8, "ci_low": 0, "ci_high": 100} for b, v in zip((200, 250, 300), push)},
+            "walking_check": {"passes": walks, "vx_mean": 0.48, "fell": False}, "eval_s": 1.0}
+
+
+def test_the_experiment_table_applies_its_rule_and_writes_table_figure_and_doc(tmp_path, monkeypatch):
+    """scripts/authors_code_table.py's main path, with the protocols faked (scripts/stiffness_table.py's own
+    test runs them): the rule counts strictly closer cells, needs the preset's policies to walk, and the
+    outputs are written."""
+    from conftest import load_module
+
+    from vs_paper import paper
+
+    mod = load_module(ROOT / "scripts" / "authors_code_table.py")
+    root = tmp_path / "training"
+    for arm, mode in (("authors_code", "PLS"), ("authors_code", "P20"), ("authors_code", "IJS"), ("ours_100M", "PLS")):
+        d = root / arm / mode / "seed0"
+        d.mkdir(parents=True)
+        (d / "params.npz").write_bytes(b"x")
+        (d / "meta.json").write_text(json.dumps({"commit": "abc", "device": "cpu", "mode": mode, "iterations": 2,
+                                                 "env_steps": 2_000_000, "seed": 0, "obs_size": 52,
+                                                 "privileged_size": 63, "action_size": 16}))
+        (d / "metrics.csv").write_text("env_steps,vel_error,episode_length,std\n1e6,0.5,100,0.9\n2e6,0.4,200,0.8\n")
+    near = {m: _row(m, paper.TRACKING_ERROR[m], paper.COT[m],
+                    [paper.PUSH_SUCCESS[m][paper.FORCE_BINS.index(b)] for b in (200, 250, 300)]) for m in paper.COT}
+    far = {m: _row(m, [x + 0.1 for x in r["tracking"].values()], [x * 0.7 for x in r["cot"].values()],
+                   [r["push"][f"<{b}"]["ours"] - 10 for b in (200, 250, 300)]) for m, r in near.items()}
+    measured = {}
+    monkeypatch.setattr(mod.stiffness_table, "measure", lambda f, trials: measured.setdefault(str(f), (
+        near if "authors_code" in str(f) and "baseline" not in str(f) else far)[f.parent.name]))
+    doc = tmp_path / "doc.md"
+    doc.write_text("# x\n\n## Results\n\n**Not run yet.**\n")
+    assert mod.main(["--trials", "8", "--root", str(root), "--baseline-rev", "HEAD", "--doc", str(doc)]) == 0
+    out = json.loads((root / "authors_code" / "table.json").read_text())
+    assert out["decision"]["winner"] == "authors_code" and len(out["decision"]["cells"]) == 15
+    assert "closer to the paper on 15 of 15 cells" in out["decision"]["why"]
+    assert (root / "authors_code" / "curves.png").is_file() and len(measured) == 6
+    text = doc.read_text()
+    assert text.count(mod.MARKERS[0]) == 1 and "**Decision: authors_code.**" in text
+    # a preset policy that does not walk loses, however close its cells; ties go to neither
+    preset = {m: dict(near[m]) for m in mod.MODES}
+    preset["IJS"] = {**near["IJS"], "walking_check": {"passes": False, "vx_mean": 0.1, "fell": True}}
+    d = mod.decide(preset, {m: far[m] for m in mod.MODES})
+    assert d["winner"] == "ours" and "fail the walking check: IJS" in d["why"]
+    d = mod.decide({m: near[m] for m in mod.MODES}, {m: near[m] for m in mod.MODES})
+    assert d["winner"] == "ours" and {c["to"] for c in d["cells"]} == {"tie"}
+    # not trained yet: a clear error naming the folder
+    with pytest.raises(SystemExit):
+        mod.main(["--root", str(tmp_path / "none"), "--baseline-rev", "HEAD", "--doc", str(doc)])

@@ -103,6 +103,31 @@ def learning_curves(metrics: dict[str, pd.DataFrame], path, note: str = ""):
     return save(fig, path, SAWTOOTH_NOTE + band + (" | " + note if note else ""))
 
 
+def preset_curves(runs: dict[tuple[str, str], pd.DataFrame], path, note: str = ""):
+    """Training curves of runs under different presets side by side: velocity error, episode length and the
+    mean action std against env steps. ``runs``: ``{(preset, policy): metrics.csv frame}``; a policy keeps its
+    colour, a preset its line style (the first solid, the next dashed, ...). Episode return is left out: the
+    presets weigh the reward terms differently, so their returns are not comparable."""
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    styles = {}
+
+    def sm(s):
+        return s.rolling(10, min_periods=1).mean()
+
+    cols = ("vel_error", "episode_length", "std")
+    for (preset, policy), df in runs.items():
+        ls = styles.setdefault(preset, ("-", "--", ":", "-.")[len(styles) % 4])
+        x = df["env_steps"] / 1e6
+        for ax, col in zip(axes, cols):
+            ax.plot(x, sm(df[col]), ls=ls, color=color(policy), label=f"{policy} {preset}" if col == cols[0] else None)
+    for ax, t in zip(axes, ("‖cmd_xy − v_xy‖ [m/s]", "episode length [steps]", "action std (mean over dims)")):
+        ax.set_xlabel("env steps [M]")
+        ax.set_title(t)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    return save(fig, path, SAWTOOTH_NOTE + (" | " + note if note else ""))
+
+
 def _bars(df: pd.DataFrame, ylabel: str, path, note: str, paper_values: dict):
     """Left: the paper's bars for the modes it has numbers for; right: ours (mean over seeds, error bar:
     the 95 % t interval over seeds where there are several, its lower end cut at 0 since both quantities
