@@ -250,3 +250,12 @@ def test_the_experiment_table_applies_its_rule_and_writes_table_figure_and_doc(t
     # not trained yet: a clear error naming the folder
     with pytest.raises(SystemExit):
         mod.main(["--root", str(tmp_path / "none"), "--baseline-rev", "HEAD", "--doc", str(doc)])
+
+
+def test_the_logged_std_is_over_the_policys_own_action_dims():
+    """A program of several modes pads every policy's actions to the largest mode's; the padded dims keep
+    their initial std, so the metric must leave them out (P20 in a program with IJS: 12 of 24 dims)."""
+    from vs_paper.iteration import _mean_std
+
+    std, mask = jnp.array([0.2, -0.4, 1.0, 1.0]), jnp.array([1.0, 1.0, 0.0, 0.0])
+    assert float(_mean_std(std, mask)) == pytest.approx(0.3) and float(_mean_std(std)) == pytest.approx(0.65)

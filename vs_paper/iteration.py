@@ -101,10 +101,17 @@ def make_iteration(env, cfg: TrainConfig, tx):
         m.update(reward_per_step=jnp.mean(tr["reward"]), episodes=jnp.sum(fn),
                  episode_return=jnp.sum(fr) / jnp.maximum(jnp.sum(fn), 1.0),
                  episode_length=jnp.sum(fl) / jnp.maximum(jnp.sum(fn), 1.0),
-                 lr=lr, std=jnp.mean(jnp.abs(params["std"])), clipped_reward_frac=jnp.mean(tr["reward"] <= 0.0))
+                 lr=lr, std=_mean_std(params["std"], mask), clipped_reward_frac=jnp.mean(tr["reward"] <= 0.0))
         return params, opt_state, lr, env_state, ep, m
 
     return iteration
+
+
+def _mean_std(std, mask=None):
+    """[] the policy's mean action std over its own action dims (``mask`` [A]: 1 where a dim exists; the
+    padded dims of a program of several modes keep their initial std and would pull the mean towards it)."""
+    s = jnp.abs(std)
+    return jnp.mean(s) if mask is None else jnp.sum(s * mask) / jnp.maximum(jnp.sum(mask), 1.0)
 
 
 def make_optimizer(cfg: TrainConfig):
