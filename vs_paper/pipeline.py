@@ -244,22 +244,25 @@ def push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.M
     # narrow-DR and DR-off jobs alternate, so the two first jobs of two processes compile different
     # programs and each later process finds the other's in JAX's persistent compilation cache (every
     # mode shares one program per protocol); the short traces come last, for the load balance
-    labels = [(dr, mode) for mode, dirs in found.items() for _ in dirs for dr in (True, False)]
+    labels = [(dr, mode, int(d.name.removeprefix("seed"))) for mode, dirs in found.items() for d in dirs
+              for dr in (True, False)]
     jobs = [(_push_job, d, n_trials, dr, batch) for dirs in found.values() for d in dirs for dr in (True, False)]
     traced = [mode for mode in trace_modes if mode in found]
     done = _run_jobs(jobs + [(_trace_job, found[m][0]) for m in traced], workers, "push trials and traces",
                      weights=[n_trials] * len(jobs) + [0] * len(traced), unit="trials")
-    trials = {True: {}, False: {}}
-    for (dr, mode), t in zip(labels, done):
+    trials, seeds = {True: {}, False: {}}, {True: {}, False: {}}
+    for (dr, mode, seed), t in zip(labels, done):
         trials[dr].setdefault(mode, []).append(t)
+        seeds[dr].setdefault(mode, []).append(seed)
     traces = dict(zip(traced, done[len(jobs):]))
     n_seeds = {m: len(v) for m, v in trials[True].items()}
     for dr, name in ((True, "push_success"), (False, "push_success_nodr")):
         note = provenance(n_seeds, f"{n_trials} per mode and seed",
                                  "narrow DR (docs/model.md §10.2)" if dr else "DR off")
         write_table(push_success_table(trials[dr]), name, note, tables)
-        raw = pd.concat([pd.DataFrame({"mode": m, "seed": i, **t}) for m, ts in trials[dr].items()
-                         for i, t in enumerate(ts)])
+        # the seed of each policy folder, not its position: the report leaves out a failed run by its seed
+        raw = pd.concat([pd.DataFrame({"mode": m, "seed": s, **t}) for m, ts in trials[dr].items()
+                         for s, t in zip(seeds[dr][m], ts)])
         write_table(raw, name + "_trials", note, tables)
     pooled = {m: {k: np.concatenate([t[k] for t in ts]) for k in ("force", "angle", "success")}
               for m, ts in trials[True].items()}
