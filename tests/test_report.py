@@ -396,3 +396,87 @@ def test_short_commit_shortens_only_full_shas():
     assert provenance.short_commit(sha) == "0c02457"
     for kept in ("ced7495", "ced7495+dirty", "?", "unknown", sha + "+dirty"):
         assert provenance.short_commit(kept) == kept
+
+
+# ---- a failed training run: named, and every seed-averaged table given without it ------------------------
+def _trained(root: Path, mode: str, seed: int, diverges: bool, n=200):
+    """A policy folder whose metrics.csv learns (entropy falls, long episodes) or diverges (entropy
+    rises, falls early, large velocity error), as P20 seed 0 did."""
+    d = root / mode / f"seed{seed}"
+    d.mkdir(parents=True)
+    (d / "params.npz").write_bytes(b"")
+    (d / "meta.json").write_text(json.dumps({"mode": mode, "seed": seed, "env_steps": 202_506_240, "action_size": 12,
+                                             "device": "1x H100", "commit": "abc1234"}))
+    lines = ["clipped_reward_frac,entropy,episode_length,iteration,vel_error"]
+    for i in range(n):
+        t = i / (n - 1)
+        ent, length, err, clip = (8.7 + 4.9 * t, 200.0, 0.48, 0.47) if diverges else (8.7 - 4.5 * t, 620.0, 0.18, 0.02)
+        lines.append(f"{clip},{ent},{length},{i + 1},{err}")
+    (d / "metrics.csv").write_text("\n".join(lines) + "\n")
+
+
+def _failed_p20_tables(tables_dir: Path):
+    """Per-seed and seed-averaged tables of P20 (seed 0 bad) and PLS, as the notebooks write them."""
+    errs = {("P20", 0): 0.5, ("P20", 1): 0.03, ("P20", 2): 0.04, ("PLS", 0): 0.02, ("PLS", 1): 0.03, ("PLS", 2): 0.04}
+    raw = pd.DataFrame([{"mode": m, "seed": s, "speed_mps": float(np.float32(v)), "tracking_error": e,
+                         "cot": 0.5 + e, "n_runs": 8} for (m, s), e in errs.items() for v in paper.SPEEDS])
+    tables.write_table(raw, "tracking_raw", "t", tables_dir)
+    tables.write_table(tables.speed_table(raw, "tracking_error", paper.TRACKING_ERROR), "tracking", "t", tables_dir)
+    force = np.linspace(50.0, 299.0, 40)
+    trials = {m: [{"force": force, "angle": np.zeros(40), "success": force < (120.0 if (m, s) == ("P20", 0) else 250.0)}
+                  for s in range(3)] for m in ("P20", "PLS")}
+    tables.write_table(tables.push_success_table(trials), "push_success", "p", tables_dir)
+    tables.write_table(pd.concat([pd.DataFrame({"mode": m, "seed": s, **t}) for m, ts in trials.items()
+                                  for s, t in enumerate(ts)]), "push_success_trials", "p", tables_dir)
+    tables.write_table(pd.DataFrame([{"mode": m, "seed": s, "scenario": "push", "falls": int((m, s) == ("P20", 0)),
+                                      "trials": 1, "fall_time_s": 3.5 if (m, s) == ("P20", 0) else math.nan,
+                                      "tracking_error": errs[(m, s)]} for (m, s) in errs]), "sim2sim", "s", tables_dir)
+
+
+def test_a_failed_run_is_named_and_every_seed_averaged_table_gives_its_mode_without_it(tmp_path):
+    pol, tab = tmp_path / "pol", tmp_path / "tables"
+    for m in ("P20", "PLS"):
+        for s in range(3):
+            _trained(pol, m, s, diverges=(m, s) == ("P20", 0))
+    _failed_p20_tables(tab)
+    text = report.write_vs_paper(tmp_path / "vs_paper.md", tab, pol)
+    policy_part = text.split("### Training health")[0]
+    rows = {ln.split("|")[1].strip(): ln for ln in policy_part.splitlines() if ln.startswith("| P20/seed")}
+    assert "**training failed**" in rows["P20/seed0"] and "failed" not in rows["P20/seed1"]
+    assert "| P20/seed0 | **failed** | 200 | 200 |" in text and "| P20/seed1 | converged |" in text
+    assert text.count("**Averages in a failed training run** (P20 seed 0; see Training health)") == 3
+    track = text.split("## Velocity tracking error")[1].split("\n## ")[0]
+    p20 = [ln for ln in track.splitlines() if ln.startswith("| P20 |")]
+    assert len(p20) == 3 and all("| 0.190 [" in ln and "3 × 8" in ln for ln in p20)  # all seeds: (0.5+0.03+0.04)/3
+    # converged seeds 1, 2: mean 0.035, t interval over 2 seeds ±0.0635, cut at 0; Δ against the paper's 0.049
+    assert p20[0].endswith("| 0.0350 [0.00, 0.0985] over 2 seeds, Δ -0.0140 |")
+    assert all("| 0.0350 [0.00, 0.0985] over 2 seeds" in ln for ln in p20)
+    assert all(ln.endswith("| = all seeds |") for ln in track.splitlines() if ln.startswith("| PLS |"))
+    push = [ln for ln in text.split("## Push recovery success [%], narrow DR")[1].splitlines() if ln.startswith("| P20 | <300")]
+    assert len(push) == 1 and "pooled 80.0 [" in push[0] and "(2)" in push[0]  # 32 of 40 pushes below 250 N
+    assert "| P20 | push | 1 / 3 (3) | 3.50 | 0.190 | 0 / 2 (2), 0.0350 m/s |" in text
+    tol = text.split("## Within the paper's tolerances")[1].split("\n## ")[0]
+    assert "Over the converged seeds only (P20 without seed 0, whose training failed)" in tol
+    assert "- tracking P20 at 1 m/s: all seeds 0.1900" in tol and "now within" in tol
+    claims_md = text.split("## The paper's claims")[1]
+    assert "| converged seeds only |" in claims_md and "The last column tests each claim" in claims_md
+
+
+def test_converged_tables_keep_the_written_rows_of_healthy_modes_and_need_the_per_seed_rows(tmp_path):
+    _failed_p20_tables(tmp_path)
+    failed = frozenset({("P20", 0)})
+    assert tables.failed_members("tracking", tmp_path, failed) == {"P20": [0]}
+    assert tables.failed_members("tracking", tmp_path, frozenset({("P20", 7)})) == {}
+    written, conv = tables.read_table("tracking", tmp_path), tables.read_converged("tracking", tmp_path, failed)
+    pd.testing.assert_frame_equal(conv[conv["mode"] == "PLS"].reset_index(drop=True),
+                                  written[written["mode"] == "PLS"].reset_index(drop=True))
+    p20 = conv[conv["mode"] == "P20"]
+    assert list(p20["n_seeds"]) == [2, 2, 2] and p20["ours_mean"].tolist() == pytest.approx([0.035] * 3)
+    assert tables.read_converged("tracking", tmp_path) is not None  # nothing failed: the table as written
+    assert len(tables.read_converged("push_success_trials", tmp_path, failed)) == 5 * 40
+    assert tables.averaged("sim2sim", tmp_path, failed).set_index("mode").at["P20", "falls"] == 0
+    (tmp_path / "tracking_raw.csv").unlink()  # no per-seed rows: P20 cannot be averaged again
+    assert tables.read_converged("tracking", tmp_path, failed) is None
+    lines = report._seed_section("tracking", tmp_path, failed, report.SPEED)
+    assert "need figures/tables/tracking_raw.csv, which is missing" in lines[0]
+    assert all(ln.endswith("| — |") for ln in lines[-1].splitlines() if ln.startswith("| P20 |"))

@@ -12,7 +12,7 @@ import pandas as pd
 from vs_paper import paper
 from vs_paper.outputs import TABLES
 from vs_paper.stats import newcombe_diff, t_interval, welch_interval
-from vs_paper.tables import read_table
+from vs_paper.tables import read_converged
 
 
 @dataclass(frozen=True)
@@ -67,7 +67,7 @@ def _missing(modes, have) -> str | None:
     return f"n/a (mode{'s' if len(miss) > 1 else ''} {', '.join(miss)} not trained)"
 
 
-def _speed_claim(key, tables, metric, best, table_name) -> ClaimResult:
+def _speed_claim(key, tables, metric, best, table_name, failed=frozenset()) -> ClaimResult:
     """``best`` has the lowest ``metric`` among the variable-stiffness modes at every speed.
 
     With at least 2 seeds of every mode the verdict is a Welch t-interval over seeds (a seed — one
@@ -77,8 +77,8 @@ def _speed_claim(key, tables, metric, best, table_name) -> ClaimResult:
     """
     vic = paper.VARIABLE_MODES
     others = [m for m in vic if m != best]
-    per_heading = read_table("tracking_headings", tables)
-    summary = read_table(table_name, tables)  # tracking.csv / cot.csv: mean ± sd over seeds
+    per_heading = read_converged("tracking_headings", tables, failed)
+    summary = read_converged(table_name, tables, failed)  # tracking.csv / cot.csv: mean ± sd over seeds
     have = per_heading if per_heading is not None else summary
     generic = (f"Welch t-interval over seeds of {metric}(X) − {metric}({best}) (with one seed: the paired "
                "t-interval over the 8 headings)")
@@ -134,19 +134,22 @@ def _push_seeds(ps: pd.DataFrame) -> dict:
             for _, r in ps.iterrows()}
 
 
-def evaluate_claims(tables: Path = TABLES) -> dict[str, ClaimResult]:
+def evaluate_claims(tables: Path = TABLES, failed=frozenset()) -> dict[str, ClaimResult]:
     """Each of the paper's claims (paper.CLAIMS) tested on our tables, with modes, n and a 95 % CI.
 
     Intervals are per comparison (no multiplicity correction); a claim PASSes only if every one of its
-    comparisons does, FAILs if any comparison contradicts it, and is inconclusive otherwise.
+    comparisons does, FAILs if any comparison contradicts it, and is inconclusive otherwise. ``failed``:
+    training runs (``(mode, seed)``, :func:`vs_paper.health.failed_runs`) left out of every table
+    (:func:`vs_paper.tables.read_converged`); a claim whose table cannot be averaged again without them
+    is n/a.
     """
     tables = Path(tables)
     vic = paper.VARIABLE_MODES
     out = {
-        "pls_tracks_best": _speed_claim("pls_tracks_best", tables, "tracking_error", "PLS", "tracking"),
-        "hjls_lowest_cot": _speed_claim("hjls_lowest_cot", tables, "cot", "HJLS", "cot"),
+        "pls_tracks_best": _speed_claim("pls_tracks_best", tables, "tracking_error", "PLS", "tracking", failed),
+        "hjls_lowest_cot": _speed_claim("hjls_lowest_cot", tables, "cot", "HJLS", "cot", failed),
     }
-    ps = read_table("push_success", tables)
+    ps = read_converged("push_success", tables, failed)
     for key, need, pairs, bins in (
         ("vic_beats_p20_push", vic + ("P20",), [(x, "P20") for x in vic], ("<200", "<250", "<300")),
         ("ijs_most_robust", paper.MODES, [("IJS", x) for x in paper.MODES if x != "IJS"], ("<250", "<300")),
@@ -175,7 +178,7 @@ def evaluate_claims(tables: Path = TABLES) -> dict[str, ClaimResult]:
             continue
         out[key] = ClaimResult(key, verdict, need, _NEWCOMBE + " (narrow-DR table)", n,
                                _fmt_cmp(worst, 100, " pp", ".1f"))
-    pay = read_table("payload_stiffness", tables)
+    pay = read_converged("payload_stiffness", tables, failed)
     key = "payload_raises_stiffness"
     test = ("one-sample t-interval over the trained policies (mode × seed) of mean Kp(+5 kg) − mean Kp(0 kg) "
             "(one sim2sim rollout each)")
@@ -200,6 +203,6 @@ def evaluate_claims(tables: Path = TABLES) -> dict[str, ClaimResult]:
     return {k: out[k] for k in paper.CLAIMS}
 
 
-def check_claims(tables: Path = TABLES) -> dict[str, bool | None]:
+def check_claims(tables: Path = TABLES, failed=frozenset()) -> dict[str, bool | None]:
     """``{claim: True (PASS) | False (FAIL) | None (inconclusive or n/a)}``; details in :func:`evaluate_claims`."""
-    return {k: r.ok for k, r in evaluate_claims(tables).items()}
+    return {k: r.ok for k, r in evaluate_claims(tables, failed).items()}
