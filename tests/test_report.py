@@ -475,6 +475,9 @@ def test_converged_tables_keep_the_written_rows_of_healthy_modes_and_need_the_pe
     assert tables.read_converged("tracking", tmp_path) is not None  # nothing failed: the table as written
     assert len(tables.read_converged("push_success_trials", tmp_path, failed)) == 5 * 40
     assert tables.averaged("sim2sim", tmp_path, failed).set_index("mode").at["P20", "falls"] == 0
+    every = frozenset({("P20", 0), ("P20", 1), ("P20", 2)})  # no converged seed left: no P20 rows, said so
+    assert set(tables.read_converged("tracking", tmp_path, every)["mode"]) == {"PLS"}
+    assert "| no converged seed |" in report._seed_section("tracking", tmp_path, every, report.SPEED)[-1]
     (tmp_path / "tracking_raw.csv").unlink()  # no per-seed rows: P20 cannot be averaged again
     assert tables.read_converged("tracking", tmp_path, failed) is None
     lines = report._seed_section("tracking", tmp_path, failed, report.SPEED)

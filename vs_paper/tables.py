@@ -181,7 +181,8 @@ def read_converged(name: str, tables: Path = TABLES, failed=frozenset()) -> pd.D
     raw = read_table(source, tables)
     if raw is None or "seed" not in raw:
         return None
-    redone = average_over_seeds(name, drop_runs(raw[raw["mode"].isin(hit)], failed))
+    rest = drop_runs(raw[raw["mode"].isin(hit)], failed)
+    redone = average_over_seeds(name, rest) if len(rest) else summary.iloc[0:0]  # every seed failed: no rows
     parts = [redone[redone["mode"] == m] if m in hit else g for m, g in summary.groupby("mode", sort=False)]
     return pd.concat(parts, ignore_index=True)
 
