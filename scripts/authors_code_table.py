@@ -11,8 +11,9 @@ applies the decision rule written down before the run, and writes:
 * ``<root>/authors_code/curves.png`` / ``.pdf``: the training curves side by side;
 * the results section of ``--doc`` (between its ``authors_code table`` markers).
 
-The baselines: ``<root>/ours_100M/PLS/seed0`` for PLS, and for P20 and IJS the seed-0 policies as
-committed at 100.7 M env steps (``--baseline-rev``, d368fbf), taken out of git into ``out/``.
+The baselines, ours at about the same budget, taken out of git into ``out/`` where committed earlier:
+``<root>/ours_100M/PLS/seed0`` for PLS; IJS seed 0 as committed at 100.7 M env steps (d368fbf); for P20,
+whose seed-0 run failed (vs_paper.health), the mean of seeds 1 and 2 at 91.6 M (1555630).
 """
 from __future__ import annotations
 
@@ -22,13 +23,16 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
 stiffness_table = importlib.import_module("stiffness_table")  # the sibling script: the protocols and its table
 
 MODES = ("PLS", "P20", "IJS")
-BASELINE_REV = "d368fbf"  # the seed-0 policies at 512 iterations (100.7 M env steps), our defaults
+#: ours at about the preset's budget: {mode: [(commit, folder at that commit), ...]} (a mean over several)
+BASELINES = {"IJS": [("d368fbf", "data/policies/IJS/seed0")],  # 512 iterations, 100.7 M env steps
+             "P20": [("1555630", "data/training/P20/seed1"), ("1555630", "data/training/P20/seed2")]}  # 466, 91.6 M
 BINS = stiffness_table.BINS
 #: the cells of the decision rule: (mode, quantity) for each of the three values of that quantity
 RULE_CELLS = (("PLS", "cot"), ("IJS", "cot"), ("P20", "tracking"), ("P20", "cot"), ("P20", "push"))
@@ -48,11 +52,13 @@ def git_policy(rev: str, folder: str, dest: Path) -> Path:
     return dest
 
 
-def cells(row: dict) -> dict[str, list[float]]:
-    """A measured row's paper cells: ``{"tracking", "cot", "push"}``, each at its three values."""
-    return {"tracking": [row["tracking"][k] for k in ("0.5", "0.8", "1")],
-            "cot": [row["cot"][k] for k in ("0.5", "0.8", "1")],
-            "push": [row["push"][f"<{b}"]["ours"] for b in BINS]}
+def cells(row: dict | list[dict]) -> dict[str, list[float]]:
+    """A measured row's paper cells: ``{"tracking", "cot", "push"}``, each at its three values; for a list of
+    rows (seeds of one policy) their mean."""
+    rows = row if isinstance(row, list) else [row]
+    one = [{"tracking": [r["tracking"][k] for k in ("0.5", "0.8", "1")], "cot": [r["cot"][k] for k in ("0.5", "0.8", "1")],
+            "push": [r["push"][f"<{b}"]["ours"] for b in BINS]} for r in rows]
+    return {q: [float(np.mean([c[q][i] for c in one])) for i in range(3)] for q in one[0]}
 
 
 def paper_cells(mode: str) -> dict[str, list[float]]:
@@ -62,7 +68,7 @@ def paper_cells(mode: str) -> dict[str, list[float]]:
             "push": [paper.PUSH_SUCCESS[mode][paper.FORCE_BINS.index(b)] for b in BINS]}
 
 
-def decide(preset: dict[str, dict], ours: dict[str, dict]) -> dict:
+def decide(preset: dict[str, dict], ours: dict[str, dict | list[dict]]) -> dict:
     """The rule of docs/authors_code.md: each cell of :data:`RULE_CELLS` goes to whichever of the preset's and
     our policy is strictly closer to the paper; the preset wins with more cells and all of its policies
     passing the walking check. ``preset``/``ours``: ``{mode: measured row}``. Returns ``{"winner", "why",
@@ -75,7 +81,7 @@ def decide(preset: dict[str, dict], ours: dict[str, dict]) -> dict:
             to = "authors_code" if da < db else "ours" if db < da else "tie"
             score[to] = score.get(to, 0) + 1
             out.append({"mode": mode, "quantity": q, "i": i, "paper": ref[i], "preset": a[i], "ours": b[i], "to": to})
-    walks = {m: bool(r["walking_check"]["passes"]) for m, r in preset.items()}
+    walks = {m: bool(r["walking_check"]["passes"]) for m, r in preset.items()}  # one seed each
     wins = score["authors_code"] > score["ours"] and all(walks.values())
     n = len(out)
     why = (f"authors_code is closer to the paper on {score['authors_code']} of {n} cells, ours on {score['ours']}"
@@ -103,7 +109,7 @@ def comparison(preset: dict, ours: dict, decision: dict) -> str:
     for who, rows in (("authors_code", preset), ("ours", ours)):
         lines.append(f"| walking check | {who} | " + ", ".join(
             f"{m} {'passes' if r['walking_check']['passes'] else 'FAILS'} ({r['walking_check']['vx_mean']:.3f} m/s)"
-            for m, r in rows.items()) + " | | |")
+            for m, rs in rows.items() for r in (rs if isinstance(rs, list) else [rs])) + " | | |")
     return "\n".join(lines) + "\n"
 
 
@@ -120,13 +126,13 @@ def write_doc(doc: Path, text: str) -> None:
     tmp.replace(doc)
 
 
-def folders(root: Path, rev: str) -> tuple[dict[str, Path], dict[str, Path]]:
+def folders(root: Path, baselines: dict = BASELINES) -> tuple[dict[str, Path], dict[str, list[Path]]]:
     """``(preset folders, baseline folders)`` by mode; a missing folder is a FileNotFoundError naming it."""
     preset = {m: root / "authors_code" / m / "seed0" for m in MODES}
-    ours = {"PLS": root / "ours_100M" / "PLS" / "seed0"}
-    for m in ("P20", "IJS"):
-        ours[m] = git_policy(rev, f"data/policies/{m}/seed0", ROOT / "out" / "authors_code_baseline" / m / "seed0")
-    missing = [str(f) for f in (*preset.values(), *ours.values()) if not (f / "params.npz").is_file()]
+    ours = {"PLS": [root / "ours_100M" / "PLS" / "seed0"]}
+    for m, specs in baselines.items():
+        ours[m] = [git_policy(rev, folder, ROOT / "out" / "authors_code_baseline" / rev / folder) for rev, folder in specs]
+    missing = [str(f) for f in (*preset.values(), *(x for v in ours.values() for x in v)) if not (f / "params.npz").is_file()]
     if missing:
         raise FileNotFoundError(f"not trained yet (no params.npz): {', '.join(missing)}")
     return preset, ours
@@ -136,31 +142,26 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--trials", type=int, default=2000, help="pushes per policy (default 2000, the paper's)")
     p.add_argument("--root", type=Path, default=ROOT / "data" / "training", help="where the experiment was unpacked")
-    p.add_argument("--baseline-rev", default=BASELINE_REV, help="the commit of the P20 and IJS baselines")
     p.add_argument("--doc", type=Path, default=ROOT / "docs" / "authors_code.md")
     a = p.parse_args(argv)
     if a.trials < 1:
         p.error("--trials must be >= 1")
     try:
-        preset_dirs, ours_dirs = folders(a.root, a.baseline_rev)
+        preset_dirs, ours_dirs = folders(a.root)
     except (FileNotFoundError, subprocess.CalledProcessError) as e:
         p.error(str(e))
-    rows = {}
-    for who, dirs in (("authors_code", preset_dirs), ("ours", ours_dirs)):
-        for m, f in dirs.items():
-            rows[(who, m)] = stiffness_table.measure(f, a.trials)
-            print(f"{who} {m}: {rows[(who, m)]['eval_s']:.0f} s", file=sys.stderr, flush=True)
-    preset = {m: rows[("authors_code", m)] for m in MODES}
-    ours = {m: rows[("ours", m)] for m in MODES}
+    preset = {m: stiffness_table.measure(f, a.trials) for m, f in preset_dirs.items()}
+    ours = {m: [stiffness_table.measure(f, a.trials) for f in fs] for m, fs in ours_dirs.items()}
     d = decide(preset, ours)
     from vs_paper import evaluate
     from vs_paper.checkpoint import write_json
 
     out = a.root / "authors_code"
     write_json(out / "table.json", {"trials": a.trials, "engine": evaluate.default_engine(), "decision": d,
-                                    "rows": [{"who": w, **r} for (w, _), r in rows.items()]})
+                                    "rows": [{"who": "authors_code", **r} for r in preset.values()]
+                                    + [{"who": "ours", **r} for rs in ours.values() for r in rs]})
     curves(preset_dirs, ours_dirs, out / "curves")
-    stiff = stiffness_table.markdown([*preset.values(), *ours.values()], a.trials)
+    stiff = stiffness_table.markdown([*preset.values(), *(r for rs in ours.values() for r in rs)], a.trials)
     text = (comparison(preset, ours, d) + f"\n**Decision: {d['winner']}.** {d['why']}. Bold: the value closer to "
             f"the paper in a cell of the rule.\n\nWhere the stiffness sits:\n\n{stiff}\n![training curves]"
             f"(../{out.relative_to(ROOT).as_posix() if out.is_relative_to(ROOT) else out}/curves.png)\n")
@@ -169,7 +170,7 @@ def main(argv=None) -> int:
     return 0
 
 
-def curves(preset: dict[str, Path], ours: dict[str, Path], path: Path) -> list[Path]:
+def curves(preset: dict[str, Path], ours: dict[str, list[Path]], path: Path) -> list[Path]:
     """The training curves of the preset's and our policies side by side (:func:`vs_paper.plots.preset_curves`)."""
     import pandas as pd
 
@@ -177,13 +178,14 @@ def curves(preset: dict[str, Path], ours: dict[str, Path], path: Path) -> list[P
     from vs_paper.checkpoint import read_meta
 
     runs, notes = {}, []
-    for who, dirs in (("authors_code", preset), ("ours", ours)):
-        for m, f in dirs.items():
-            df = pd.read_csv(f / "metrics.csv")
-            runs[(who, m)] = df[df["env_steps"] <= 101e6]
-            meta = read_meta(f)
-            notes.append(f"{who} {m}: commit {meta['commit']}, {meta.get('device', '?')}")
-    return plots.preset_curves(runs, path, note="seed 0; " + "; ".join(notes))
+    for who, dirs in (("authors_code", {m: [f] for m, f in preset.items()}), ("ours", ours)):
+        for m, fs in dirs.items():
+            for f in fs:
+                df = pd.read_csv(f / "metrics.csv")
+                meta = read_meta(f)
+                runs[(who, f"{m} seed{meta['seed']}")] = df[df["env_steps"] <= 101e6]
+                notes.append(f"{who} {m} seed {meta['seed']}: commit {meta['commit']}, {meta.get('device', '?')}")
+    return plots.preset_curves(runs, path, note="; ".join(notes))
 
 
 if __name__ == "__main__":

@@ -229,15 +229,19 @@ def test_the_experiment_table_applies_its_rule_and_writes_table_figure_and_doc(t
     far = {m: _row(m, [x + 0.1 for x in r["tracking"].values()], [x * 0.7 for x in r["cot"].values()],
                    [r["push"][f"<{b}"]["ours"] - 10 for b in (200, 250, 300)]) for m, r in near.items()}
     measured = {}
-    monkeypatch.setattr(mod.stiffness_table, "measure", lambda f, trials: measured.setdefault(str(f), (
-        near if "authors_code" in str(f) and "baseline" not in str(f) else far)[f.parent.name]))
+
+    def fake(f, trials):
+        mode = json.loads((f / "meta.json").read_text())["mode"]
+        return measured.setdefault(str(f), (near if "training/authors_code" in str(f) else far)[mode])
+
+    monkeypatch.setattr(mod.stiffness_table, "measure", fake)
     doc = tmp_path / "doc.md"
     doc.write_text("# x\n\n## Results\n\n**Not run yet.**\n")
-    assert mod.main(["--trials", "8", "--root", str(root), "--baseline-rev", "HEAD", "--doc", str(doc)]) == 0
+    assert mod.main(["--trials", "8", "--root", str(root), "--doc", str(doc)]) == 0
     out = json.loads((root / "authors_code" / "table.json").read_text())
     assert out["decision"]["winner"] == "authors_code" and len(out["decision"]["cells"]) == 15
     assert "closer to the paper on 15 of 15 cells" in out["decision"]["why"]
-    assert (root / "authors_code" / "curves.png").is_file() and len(measured) == 6
+    assert (root / "authors_code" / "curves.png").is_file() and len(measured) == 7  # P20: ours over seeds 1, 2
     text = doc.read_text()
     assert text.count(mod.MARKERS[0]) == 1 and "**Decision: authors_code.**" in text
     # a preset policy that does not walk loses, however close its cells; ties go to neither
@@ -249,7 +253,7 @@ def test_the_experiment_table_applies_its_rule_and_writes_table_figure_and_doc(t
     assert d["winner"] == "ours" and {c["to"] for c in d["cells"]} == {"tie"}
     # not trained yet: a clear error naming the folder
     with pytest.raises(SystemExit):
-        mod.main(["--root", str(tmp_path / "none"), "--baseline-rev", "HEAD", "--doc", str(doc)])
+        mod.main(["--root", str(tmp_path / "none"), "--doc", str(doc)])
 
 
 def test_the_logged_std_is_over_the_policys_own_action_dims():
