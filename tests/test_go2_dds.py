@@ -102,3 +102,26 @@ def test_loopback_config_uses_unicast_discovery():
     assert "<AllowMulticast>false</AllowMulticast>" in lo and '<Peer address="127.0.0.1"/>' in lo
     assert "ParticipantIndex>auto" in lo and 'name="eth0"' in eth and "Peer" not in eth
     assert go2_dds.DOMAIN_ID == 0
+
+
+def test_remote_layout_is_unitrees_xrockerbtndatastruct():
+    # unitree_sdk2 example/h2x/low_level/gamepad.hpp: uint8 head[2]; xKeySwitchUnion btn (uint16, R1 the
+    # lowest bit ... B bit 9 ... left bit 15); float lx, rx, ry, L2, ly; uint8 idle[16]: 40 bytes
+    raw = bytearray(40)
+    raw[0:2] = b"\xab\xcd"  # head: ignored
+    struct.pack_into("<H", raw, 2, (1 << 9) | (1 << 0))  # B and R1
+    struct.pack_into("<5f", raw, 4, 0.125, -0.25, 0.5, 0.75, -1.0)  # lx, rx, ry, L2, ly
+    raw[24:40] = bytes(range(16))  # idle
+    assert go2_dds.parse_remote(list(raw)) == (0.125, -1.0, -0.25, 0.5, 0x201)
+    back = bytes(go2_dds.pack_remote(0.125, -1.0, -0.25, 0.5, 0x201))
+    assert len(back) == 40 and back[2:8] == bytes(raw[2:8]) and back[20:24] == bytes(raw[20:24])
+    assert go2_dds.REMOTE_KEY_BITS["B"] == 9 and go2_dds.REMOTE_KEY_BITS["left"] == 15
+    assert sorted(go2_dds.REMOTE_KEY_BITS.values()) == list(range(16))
+
+
+def test_lowcmd_header_constants_are_unitrees_examples():
+    # unitree_sdk2 example/go2/go2_stand_example.cpp: PosStopF (2.146E+9f), VelStopF (16000.0f),
+    # head 0xFE 0xEF, level_flag 0xFF
+    assert go2_dds.LOWCMD_HEAD == (0xFE, 0xEF) and go2_dds.LEVEL_LOW == 0xFF
+    assert struct.unpack("<f", struct.pack("<f", go2_dds.POS_STOP_F))[0] == 2146000000.0
+    assert go2_dds.VEL_STOP_F == 16000.0

@@ -37,6 +37,20 @@ NUM_SLOTS = 20  # motor slots in LowState_ / LowCmd_
 MOTOR_ORDER = ("FR_hip", "FR_thigh", "FR_calf", "FL_hip", "FL_thigh", "FL_calf",
                "RR_hip", "RR_thigh", "RR_calf", "RL_hip", "RL_thigh", "RL_calf")
 MOTOR_MODE_SERVO = 0x01  # MotorCmd_.mode: PD servo ("FOC" mode); 0 = motor off
+# LowCmd_'s header and its unused slots as Unitree's Go2 examples fill them (unitree_sdk2
+# example/go2/go2_stand_example.cpp InitLowCmd, unitree_sdk2_python's go2_stand_example.py): head 0xFE
+# 0xEF, level_flag 0xFF (low-level control), and every slot the robot has no motor for in servo mode
+# at the "stop" position and velocity with no gain and no torque
+LOWCMD_HEAD = (0xFE, 0xEF)
+LEVEL_LOW = 0xFF
+POS_STOP_F = 2.146e9  # [rad] "no position loop" (float32 2146000000)
+VEL_STOP_F = 16000.0  # [rad/s] "no velocity loop"
+# LowState_.wireless_remote: the remote's 40 bytes as Unitree's xRockerBtnDataStruct (unitree_sdk2
+# example/h2x/low_level/gamepad.hpp; the Go2's firmware fills it whether or not sport mode runs): head[2],
+# a uint16 of button bits (xKeySwitchUnion), then float32 lx, rx, ry, L2, ly, then 16 idle bytes
+REMOTE_KEY_BITS = {"R1": 0, "L1": 1, "start": 2, "select": 3, "R2": 4, "L2": 5, "F1": 6, "F2": 7,
+                   "A": 8, "B": 9, "X": 10, "Y": 11, "up": 12, "right": 13, "down": 14, "left": 15}
+_REMOTE = struct.Struct("<2xH5f16x")  # 40 bytes: head, btn, lx, rx, ry, L2, ly, idle
 
 
 def _go(name: str) -> str:
@@ -424,6 +438,39 @@ def seal(msg: IdlStruct) -> IdlStruct:
 
 def crc_ok(msg: IdlStruct) -> bool:
     return msg.crc == message_crc(msg)
+
+
+def parse_remote(raw) -> tuple[float, float, float, float, int]:
+    """``(lx, ly, rx, ry, keys)`` from LowState_.wireless_remote (40 bytes, :data:`_REMOTE`'s layout);
+    ``keys``: one bit per button, :data:`REMOTE_KEY_BITS`."""
+    keys, lx, rx, ry, _l2, ly = _REMOTE.unpack(bytes(bytearray(raw)))
+    return lx, ly, rx, ry, keys
+
+
+def pack_remote(lx: float, ly: float, rx: float, ry: float, keys: int = 0) -> list[int]:
+    """The inverse of :func:`parse_remote`: the 40 bytes of LowState_.wireless_remote (head and idle 0)."""
+    return list(_REMOTE.pack(keys, lx, rx, ry, 0.0, ly))
+
+
+def write_cdr(writer, data: bytes) -> None:
+    """Write one sample's serialized bytes (a :class:`Codec`'s ``cdr``) on a cyclonedds DataWriter: what
+    ``DataWriter.write`` does after its own (per-field, Python) serializer."""
+    from cyclonedds._clayer import ddspy_write
+
+    if (ret := ddspy_write(writer._ref, data)) < 0:
+        raise RuntimeError(f"DDS write failed ({ret}) on {writer.topic.name}")
+
+
+def take_cdr(reader, n: int) -> list:
+    """Up to ``n`` samples from a cyclonedds DataReader as ``[(bytes, SampleInfo)]``, valid data only,
+    oldest first: what ``DataReader.take`` does before its own (per-field, Python) deserializer."""
+    from cyclonedds._clayer import ddspy_take
+    from cyclonedds.core import InstanceState, SampleState, ViewState
+
+    ret = ddspy_take(reader._ref, SampleState.Any | ViewState.Any | InstanceState.Any, n)
+    if isinstance(ret, int):
+        raise RuntimeError(f"DDS take failed ({ret}) on {reader.topic.name}")
+    return [(data, info) for data, info in ret if info.valid_data]
 
 
 def dds_config(interface: str = "lo") -> str:
