@@ -1,18 +1,18 @@
 """vs_paper.robot's control loop and safety rules, on a stand-in robot and a simulated clock (no DDS).
 
-The real SDK and a MuJoCo robot on DDS are tests/test_robot_dds.py; here every rule of the module
-docstring is checked deterministically: refusal, stand-up then policy from the sticks, damping on a
-non-finite action, a silent robot, a joint out of its limits, the e-stop button and Ctrl-C, a dry run
-that sends nothing, and the motor-order mapping.
+A MuJoCo robot on DDS is tests/test_robot_dds.py; here every rule of the module docstring is checked
+deterministically: refusal (a deploy.json field it cannot use, an export not hardware-ready, another
+writer of rt/lowcmd), stand-up then policy from the sticks, damping on a non-finite action, a silent
+robot, a joint out of its limits, the e-stop button, a second writer appearing, Ctrl-C, a dry run that
+sends nothing, and the motor-order mapping.
 """
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from vs_paper import deploy, robot
+from vs_paper import deploy, go2_link, robot
 
 ROOT = Path(__file__).resolve().parent.parent
 BLIND = ROOT / "data" / "export" / "PLS_blind"  # hardware-ready
@@ -52,6 +52,7 @@ class FakeGo2:
         self.clock, self.q0 = clock, np.asarray(q0, float)
         self.sticks, self.keys_at, self.silent_at = sticks, keys_at, silent_at
         self.faults, self.lin_vel = {}, lin_vel
+        self.writers = {}  # {time: description}: another writer of rt/lowcmd announced from that time on
         self.sent = []  # (time, q, kp, kd)
 
     def read(self):
@@ -76,6 +77,9 @@ class FakeGo2:
     def remote(self):
         keys = 0 if self.keys_at is None or self.clock.now() < self.keys_at else 1 << robot.KEY_BITS["B"]
         return (*self.sticks[:2], self.sticks[2], 0.0, keys)
+
+    def other_writers(self):
+        return [w for at, w in self.writers.items() if self.clock.now() >= at]
 
 
 @pytest.fixture(scope="module")
@@ -107,17 +111,18 @@ def test_refuses_an_export_that_is_not_hardware_ready_unless_sim(capsys, monkeyp
     cfg = json.loads((PLS / "deploy.json").read_text())
     assert cfg["hardware_ready"] is False
     made = []
-    monkeypatch.setattr(robot, "SdkLink", lambda *a, **k: made.append(a) or pytest.fail("reached the robot"))
+    monkeypatch.setattr(robot, "Go2Link", lambda *a, **k: made.append(a) or pytest.fail("reached the robot"))
     assert robot.main([str(PLS), "--net", "lo"]) == 2
     err = capsys.readouterr().err
     assert "refused" in err and "not hardware_ready" in err and "base linear velocity" in err and not made
 
-    # --sim: allowed (against robot_sim); a dry run on a stand-in that has odometry
+    # --sim: allowed (against robot_sim); a dry run on a stand-in that has odometry, with no LowCmd writer
     clock = Clock()
-    monkeypatch.setattr(robot, "SdkLink", lambda net, c, odometry: FakeGo2(clock, c["default_joint_pos"],
-                                                                           lin_vel=odometry))
+    links = []
+    monkeypatch.setattr(robot, "Go2Link", lambda net, c, odometry, write: links.append(write) or FakeGo2(
+        clock, c["default_joint_pos"], lin_vel=odometry))
     assert robot.main([str(PLS), "--net", "lo", "--sim", "--dry-run"]) == 0
-    assert "dry run" in capsys.readouterr().out
+    assert "dry run" in capsys.readouterr().out and links == [False]
 
 
 def test_a_non_blind_policy_without_odometry_does_not_start(monkeypatch):
@@ -156,7 +161,8 @@ def test_damps_on_a_non_finite_action(policy, monkeypatch):
     monkeypatch.setattr(policy, "act", lambda obs: real(obs) * np.float32(np.nan))
     assert ctl.run(seconds=2.0) == 3
     assert ctl.damped_because.startswith("policy: non-finite")
-    assert abs(ctl.damped_at - (t0 + standup_s(policy.cfg))) < 0.03  # at the first policy tick
+    assert t0 + robot.DISCOVERY_S <= ctl.log["t"][0]  # the stand-up starts once discovery has had its time
+    assert abs(ctl.damped_at - (ctl.log["t"][0] + standup_s(policy.cfg))) < 0.03  # at the first policy tick
     assert_damping(policy.cfg, link.sent[-1])
     assert all(np.isfinite(s[2]).all() for s in link.sent)  # no NaN gain was ever sent
 
@@ -248,27 +254,17 @@ def test_dry_run_reads_the_state_prints_commands_and_sends_nothing(policy):
     assert ctl.run(dry_run=3) == 3 and link.sent == []
 
 
-def test_motor_slots_follow_sdk_motor_index(tmp_path):
+def test_motor_slots_follow_sdk_motor_index():
     cfg = json.loads((BLIND / "deploy.json").read_text())
-    assert robot.motor_slots(cfg).tolist() == list(range(12))  # the committed exports: SDK order = ours
+    assert go2_link.motor_slots(cfg).tolist() == list(range(12))  # the committed exports: SDK order = ours
     from vs_paper import go2_dds
 
     assert tuple(cfg["joint_order"]) == go2_dds.MOTOR_ORDER
-    perm = dict(cfg["sdk_motor_index"], FR_hip=3, FL_hip=0)
-    cfg["sdk_motor_index"] = perm
-    slots = robot.motor_slots(cfg)
-    out = robot.to_motor_order(np.arange(12.0), slots)
-    assert out[3] == 0.0 and out[0] == 3.0 and out[5] == 5.0
-    cfg["sdk_motor_index"] = dict(perm, FL_hip=3)  # two joints on one motor
+    cfg["sdk_motor_index"] = dict(cfg["sdk_motor_index"], FR_hip=3, FL_hip=0)
+    assert go2_link.motor_slots(cfg)[:4].tolist() == [3, 1, 2, 0]
+    cfg["sdk_motor_index"] = dict(cfg["sdk_motor_index"], FL_hip=3)  # two joints on one motor
     with pytest.raises(ValueError, match="not a permutation"):
-        robot.motor_slots(cfg)
-    d = tmp_path / "exp"
-    shutil.copytree(BLIND, d)
-    bad = json.loads((d / "deploy.json").read_text())
-    del bad["sdk_motor_index"]["RL_calf"]
-    (d / "deploy.json").write_text(json.dumps(bad))
-    with pytest.raises(SystemExit):
-        robot.main([str(d), "--net", "lo"])
+        go2_link.motor_slots(cfg)
 
 
 def test_sticks_to_command():
@@ -296,3 +292,40 @@ def test_a_fall_after_the_hand_over_damps(policy):
     link.faults[clock.t + 1.0] = lambda s: s.__setitem__("quat", on_side)  # during the stand-up: not yet
     assert ctl.run(seconds=2.0) == 3 and "fallen" in ctl.damped_because
     assert ctl.damped_at >= ctl.log["t"][0] + standup_s(policy.cfg) - 1e-9
+
+
+def test_the_loop_sends_every_poll_between_its_ticks(policy):
+    """Unitree's examples write a LowCmd every 2 ms; between two 20 ms ticks the loop re-sends the tick's."""
+    ctl, link, clock, said = controller(policy)
+    assert ctl.run(seconds=0.2) == 0
+    ticks = np.array(ctl.log["sent"])
+    sent = [s for s in link.sent if ticks[0] <= s[0] < ticks[-1]]
+    gaps = np.diff([s[0] for s in sent])
+    assert gaps.max() <= robot.POLL_S + 1e-3 and len(sent) >= 0.8 * (ticks[-1] - ticks[0]) / robot.POLL_S
+    for k, t in enumerate(ticks[:-1]):  # every send up to the next tick repeats tick k's command
+        for s in sent:
+            if t <= s[0] < ticks[k + 1]:
+                np.testing.assert_array_equal(s[1], ctl.log["q_des"][k])
+                np.testing.assert_array_equal(s[2], ctl.log["kp"][k])
+
+
+def test_another_writer_of_lowcmd_is_refused_before_anything_is_sent(policy):
+    other = "participant 0110aaaa-..., type unitree_go::msg::dds_::LowCmd_"
+    for announced_after in (0.0, 0.8 * robot.DISCOVERY_S):  # there at once, or found by discovery a bit later
+        for dry_run in (0, 3):
+            ctl, link, clock, said = controller(policy)
+            link.writers[clock.t + announced_after] = other
+            assert ctl.run(seconds=1.0, dry_run=dry_run) == 2, ctl.damped_because
+            assert ctl.damped_because.startswith("refused: something else writes rt/lowcmd") and other in \
+                ctl.damped_because
+            assert link.sent == [] and ctl.log["t"] == []  # no stand-up, not even damping
+
+
+def test_a_second_writer_of_lowcmd_during_the_run_damps(policy):
+    ctl, link, clock, said = controller(policy)
+    link.writers[clock.t + 4.0] = "participant 0110bbbb-..., type unitree_go::msg::dds_::LowCmd_"
+    assert ctl.run(seconds=5.0) == 3
+    assert ctl.damped_because.startswith("a second writer on rt/lowcmd (participant 0110bbbb")
+    (announced,) = link.writers
+    assert announced <= ctl.damped_at <= announced + robot.WRITERS_EVERY_S + 2 * robot.POLL_S
+    assert_damping(policy.cfg, link.sent[-1])

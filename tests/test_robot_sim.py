@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vs_paper import deploy, go2, go2_dds, robot, robot_sim
+from vs_paper import deploy, go2, go2_dds, go2_link, robot, robot_sim
 
 ROOT = Path(__file__).resolve().parent.parent
 BLIND = ROOT / "data" / "export" / "PLS_blind"
@@ -61,8 +61,9 @@ def test_the_joints_stop_at_the_go2s_hard_limits():
 
 class Lockstep:
     """A SimGo2 driven by the controller's simulated clock: before each read the physics catches up with
-    the clock; state and commands go through the messages' numbers and motor slots, as over DDS.
-    ``swap``: slots whose joints are exchanged in the simulator (a wrong motor order)."""
+    the clock; state and commands go through the controller's own message code (go2_link.Go2Messages)
+    and robot_sim's checks of a LowCmd (lowcmd_fault), as over DDS. ``swap``: slots whose joints are
+    exchanged in the simulator (a wrong motor order)."""
 
     def __init__(self, clock, cfg, sticks=(0.0, 0.5, 0.0), swap=()):
         self.sim, self.clock, self.sticks = robot_sim.SimGo2("lying"), clock, sticks
@@ -70,22 +71,25 @@ class Lockstep:
         for a, b in swap:
             for arr in (self.sim.qpos_i, self.sim.qvel_i, self.sim.act_i):
                 arr[[a, b]] = arr[[b, a]]
-        self.slots = robot.motor_slots(cfg)
+        self.msg = go2_link.Go2Messages(cfg)
+        self.sim.remote = go2_dds.pack_remote(sticks[0], sticks[1], sticks[2], 0.0)
 
     def read(self):
         while self.t0 + self.sim.t + self.sim.dt <= self.clock.t:
             self.sim.step()
-        st = self.sim.low_state(int(self.sim.t * 1e3))
-        m = lambda f: np.array([st[S.index[("motor_state", i, f)]] for i in range(12)])[self.slots]  # noqa: E731
-        imu = lambda f, n: np.array([st[S.index[("imu_state", f, j)]] for j in range(n)])  # noqa: E731
-        return {"q": m("q"), "dq": m("dq"), "tau": m("tau_est"), "tick": st[S.index[("tick",)]],
-                "quat": imu("quaternion", 4), "gyro": imu("gyroscope", 3), "acc": imu("accelerometer", 3)}
+        self.state = self.msg.state(self.sim.low_state(int(self.sim.t * 1e3)))
+        return self.state
 
     def send(self, q, kp, kd):
-        self.sim.apply(low_cmd(*(robot.to_motor_order(v, self.slots) for v in (q, kp, kd))))
+        flat = self.msg.command(q, kp, kd)
+        assert robot_sim.lowcmd_fault(flat) is None, robot_sim.lowcmd_fault(flat)
+        self.sim.apply(flat)
 
     def remote(self):
-        return (*self.sticks[:2], self.sticks[2], 0.0, 0)
+        return self.state["remote"]
+
+    def other_writers(self):
+        return []
 
 
 class Clock:
@@ -126,3 +130,42 @@ def test_with_two_legs_motor_slots_swapped_it_does_not_walk(policy):
     rc, ctl, sim = walk(policy, swap=((0, 3), (1, 4), (2, 5)))
     walked = rc == 0 and sim.d.qpos[0] > 0.5 * 0.5 * 3.0 and sim.d.qpos[2] > 0.2
     assert not walked, (rc, ctl.damped_because, sim.d.qpos[:3])
+
+
+def test_the_controllers_lowcmd_is_filled_as_unitrees_examples_and_the_sim_checks_it():
+    """Unitree's Go2 examples (unitree_sdk2 go2_stand_example.cpp InitLowCmd): head 0xFE 0xEF, level_flag
+    0xFF, all 20 slots mode 1, the 8 without a motor at PosStopF / VelStopF with no gain or torque. The
+    sim drops a frame whose header or unused slots differ, as well as one whose CRC is wrong."""
+    cfg = deploy.read_deploy_json(BLIND)
+    flat = list(go2_link.Go2Messages(cfg).command(np.full(12, 0.3), np.full(12, 25.0), np.full(12, 0.8)))
+    msg = C.build(flat)
+    assert list(msg.head) == [0xFE, 0xEF] and msg.level_flag == 0xFF and go2_dds.crc_ok(msg)
+    assert all(m.mode == 1 for m in msg.motor_cmd)
+    for m in msg.motor_cmd[:12]:
+        assert (m.q, m.dq, m.kp, m.kd, m.tau) == (np.float32(0.3), 0.0, 25.0, np.float32(0.8), 0.0)
+    for m in msg.motor_cmd[12:]:
+        assert (m.q, m.dq, m.kp, m.kd, m.tau) == (go2_dds.POS_STOP_F, go2_dds.VEL_STOP_F, 0.0, 0.0, 0.0)
+    assert robot_sim.lowcmd_fault(flat) is None
+
+    def changed(path, value):
+        f = list(flat)
+        f[C.index[path]] = value
+        f[C.crc_index] = C.crc(f)  # a right CRC over a wrong header: the header check must catch it
+        return f
+
+    assert robot_sim.lowcmd_fault(changed(("head", 0), 0)) == "header"
+    assert robot_sim.lowcmd_fault(changed(("head", 1), 0xFE)) == "header"
+    assert robot_sim.lowcmd_fault(changed(("level_flag",), 0)) == "header"  # what the SDK binding sends
+    assert robot_sim.lowcmd_fault(changed(("motor_cmd", 15, "kp"), 5.0)) == "unused slot"
+    assert robot_sim.lowcmd_fault(changed(("motor_cmd", 19, "tau"), 1.0)) == "unused slot"
+    assert robot_sim.lowcmd_fault(changed(("motor_cmd", 12, "q"), 0.0)) is None  # unitree_mujoco's fill: q = 0
+    bad_crc = list(flat)
+    bad_crc[C.crc_index] ^= 1
+    assert robot_sim.lowcmd_fault(bad_crc) == "crc"
+
+
+def test_the_remote_travels_in_lowstate_as_unitrees_layout():
+    sim = robot_sim.SimGo2("standing")
+    sim.remote = go2_dds.pack_remote(0.25, -0.5, 0.75, 0.0, 1 << go2_dds.REMOTE_KEY_BITS["B"])
+    st = go2_link.Go2Messages(deploy.read_deploy_json(BLIND)).state(sim.low_state(tick=1))
+    assert st["remote"] == (0.25, -0.5, 0.75, 0.0, 1 << 9)

@@ -2,24 +2,27 @@
 
 ``DIR`` holds ``deploy.json`` + ``policy.onnx`` (vs_paper.export); the control law is
 :class:`vs_paper.deploy.DeployedPolicy`, the one sim2sim and the browser page run. The robot is reached
-through far-unitree-sdk (``import unitree_interface``), Unitree's unitree_sdk2 with a Python binding:
-``read_low_state`` (rt/lowstate), ``write_low_command`` (rt/lowcmd; the SDK's own thread re-sends the
-last command every 2 ms, the rate of Unitree's low-level examples) and ``read_wireless_controller``.
+through :class:`vs_paper.go2_link.Go2Link` (DDS with Unitree's message types; why not Unitree's SDK
+binding: that module's docstring): the newest LowState, one LowCmd per 2 ms poll (the rate of Unitree's
+low-level examples), the remote, and the other writers of rt/lowcmd on the network.
 
 What it does, in order:
 
-1. refuses an export whose deploy.json is not ``hardware_ready`` unless ``--sim`` (the robot is
+1. refuses (exit 2) an export whose deploy.json is not ``hardware_ready`` unless ``--sim`` (the robot is
    ``vs_paper.robot_sim``; a policy that is not blind then gets the base velocity from its odometry);
-2. waits for the first LowState (2 s at most), then stands up from the current pose (deploy.json
-   ``start.standup``: to the default pose in duration_s, hold hold_s, fixed gains);
-3. hands over to the policy at 50 Hz; the remote's left stick gives (vx, vy), the right stick's x the
-   yaw rate, scaled to deploy.json ``command_limits``;
+2. waits for the first LowState (2 s at most) and :data:`DISCOVERY_S` for DDS discovery, and refuses
+   (exit 2, nothing sent) if anything else writes rt/lowcmd: another controller, or sport mode still on;
+3. stands up from the current pose (deploy.json ``start.standup``: to the default pose in duration_s,
+   hold hold_s, fixed gains), then hands over to the policy at 50 Hz; the remote's left stick gives
+   (vx, vy), the right stick's x the yaw rate, scaled to deploy.json ``command_limits``;
 4. damps (kp = 0, kd = standup kd, the robot sinks down slowly) and exits on: a non-finite action or
    state, no new LowState for :data:`STALE_S`, a joint outside its hard limit (+ :data:`LIMIT_MARGIN`),
-   a fall (trunk tilted past 73° once standing), the remote's :data:`E_STOP` button, Ctrl-C or SIGTERM,
-   the end of ``--seconds``.
+   a fall (trunk tilted past 73° once standing), the remote's :data:`E_STOP` button (in LowState's
+   wireless_remote or on rt/wirelesscontroller), a second writer on rt/lowcmd, Ctrl-C or SIGTERM, the
+   end of ``--seconds``.
 
-``--dry-run`` reads the state and prints the first commands without sending any.
+``--dry-run`` reads the state and prints the first commands; it creates no LowCmd writer, so it sends
+nothing and is no second writer to a controller that is running.
 Exit status: 0 done (``--seconds`` or dry run), 2 refused, 3 damped for a fault, 130 Ctrl-C / SIGTERM.
 """
 from __future__ import annotations
@@ -33,7 +36,9 @@ from pathlib import Path
 
 import numpy as np
 
-from vs_paper.deploy import DeployedPolicy, damping, fallen, read_deploy_json, rotation_matrix, standup_targets
+from vs_paper import go2_dds
+from vs_paper.deploy import DeployedPolicy, damping, fallen, read_deploy_json, standup_targets
+from vs_paper.go2_link import Go2Link, motor_slots
 
 STALE_S = 0.050  # [s] no new LowState for longer than this: damp
 POLL_S = 0.002  # [s] how often the loop reads the state and checks (the SDK examples' 500 Hz)
@@ -43,9 +48,11 @@ LIMIT_MARGIN = 0.05  # [rad] beyond deploy.json hard_joint_limits (encoders at a
 E_STOP = "B"  # the remote's button that damps (pressing L2 + B presses it too)
 DAMP_HOLD_S = 1.0  # [s] keep commanding damping this long before exiting
 DEADZONE = 0.05  # sticks below this read as 0
-# WirelessController_.keys: the bit of each button (unitree_sdk2's xKeySwitchUnion)
-KEY_BITS = {"R1": 0, "L1": 1, "start": 2, "select": 3, "R2": 4, "L2": 5, "F1": 6, "F2": 7,
-            "A": 8, "B": 9, "X": 10, "Y": 11, "up": 12, "right": 13, "down": 14, "left": 15}
+KEY_BITS = go2_dds.REMOTE_KEY_BITS  # the bit of each of the remote's buttons (Unitree's xKeySwitchUnion)
+# [s] after starting, how long DDS discovery gets to announce every other writer of rt/lowcmd before
+# the controller concludes there is none (on one host it takes milliseconds; a network, a few SPDP rounds)
+DISCOVERY_S = 0.5
+WRITERS_EVERY_S = 0.020  # [s] how often the running loop asks discovery for a second writer
 
 
 def realtime(priority: int, say=print) -> bool:
@@ -66,15 +73,8 @@ class Damp(Exception):
     """Stop the policy and damp; the message says why."""
 
 
-def motor_slots(cfg: dict) -> np.ndarray:
-    """``[12]``: the SDK motor slot of each joint of deploy.json's joint_order (``sdk_motor_index``)."""
-    try:
-        slots = np.array([cfg["sdk_motor_index"][n] for n in cfg["joint_order"]])
-    except (KeyError, TypeError) as e:
-        raise ValueError(f"deploy.json: sdk_motor_index has no motor for joint {e}") from None
-    if sorted(slots.tolist()) != list(range(12)):
-        raise ValueError(f"deploy.json: sdk_motor_index {cfg['sdk_motor_index']} is not a permutation of 0-11")
-    return slots
+class Refuse(Exception):
+    """Do not start: nothing has been sent; the message says why."""
 
 
 def command_from_sticks(lx: float, ly: float, rx: float, limits: dict) -> np.ndarray:
@@ -86,60 +86,9 @@ def command_from_sticks(lx: float, ly: float, rx: float, limits: dict) -> np.nda
     return np.array([scale(ly, *limits["vx"]), scale(-lx, *limits["vy"]), scale(-rx, *limits["yaw_rate"])])
 
 
-class SdkLink:
-    """A Go2 through far-unitree-sdk's ``UnitreeInterface``, in deploy.json's joint order.
-
-    ``read()`` -> dict q, dq ``[12]`` [rad, rad/s], quat (w, x, y, z), gyro [rad/s], acc [m/s^2] (and
-    lin_vel [m/s], body frame, from rt/odommodestate with ``odometry``), or None before the first
-    LowState; ``send(q, kp, kd)`` [rad, N·m/rad, N·m·s/rad] (dq = 0, tau = 0); ``remote()`` -> (lx, ly,
-    rx, ry, keys).
-    """
-
-    def __init__(self, net: str, cfg: dict, odometry: bool = False):
-        import unitree_interface as sdk
-
-        self.slots = motor_slots(cfg)
-        self.ui = sdk.UnitreeInterface.create_go2(net)
-        self.cmd = self.ui.create_zero_command()
-        self.cmd.dq_target = [0.0] * 12
-        self.cmd.tau_ff = [0.0] * 12
-        self.odometry = odometry
-
-    def read(self):
-        s = self.ui.read_low_state()
-        quat = np.array(s.imu.quat)
-        if not np.any(quat):  # the binding's empty state: nothing received yet
-            return None
-        m = s.motor
-        state = {"q": np.array(m.q)[self.slots], "dq": np.array(m.dq)[self.slots], "quat": quat,
-                 "gyro": np.array(s.imu.omega), "acc": np.array(s.imu.accel),
-                 "tau": np.array(m.tau_est)[self.slots], "tick": s.tick}
-        if self.odometry:
-            o = self.ui.read_odom_state()
-            state["lin_vel"] = rotation_matrix(quat).T @ np.array(o.velocity) if np.any(o.quat) else None
-        return state
-
-    def send(self, q, kp, kd) -> None:
-        c = self.cmd
-        c.q_target, c.kp, c.kd = (to_motor_order(v, self.slots) for v in (q, kp, kd))
-        self.ui.write_low_command(c)
-
-    def remote(self):
-        w = self.ui.read_wireless_controller()
-        return w.lx, w.ly, w.rx, w.ry, w.keys
-
-
-def to_motor_order(values, slots) -> list[float]:
-    """A joint_order vector ``[12]`` as the SDK's motor slots want it."""
-    out = [0.0] * 12
-    for j, v in enumerate(np.asarray(values, np.float64)):
-        out[slots[j]] = float(v)
-    return out
-
-
 def signature(state: dict) -> bytes:
-    """What tells a new LowState from the last one. far-unitree-sdk 0.1.8 reads LowState.tick as 0
-    for the Go2, so the readings themselves: a Go2's IMU never repeats to the last bit at 500 Hz."""
+    """What tells a new LowState from the last one: its readings and its tick (a Go2's IMU never repeats
+    to the last bit at 500 Hz; robot_sim adds a MEMS IMU's noise)."""
     return b"".join(np.asarray(state[k], np.float32).tobytes() for k in ("q", "dq", "quat", "gyro", "acc", "tau")) \
         + int(state.get("tick", 0)).to_bytes(8, "little")
 
@@ -147,7 +96,7 @@ def signature(state: dict) -> bytes:
 class Controller:
     """The loop: stand up, then the policy at 50 Hz, every check at :data:`POLL_S`; damp on a fault.
 
-    ``link``: an :class:`SdkLink` (or a stand-in with the same methods). ``clock``/``sleep``: seconds,
+    ``link``: a :class:`vs_paper.go2_link.Go2Link` (or a stand-in with the same methods). ``clock``/``sleep``: seconds,
     replaceable in tests. ``log``: per control tick ``t`` (scheduled), ``start``, ``seen`` (when its
     state first arrived), ``sent`` [s, clock], ``phase`` (0 stand-up, 1 policy), ``q`` (the state used),
     ``q_des``, ``kp``, ``kd`` ``[12]`` and ``command`` ``[3]``.
@@ -212,6 +161,22 @@ class Controller:
         if int(keys) >> KEY_BITS[E_STOP] & 1:
             raise Damp(f"the remote's {E_STOP} button")
         self.sticks = (lx, ly, rx)
+        if now - self._writers_checked >= WRITERS_EVERY_S:
+            self._writers_checked = now
+            if others := self.link.other_writers():
+                raise Damp(f"a second writer on rt/lowcmd ({'; '.join(others)}): another controller, or sport "
+                           "mode back on; the robot now gets two streams of commands. Stop it before restarting")
+
+    def no_other_writer(self, t0: float) -> None:
+        """Wait until :data:`DISCOVERY_S` after ``t0`` has passed; raise :class:`Refuse` as soon as
+        discovery shows anything but this controller writing rt/lowcmd."""
+        while True:
+            if others := self.link.other_writers():
+                raise Refuse(f"something else writes rt/lowcmd ({'; '.join(others)}): another controller, or "
+                             "sport mode still on (switch it off in Unitree's app). Nothing was sent")
+            if self.clock() - t0 >= DISCOVERY_S:
+                return
+            self.sleep(POLL_S)
 
     def command(self, k: int, standup) -> tuple:
         """Tick ``k``'s (q_des, kp, kd, command, phase): the stand-up's row k, then the policy."""
@@ -234,11 +199,15 @@ class Controller:
         """Stand up and walk until a fault, the end of ``seconds`` of policy, or Ctrl-C; ``dry_run`` > 0:
         print that many commands and send none. Returns the exit status (module docstring)."""
         self.dry = bool(dry_run)
+        t0 = self.clock()
         try:
             s = self.first_state()
             self._check(s)
+            self.no_other_writer(t0)
+            s = self.link.read() or s  # the newest state: the stand-up starts from the pose of now
+            self._check(s)
             self.state, self._sig, self._seen = s, signature(s), self.clock()
-            self._last_poll = self._seen
+            self._last_poll = self._writers_checked = self._seen
             self.sticks = (0.0, 0.0, 0.0)
             standup = standup_targets(s["q"], self.cfg)
             n_stop = len(standup[0]) + (int(round(seconds / self.dt)) if seconds is not None else 1 << 62)
@@ -253,16 +222,23 @@ class Controller:
                     seen = self._seen
                     q_des, kp, kd, cmd, phase = self.command(k, standup)
                     self.link.send(q_des, kp, kd)
+                    last = q_des, kp, kd
                     self._record(next_t, now, seen, q_des, kp, kd, cmd, phase)
                     k += 1
                     next_t += self.dt
                     if now - next_t > self.dt:  # a stall of more than a tick: skip, don't catch up
                         next_t = now + self.dt
+                else:  # between ticks, the same command again: Unitree's examples write one every 2 ms
+                    self.link.send(*last)
                 self.sleep(max(0.0, min(next_t, self.clock() + POLL_S) - self.clock()))
             self.say(f"robot: {seconds} s of policy done "
                      f"({self.stalls} stalls of this process over {STALL_S * 1e3:.0f} ms)")
             self.damp("end of --seconds")
             return 0
+        except Refuse as e:
+            self.damped_because = f"refused: {e}"
+            self.say(f"robot: refused: {e}")
+            return 2
         except Damp as e:
             self.damp(str(e))
             return 3
@@ -323,22 +299,23 @@ def main(argv=None) -> int:
     p.add_argument("--realtime", type=int, default=0, metavar="PRIORITY",
                    help="run under SCHED_FIFO at this priority (1-99; needs root), ahead of other processes")
     a = p.parse_args(argv)
+    deploy_json = Path(a.export) / "deploy.json"
     try:
         cfg = read_deploy_json(a.export)
         motor_slots(cfg)
+        if not cfg.get("hardware_ready") and not a.sim:
+            why = "; ".join(cfg.get("hardware_not_ready_because") or ["?"])
+            raise ValueError(f"{deploy_json} is not hardware_ready ({why}). Only with --sim against "
+                             "vs_paper.robot_sim")
+        policy = DeployedPolicy(a.export, threads=1)  # the ONNX file, its checksum, its layouts
     except (ValueError, FileNotFoundError) as e:
-        p.error(str(e))
-    if not cfg.get("hardware_ready") and not a.sim:
-        why = "; ".join(cfg.get("hardware_not_ready_because") or ["?"])
-        print(f"robot: refused: {Path(a.export) / 'deploy.json'} is not hardware_ready ({why}). "
-              "Only with --sim against vs_paper.robot_sim.", file=sys.stderr)
+        print(f"robot: refused: {e}", file=sys.stderr)
         return 2
     if a.sim and a.net != "lo":
         print(f"robot: --sim on {a.net}: make sure the robot there is vs_paper.robot_sim", file=sys.stderr)
     if a.realtime:
         realtime(a.realtime, say=lambda m: print(f"robot: {m}", file=sys.stderr))
-    policy = DeployedPolicy(a.export, threads=1)
-    link = SdkLink(a.net, cfg, odometry=a.sim and not cfg["observation"]["blind"])
+    link = Go2Link(a.net, cfg, odometry=a.sim and not cfg["observation"]["blind"], write=not a.dry_run)
     ctl = Controller(policy, link, say=lambda m: print(m, flush=True))
     old = signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM damps like Ctrl-C
     try:
@@ -347,7 +324,8 @@ def main(argv=None) -> int:
         signal.signal(signal.SIGTERM, old)
     if a.log:
         np.savez(a.log, **{k: np.asarray(v) for k, v in ctl.log.items()}, stalls=ctl.stalls,
-                 damped_because=np.str_(ctl.damped_because or ""), damped_at=np.float64(ctl.damped_at or np.nan))
+                 damped_because=np.str_(ctl.damped_because or ""), damped_at=np.float64(ctl.damped_at or np.nan),
+                 crc_dropped=np.int64(getattr(link, "crc_dropped", 0)))
     return rc
 
 

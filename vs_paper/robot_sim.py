@@ -7,17 +7,22 @@ on DDS domain 0:
 * publishes ``unitree_go::msg::dds_::LowState_`` on ``rt/lowstate`` after every physics step: motor
   slots 0-11 in the Go2's motor order (go2_dds.MOTOR_ORDER), IMU quaternion, gyroscope and
   accelerometer (with a MEMS IMU's noise), ``tick`` = milliseconds since start, and the CRC the SDK checks;
-* reads ``LowCmd_`` from ``rt/lowcmd``, drops any whose CRC is wrong (as the robot does: counted and
-  reported), and applies the newest valid one at every physics step as the motor drivers do:
+* reads ``LowCmd_`` from ``rt/lowcmd``, drops any whose CRC is wrong (as the robot does) and any not
+  filled as Unitree's Go2 examples fill it (:func:`lowcmd_fault`: head 0xFE 0xEF, level_flag 0xFF, no
+  gain or torque in the 8 slots without a motor), each counted and reported, and applies the newest
+  valid one at every physics step as the motor drivers do:
   tau = clip(tau_ff + kp (q_des - q) + kd (dq_des - dq), +-torque limit) for a motor in mode 1, 0 otherwise;
-* publishes the remote's sticks (``--sticks``) as ``WirelessController_`` on ``rt/wirelesscontroller``,
-  and sport mode's odometry ``SportModeState_`` on ``rt/odommodestate`` (a real Go2 sends that only with
-  sport mode on; ``vs_paper.robot --sim`` reads it for a policy that is not blind).
+* sends the remote (``--sticks``, ``--press``) in every LowState's ``wireless_remote`` (Unitree's
+  40-byte layout, go2_dds.parse_remote) and, unless ``--no-remote-topic`` (a Go2 with sport mode off may
+  not publish it), as ``WirelessController_`` on ``rt/wirelesscontroller``; and sport mode's odometry
+  ``SportModeState_`` on ``rt/odommodestate`` (a real Go2 sends that only with sport mode on;
+  ``vs_paper.robot --sim`` reads it for a policy that is not blind).
 
 Until the first LowCmd the motors are off (mode 0): the robot starts lying down (``--start lying``,
 folded as a Go2 lies) or standing at the default pose (``--start standing``). ``--push`` and
 ``--stop-publishing-after`` time their events from the first valid LowCmd (the controller's start);
-``--log`` writes what happened (trunk trajectory, received commands, rejected frames) to an .npz.
+``--press`` and ``--log`` (what happened: trunk trajectory, received commands, rejected frames, an
+.npz) too.
 
 On ``lo`` it configures CycloneDDS for unicast discovery, as the SDK does there (go2_dds.dds_config).
 A physics step that comes more than 20 ms late (the machine stalled this process) is logged, and the
@@ -79,6 +84,7 @@ class SimGo2:
         self.kd = np.zeros(12)
         self.tau_ff = np.zeros(12)
         self.force = np.zeros(3)  # [N] world frame, on the trunk
+        self.remote = go2_dds.pack_remote(0.0, 0.0, 0.0, 0.0)  # LowState_.wireless_remote's 40 bytes
         self.t = 0.0  # [s] simulated
         self.rng = np.random.default_rng(seed)
         S, C, OD = self.STATE.index, self.CMD.index, self.ODOM.index
@@ -86,6 +92,7 @@ class SimGo2:
         self._odom = self.ODOM.flatten(go2_dds.zero(go2_dds.SportModeState_))
         self._i_motor = {f: [S[("motor_state", i, f)] for i in range(12)] for f in ("mode", "q", "dq", "tau_est",
                                                                                     "temperature")}
+        self._i_remote = [S[("wireless_remote", j)] for j in range(40)]
         self._i_imu = {f: [S[("imu_state", f, j)] for j in range(n)]
                        for f, n in (("quaternion", 4), ("gyroscope", 3), ("accelerometer", 3), ("rpy", 3))}
         self._i_cmd = {f: [C[("motor_cmd", i, f)] for i in range(12)] for f in ("mode", "q", "dq", "tau", "kp", "kd")}
@@ -158,6 +165,8 @@ class SimGo2:
             st[i] = int(m)
         for i in self._i_motor["temperature"]:
             st[i] = 30
+        for i, b in zip(self._i_remote, self.remote):
+            st[i] = b
         st[self.STATE.index[("tick",)]] = tick & 0xFFFFFFFF
         st[self.STATE.crc_index] = self.STATE.crc(st)
         return st
@@ -172,6 +181,26 @@ class SimGo2:
         return o
 
 
+_C = SimGo2.CMD.index
+_HEADER = [(_C[("head", 0)], go2_dds.LOWCMD_HEAD[0]), (_C[("head", 1)], go2_dds.LOWCMD_HEAD[1]),
+           (_C[("level_flag",)], go2_dds.LEVEL_LOW)]
+_UNUSED = [_C[("motor_cmd", i, f)] for i in range(12, go2_dds.NUM_SLOTS) for f in ("kp", "kd", "tau")]
+
+
+def lowcmd_fault(flat) -> str | None:
+    """Why a LowCmd_ (Codec numbers) is not taken, or None: a wrong CRC (the robot drops such a frame),
+    or a header or unused slot not as Unitree's Go2 examples fill them (head 0xFE 0xEF, level_flag 0xFF,
+    slots 12-19 without gain or torque). Whether a Go2 checks the header is not known; this robot does,
+    so that a controller that passes here sends what the examples send."""
+    if flat[SimGo2.CMD.crc_index] != SimGo2.CMD.crc(flat):
+        return "crc"
+    if any(flat[i] != v for i, v in _HEADER):
+        return "header"
+    if any(flat[i] != 0 for i in _UNUSED):
+        return "unused slot"
+    return None
+
+
 def _floats(text: str, n: int, what: str) -> list[float]:
     try:
         v = [float(x) for x in text.split(",")]
@@ -182,6 +211,13 @@ def _floats(text: str, n: int, what: str) -> list[float]:
     return v
 
 
+def _press(text: str) -> tuple[str, float]:
+    key, _, at = text.partition(",")
+    if key not in go2_dds.REMOTE_KEY_BITS:
+        raise argparse.ArgumentTypeError(f"--press {text!r}: BUTTON is one of {', '.join(go2_dds.REMOTE_KEY_BITS)}")
+    return key, _floats(at, 1, "--press AT")[0]
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m vs_paper.robot_sim", description=__doc__.split("\n")[0])
     p.add_argument("--net", default="lo", help="network interface for DDS (default lo: this machine only)")
@@ -189,6 +225,10 @@ def main(argv=None) -> int:
     p.add_argument("--start", choices=("lying", "standing"), default="lying")
     p.add_argument("--sticks", default="0,0,0,0", type=lambda s: _floats(s, 4, "--sticks"),
                    help="the remote's sticks lx,ly,rx,ry in [-1, 1] (vs_paper.robot: ly = forward speed)")
+    p.add_argument("--press", default=None, type=_press, metavar="BUTTON,AT",
+                   help="hold the remote's BUTTON (B, A, ...) from AT s after the first LowCmd on")
+    p.add_argument("--no-remote-topic", action="store_true",
+                   help="do not publish rt/wirelesscontroller (the remote only in LowState.wireless_remote)")
     p.add_argument("--push", default=None, type=lambda s: _floats(s, 4, "--push"),
                    help="AT,FX,FY,DURATION: a world-frame force [N] on the trunk AT s after the first LowCmd")
     p.add_argument("--stop-publishing-after", type=float, default=None,
@@ -224,34 +264,64 @@ class Dds:
         self.cmd_r = DataReader(dp, Topic(dp, go2_dds.TOPIC_LOWCMD, go2_dds.LowCmd_),
                                 qos=Qos(Policy.History.KeepLast(64), Policy.Reliability.BestEffort))
 
-    @staticmethod
-    def _write(writer, data: bytes) -> None:
-        from cyclonedds._clayer import ddspy_write  # what DataWriter.write calls after serializing
-
-        if (ret := ddspy_write(writer._ref, data)) < 0:
-            raise RuntimeError(f"DDS write failed ({ret}) on {writer.topic.name}")
-
     def write_state(self, flat) -> None:
-        self._write(self.state_w, SimGo2.STATE.cdr(flat))
+        go2_dds.write_cdr(self.state_w, SimGo2.STATE.cdr(flat))
 
     def write_odom(self, flat) -> None:
-        self._write(self.odom_w, SimGo2.ODOM.cdr(flat))
+        go2_dds.write_cdr(self.odom_w, SimGo2.ODOM.cdr(flat))
 
     def write_remote(self, lx, ly, rx, ry, keys=0) -> None:
-        self._write(self.remote_w, REMOTE.cdr([lx, ly, rx, ry, keys]))
+        go2_dds.write_cdr(self.remote_w, REMOTE.cdr([lx, ly, rx, ry, keys]))
 
     def take_cmds(self) -> list:
-        from cyclonedds._clayer import ddspy_take  # what DataReader.take calls before deserializing
-        from cyclonedds.core import InstanceState, SampleState, ViewState
-
-        ret = ddspy_take(self.cmd_r._ref, SampleState.Any | ViewState.Any | InstanceState.Any, 64)
-        if isinstance(ret, int):
-            raise RuntimeError(f"DDS take failed ({ret}) on rt/lowcmd")
         now = time.monotonic()
-        return [(now, info.source_timestamp * 1e-9, SimGo2.CMD.from_cdr(data)) for data, info in ret if info.valid_data]
+        return [(now, info.source_timestamp * 1e-9, SimGo2.CMD.from_cdr(data))
+                for data, info in go2_dds.take_cdr(self.cmd_r, 64)]
 
 
 REMOTE = go2_dds.Codec(go2_dds.WirelessController_)
+
+
+def _apply_commands(dds, sim, log: dict) -> float | None:
+    """Take every LowCmd that arrived, drop those :func:`lowcmd_fault` finds fault with (each counted,
+    the first of each kind reported), apply the others in order; the arrival time of the first applied."""
+    first = None
+    for arrived, written, cmd in dds.take_cmds():
+        if fault := lowcmd_fault(cmd):
+            if not any(f == fault for f in log["rejected_why"]):
+                print(f"robot_sim: LowCmd dropped: {fault} not as the robot / Unitree's examples have it", flush=True)
+            log["rejected_t"].append(arrived)
+            log["rejected_why"].append(fault)
+            continue
+        first = first or arrived
+        sim.apply(cmd)
+        log["cmd_t"].append(arrived)
+        log["cmd_written"].append(written)
+        log["cmd_q"].append(sim.q_des.astype(np.float32))
+        log["cmd_kp"].append(sim.kp.astype(np.float32))
+        log["cmd_kd"].append(sim.kd.astype(np.float32))
+    return first
+
+
+def _publish(a, dds, sim, log: dict, k: int, since: float, publishing: bool) -> None:
+    """Physics step ``k``'s messages: the LowState (until --stop-publishing-after), the remote in it and
+    on its topic (every 10th step), the odometry (every 4th)."""
+    keys = 0
+    if a.press is not None and 0 <= a.press[1] <= since:
+        keys = 1 << go2_dds.REMOTE_KEY_BITS[a.press[0]]
+    sim.remote = go2_dds.pack_remote(*a.sticks, keys)
+    if publishing:
+        tick = int(round(sim.t * 1e3))
+        st = sim.low_state(tick)
+        log["pub_t"].append(time.monotonic())
+        log["pub_wall"].append(time.time())  # the clock DDS source timestamps use
+        dds.write_state(st)
+        log["pub_tick"].append(tick)
+        log["pub_q"].append(np.array(sim.d.qpos[sim.qpos_i], np.float32))
+    if k % 4 == 0:
+        dds.write_odom(sim.odometry())
+    if k % 10 == 0 and not a.no_remote_topic:
+        dds.write_remote(*a.sticks, keys)
 
 
 def serve(a) -> int:
@@ -266,14 +336,15 @@ def serve(a) -> int:
         signal.signal(sig, lambda *_: stop.append(1))
     # t, sim_t [s] (monotonic, simulated), qpos, qvel per physics step; pub_*: each LowState sent (monotonic and
     # Unix time, tick, motor q); cmd_*: each valid LowCmd (arrival, written by its sender, q, kp, kd);
-    # rejected_t: frames dropped for their CRC; stall_t, stall_s: late steps (the machine stalled us)
+    # rejected_t, rejected_why: frames dropped and why (lowcmd_fault); stall_t, stall_s: late steps (the
+    # machine stalled us)
     log = {k: [] for k in ("t", "sim_t", "qpos", "qvel", "pub_t", "pub_wall", "pub_tick", "pub_q", "cmd_t",
-                           "cmd_written", "cmd_q", "cmd_kp", "cmd_kd", "rejected_t", "stall_t", "stall_s")}
-    crc_i = SimGo2.CMD.crc_index
+                           "cmd_written", "cmd_q", "cmd_kp", "cmd_kd", "rejected_t", "rejected_why", "stall_t",
+                           "stall_s")}
+    publishing = True
     t0 = time.monotonic()
     first_cmd = None  # monotonic time of the first valid LowCmd
     next_t, k = t0, 0
-    publishing = True
     print(f"robot_sim: Go2 on DDS domain 0 via {a.net}, {a.start}, physics {sim.dt * 1e3:.0f} ms; "
           "waiting for LowCmd on rt/lowcmd", flush=True)
     while not stop and not (a.seconds and time.monotonic() - t0 >= a.seconds):
@@ -287,19 +358,8 @@ def serve(a) -> int:
             log["stall_t"].append(now)
             log["stall_s"].append(now - next_t)
             next_t = now
-        for arrived, written, cmd in dds.take_cmds():
-            if cmd[crc_i] != SimGo2.CMD.crc(cmd):
-                if not log["rejected_t"]:
-                    print("robot_sim: LowCmd with a wrong CRC dropped (as the robot does)", flush=True)
-                log["rejected_t"].append(arrived)
-                continue
-            first_cmd = first_cmd or arrived
-            sim.apply(cmd)
-            log["cmd_t"].append(arrived)
-            log["cmd_written"].append(written)
-            log["cmd_q"].append(sim.q_des.astype(np.float32))
-            log["cmd_kp"].append(sim.kp.astype(np.float32))
-            log["cmd_kd"].append(sim.kd.astype(np.float32))
+        applied = _apply_commands(dds, sim, log)  # every step, before the next: not in an `or`
+        first_cmd = first_cmd or applied
         since = time.monotonic() - first_cmd if first_cmd else -1.0
         if a.push is not None:
             at, fx, fy, dur = a.push
@@ -309,24 +369,15 @@ def serve(a) -> int:
         if publishing and a.stop_publishing_after is not None and since >= a.stop_publishing_after:
             publishing = False
             print(f"robot_sim: stopped publishing LowState ({since:.3f} s after the first LowCmd)", flush=True)
-        if publishing:
-            tick = int(round(sim.t * 1e3))
-            st = sim.low_state(tick)
-            log["pub_t"].append(time.monotonic())
-            log["pub_wall"].append(time.time())  # the clock DDS source timestamps use
-            dds.write_state(st)
-            log["pub_tick"].append(tick)
-            log["pub_q"].append(np.array(sim.d.qpos[sim.qpos_i], np.float32))
-        if k % 4 == 0:
-            dds.write_odom(sim.odometry())
-        if k % 10 == 0:
-            dds.write_remote(*a.sticks)
+        _publish(a, dds, sim, log, k, since, publishing)
         log["t"].append(time.monotonic())
         log["sim_t"].append(sim.t)
         log["qpos"].append(sim.d.qpos.copy())
         log["qvel"].append(sim.d.qvel.copy())
         next_t += sim.dt
-    print(f"robot_sim: {len(log['cmd_t'])} LowCmd applied, {len(log['rejected_t'])} dropped for a wrong CRC, "
+    why = {f: log["rejected_why"].count(f) for f in ("crc", "header", "unused slot")}
+    print(f"robot_sim: {len(log['cmd_t'])} LowCmd applied, {why['crc']} dropped for a wrong CRC, "
+          f"{why['header'] + why['unused slot']} for their header or unused slots, "
           f"{len(log['stall_t'])} stalls of this process over {STALL_S * 1e3:.0f} ms; "
           f"trunk at x = {sim.d.qpos[0]:.2f} m, z = {sim.d.qpos[2]:.2f} m", flush=True)
     if a.log:
