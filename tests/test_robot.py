@@ -7,6 +7,7 @@ robot, a joint out of its limits, the e-stop button, a second writer appearing, 
 sends nothing, and the motor-order mapping.
 """
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -329,3 +330,56 @@ def test_a_second_writer_of_lowcmd_during_the_run_damps(policy):
     (announced,) = link.writers
     assert announced <= ctl.damped_at <= announced + robot.WRITERS_EVERY_S + 2 * robot.POLL_S
     assert_damping(policy.cfg, link.sent[-1])
+
+
+def _set(cfg, field, value):
+    *path, last = field.split(".")
+    for p in path:
+        cfg = cfg[p]
+    if value is DELETE:
+        del cfg[last]
+    else:
+        cfg[last] = value
+
+
+DELETE = object()
+MALFORMED = [  # (field, value): deploy.json with that one field changed
+    ("action.stiffness.kp_range", DELETE), ("action.stiffness.kp_range", [40.0, 10.0]),
+    ("action.stiffness.kp_range", ["10", 40.0]), ("action.stiffness.kp_range", [10.0, float("nan")]),
+    ("action.stiffness.p_gain", -20.0), ("action.stiffness.kind", "springy"),
+    ("action.stiffness.membership", [[1.0] * 11]), ("action.target_scale", [0.25] * 11),
+    ("control_dt", 0), ("control_dt", "0.02"), ("start.standup.kd", 0.0), ("start.standup", DELETE),
+    ("start.standup.duration_s", None), ("command_limits.vx", [1.0, -1.0]), ("command_limits.yaw_rate", [0.2, 1.0]),
+    ("hard_joint_limits", [[-1.0, 1.0]] * 11), ("soft_joint_limits", DELETE), ("default_joint_pos", [0.0] * 11 + ["x"]),
+    ("joint_order", ["FR_hip"] * 12), ("sdk_motor_index.RL_calf", DELETE), ("observation.blind", "yes"),
+    ("hardware_ready", "true"),
+]
+
+
+@pytest.mark.parametrize("field,value", MALFORMED, ids=[f"{f}={'deleted' if v is DELETE else v}" for f, v in MALFORMED])
+def test_a_malformed_deploy_json_field_is_one_line_naming_the_file_and_the_field(tmp_path, capsys, monkeypatch,
+                                                                                field, value):
+    d = tmp_path / "exp"
+    shutil.copytree(BLIND, d)
+    cfg = json.loads((d / "deploy.json").read_text())
+    _set(cfg, field, value)
+    (d / "deploy.json").write_text(json.dumps(cfg))
+    monkeypatch.setattr(robot, "Go2Link", lambda *a, **k: pytest.fail("reached the robot"))
+    assert robot.main([str(d), "--net", "lo"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and str(d / "deploy.json") in lines[0] and field.split(".")[-1] in lines[0], lines
+
+
+def test_a_reversed_kp_range_on_the_command_line_is_rc_2_and_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    d = tmp_path / "exp"
+    shutil.copytree(BLIND, d)
+    cfg = json.loads((d / "deploy.json").read_text())
+    cfg["action"]["stiffness"]["kp_range"] = cfg["action"]["stiffness"]["kp_range"][::-1]
+    (d / "deploy.json").write_text(json.dumps(cfg))
+    r = subprocess.run([sys.executable, "-m", "vs_paper.robot", str(d), "--net", "lo"], capture_output=True, text=True,
+                       cwd=ROOT, env={**__import__("os").environ, "PYTHONPATH": str(ROOT)}, timeout=120)
+    assert r.returncode == 2 and r.stdout == "", (r.returncode, r.stdout, r.stderr)
+    assert r.stderr.count("\n") == 1 and "action.stiffness.kp_range" in r.stderr and "reversed" in r.stderr, r.stderr

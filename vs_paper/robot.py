@@ -8,7 +8,8 @@ low-level examples), the remote, and the other writers of rt/lowcmd on the netwo
 
 What it does, in order:
 
-1. refuses (exit 2) an export whose deploy.json is not ``hardware_ready`` unless ``--sim`` (the robot is
+1. refuses (exit 2, one line naming the file and the field) a deploy.json with a field it cannot use
+   (vs_paper.robot_config), and one that is not ``hardware_ready`` unless ``--sim`` (the robot is
    ``vs_paper.robot_sim``; a policy that is not blind then gets the base velocity from its odometry);
 2. waits for the first LowState (2 s at most) and :data:`DISCOVERY_S` for DDS discovery, and refuses
    (exit 2, nothing sent) if anything else writes rt/lowcmd: another controller, or sport mode still on;
@@ -36,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vs_paper import go2_dds
+from vs_paper import go2_dds, robot_config
 from vs_paper.deploy import DeployedPolicy, damping, fallen, read_deploy_json, standup_targets
 from vs_paper.go2_link import Go2Link, motor_slots
 
@@ -302,6 +303,7 @@ def main(argv=None) -> int:
     deploy_json = Path(a.export) / "deploy.json"
     try:
         cfg = read_deploy_json(a.export)
+        robot_config.check(cfg, deploy_json)
         motor_slots(cfg)
         if not cfg.get("hardware_ready") and not a.sim:
             why = "; ".join(cfg.get("hardware_not_ready_because") or ["?"])
