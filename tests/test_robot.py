@@ -46,7 +46,7 @@ class Clock:
 
 
 class FakeGo2:
-    """What SdkLink gives, from a robot standing at ``q0`` whose readings change every 5 ms (IMU noise),
+    """What go2_link.Go2Link gives, from a robot standing at ``q0`` whose readings change every 5 ms (IMU noise),
     until ``silent_at`` [s]; ``faults``: {time: function(state) -> None} applied from that time on."""
 
     def __init__(self, clock, q0, sticks=(0.0, 0.0, 0.0), keys_at=None, silent_at=None, lin_vel=False):
@@ -383,3 +383,42 @@ def test_a_reversed_kp_range_on_the_command_line_is_rc_2_and_one_line(tmp_path):
                        cwd=ROOT, env={**__import__("os").environ, "PYTHONPATH": str(ROOT)}, timeout=120)
     assert r.returncode == 2 and r.stdout == "", (r.returncode, r.stdout, r.stderr)
     assert r.stderr.count("\n") == 1 and "action.stiffness.kp_range" in r.stderr and "reversed" in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGHUP"])
+def test_sigterm_and_sighup_damp_before_exiting(monkeypatch, sig):
+    """main() turns SIGTERM and SIGHUP (a closed terminal or ssh session) into Ctrl-C, which damps:
+    left at their default, either would end the process with the robot holding its last command."""
+    import functools
+    import os
+    import signal
+
+    clock = Clock()
+    links = []
+
+    def link(net, cfg, odometry, write):
+        links.append(FakeGo2(clock, cfg["default_joint_pos"]))
+        real_read = links[0].read
+
+        def read():  # the signal arrives during the policy, 4 s after the start
+            if clock.t >= 104.0 and not links[0].signalled:
+                links[0].signalled = True
+                os.kill(os.getpid(), getattr(signal, sig))
+            return real_read()
+        links[0].signalled, links[0].read = False, read
+        return links[0]
+
+    monkeypatch.setattr(robot, "Go2Link", link)
+    monkeypatch.setattr(robot, "Controller", functools.partial(robot.Controller, clock=clock.now, sleep=clock.sleep))
+    def unhandled(*_):  # what runs if main() did not take the signal over (instead of the default: death)
+        raise RuntimeError(f"{sig} reached the handler main() should have replaced")
+
+    before = signal.signal(getattr(signal, sig), unhandled)
+    try:
+        assert robot.main([str(BLIND), "--net", "lo", "--seconds", "10"]) == 130
+        assert signal.getsignal(getattr(signal, sig)) is unhandled  # main() restored what it found
+    finally:
+        signal.signal(getattr(signal, sig), before)
+    after = [s for s in links[0].sent if s[0] >= 104.0]
+    assert after and after[-1][0] - after[0][0] >= robot.DAMP_HOLD_S - 0.01
+    assert_damping(deploy.read_deploy_json(BLIND), after[-1])

@@ -19,12 +19,12 @@ What it does, in order:
 4. damps (kp = 0, kd = standup kd, the robot sinks down slowly) and exits on: a non-finite action or
    state, no new LowState for :data:`STALE_S`, a joint outside its hard limit (+ :data:`LIMIT_MARGIN`),
    a fall (trunk tilted past 73° once standing), the remote's :data:`E_STOP` button (in LowState's
-   wireless_remote or on rt/wirelesscontroller), a second writer on rt/lowcmd, Ctrl-C or SIGTERM, the
+   wireless_remote or on rt/wirelesscontroller), a second writer on rt/lowcmd, Ctrl-C, SIGTERM or SIGHUP, the
    end of ``--seconds``.
 
 ``--dry-run`` reads the state and prints the first commands; it creates no LowCmd writer, so it sends
 nothing and is no second writer to a controller that is running.
-Exit status: 0 done (``--seconds`` or dry run), 2 refused, 3 damped for a fault, 130 Ctrl-C / SIGTERM.
+Exit status: 0 done (``--seconds`` or dry run), 2 refused, 3 damped for a fault, 130 Ctrl-C / SIGTERM / SIGHUP.
 """
 from __future__ import annotations
 
@@ -319,11 +319,14 @@ def main(argv=None) -> int:
         realtime(a.realtime, say=lambda m: print(f"robot: {m}", file=sys.stderr))
     link = Go2Link(a.net, cfg, odometry=a.sim and not cfg["observation"]["blind"], write=not a.dry_run)
     ctl = Controller(policy, link, say=lambda m: print(m, flush=True))
-    old = signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM damps like Ctrl-C
+    # SIGTERM (systemd, kill) and SIGHUP (the terminal or ssh session closed) damp like Ctrl-C; by default
+    # either would end the process on the spot, the robot left with the last command it got
+    old = {sig: signal.signal(sig, signal.default_int_handler) for sig in (signal.SIGTERM, signal.SIGHUP)}
     try:
         rc = ctl.run(a.seconds, dry_run=3 if a.dry_run else 0)
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
     if a.log:
         np.savez(a.log, **{k: np.asarray(v) for k, v in ctl.log.items()}, stalls=ctl.stalls,
                  damped_because=np.str_(ctl.damped_because or ""), damped_at=np.float64(ctl.damped_at or np.nan),
