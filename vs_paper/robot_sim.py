@@ -41,9 +41,8 @@ from vs_paper import go2, go2_dds
 
 LYING_POSE = np.array([0.0, 1.25, -2.5] * 4)  # [rad] hip, thigh, calf per leg: folded, as a Go2 lies
 STALL_S = 0.020  # [s] a gap this long in the physics loop is logged as a stall of this process
-# [rad/s], [m/s^2]: white noise on the IMU's gyroscope and accelerometer, about a MEMS IMU's at 500 Hz. It
-# also keeps a robot at rest from sending two bit-identical LowStates, which is how vs_paper.robot tells
-# a new one from a repeat (far-unitree-sdk 0.1.8 reads LowState.tick as 0)
+# [rad/s], [m/s^2]: white noise on the IMU's gyroscope and accelerometer, about a MEMS IMU's at 500 Hz, as
+# a robot at rest sends (vs_paper.robot tells a new LowState from a repeat by its readings and its tick)
 GYRO_NOISE, ACC_NOISE = 0.005, 0.02
 
 
