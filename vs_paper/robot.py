@@ -216,6 +216,7 @@ class Controller:
                 return self._dry_run(standup, dry_run)
             self.say(f"robot: standing up from the current pose ({len(standup[0]) * self.dt:.1f} s)")
             k, next_t = 0, self.clock()
+            grid0 = next_t  # polls on a POLL_S grid from the first tick on, so LowCmd leaves at 500 Hz
             while k < n_stop:
                 now = self.clock()
                 self.poll(now)
@@ -231,7 +232,10 @@ class Controller:
                         next_t = now + self.dt
                 else:  # between ticks, the same command again: Unitree's examples write one every 2 ms
                     self.link.send(*last)
-                self.sleep(max(0.0, min(next_t, self.clock() + POLL_S) - self.clock()))
+                # the grid point after the one nearest to this poll (a poll a little early or late, or a
+                # tick between two grid points, does not shift the grid or skip a point)
+                poll_at = grid0 + (round((now - grid0) / POLL_S) + 1) * POLL_S
+                self.sleep(max(0.0, min(next_t, poll_at) - self.clock()))
             self.say(f"robot: {seconds} s of policy done "
                      f"({self.stalls} stalls of this process over {STALL_S * 1e3:.0f} ms)")
             self.damp("end of --seconds")
