@@ -1,20 +1,24 @@
 """vs_paper.robot's loop timing over DDS: state-to-command latency and tick jitter, against robot_sim on ``lo``.
 
-    python benchmarks/robot_latency.py [--export data/export/PLS_blind] [--seconds 20] [--cpu 1]
+    python benchmarks/robot_latency.py [--export data/export/PLS_blind] [--seconds 20] [--runs 1] [--cpu 1]
 
 Runs ``python -m vs_paper.robot_sim`` (standing) and ``python -m vs_paper.robot --seconds S`` (stand-up,
 then S s of policy at zero command), both on one core and, as root, under SCHED_FIFO (as
-tests/test_robot_dds.py does), then joins their logs and prints a markdown table:
+tests/test_robot_dds.py does), ``--runs`` times, then joins each run's logs and prints a markdown table
+per run and one of all runs together:
 
-* **in the loop**: from the moment the loop first read a LowState to its command handed to the SDK
-  (``write_low_command``) for the tick that used it: the state's age when the tick starts (robot_sim
-  sends every 5 ms, a Go2 every 2 ms, and neither is in step with the 20 ms ticks) plus the tick's work;
-* **end to end**: from robot_sim writing that LowState to the SDK's writer thread writing the first LowCmd
-  frame with that tick's targets (DDS source timestamp): DDS both ways, the 2 ms poll, the policy and the
-  SDK thread's 2 ms period. Joined on exact float32 values: the state's joint angles, the command's targets;
+* **phase**: at a tick's start, the time since robot_sim last wrote a LowState (it writes every 5 ms, a
+  Go2 every 2 ms, and neither is in step with the controller's 20 ms ticks; both processes read one
+  monotonic clock). It is set when the controller starts and stays put through a run, so it differs
+  between runs and, with it, everything below that includes the state's age;
+* **in the loop**: from the moment the loop first read a LowState to the tick's command written to DDS
+  (``Go2Link.send``): the state's age when the tick starts plus the tick's work;
+* **end to end**: from robot_sim writing that LowState to the first LowCmd frame with that tick's targets
+  (DDS source timestamps): DDS both ways, the 2 ms poll, the policy. Joined on exact float32 values: the
+  state's joint angles, the command's targets;
 * **tick jitter**: a tick's start minus its 20 ms schedule; **tick interval at the robot**: between
-  first frames of consecutive ticks' commands, as robot_sim received them; **SDK re-send interval**:
-  between consecutive LowCmd frames (source timestamps).
+  first frames of consecutive ticks' commands, as robot_sim received them; **LowCmd interval**: between
+  consecutive LowCmd frames (the tick's command, then the same again at every 2 ms poll).
 """
 from __future__ import annotations
 
@@ -59,6 +63,13 @@ def run_pair(export: str, seconds: float, cpu: int, out: Path) -> tuple[dict, di
     return dict(np.load(out / "sim.npz")), dict(np.load(out / "ctl.npz"))
 
 
+def phase(sim: dict, ctl: dict) -> np.ndarray:
+    """Per policy tick [s]: its start minus the last LowState write before it (module docstring)."""
+    start = ctl["start"][ctl["phase"] == 1]
+    i = np.searchsorted(sim["pub_t"], start) - 1
+    return start - sim["pub_t"][np.maximum(i, 0)]
+
+
 def join(sim: dict, ctl: dict) -> dict:
     """Per-quantity samples [s] from the two logs (module docstring)."""
     pub = {}
@@ -75,13 +86,14 @@ def join(sim: dict, ctl: dict) -> dict:
             firsts.append(b)
             if a is not None:
                 e2e.append(b - a)
-    return {"state age at the tick (state first read -> tick start)": (ctl["start"] - ctl["seen"])[walk],
-            "tick compute (tick start -> command to the SDK)": (ctl["sent"] - ctl["start"])[walk],
-            "in the loop (state first read -> command to the SDK)": (ctl["sent"] - ctl["seen"])[walk],
+    return {"phase (tick start - last LowState written)": phase(sim, ctl),
+            "state age at the tick (state first read -> tick start)": (ctl["start"] - ctl["seen"])[walk],
+            "tick compute (tick start -> command written)": (ctl["sent"] - ctl["start"])[walk],
+            "in the loop (state first read -> command written)": (ctl["sent"] - ctl["seen"])[walk],
             "end to end (LowState written -> LowCmd written)": np.array(e2e),
             "tick jitter (start - schedule)": (ctl["start"] - ctl["t"])[walk],
             "tick interval at the robot": np.diff(np.sort(firsts)),
-            "SDK re-send interval (all LowCmd frames)": np.diff(np.sort(sim["cmd_written"]))}
+            "LowCmd interval (all frames)": np.diff(np.sort(sim["cmd_written"]))}
 
 
 def table(samples: dict) -> str:
@@ -100,18 +112,26 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--export", default=str(ROOT / "data" / "export" / "PLS_blind"))
     p.add_argument("--seconds", type=float, default=20.0, help="of policy, after the 3 s stand-up")
+    p.add_argument("--runs", type=int, default=1, help="controller starts, each with its own phase")
     p.add_argument("--cpu", type=int, default=max(os.sched_getaffinity(0)), help="the one core both run on")
     a = p.parse_args(argv)
-    with tempfile.TemporaryDirectory() as tmp:
-        sim, ctl = run_pair(a.export, a.seconds, a.cpu, Path(tmp))
-    walk = int((ctl["phase"] == 1).sum())
     print(f"{platform.node()}: {os.cpu_count()} cores, {platform.processor() or platform.machine()}, "
           f"Python {platform.python_version()}; both processes on core {a.cpu}, "
-          f"{'SCHED_FIFO' if os.geteuid() == 0 else 'normal priority'}; load average "
-          f"{os.getloadavg()[0]:.1f}")
-    print(f"{walk} policy ticks ({a.seconds:g} s) of {Path(a.export).name}; stalls (>20 ms late) of robot_sim: "
-          f"{len(sim['stall_s'])}, of the controller (>10 ms between polls): {int(ctl['stalls'])}\n")
-    print(table(join(sim, ctl)))
+          f"{'SCHED_FIFO' if os.geteuid() == 0 else 'normal priority'}")
+    pooled: dict = {}
+    for run in range(a.runs):
+        with tempfile.TemporaryDirectory() as tmp:
+            sim, ctl = run_pair(a.export, a.seconds, a.cpu, Path(tmp))
+        samples = join(sim, ctl)
+        for k, v in samples.items():
+            pooled.setdefault(k, []).append(np.asarray(v))
+        print(f"\nrun {run + 1}: {int((ctl['phase'] == 1).sum())} policy ticks ({a.seconds:g} s) of "
+              f"{Path(a.export).name}, load average {os.getloadavg()[0]:.1f}; stalls (>20 ms late) of robot_sim: "
+              f"{len(sim['stall_s'])}, of the controller (>10 ms between polls): {int(ctl['stalls'])}\n")
+        print(table(samples))
+    if a.runs > 1:
+        print(f"\nall {a.runs} runs together:\n")
+        print(table({k: np.concatenate(v) for k, v in pooled.items()}))
     return 0
 
 
