@@ -177,7 +177,7 @@ class WirelessController_(IdlStruct, typename=_go("WirelessController_")):
     ly: types.float32
     rx: types.float32
     ry: types.float32
-    keys: types.uint16  # one bit per button: vs_paper.robot.KEY_BITS
+    keys: types.uint16  # one bit per button: REMOTE_KEY_BITS
 
 
 @dataclass
