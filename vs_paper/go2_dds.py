@@ -1,10 +1,11 @@
 """The Go2's low-level DDS messages: IDL types, their C layout and the CRC the robot checks.
 
 A Go2 speaks DDS (domain 0): it publishes ``unitree_go::msg::dds_::LowState_`` on ``rt/lowstate`` and
-reads ``unitree_go::msg::dds_::LowCmd_`` from ``rt/lowcmd``; the remote's sticks and buttons come as
-``WirelessController_`` on ``rt/wirelesscontroller``. The types below are those of Unitree's
-unitree_sdk2 IDL (``unitree_go/msg/dds_/*.idl``), field for field and in order, written as
-``cyclonedds`` IDL dataclasses (@final, sequential ids: plain XCDR1 on the wire, as unitree_sdk2 sends).
+reads ``unitree_go::msg::dds_::LowCmd_`` from ``rt/lowcmd``; the remote's sticks and buttons come in every
+LowState (``wireless_remote``, :func:`parse_remote`) and, with sport mode on, as ``WirelessController_`` on
+``rt/wirelesscontroller``. The types below are those of Unitree's unitree_sdk2 IDL
+(``unitree_go/msg/dds_/*.idl``), field for field and in order, written as ``cyclonedds`` IDL dataclasses
+(@final, sequential ids: plain XCDR1 on the wire, as unitree_sdk2 sends).
 
 The CRC: the last field, ``crc``, is Unitree's ``Crc32Core`` over the message as a C struct in memory
 (natural alignment, zero padding, little-endian) taken as 32-bit words, all but that last word:

@@ -250,7 +250,7 @@ class Controller:
         except KeyboardInterrupt:
             self.damp("Ctrl-C")
             return 130
-        except Exception as e:  # a bug or an SDK error: still damp before the traceback
+        except Exception as e:  # a bug or a DDS error: still damp before the traceback
             self.damp(f"{type(e).__name__}: {e}")
             raise
 
