@@ -196,7 +196,7 @@ def test_robot_latency_joins_a_tick_to_its_state_and_command_by_value():
     the LowCmd frames by exact float32 value; the first frame of a command counts, stand-up ticks do not."""
     join = _script("robot_latency").join
     q = [np.full(12, v, np.float32) for v in (0.1, 0.2, 0.3)]
-    sim = {"pub_q": np.array(q), "pub_wall": np.array([10.000, 10.005, 10.010]),
+    sim = {"pub_q": np.array(q), "pub_wall": np.array([10.000, 10.005, 10.010]), "pub_t": np.array([0.0, 0.0185, 0.038]),
            "cmd_q": np.array([q[1] + 1, q[1] + 1, q[2] + 1, q[0] + 1]),
            "cmd_written": np.array([10.007, 10.009, 10.027, 10.030])}
     ctl = {"phase": np.array([0, 1, 1]), "q": np.array(q, float), "q_des": np.array(q, float) + 1,
@@ -205,9 +205,11 @@ def test_robot_latency_joins_a_tick_to_its_state_and_command_by_value():
     out = join(sim, ctl)
     np.testing.assert_allclose(out["end to end (LowState written -> LowCmd written)"], [0.002, 0.017])
     np.testing.assert_allclose(out["tick jitter (start - schedule)"], [0.001, 0.0005])
-    np.testing.assert_allclose(out["in the loop (state first read -> command to the SDK)"], [0.002, 0.0025])
+    np.testing.assert_allclose(out["in the loop (state first read -> command written)"], [0.002, 0.0025])
     np.testing.assert_allclose(out["tick interval at the robot"], [0.020])
-    np.testing.assert_allclose(out["SDK re-send interval (all LowCmd frames)"], [0.002, 0.018, 0.003])
+    np.testing.assert_allclose(out["LowCmd interval (all frames)"], [0.002, 0.018, 0.003])
+    # phase: a policy tick's start minus robot_sim's last LowState write before it
+    np.testing.assert_allclose(out["phase (tick start - last LowState written)"], [0.021 - 0.0185, 0.0405 - 0.038])
 
 
 def test_compile_profile_records_each_tests_compiles(tmp_path):
