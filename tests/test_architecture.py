@@ -143,17 +143,18 @@ def test_report_modules_import_without_mujoco():
 
 
 def test_the_robot_side_imports_neither_jax_nor_mujoco():
-    """What runs on a Go2's computer (vs_paper.robot and the export's reader vs_paper.deploy) needs numpy,
-    onnxruntime and Unitree's SDK only: no JAX, no MuJoCo, no cyclonedds; vs_paper.export still offers
-    the reader under its old names."""
+    """What runs beside a Go2 (vs_paper.robot, its DDS link and the export's reader vs_paper.deploy) needs
+    numpy, onnxruntime and cyclonedds only: no JAX, no MuJoCo; vs_paper.export still offers the reader
+    under its old names."""
     r = _run(f"""
         import vs_paper.robot, vs_paper.deploy
         p = vs_paper.deploy.DeployedPolicy({str(PKG.parent / "data" / "export" / "PLS_blind")!r}, threads=1)
         assert p.from_sensors({{"q": p.default, "dq": [0.0] * 12, "quat": [1.0, 0, 0, 0], "gyro": [0.0] * 3}},
                               [0.5, 0, 0])["kp"].shape == (12,)
-        heavy = sorted({{m.split(".")[0] for m in sys.modules}} & {{"jax", "mujoco", "cyclonedds"}})
+        heavy = sorted({{m.split(".")[0] for m in sys.modules}} & {{"jax", "mujoco", "unitree_interface"}})
         assert not heavy, heavy
-        own = ("vs_paper.robot", "vs_paper.deploy", "vs_paper.hostpins")
+        own = ("vs_paper.robot", "vs_paper.deploy", "vs_paper.hostpins", "vs_paper.go2_link", "vs_paper.go2_dds",
+               "vs_paper.robot_config")
         assert not [m for m in sys.modules if m.startswith("vs_paper.") and m not in own]
         print("ok")
     """)
@@ -164,5 +165,5 @@ def test_the_robot_side_imports_neither_jax_nor_mujoco():
     assert vs_paper.export.DeployedPolicy is vs_paper.deploy.DeployedPolicy
     assert vs_paper.export.check_deploy is vs_paper.deploy.check_deploy
     g = import_graph()
-    assert g["deploy"] == set() and g["robot"] == {"deploy"}
-    assert not {"robot_sim", "go2_dds"} & (g["deploy"] | g["robot"])
+    assert g["deploy"] == set() and g["robot"] == {"deploy", "go2_dds", "go2_link", "robot_config"}
+    assert "robot_sim" not in g["deploy"] | g["robot"] | g["go2_link"] and g["go2_link"] <= {"deploy", "go2_dds"}
