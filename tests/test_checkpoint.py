@@ -32,17 +32,18 @@ def test_rewritten_folder_is_byte_identical(tmp_path, name):
     d = POLICIES / name / "seed0"
     params, env_cfg, tcfg, meta = checkpoint.load_policy(d)
     checkpoint.write_configs(tmp_path, env_cfg, tcfg)
-    assert (tmp_path / "train_config.json").read_bytes() == (d / "train_config.json").read_bytes()
-    written = json.loads((tmp_path / "env_config.json").read_text())
-    committed = json.loads((d / "env_config.json").read_text())
-    for path, value in checkpoint.LEGACY_ENV_FIELDS.items():
-        *parents, key = path.split(".")
-        w, c = written, committed
-        for p in parents:
-            w, c = w[p], c[p]
-        if key not in c:
-            assert w.pop(key) == value, path
-    assert (json.dumps(written, indent=2, sort_keys=True) + "\n").encode() == (d / "env_config.json").read_bytes()
+    for file, legacy in (("env_config.json", checkpoint.LEGACY_ENV_FIELDS),
+                         ("train_config.json", checkpoint.LEGACY_TRAIN_FIELDS)):
+        written = json.loads((tmp_path / file).read_text())
+        committed = json.loads((d / file).read_text())
+        for path, value in legacy.items():
+            *parents, key = path.split(".")
+            w, c = written, committed
+            for p in parents:
+                w, c = w[p], c[p]
+            if key not in c:
+                assert w.pop(key) == value, path
+        assert (json.dumps(written, indent=2, sort_keys=True) + "\n").encode() == (d / file).read_bytes(), file
     np.savez(tmp_path / "params.npz", **checkpoint.tree_to_arrays(params))
     old, new = np.load(d / "params.npz"), np.load(tmp_path / "params.npz")
     assert sorted(old.files) == sorted(new.files)

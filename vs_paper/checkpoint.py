@@ -128,7 +128,24 @@ def write_configs(out: Path, env_config, train_config) -> None:
 #: EnvConfig fields added since policies were first saved -> the value that the code before them ran with.
 #: A saved env_config.json without the field gets this value, not today's default, so that it keeps meaning
 #: what it meant when it was written.
-LEGACY_ENV_FIELDS = {"clip_kp": True, "reward_params.kp_limit_units": "p_gain"}
+LEGACY_ENV_FIELDS = {"clip_kp": True, "reward_params.kp_limit_units": "p_gain",
+                     "reward_params.move_gate_rule": "norm", "reward_params.com_squared": True,
+                     "domain_rand.draw": "episode", "domain_rand.shared_draw": False}
+#: the same for TrainConfig (train_config.json)
+LEGACY_TRAIN_FIELDS = {"critic_input": "current"}
+
+
+def _with_legacy(d: dict, legacy: dict) -> dict:
+    """A deep copy of a saved config dict with each missing field of ``legacy`` (dotted) at its legacy value."""
+    d = json.loads(json.dumps(d))  # a deep copy: the caller's dict stays as read
+    for path, value in legacy.items():
+        *parents, name = path.split(".")
+        node = d
+        for key in parents:
+            node = node.setdefault(key, {}) if isinstance(node, dict) else None
+        if isinstance(node, dict):
+            node.setdefault(name, value)
+    return d
 
 
 def _env_config_from_dict(d: dict, where: str):
@@ -137,14 +154,7 @@ def _env_config_from_dict(d: dict, where: str):
     from vs_paper import rewards
     from vs_paper.env import EnvConfig
 
-    d = json.loads(json.dumps(d))  # a deep copy: the caller's dict stays as read
-    for path, value in LEGACY_ENV_FIELDS.items():
-        *parents, name = path.split(".")
-        node = d
-        for key in parents:
-            node = node.setdefault(key, {}) if isinstance(node, dict) else None
-        if isinstance(node, dict):
-            node.setdefault(name, value)
+    d = _with_legacy(d, LEGACY_ENV_FIELDS) if isinstance(d, dict) else d
     if "reward_weights" in d:
         if not isinstance(d["reward_weights"], dict):
             raise ValueError(f"{where}: reward_weights must be an object of term weights, got {d['reward_weights']!r}")
@@ -337,7 +347,9 @@ def read_configs(out: Path):
     """``(EnvConfig, TrainConfig)`` saved in ``out`` (env_config.json, train_config.json)."""
     out = Path(out)
     env_cfg = _env_config_from_dict(read_json(out / "env_config.json"), str(out / "env_config.json"))
-    tcfg = config_from_dict(TrainConfig, read_json(out / "train_config.json"), str(out / "train_config.json"))
+    train = read_json(out / "train_config.json")
+    tcfg = config_from_dict(TrainConfig, _with_legacy(train, LEGACY_TRAIN_FIELDS) if isinstance(train, dict) else train,
+                            str(out / "train_config.json"))
     return env_cfg, tcfg
 
 
