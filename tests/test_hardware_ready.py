@@ -1,4 +1,5 @@
-"""Hardware readiness: an export is hardware-ready only on a passing walking check of its very params."""
+"""Hardware readiness: an export is hardware-ready only on a passing walking check (and slow-command check,
+tests/test_slow_commands.py) of its very params."""
 import json
 import subprocess
 import sys
@@ -79,10 +80,17 @@ def test_walking_check_script_exits_non_zero_on_a_fail_and_has_help(tmp_path, mo
         script["main"]([str(tmp_path)])
     assert e.value.code == 2 and "not policy folders" in capsys.readouterr().err
     d = copy_policy(tmp_path)
-    for passes, rc in ((False, 1), (True, 0)):
-        monkeypatch.setattr(evaluate, "walking_check", lambda *a, passes=passes, **k: {
+    slow = json.loads((d / "slow_check.json").read_text())
+    for walks, stands, rc in ((False, True, 1), (True, True, 0), (True, False, 1)):
+        monkeypatch.setattr(evaluate, "walking_check", lambda *a, passes=walks, **k: {
             "mode": "PLS", "vx_mean": 0.3, "vel_error": 0.2 if not passes else 0.01, "vx_abs_error": 0.2,
             "speed_error": 0.2, "fell": False, "passes": passes})
+        monkeypatch.setattr(evaluate, "slow_check", lambda *a, passes=stands, **k: {**slow, "passes": passes})
         assert script["main"]([str(d)]) == rc
-        assert json.loads((d / "walking_check.json").read_text())["params_sha256"] == checkpoint.file_sha256(d / "params.npz")
-    assert "FAIL: 1 of 1 do not walk" in capsys.readouterr().err
+        for name in ("walking_check.json", "slow_check.json"):
+            assert json.loads((d / name).read_text())["params_sha256"] == checkpoint.file_sha256(d / "params.npz")
+        err = capsys.readouterr().err
+        assert ("FAIL: 1 check(s) of 1 policies failed" in err) == (rc == 1)
+        assert ("(walking)" in err) == (not walks) and ("(slow)" in err) == (not stands)
+    monkeypatch.setattr(evaluate, "walking_check", lambda *a, **k: pytest.fail("--only slow ran the walking check"))
+    assert script["main"]([str(d), "--only", "slow"]) == 1  # slow_check still the failing stand-in

@@ -11,6 +11,8 @@ A policy folder (``data/policies/<NAME>/seed<N>/``) holds::
     walking_check.json  scripts/walking_check.py's result for these params, with the sha256 of the
                         params.npz and env_config.json it checked (removed when params.npz is rewritten,
                         so a resumed policy never carries its earlier check)
+    slow_check.json     the same script's slow-command check (standing, slow walking and turning,
+                        joystick-like changes), fingerprinted and removed the same way
 
 This module is the only one that reads or writes these files (metrics.csv: :mod:`vs_paper.metrics`), so
 the format has one home. Folders
@@ -231,8 +233,9 @@ def save_checkpoint(out: Path, it: int, params, opt_state, lr, key, cfg, mode, e
     _write_atomically(ck_dir / f"ckpt_{it:06d}.npz", lambda f: np.savez(f, iteration=np.int64(it), **arrays))
     for old in sorted(ck_dir.glob("ckpt_*.npz"))[:-2]:  # keep the two newest
         old.unlink()
-    # the check was of the previous params: the report and the export would otherwise show it for these
-    (out / "walking_check.json").unlink(missing_ok=True)
+    # the checks were of the previous params: the report and the export would otherwise show them for these
+    for name in CHECK_FILES.values():
+        (out / name).unlink(missing_ok=True)
     _write_atomically(out / "params.npz", lambda f: np.savez(f, **tree_to_arrays(params)))
     write_json(out / "meta.json", {
         "mode": getattr(mode, "name", mode), **mode_definition(mode),
@@ -353,20 +356,47 @@ def policy_fingerprint(out: Path) -> dict:
     return {"params_sha256": file_sha256(out / "params.npz"), "env_config_sha256": file_sha256(out / "env_config.json")}
 
 
+#: the checks of a policy's params kept in its folder: check name -> file (scripts/walking_check.py writes both)
+CHECK_FILES = {"walking": "walking_check.json", "slow": "slow_check.json"}
+
+
+def write_check(out: Path, check: str, result: dict) -> dict:
+    """Write ``out/<check>_check.json`` (:data:`CHECK_FILES`): ``result`` with the fingerprint of the files it
+    checked. Returns what was written."""
+    rec = {**result, **policy_fingerprint(out)}
+    write_json(Path(out) / CHECK_FILES[check], rec)
+    return rec
+
+
 def write_walking_check(out: Path, result: dict) -> dict:
     """Write ``out/walking_check.json``: ``result`` (:func:`vs_paper.evaluate.walking_check`) with the
     fingerprint of the files it checked. Returns what was written."""
-    rec = {**result, **policy_fingerprint(out)}
-    write_json(Path(out) / "walking_check.json", rec)
-    return rec
+    return write_check(out, "walking", result)
+
+
+def write_slow_check(out: Path, result: dict) -> dict:
+    """Write ``out/slow_check.json``: ``result`` (:func:`vs_paper.evaluate.slow_check`) with the fingerprint
+    of the files it checked. Returns what was written."""
+    return write_check(out, "slow", result)
 
 
 def read_walking_check(out: Path) -> tuple[dict | None, str]:
     """``(check, "")`` when ``out/walking_check.json`` is a check of the params and env config in ``out``
     now; ``(None, why not)`` when there is none, it does not parse, or it checked other files."""
-    path = Path(out) / "walking_check.json"
+    return read_check(out, "walking")
+
+
+def read_slow_check(out: Path) -> tuple[dict | None, str]:
+    """:func:`read_walking_check` for ``out/slow_check.json``."""
+    return read_check(out, "slow")
+
+
+def read_check(out: Path, check: str) -> tuple[dict | None, str]:
+    """``(check, "")`` when ``out/<check>_check.json`` (:data:`CHECK_FILES`) is a check of the params and env
+    config in ``out`` now; ``(None, why not)`` when there is none, it does not parse, or it checked other files."""
+    path = Path(out) / CHECK_FILES[check]
     if not path.is_file():
-        return None, f"no walking check of these params ({path.name} missing)"
+        return None, f"no {check} check of these params ({path.name} missing)"
     try:
         chk = read_json(path)
     except ValueError as e:

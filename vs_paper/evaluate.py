@@ -16,6 +16,10 @@ padded with zeros, so the padded dims act on nothing and a process compiles each
 * :func:`push_boundary` — RBF-SVM on (force, direction) → success, 90 % contour (docs/model.md §10.3).
 * :func:`stiffness_trace` — commanded Kp over time for one push (docs/model.md §10.4).
 * :func:`push_rollout` — the state of every step around one push, for the push clips (docs/model.md §10.6).
+* :func:`slow_commands` — standing, slow walking (0.05–0.3 m/s and 0.5 m/s, 8 directions), turning in place
+  (±0.1, ±0.3 rad/s) and joystick-like changes of the command, 15 s each, DR off; counts falls
+  (docs/model.md §10.8).
+  :func:`slow_check` is its verdict for one policy, which ``hardware_ready`` requires (no fall).
 """
 from __future__ import annotations
 
@@ -468,3 +472,157 @@ def walking_check(mode: str, params, speed: float = 0.5, seconds: float = 8.0,
             "vx_abs_error": float(np.abs(v[:, 0] - speed).mean()),
             "speed_error": float(abs(np.linalg.norm(v, axis=-1).mean() - speed)),
             "fell": fell, "passes": vel_error <= WALK_TOLERANCE and not fell}
+
+
+# ---- slow commands: standing, slow walking and turning, joystick-like changes (docs/model.md §10.8) ----------
+#: [s] one segment of a slow-command schedule: a run holds one command per segment
+SLOW_SEGMENT_S = 2.5
+#: segments per run: 15 s
+SLOW_SEGMENTS = 6
+#: [m/s] the slow walking speeds, each in SLOW_HEADINGS directions; 0.5 m/s (the walking check's speed) is the
+#: top of the range, so that a policy that falls at every slow speed still gets a band that starts somewhere
+SLOW_SPEEDS = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.5)
+SLOW_HEADINGS = 8
+#: [rad/s] the turning-in-place rates, each both ways
+SLOW_YAW_RATES = (0.1, 0.3)
+#: [m/s] the joystick-like changes, one value per segment, each forward (vx) and sideways (vy)
+SLOW_CHANGES = {"0-0.1-0.2-0.3-0.1": (0.0, 0.1, 0.2, 0.3, 0.1, 0.1),
+                "0.5-0": (0.5, 0.5, 0.5, 0.0, 0.0, 0.0),
+                "0-0.5": (0.0, 0.0, 0.0, 0.5, 0.5, 0.5)}
+
+
+def slow_schedules() -> list[dict]:
+    """The runs of :func:`slow_commands`, in order: one dict each with ``kind`` ("stand", "walk", "turn",
+    "change"), ``name``, ``speed_mps`` [m/s] (walk; the largest of a change), ``heading_deg`` (walk: the
+    direction of the command in the body frame, 0 = forward, 90 = left; change: 0 forward, 90 sideways),
+    ``yaw_rate`` [rad/s] (turn) and ``schedule``: ``[SLOW_SEGMENTS, 3]`` commands (vx, vy [m/s], ω [rad/s]),
+    one per segment of :data:`SLOW_SEGMENT_S`."""
+    def held(c):
+        return np.tile(np.asarray(c, np.float32), (SLOW_SEGMENTS, 1))
+
+    runs = [{"kind": "stand", "name": "stand", "speed_mps": 0.0, "heading_deg": 0.0, "yaw_rate": 0.0,
+             "schedule": held((0.0, 0.0, 0.0))}]
+    for s in SLOW_SPEEDS:
+        for h in range(SLOW_HEADINGS):
+            a = 2 * math.pi * h / SLOW_HEADINGS
+            # rounded: cos 90° is 6e-17, not 0, and a command that is 0 should read 0
+            runs.append({"kind": "walk", "name": f"walk {s:g} m/s at {math.degrees(a):g} deg", "speed_mps": s,
+                         "heading_deg": math.degrees(a), "yaw_rate": 0.0,
+                         "schedule": held((round(s * math.cos(a), 6), round(s * math.sin(a), 6), 0.0))})
+    for w in SLOW_YAW_RATES:
+        for sign in (1.0, -1.0):
+            runs.append({"kind": "turn", "name": f"turn {sign * w:+g} rad/s", "speed_mps": 0.0, "heading_deg": 0.0,
+                         "yaw_rate": sign * w, "schedule": held((0.0, 0.0, sign * w))})
+    for name, values in SLOW_CHANGES.items():
+        if len(values) != SLOW_SEGMENTS:
+            raise ValueError(f"SLOW_CHANGES[{name!r}] has {len(values)} values, want one per segment ({SLOW_SEGMENTS})")
+        for axis, heading in ((0, 0.0), (1, 90.0)):
+            sched = np.zeros((SLOW_SEGMENTS, 3), np.float32)
+            sched[:, axis] = values
+            runs.append({"kind": "change", "name": f"{name} m/s {'forward' if axis == 0 else 'sideways'}",
+                         "speed_mps": max(values), "heading_deg": heading, "yaw_rate": 0.0, "schedule": sched})
+    return runs
+
+
+@functools.lru_cache(maxsize=_CACHE_SIZE)
+def _with_command_fn(env):
+    """``jit((states [B], command [B, 3], task) -> states)``: :meth:`Go2Env.with_command` over a batch (DR off:
+    the observation noise key draws nothing)."""
+    def f(states, command, task):
+        keys = jax.random.split(jax.random.PRNGKey(0), command.shape[0])
+        return jax.vmap(env.with_command, in_axes=(0, 0, 0, None))(states, command, keys, task)
+
+    return jax.jit(f)
+
+
+def _commanded_run(env: ProtocolEnv, params, schedule: np.ndarray, seed: int, segment_steps: int) -> np.ndarray:
+    """Run ``schedule`` ``[B, K, 3]`` (one command per segment of ``segment_steps`` control steps) on ``B``
+    episodes from ``seed``; each segment continues the last one's state with the next command (its observation
+    shows it from the segment's first step, as a resampled command in training). Returns ``terminated``
+    ``[K * segment_steps, B]`` (bool: the episode ended at that step; an auto-reset starts a new one)."""
+    b, k = schedule.shape[:2]
+    set_cmd = _with_command_fn(env.env)
+    run = env.run(segment_steps, ("terminated",))  # one program for every segment, policy and mode
+    states = _reset(env, b, seed)
+    ended = []
+    for i in range(k):
+        states = set_cmd(states, jnp.asarray(schedule[:, i]), env.task)
+        (ps, info, obs, _), rec = run(params, states)
+        # the next segment goes on from here (the reward, done and critic entries are not read by a step)
+        states = states.replace(pipeline_state=ps, info=info, obs={**states.obs, "state": obs})
+        ended.append(np.asarray(rec["terminated"]) > 0)
+    return np.concatenate(ended, axis=0)
+
+
+def slow_commands(mode: str, params, base_config: EnvConfig | None = None, seed: int = 0,
+                  engine: str | None = None, segment_s: float = SLOW_SEGMENT_S) -> list[dict]:
+    """The slow-command protocol (docs/model.md §10.8): every run of :func:`slow_schedules` in one batch,
+    DR off, from the default pose, ``SLOW_SEGMENTS`` segments of ``segment_s`` [s]. ``engine`` as in
+    :func:`push_trials`.
+
+    Returns one dict per run: the schedule's ``kind``, ``name``, ``speed_mps``, ``heading_deg``,
+    ``yaw_rate``, and ``fell`` (bool: the episode terminated), ``fall_time_s`` [s] (the first, NaN without
+    a fall) and ``fall_command`` (vx, vy, ω at that time, or None).
+    """
+    if not (math.isfinite(segment_s) and segment_s > 0):
+        raise ValueError(f"segment_s={segment_s!r}: want a number of seconds > 0")
+    env = _env_for(mode, base_config, engine)
+    runs = slow_schedules()
+    schedule = np.stack([r["schedule"] for r in runs])
+    steps = max(1, int(round(segment_s / env.dt)))
+    ended = _commanded_run(env, params, schedule, seed, steps)
+    out = []
+    for j, r in enumerate(runs):
+        fell = bool(ended[:, j].any())
+        t = int(np.argmax(ended[:, j])) if fell else None
+        out.append({**{k: v for k, v in r.items() if k != "schedule"}, "fell": fell,
+                    "fall_time_s": math.nan if t is None else (t + 1) * env.dt,
+                    "fall_command": None if t is None else [round(float(c), 6) for c in r["schedule"][t // steps]]})
+    return out
+
+
+#: the kinds of slow-command runs (:func:`slow_schedules`), in report order
+SLOW_KINDS = ("stand", "walk", "turn", "change")
+
+
+def _slowest_safe(rows: list[dict], kind: str, key: str, values) -> float | None:
+    """The smallest of ``values`` from which every faster run of ``kind`` (``abs(row[key])`` >= it) stood,
+    or None where a run at the largest fell."""
+    safe = None
+    for v in sorted(values, reverse=True):
+        if any(r["fell"] for r in rows if r["kind"] == kind and abs(abs(r[key]) - v) < 1e-6):
+            break
+        safe = v
+    return safe
+
+
+def slow_summary(rows: list[dict]) -> dict:
+    """The verdict of :func:`slow_commands` runs ``rows``: ``runs``, ``falls``, per kind ``runs_by_kind`` and
+    ``falls_by_kind``, ``fell`` (the names of the runs that fell), ``standing_fell``, ``safe_speed_mps`` [m/s]
+    (the slowest walking speed from which no faster one fell in any direction: commands below it are not
+    shown safe; None where the fastest fell), ``safe_yaw_rate`` [rad/s] (the same for turning, both ways)
+    and ``passes`` (no run fell)."""
+    fell = [r["name"] for r in rows if r["fell"]]
+    return {
+        "runs": len(rows), "falls": len(fell),
+        "runs_by_kind": {k: sum(r["kind"] == k for r in rows) for k in SLOW_KINDS},
+        "falls_by_kind": {k: sum(r["fell"] and r["kind"] == k for r in rows) for k in SLOW_KINDS},
+        "fell": fell,
+        "standing_fell": any(r["fell"] for r in rows if r["kind"] == "stand"),
+        "safe_speed_mps": _slowest_safe(rows, "walk", "speed_mps", SLOW_SPEEDS),
+        "safe_yaw_rate": _slowest_safe(rows, "turn", "yaw_rate", SLOW_YAW_RATES),
+        "passes": not fell,
+    }
+
+
+def slow_check(mode: str, params, base_config: EnvConfig | None = None, engine: str | None = None) -> dict:
+    """The slow-command check of a policy (docs/model.md §10.8): :func:`slow_summary` of
+    :func:`slow_commands`, with the ``mode``, the ``engine`` it ran on and the ``protocol`` it ran
+    (segments, speeds, headings, yaw rates, changes). Passes when no run fell; :mod:`vs_paper.export`
+    requires that for ``hardware_ready`` and writes the safe band into deploy.json."""
+    engine = engine or default_engine()
+    rows = slow_commands(mode, params, base_config, engine=engine)
+    protocol = {"segment_s": SLOW_SEGMENT_S, "segments": SLOW_SEGMENTS, "speeds_mps": list(SLOW_SPEEDS),
+                "headings": SLOW_HEADINGS, "yaw_rates": list(SLOW_YAW_RATES),
+                "changes_mps": {k: list(v) for k, v in SLOW_CHANGES.items()}, "domain_rand": False}
+    return {"mode": mode, "engine": engine, "protocol": protocol, **slow_summary(rows)}
