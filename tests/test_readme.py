@@ -26,6 +26,9 @@ def test_readme_numbers_are_the_committed_files():
     margin = WALK_TOLERANCE - checks[POLICIES / "P20" / "seed0"]["vel_error"]
     assert f"P20 seed 0 by {margin * 1000:.0f} mm/s" in text
     assert f"with the {len(checks)} committed policies" in text
+    slow = {d: json.loads((d / "slow_check.json").read_text()) for d in checks}
+    assert f"**{sum(not c['passes'] for c in slow.values())} of {len(slow)} fall under slow commands**" in text
+    assert all(slow[d]["passes"] for d in slow if d.parent.name == "PLS_blind")  # "PLS_blind on none of its seeds"
 
 
 def test_make_help_lists_the_targets():

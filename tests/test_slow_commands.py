@@ -1,12 +1,18 @@
-"""Issue 45: standing, slow walking and changing commands. The slow-command protocol counting falls."""
+"""Issue 45: standing, slow walking and changing commands. The slow-command protocol counting falls, the gate
+and the command deadband in deploy.json, the deadband on the robot (a console message) and on the page
+(src/deploy.js, run by node)."""
+import json
+import shutil
+import subprocess
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import copy_policy
 
-from vs_paper import evaluate, observation, ppo
+from vs_paper import checkpoint, deploy, evaluate, export, observation, ppo
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -54,3 +60,105 @@ def test_the_safe_band_is_the_slowest_speed_above_every_fall():
              for w in (0.1, -0.1, 0.3, -0.3)]
     s = evaluate.slow_summary(runs)
     assert (s["safe_speed_mps"], s["safe_yaw_rate"], s["falls"]) == (0.2, 0.3, 3)
+
+
+# ---- the gate and the deadband in deploy.json ----------------------------------------------------------------
+def _slow(passes=True, speed=0.05, yaw=0.1):
+    fell = [] if passes else ["walk 0.1 m/s at 0 deg"]
+    return {"mode": "PLS", "engine": "c", "runs": 69, "falls": len(fell), "fell": fell, "passes": passes,
+            "standing_fell": False, "safe_speed_mps": speed, "safe_yaw_rate": yaw,
+            "runs_by_kind": {}, "falls_by_kind": {}}
+
+
+def test_deploy_json_carries_the_gate_and_the_band(tmp_path, monkeypatch):
+    d = copy_policy(tmp_path)
+    checkpoint.write_slow_check(d, _slow(passes=False, speed=0.15))
+    cfg = export.export_policy(d, tmp_path / "fails", walking_check="require")
+    assert cfg["hardware_ready"] is False and cfg["slow_check"]["passes"] is False
+    assert any("falls under slow commands" in r and "walk 0.1 m/s at 0 deg" in r for r in cfg["hardware_not_ready_because"])
+    assert (cfg["command_deadband"]["speed_mps"], cfg["command_deadband"]["yaw_rate"]) == (0.15, 0.1)
+    on_disk = deploy.read_deploy_json(tmp_path / "fails")
+    assert on_disk["format"] == deploy.FORMAT == "vs_paper.deploy/3" and on_disk["command_deadband"] == cfg["command_deadband"]
+    checkpoint.write_slow_check(d, _slow())
+    assert export.export_policy(d, tmp_path / "ok", walking_check="require")["hardware_ready"] is True
+    # none, or one of other params: not ready and no band; "run" runs the check and keeps it
+    (d / "slow_check.json").unlink()
+    cfg = export.export_policy(d, tmp_path / "none", walking_check="require")
+    assert not cfg["hardware_ready"] and cfg["command_deadband"]["speed_mps"] is None
+    assert any("not shown to stand and walk slowly" in r and "slow_check.json missing" in r
+               for r in cfg["hardware_not_ready_because"])
+    calls = []
+    monkeypatch.setattr(evaluate, "slow_check", lambda *a, **k: calls.append(a) or _slow(speed=0.1))
+    cfg = export.export_policy(d, tmp_path / "run")
+    assert len(calls) == 1 and cfg["hardware_ready"] and cfg["command_deadband"]["speed_mps"] == 0.1
+    assert json.loads((d / "slow_check.json").read_text())["params_sha256"] == checkpoint.file_sha256(d / "params.npz")
+
+
+def test_every_committed_policy_has_a_slow_check_of_its_files_and_the_exports_carry_them():
+    dirs = sorted((ROOT / "data" / "policies").glob("*/seed*"))
+    assert len(dirs) == 21
+    for d in dirs:
+        chk, why = checkpoint.read_slow_check(d)
+        assert chk is not None, why
+    for e in sorted((ROOT / "data" / "export").iterdir()):
+        cfg = deploy.read_deploy_json(e)
+        chk, _ = checkpoint.read_slow_check(ROOT / "data" / "policies" / e.name / "seed0")
+        assert cfg["slow_check"] == chk, e.name
+        assert cfg["command_deadband"]["speed_mps"] == chk["safe_speed_mps"]
+        assert chk["passes"] or not cfg["hardware_ready"]
+
+
+# ---- the deadband on the robot and the page ----------------------------------------------------------------
+def _band_cfg(speed=0.2, yaw=0.1):
+    cfg = deploy.read_deploy_json(ROOT / "data" / "export" / "PLS_blind")
+    return {**cfg, "command_deadband": {**cfg["command_deadband"], "speed_mps": speed, "yaw_rate": yaw}}
+
+
+def test_the_deadband_sends_standing_below_the_band_and_says_why():
+    cfg = _band_cfg()
+    for cmd, sent in (((0.1, 0.0, 0.0), (0, 0, 0)), ((0.1, 0.1, 0.3), (0, 0, 0.3)), ((0.2, 0.0, 0.05), (0.2, 0, 0)),
+                      ((0.5, 0.0, 0.0), (0.5, 0, 0)), ((0.0, 0.0, 0.0), (0, 0, 0))):
+        out, why = deploy.apply_deadband(cfg, cmd)
+        np.testing.assert_array_equal(out, sent)
+        assert (why is None) == (tuple(cmd) == tuple(sent)), (cmd, why)
+    _, why = deploy.apply_deadband(cfg, (0.1, 0.0, 0.0))
+    assert "walking at 0.10 m/s" in why and "walking from 0.2 m/s" in why and "stands still" in why
+    out, why = deploy.apply_deadband(_band_cfg(None, None), (0.05, 0.0, 0.01))  # no band shown safe: as given
+    np.testing.assert_array_equal(out, (0.05, 0.0, 0.01))
+    assert why is None
+    with pytest.raises(ValueError, match="command_deadband.speed_mps is -1"):
+        deploy.check_deadband(_band_cfg(-1), "x/deploy.json")
+
+
+def test_the_robot_stands_below_the_band_and_says_so_once(monkeypatch):
+    from test_robot import controller, standup_s
+
+    pol = deploy.DeployedPolicy(ROOT / "data" / "export" / "PLS_blind", threads=1)
+    monkeypatch.setattr(pol, "cfg", _band_cfg(0.2))
+    ctl, link, clock, said = controller(pol, sticks=(0.0, 0.1, 0.0))  # ly 0.1: a tenth of the vx limit
+    vx = 0.1 * pol.cfg["command_limits"]["vx"][1]
+    assert ctl.run(seconds=0.5) == 0
+    log = {k: np.array(v) for k, v in ctl.log.items()}
+    n_up = int(round(standup_s(pol.cfg) / pol.cfg["control_dt"]))
+    np.testing.assert_array_equal(log["command"][n_up:], 0.0)  # sent as standing, every tick
+    held = [m for m in said if "stands still instead" in m]
+    assert len(held) == 1 and f"walking at {vx:.2f} m/s" in held[0] and "command deadband" in " ".join(said)
+
+
+def test_the_page_applies_the_same_deadband():
+    node = shutil.which("node")
+    if node is None:
+        pytest.fail("this test needs Node.js >= 20 (apt-get install -y nodejs); `make test` checks it")
+    cfg = _band_cfg(0.15, 0.1)
+    rng = np.random.default_rng(0)
+    cmds = [[0.1, 0, 0], [0.15, 0, 0], [0, 0, 0], [0, 0.14, 0.09], [0.3, 0, 0.05]]
+    cmds += rng.uniform(-0.3, 0.3, (60, 3)).round(3).tolist()
+    r = subprocess.run([node, str(ROOT / "web" / "test" / "deadband.mjs")], input=json.dumps({"cfg": cfg, "commands": cmds}),
+                       capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    page = json.loads(r.stdout)
+    for c, p in zip(cmds, page):
+        sent, why = deploy.apply_deadband(cfg, c)
+        np.testing.assert_array_equal(p["command"], sent)
+        assert (p["held"] is None) == (why is None), (c, p, why)
+    assert page[0]["held"].startswith("walking at 0.10 m/s") and "stands still instead" in page[0]["held"]

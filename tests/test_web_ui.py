@@ -85,6 +85,24 @@ def test_keys_act_on_the_robot_after_a_mouse_mode_change(page):
     assert k["after_escape"]["command"] == [0.2, 0, 0.2] and k["after_escape"]["focus"] != "push-force"
 
 
+# ---- issue 45: a command below the export's safe band stands, and the page says why ----------------------
+def test_a_command_below_the_band_stands_and_the_page_says_why(page):
+    d, band = page["ui"]["deadband"], _deploy("PJS")["command_deadband"]
+    assert band["speed_mps"] > 0.1  # PJS seed 0 fell at 0.1 m/s in its slow-command check
+    h = d["held"]
+    assert h["command"] == [0.1, 0, 0] and h["command_sent"] == [0, 0, 0]
+    assert h["command_note"].startswith("Walking at 0.10 m/s is slower than the PJS policy")
+    assert h["command_note"].endswith("it stands still instead.")
+    assert f"walking from {band['speed_mps']:g} m/s" in h["command_note"] and "command_deadband" in h["command_note"]
+    assert not d["note"]["hidden"] and d["note"]["height"] > 0 and "→ standing" in d["clock"]
+    assert abs(d["moved_m"]) < 0.05  # 2 s standing, not creeping forward at 0.1 m/s
+    w = d["walking"]  # 0.2 m/s: held only where the band starts above it
+    assert w["command"] == [0.2, 0, 0] and (w["command_sent"] == [0, 0, 0]) == (0.2 < band["speed_mps"])
+    assert (w["command_note"] is None) == (0.2 >= band["speed_mps"])
+    chk = _deploy("PJS")["slow_check"]
+    assert f"Slow-command check: {chk['falls']} of its {chk['runs']} runs" in d["mode_note"]
+
+
 # ---- item 8: the push form refuses bad values; every malformed file says which file and field ----------
 @pytest.mark.parametrize("case,field", [("negative_force", "force [N]"), ("zero_duration", "duration [s]"),
                                         ("empty_angle", "direction [°]"), ("huge_force", "force [N]")])

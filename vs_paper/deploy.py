@@ -11,6 +11,8 @@ MuJoCo), so it runs on a robot's onboard computer. Its parts:
 * :func:`standup_targets` -- deploy.json ``start.standup``: from the current joint angles to the default
   pose, then hold, at fixed gains; :func:`damping` -- the stop command (kp = 0, kd = standup kd).
 * :func:`check_deploy` -- refuse a deploy.json whose layouts do not fit the network, before any tick.
+* :func:`apply_deadband` -- deploy.json ``command_deadband``: a command slower than the policy was shown to
+  walk or turn in simulation (its slow-command check) is sent as standing, and the caller is told why.
 """
 from __future__ import annotations
 
@@ -21,7 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-FORMAT = "vs_paper.deploy/2"  # /2: distinct target_slice / stiffness_slice keys, start, model, training_randomization
+# /2: distinct target_slice / stiffness_slice keys, start, model, training_randomization; /3: slow_check and
+# command_deadband, which a client applies (an older file has none: re-export it)
+FORMAT = "vs_paper.deploy/3"
 
 
 def read_deploy_json(deploy_dir: str | os.PathLike) -> dict:
@@ -212,12 +216,61 @@ def check_deploy(cfg: dict, where, session=None) -> None:
     if s_sl != [n_joint, n_joint + n_stiff] or n_act != n_joint + n_stiff:
         fail(f"action.size {n_act} and stiffness_slice {s_sl} do not fit {n_joint} joint targets + {n_stiff} "
              f"stiffness components ({kind} stiffness, {n_stiff} membership rows)")
+    check_deadband(cfg, where)
     if session is not None:
         (inp,), (out,) = session.get_inputs(), session.get_outputs()
         if inp.shape[-1] != n_obs:
             fail(f"observation.size is {n_obs} but {cfg.get('policy')} takes {inp.shape[-1]} inputs")
         if out.shape[-1] != n_act:
             fail(f"action.size is {n_act} but {cfg.get('policy')} outputs {out.shape[-1]} actions")
+
+
+def apply_deadband(cfg: dict, command) -> tuple[np.ndarray, str | None]:
+    """deploy.json ``command_deadband`` on ``command`` (vx [m/s], vy [m/s], yaw rate [rad/s]): ``(the command
+    to send [3], why it differs or None)``. vx = vy = 0 where 0 < ‖(vx, vy)‖ < ``speed_mps``, yaw rate = 0
+    where 0 < |yaw rate| < ``yaw_rate``: below those the policy fell, or was not shown to stand, in its
+    slow-command check, while a still command (standing) is what it was checked on. A bound that is null
+    (none was shown safe) leaves its part as given."""
+    band = cfg["command_deadband"]
+    cmd = np.asarray(command, np.float64).copy()
+    held, limits = [], []
+    v, w = float(np.hypot(cmd[0], cmd[1])), float(abs(cmd[2]))
+    if band.get("speed_mps") is not None and 0.0 < v < band["speed_mps"]:
+        cmd[:2] = 0.0
+        held.append(f"walking at {v:.2f} m/s")
+        limits.append(f"walking from {band['speed_mps']:g} m/s")
+    if band.get("yaw_rate") is not None and 0.0 < w < band["yaw_rate"]:
+        cmd[2] = 0.0
+        held.append(f"turning at {w:.2f} rad/s")
+        limits.append(f"turning from {band['yaw_rate']:g} rad/s")
+    if not held:
+        return cmd, None
+    return cmd, (f"{' and '.join(held)} is slower than the {cfg.get('mode', '')} policy was shown to move without "
+                 f"falling in simulation ({', '.join(limits)}; deploy.json command_deadband): it stands still instead")
+
+
+def deadband_text(band: dict) -> str:
+    """One line for a user: what deploy.json's ``command_deadband`` does."""
+    if band.get("speed_mps") is None and band.get("yaw_rate") is None:
+        return f"none ({band.get('source')}): commands are sent as given"
+    parts = [f"walking below {band['speed_mps']:g} m/s" if band.get("speed_mps") is not None else None,
+             f"turning below {band['yaw_rate']:g} rad/s" if band.get("yaw_rate") is not None else None]
+    return " and ".join(p for p in parts if p) + f" goes to standing ({band.get('source')})"
+
+
+def check_deadband(cfg: dict, where) -> None:
+    """Raise ValueError naming ``where`` unless ``cfg["command_deadband"]`` has ``speed_mps`` and ``yaw_rate``,
+    each null or a finite number >= 0."""
+    import math
+
+    band = cfg.get("command_deadband")
+    if not isinstance(band, dict):
+        raise ValueError(f"{where}: no command_deadband object; re-export the policy (vs_paper.export.export_policy)")
+    for k in ("speed_mps", "yaw_rate"):
+        v = band.get(k, "missing")
+        if v is not None and not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0):
+            raise ValueError(f"{where}: command_deadband.{k} is {v!r}; want null or a number >= 0 "
+                             "(re-export the policy: vs_paper.export.export_policy)")
 
 
 def standup_targets(q0, cfg: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -22,7 +22,7 @@ import numpy as np
 from vs_paper import control, go2, observation, stiffness
 # the reader of what this module writes lives in vs_paper.deploy (numpy + onnxruntime only: a robot's
 # computer needs no JAX); re-exported here, where callers have always found it
-from vs_paper.deploy import FORMAT, DeployedPolicy, check_deploy  # noqa: F401
+from vs_paper.deploy import FORMAT, DeployedPolicy, check_deploy, deadband_text  # noqa: F401
 from vs_paper.observation import CLIP as OBS_CLIP
 
 SDK_MOTOR_INDEX = {name: i for i, name in enumerate(go2.JOINT_NAMES)}  # Unitree SDK order = ours (docs/model.md §11)
@@ -122,12 +122,14 @@ def model_info(contacts: str) -> dict:
 
 
 def hardware_readiness(env_config, walking_check: dict | None = None,
-                       no_check_because: str = "no walking check was given") -> tuple[list[str], list[str]]:
+                       no_check_because: str = "no walking check was given", slow_check: dict | None = None,
+                       no_slow_because: str = "no slow-command check was given") -> tuple[list[str], list[str]]:
     """(reasons the policy is not fit for a robot, warnings). No reasons = hardware-ready.
 
     Ready needs a blind policy trained with domain randomization AND a passing ``walking_check`` (a
-    :func:`vs_paper.evaluate.walking_check` result of these very params); without one, the reason says
-    ``no_check_because``."""
+    :func:`vs_paper.evaluate.walking_check` result of these very params) AND a passing ``slow_check``
+    (:func:`vs_paper.evaluate.slow_check`: no fall standing, walking slowly, turning or when the command
+    changes); without a check, the reason says ``no_check_because`` / ``no_slow_because``."""
     reasons, warnings = [], []
     if not env_config.blind:
         reasons.append("the observation includes the base linear velocity (obs[0:3]), which the Go2 does not "
@@ -145,16 +147,46 @@ def hardware_readiness(env_config, walking_check: dict | None = None,
         reasons.append(f"the policy fails the 0.5 m/s walking check in simulation (|mean v_x - 0.5| = "
                        f"{walking_check.get('vel_error', float('nan')):.3f} m/s > {WALK_TOLERANCE:g}, fell: "
                        f"{walking_check.get('fell')}; walking_check.json): train it longer")
+    if slow_check is None:
+        reasons.append(f"not shown to stand and walk slowly: {no_slow_because}; run python scripts/walking_check.py "
+                       "<policy folder> (it runs both checks)")
+    elif not slow_check.get("passes", False):
+        # a robot is stood still and started slowly: a policy that falls there falls on its first command
+        fell = slow_check.get("fell") or []
+        reasons.append(f"the policy falls under slow commands in simulation ({len(fell)} of {slow_check.get('runs', '?')} "
+                       f"runs of the slow-command check fell: {', '.join(fell[:4])}{', ...' if len(fell) > 4 else ''}; "
+                       "slow_check.json): retrain it with standing and slow commands (docs/model.md §12 #40)")
     warnings.append("tested in simulation only (MJX training, plain-MuJoCo sim2sim); first runs on a robot "
                     "should be hung or on a gantry")
     return reasons, warnings
 
 
+#: what deploy.json's command_deadband tells a client to do with a command (vs_paper.deploy.apply_deadband)
+DEADBAND_RULE = ("send vx = vy = 0 where 0 < |(vx, vy)| < speed_mps [m/s] and yaw_rate = 0 where |yaw_rate| < "
+                 "yaw_rate [rad/s], and tell the user: slower commands were not shown safe in simulation "
+                 "(slow_check), a still command was; null: no band was shown safe, send the command as given")
+
+
+def command_deadband(slow_check: dict | None, no_slow_because: str = "no slow-command check was given") -> dict:
+    """deploy.json's ``command_deadband`` from a :func:`vs_paper.evaluate.slow_check` result (or None):
+    ``speed_mps`` [m/s] and ``yaw_rate`` [rad/s], the slowest walking speed and turning rate from which no
+    faster one fell (None: none was shown safe), ``standing_fell``, where they come from and the rule."""
+    if slow_check is None:
+        return {"speed_mps": None, "yaw_rate": None, "standing_fell": None, "source": no_slow_because,
+                "rule": DEADBAND_RULE}
+    return {"speed_mps": slow_check.get("safe_speed_mps"), "yaw_rate": slow_check.get("safe_yaw_rate"),
+            "standing_fell": bool(slow_check.get("standing_fell")),
+            "source": f"slow_check ({slow_check.get('falls')} of {slow_check.get('runs')} runs fell)",
+            "rule": DEADBAND_RULE}
+
+
 def deploy_config(mode: str, obs_size: int, env_config=None, meta: dict | None = None, onnx_sha256: str = "",
-                  walking_check: dict | None = None, no_check_because: str = "no walking check was given") -> dict:
+                  walking_check: dict | None = None, no_check_because: str = "no walking check was given",
+                  slow_check: dict | None = None, no_slow_because: str = "no slow-command check was given") -> dict:
     """The ``deploy.json`` dictionary for a policy of ``mode`` trained with ``env_config`` (an EnvConfig).
 
-    ``walking_check``: the passing-or-failing check of these params (:func:`hardware_readiness`)."""
+    ``walking_check``, ``slow_check``: the passing-or-failing checks of these params (:func:`hardware_readiness`);
+    the slow check also gives the command deadband (:func:`command_deadband`)."""
     from vs_paper.env import EnvConfig
 
     env_config = env_config or EnvConfig()
@@ -185,7 +217,7 @@ def deploy_config(mode: str, obs_size: int, env_config=None, meta: dict | None =
                               "kp_j = p_gain * (0.5 + (l @ rows)_j * (c @ cols)_j), clipped to kp_range"))
     else:
         stiff.update(kp=m.fixed_kp, kd=m.fixed_kd)
-    reasons, warnings = hardware_readiness(env_config, walking_check, no_check_because)
+    reasons, warnings = hardware_readiness(env_config, walking_check, no_check_because, slow_check, no_slow_because)
     # as randomization.sample_delay draws it (0 when disabled)
     on = dr.enabled and dr.delay_substeps_max > 0
     delay = [int(getattr(dr, "delay_substeps_min", 0)) if on else 0, int(dr.delay_substeps_max) if on else 0]
@@ -197,6 +229,8 @@ def deploy_config(mode: str, obs_size: int, env_config=None, meta: dict | None =
         "hardware_not_ready_because": reasons,
         "hardware_warnings": warnings,
         "walking_check": walking_check,
+        "slow_check": slow_check,
+        "command_deadband": command_deadband(slow_check, no_slow_because),
         "hardware_note": ("blind policy (base linear velocity observation zeroed in training and deployment), "
                           "as the authors' hardware policies; start it with start.standup" if not reasons else
                           "not for a robot: " + "; ".join(reasons)),
@@ -263,11 +297,15 @@ def export_policy(policy_dir: str | os.PathLike, out_dir: str | os.PathLike, wal
     """Export one ``data/policies/<MODE>/seed<N>`` directory to ``out_dir/{policy.onnx, deploy.json}``.
 
     ``deploy.json`` says ``hardware_ready: true`` only for a blind policy trained with domain
-    randomization that passes the walking check (:func:`vs_paper.evaluate.walking_check`) of these very
-    params: ``policy_dir/walking_check.json`` whose sha256 of params.npz and env_config.json match the
-    files (``scripts/walking_check.py`` writes it). Otherwise ``hardware_not_ready_because`` lists why.
-    ``walking_check``: ``"run"`` (default) runs the check when such a policy has none that matches and
-    stores it there; ``"require"`` does not (no check: not ready, saying so).
+    randomization that passes the walking check (:func:`vs_paper.evaluate.walking_check`) and the
+    slow-command check (:func:`vs_paper.evaluate.slow_check`) of these very params:
+    ``policy_dir/walking_check.json`` and ``slow_check.json`` whose sha256 of params.npz and env_config.json
+    match the files (``scripts/walking_check.py`` writes both). Otherwise ``hardware_not_ready_because``
+    lists why. The slow check also gives the export its command deadband (``command_deadband``), which
+    the robot and the page apply (no slow check: no deadband). ``walking_check``: ``"run"`` (default) runs
+    a check that is missing or of other files and stores it there, for a policy that could be ready (blind,
+    trained with randomization: the others' checks are ``scripts/walking_check.py``'s, as every committed
+    policy has them); ``"require"`` does not (no check: not ready, saying so).
     """
     from vs_paper import checkpoint
 
@@ -275,15 +313,19 @@ def export_policy(policy_dir: str | os.PathLike, out_dir: str | os.PathLike, wal
         raise ValueError(f"walking_check={walking_check!r}; want 'run' or 'require'")
     params, env_cfg, _, meta = checkpoint.load_policy(policy_dir)
     chk, why = checkpoint.read_walking_check(policy_dir)
-    if chk is None and walking_check == "run" and env_cfg.blind and env_cfg.domain_rand.enabled:
+    slow, slow_why = checkpoint.read_slow_check(policy_dir)
+    if walking_check == "run" and env_cfg.blind and env_cfg.domain_rand.enabled:
         from vs_paper import evaluate
 
-        chk = checkpoint.write_walking_check(policy_dir, evaluate.walking_check(meta["mode"], params,
-                                                                                base_config=env_cfg))
+        if chk is None:
+            chk = checkpoint.write_walking_check(policy_dir, evaluate.walking_check(meta["mode"], params,
+                                                                                    base_config=env_cfg))
+        if slow is None:
+            slow = checkpoint.write_slow_check(policy_dir, evaluate.slow_check(meta["mode"], params, base_config=env_cfg))
     out = Path(out_dir)
     onnx_path = to_onnx(params, out / "policy.onnx", meta["obs_size"])
     sha = hashlib.sha256(onnx_path.read_bytes()).hexdigest()
-    cfg = deploy_config(meta["mode"], meta["obs_size"], env_cfg, meta, sha, chk, why)
+    cfg = deploy_config(meta["mode"], meta["obs_size"], env_cfg, meta, sha, chk, why, slow, slow_why)
     checkpoint.write_bytes(out / "deploy.json", (json.dumps(cfg, indent=2) + "\n").encode())
     return cfg
 
@@ -306,13 +348,16 @@ def main(argv=None) -> int:
     p.add_argument("policy_dir", help="policy folder: params.npz, env_config.json, train_config.json, meta.json")
     p.add_argument("out_dir", help="where policy.onnx and deploy.json go (created)")
     p.add_argument("--no-walking-check", action="store_true",
-                   help="do not run the walking check when the folder has none of these params (then: not ready)")
+                   help="do not run the walking and slow-command checks when the folder has none of these params "
+                        "(then: not ready, and no command deadband)")
     a = p.parse_args(argv)
     try:
         cfg = export_policy(a.policy_dir, a.out_dir, "require" if a.no_walking_check else "run")
     except (ValueError, FileNotFoundError) as e:
         p.error(str(e))
     print(f"{a.out_dir}/deploy.json: mode {cfg['mode']}, hardware_ready {str(cfg['hardware_ready']).lower()}")
+    band = cfg["command_deadband"]
+    print(f"  command deadband: {deadband_text(band)}")
     for r in cfg["hardware_not_ready_because"]:
         print(f"  not ready: {r}")
     return 0

@@ -13,7 +13,9 @@ What it does, in order:
 2. waits for the first LowState (2 s at most), then stands up from the current pose (deploy.json
    ``start.standup``: to the default pose in duration_s, hold hold_s, fixed gains);
 3. hands over to the policy at 50 Hz; the remote's left stick gives (vx, vy), the right stick's x the
-   yaw rate, scaled to deploy.json ``command_limits``;
+   yaw rate, scaled to deploy.json ``command_limits``; a command slower than the policy was shown safe
+   (deploy.json ``command_deadband``, from its slow-command check) is sent as standing, and the console
+   says so each time that starts and ends;
 4. damps (kp = 0, kd = standup kd, the robot sinks down slowly) and exits on: a non-finite action or
    state, no new LowState for :data:`STALE_S`, a joint outside its hard limit (+ :data:`LIMIT_MARGIN`),
    a fall (trunk tilted past 73° once standing), the remote's :data:`E_STOP` button, Ctrl-C or SIGTERM,
@@ -33,7 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vs_paper.deploy import DeployedPolicy, damping, fallen, read_deploy_json, rotation_matrix, standup_targets
+from vs_paper.deploy import (DeployedPolicy, apply_deadband, damping, deadband_text, fallen, read_deploy_json,
+                             rotation_matrix, standup_targets)
 
 STALE_S = 0.050  # [s] no new LowState for longer than this: damp
 POLL_S = 0.002  # [s] how often the loop reads the state and checks (the SDK examples' 500 Hz)
@@ -166,6 +169,7 @@ class Controller:
         self.dry = False
         self.stalls = 0  # polls that came more than STALL_S after the previous one
         self._standing = False  # from the hand-over on, a fall damps
+        self._held = None  # why the sticks' command is held at standing (deploy.json command_deadband), or None
 
     def first_state(self) -> dict:
         """The first LowState (and, for a policy that is not blind, odometry), within FIRST_STATE_S."""
@@ -222,8 +226,11 @@ class Controller:
             self.policy.reset()  # hand-over: a zero previous action, as in training
             self._standing = True
             self.say("robot: stood up; the policy has the robot (remote: left stick walks, "
-                     f"right stick turns, {E_STOP} damps)")
-        cmd = command_from_sticks(*self.sticks, self.cfg["command_limits"])
+                     f"right stick turns, {E_STOP} damps); command deadband: {deadband_text(self.cfg['command_deadband'])}")
+        cmd, held = apply_deadband(self.cfg, command_from_sticks(*self.sticks, self.cfg["command_limits"]))
+        if bool(held) != bool(self._held):  # said when holding starts and ends, not every tick
+            self.say(f"robot: {held}" if held else "robot: the command is back in the policy's safe band: walking")
+        self._held = held
         try:
             out = self.policy.from_sensors(self.state, cmd)
         except FloatingPointError as e:

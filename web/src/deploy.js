@@ -6,7 +6,7 @@
 
 import { ExportError, need, reader } from "./check.js";
 
-export const FORMAT = "vs_paper.deploy/2";
+export const FORMAT = "vs_paper.deploy/3";
 
 const f32 = Math.fround;
 
@@ -39,6 +39,9 @@ export function checkDeploy(cfg, where) {
   for (const lim of ["vx", "vy", "yaw_rate"]) {
     const [lo, hi] = r.range(`command_limits.${lim}`);
     need(lo <= 0 && hi >= 0, `${where}: command_limits.${lim} is [${lo}, ${hi}]; it must include 0 (standing still)`);
+  }
+  for (const k of ["speed_mps", "yaw_rate"]) {  // null: no band was shown safe
+    if (r.any(`command_deadband.${k}`) !== null) r.num(`command_deadband.${k}`, { min: 0 });
   }
   const obsSize = r.int("observation.size", 1), actSize = r.int("action.size", 12);
   let end = 0;
@@ -73,6 +76,30 @@ export function checkDeploy(cfg, where) {
     if ("group_names" in cfg.action.stiffness) r.list("action.stiffness.group_names", rows.length);
   }
   return cfg;
+}
+
+/**
+ * deploy.json command_deadband on `command` [vx m/s, vy m/s, yaw rate rad/s], as vs_paper.deploy.apply_deadband:
+ * {command: what to send, held: why it differs (text for the user) or null}. vx = vy = 0 where
+ * 0 < |(vx, vy)| < speed_mps, yaw rate = 0 where 0 < |yaw rate| < yaw_rate: slower than the policy was shown
+ * to move without falling in its slow-command check, so it stands instead; a null bound leaves its part.
+ */
+export function applyDeadband(cfg, command) {
+  const band = cfg.command_deadband, cmd = [...command], held = [], limits = [];
+  const v = Math.hypot(cmd[0], cmd[1]), w = Math.abs(cmd[2]);
+  if (band.speed_mps !== null && v > 0 && v < band.speed_mps) {
+    cmd[0] = cmd[1] = 0;
+    held.push(`walking at ${v.toFixed(2)} m/s`);
+    limits.push(`walking from ${band.speed_mps} m/s`);
+  }
+  if (band.yaw_rate !== null && w > 0 && w < band.yaw_rate) {
+    cmd[2] = 0;
+    held.push(`turning at ${w.toFixed(2)} rad/s`);
+    limits.push(`turning from ${band.yaw_rate} rad/s`);
+  }
+  if (!held.length) return { command: cmd, held: null };
+  return { command: cmd, held: `${held.join(" and ")} is slower than the ${cfg.mode ?? ""} policy was shown to move ` +
+    `without falling in simulation (${limits.join(", ")}; deploy.json command_deadband): it stands still instead` };
 }
 
 const BLOCK_SIZES = {

@@ -5,7 +5,7 @@ import loadMujoco from "../vendor/mujoco/mujoco_wasm.js";
 import * as ort from "../vendor/ort/ort.wasm.min.mjs";
 import { checkManifest } from "./check.js";
 import { bindKeys, bindPad, bindPushForm, readPushForm, setPushForm } from "./controls.js";
-import { ExportError, checkDeploy, toBody } from "./deploy.js";
+import { ExportError, applyDeadband, checkDeploy, toBody } from "./deploy.js";
 import { makeHook } from "./hook.js";
 import { KpPlot, buildKpBars, plotGroups, updateKpBars } from "./kp.js";
 import { indicator, modeNote, pushNote, renderNumbers, setStatus, showError, showNotice } from "./panels.js";
@@ -26,7 +26,7 @@ const PAYLOAD_BOX = { body: "trunk", size: [0.09, 0.06, 0.03] };  // [m] half si
 const app = {
   mujoco: null, xml: null, xmlSha: null, manifest: null, tables: {}, terrain: null, view: null, plot: null,
   meshes: null, look: "meshes", mode: null, scenario: "flat", quality: DEFAULT_QUALITY, cfg: null, sim: null, policy: null, error: null, notice: null,
-  command: [0, 0, 0], k: 0, fell: false, fallTime: null, push: null, lastPushInfo: null, last: null, vxHistory: [],
+  command: [0, 0, 0], sent: [0, 0, 0], held: null, k: 0, fell: false, fallTime: null, push: null, lastPushInfo: null, last: null, vxHistory: [],
   running: false, busy: false, paused: false, lag: 0, lastFrame: null, speed: null,
 };
 
@@ -183,7 +183,7 @@ async function advance() {
     const kd = cfg.start.standup.kd;
     step = { qTarget: state.q, kp: new Array(12).fill(0), kd: new Array(12).fill(kd), action: null };
   } else {
-    step = await policy.step(state, app.command);
+    step = await policy.step(state, app.sent);  // the command after deploy.json's deadband (setCommand)
   }
   const force = app.push ? app.push.sched.at(app.k, state) : null;
   sim.tick(step.qTarget, step.kp, step.kd, force);
@@ -215,7 +215,7 @@ function updateStatus() {
   const vx = app.vxHistory.length ? app.vxHistory.reduce((a, b) => a + b, 0) / app.vxHistory.length : 0;
   const s = app.speed, rate = app.running && s?.factor != null ? ` · ${s.factor.toFixed(2)}× real time, ${s.fps.toFixed(0)} fps` : "";
   $("clock").textContent = `t = ${t.toFixed(2)} s · v_x (1 s) ${vx.toFixed(2)} m/s · command ` +
-    `(${app.command.map((c) => c.toFixed(1)).join(", ")})${rate}`;
+    `(${app.command.map((c) => c.toFixed(1)).join(", ")})${app.held ? " → standing" : ""}${rate}`;
   updateKpBars(app.last?.kp ?? null, kpRange());
 }
 
@@ -299,6 +299,12 @@ function setCommand(c) {
     $(`cmd-${id}`).value = app.command[i];
     $(`cmd-${id}-val`).textContent = app.command[i].toFixed(2);
   });
+  // what the policy gets: a command slower than its slow-command check showed safe is sent as standing, and
+  // the note under the sliders says so (deploy.json command_deadband)
+  const { command, held } = app.cfg ? applyDeadband(app.cfg, app.command) : { command: [...app.command], held: null };
+  Object.assign(app, { sent: command, held });
+  $("cmd-note").textContent = held ? `${held[0].toUpperCase()}${held.slice(1)}.` : "";
+  $("cmd-note").hidden = !held;
 }
 
 const actions = {
@@ -339,6 +345,7 @@ function getState() {
   return {
     mode: app.mode, scenario: app.scenario, quality: app.quality, look: app.look, error: app.error, notice: app.notice, ready: !!app.sim,
     running: app.running, t: app.cfg ? app.k * app.cfg.control_dt : 0, ticks: app.k, command: [...app.command],
+    command_sent: [...app.sent], held: app.held, command_note: $("cmd-note").hidden ? null : $("cmd-note").textContent,
     status: st[0], status_text: $("status").textContent, fell: app.fell, fall_time: app.fallTime,
     pushing: !!app.push, qpos: app.sim ? Array.from(app.sim.d.qpos) : null,
     kp: app.last?.kp ? Array.from(app.last.kp) : null, speed: app.speed ? { factor: app.speed.factor, fps: app.speed.fps } : null,

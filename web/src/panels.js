@@ -52,7 +52,21 @@ export function modeNote(mode, cfg) {
   const st = cfg.action.stiffness;
   const rule = st.kind === "fixed" ? `fixed gains: Kp = ${st.kp} N·m/rad, Kd = ${st.kd} N·m·s/rad` : `${st.formula}; ${st.kd_rule}`;
   $("mode-note").textContent = `${cfg.observation.blind ? "blind policy (no base-velocity input). " : ""}` +
-    `Action ${cfg.action.size}, observation ${cfg.observation.size}. Stiffness: ${rule}.`;
+    `Action ${cfg.action.size}, observation ${cfg.observation.size}. Stiffness: ${rule}. ${slowNote(cfg)}`;
+}
+
+/** What the export's slow-command check found (deploy.json slow_check, command_deadband), in one or two sentences. */
+export function slowNote(cfg) {
+  const chk = cfg.slow_check, band = cfg.command_deadband;
+  if (!chk) return "This export has no slow-command check: slow commands are sent as given.";
+  const runs = `${chk.runs} runs (standing, walking at 0.05–0.5 m/s, turning, command changes; simulation, 15 s each)`;
+  if (chk.passes) return `Slow-command check: no fall in its ${runs}.`;
+  const fell = chk.fell.slice(0, 3).join("; ") + (chk.fell.length > 3 ? "; …" : "");
+  const bands = [band.speed_mps !== null ? `walking below ${band.speed_mps} m/s` : null,
+    band.yaw_rate !== null ? `turning below ${band.yaw_rate} rad/s` : null].filter(Boolean);
+  return `Slow-command check: ${chk.falls} of its ${runs} fell (${fell})` +
+    (chk.standing_fell ? ", standing among them" : "") +
+    (bands.length ? `; here ${bands.join(" and ")} is sent as standing.` : "; no slow speed was shown safe.");
 }
 
 /** One small table per section (tracking, push success, CoT, sim2sim) for `mode`, and where the numbers come from. */

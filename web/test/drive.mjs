@@ -14,7 +14,7 @@ import path from "node:path";
 import { chromium } from "playwright-core";
 import { serve } from "../serve.mjs";
 import { fallbacks, runBad } from "./drive_bad.mjs";
-import { camera, kpReadout, keysAfterMouse, layouts, pushForm, quality } from "./drive_ui.mjs";
+import { camera, deadband, kpReadout, keysAfterMouse, layouts, pushForm, quality } from "./drive_ui.mjs";
 
 const FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
   "--disable-background-networking", "--disable-component-update", "--disable-sync"];
@@ -170,7 +170,8 @@ async function main() {
     }
     await page.evaluate(() => window.vsDemo.scenario("flat"));
     const ui = {};
-    for (const [name, fn] of Object.entries({ keys: keysAfterMouse, push_form: pushForm, kp: kpReadout, camera, quality })) {
+    for (const [name, fn] of Object.entries({ keys: keysAfterMouse, deadband, push_form: pushForm, kp: kpReadout, camera,
+      quality })) {
       const [r, t] = await timed(() => fn(page));
       ui[name] = r;
       res.timing[`ui_${name}_s`] = t;

@@ -42,6 +42,24 @@ export async function keysAfterMouse(page) {
   return out;
 }
 
+/** The command deadband: PJS (seed 0 fell at 0.1 m/s in its slow-command check) given one W (0.1 m/s) stands
+ * and the note under the sliders says why; a second W (0.2 m/s) walks again. */
+export async function deadband(page) {
+  await page.evaluate(() => window.vsDemo.load("PJS"));
+  await page.evaluate(() => document.activeElement?.blur());  // keys, not typing into a field
+  await page.keyboard.press("x");
+  await page.keyboard.press("w");
+  const held = await state(page);
+  const x0 = await page.evaluate(() => window.vsDemo.getState().qpos[0]);
+  const x1 = (await page.evaluate(() => window.vsDemo.step(100))).qpos[0];  // 2 s of the held command
+  const note = await page.$eval("#cmd-note", (e) => ({ hidden: e.hidden, text: e.textContent, height: e.getBoundingClientRect().height }));
+  const clock = await page.$eval("#clock", (e) => e.textContent);
+  await page.keyboard.press("w");
+  const walking = await state(page);
+  await page.keyboard.press("x");
+  return { held, note, clock, moved_m: x1 - x0, walking, mode_note: await page.$eval("#mode-note", (e) => e.textContent) };
+}
+
 /** The push form with bad values: each refused with a message naming the field; a good one pushes. */
 export async function pushForm(page) {
   await page.evaluate(() => window.vsDemo.load("PLS"));
