@@ -108,7 +108,7 @@ $(EXEC)/%.ipynb: $(NB)/%.py
 
 figures/learning_curves.png: $(NB)/01_train.py $(LIB) $(POLICIES) | $(STAMP) check-policies
 	$(MAKE) --no-print-directory $(EXEC)/01_train.ipynb ARGS="-p train False" -B
-figures/tracking_error.png figures/tables/cot.csv &: $(NB)/02_tracking.py $(LIB) $(ASSETS) $(POLICIES) | $(STAMP) check-policies
+figures/tracking_error.png figures/tables/cot.csv figures/tables/slow_commands.csv &: $(NB)/02_tracking.py $(LIB) $(ASSETS) $(POLICIES) | $(STAMP) check-policies
 	$(MAKE) --no-print-directory $(EXEC)/02_tracking.ipynb -B
 figures/cot.png: $(NB)/04_cot.py figures/tables/cot.csv | $(STAMP)
 	$(MAKE) --no-print-directory $(EXEC)/04_cot.ipynb -B
@@ -117,6 +117,7 @@ figures/push_boundary_polar.png: $(NB)/03_push.py $(LIB) $(ASSETS) $(POLICIES) |
 figures/payload_stiffness.png: $(NB)/05_sim2real_export.py $(LIB) $(ASSETS) $(POLICIES) | $(STAMP) check-policies
 	$(MAKE) --no-print-directory $(EXEC)/05_sim2real_export.ipynb -B
 figures/vs_paper.md: $(NB)/06_report.py $(wildcard figures/tables/*.csv) $(POLICIES) figures/tracking_error.png \
+                     figures/tables/slow_commands.csv \
                      figures/push_boundary_polar.png figures/payload_stiffness.png | $(STAMP)
 	$(MAKE) --no-print-directory $(EXEC)/06_report.ipynb -B
 

@@ -162,3 +162,23 @@ def test_the_page_applies_the_same_deadband():
         np.testing.assert_array_equal(p["command"], sent)
         assert (p["held"] is None) == (why is None), (c, p, why)
     assert page[0]["held"].startswith("walking at 0.10 m/s") and "stands still instead" in page[0]["held"]
+
+
+# ---- make paper: the tables and the report ---------------------------------------------------------------
+def test_make_papers_step_writes_the_tables_and_the_report_counts_falls_per_policy_and_family(tmp_path):
+    from vs_paper import pipeline, report, tables
+
+    root = tmp_path / "policies"
+    for seed in (0, 1):
+        shutil.copytree(ROOT / "data" / "policies" / "PLS_blind" / f"seed{seed}", root / "PLS_blind" / f"seed{seed}")
+    t = pipeline.slow_commands(root, tmp_path, ["PLS_blind"], segment_s=0.1, workers=1)  # 0.6 s runs: no fall
+    assert list(t["seed"]) == [0, 1] and (t["falls"] == 0).all() and (t["runs"] == 67).all()
+    runs = tables.read_table("slow_commands_runs", tmp_path / "tables")
+    assert len(runs) == 2 * 67 and set(runs["kind"]) == set(evaluate.SLOW_KINDS)
+    # one seed's runs as if two of them fell: its row, the family's sums, and the gate record beside them
+    t.loc[1, ["falls", "falls_walk", "safe_speed_mps", "passes"]] = [2, 2, 0.2, False]
+    tables.write_table(t, "slow_commands", "test", tmp_path / "tables")
+    text = report.write_vs_paper(tmp_path / "vs_paper.md", tmp_path / "tables", root)
+    assert "| PLS_blind/seed0 | 0 / 67 | 0/1 | 0/56 | 0/4 | 0/6 | 0.05 m/s | 0.1 rad/s | pass |" in text
+    assert "| PLS_blind/seed1 | 2 / 67 | 0/1 | 2/56 | 0/4 | 0/6 | 0.2 m/s | 0.1 rad/s | pass (differs from this run) |" in text
+    assert "| **PLS_blind, 2 seed(s)** | **2 / 134** | 0/2 | 2/112 | 0/8 | 0/12 | 0.2 m/s | 0.1 rad/s | 1 of 2 pass |" in text

@@ -18,7 +18,9 @@ from vs_paper import outputs, paper, stiffness
 #: value here, so ``papermill -p smoke True -p figures_dir X`` keeps X. Paths are from the repo root.
 NOTEBOOK_DEFAULTS: dict[str, dict[str, tuple]] = {
     "01_train": {},  # full run: TrainConfig's defaults (config.py); smoke: config.SMOKE's 3 iterations
-    "02_tracking": {"modes": (paper.MODES, paper.MODES), "seconds": (8.0, 0.5)},
+    "02_tracking": {"modes": (paper.MODES, paper.MODES), "seconds": (8.0, 0.5),
+                    # the slow-command protocol: every policy, 6 segments of 2.5 s (smoke: 0.1 s, the same code path)
+                    "slow_modes": (paper.POLICIES, paper.POLICIES), "slow_segment_s": (2.5, 0.1)},
     "03_push": {"modes": (paper.MODES, paper.MODES), "n_trials": (2000, 16), "batch": (1000, 16), "clip": (True, True),
                 # push-clip timing [s]: the default clip, and a 0.4 s one on the same code path in smoke runs
                 "clip_times": ({}, {"push_time": 0.2, "before": 0.2, "after": 0.2})},
@@ -56,10 +58,11 @@ def notebook_params(notebook: str, smoke: bool = False, **given) -> types.Simple
     for k in _PATH_PARAMS:
         if out.get(k):
             out[k] = outputs.ROOT / Path(out[k]) if not Path(out[k]).is_absolute() else Path(out[k])
-    if "modes" in out:
-        out["modes"] = tuple(out["modes"])
-        if given.get("modes") is not None:
-            _check_policy_names(notebook, out["modes"], out["policy_root"])
+    for name in ("modes", "slow_modes"):
+        if name in out:
+            out[name] = tuple(out[name])
+            if given.get(name) is not None:
+                _check_policy_names(notebook, out[name], out["policy_root"], name)
     return types.SimpleNamespace(smoke=smoke, **out)
 
 
@@ -100,6 +103,7 @@ _VALUE_CHECKS = {
     "num_envs": (_positive, "an integer >= 1"), "num_timesteps": (_positive, "an integer >= 1"),
     "seconds": (_positive, "a number of seconds > 0"),
     "video_seconds": (_positive, "a number of seconds > 0"), "seed": (lambda v: v >= 0, "an integer >= 0"),
+    "slow_segment_s": (_positive, "a number of seconds > 0"),
 }
 
 
@@ -128,12 +132,12 @@ def _check_parameter(notebook: str, name: str, value, declared: dict):
             stiffness.get_mode(value)
         except ValueError as e:
             raise ValueError(f"{where}: {value!r} is not a known mode ({e})") from None
-    if name == "modes" and not value:
+    if name in ("modes", "slow_modes") and not value:
         raise ValueError(f"{where}: empty; give at least one, e.g. {list(paper.MODES[:2])}")
     return value
 
 
-def _check_policy_names(notebook: str, modes, policy_root: Path) -> None:
+def _check_policy_names(notebook: str, modes, policy_root: Path, param: str = "modes") -> None:
     """Each of ``modes`` must be a policy of a registered mode (``PLS``, ``PLS_blind``) or have a folder
     under ``policy_root`` (a grouping of one's own, defined in its meta.json)."""
     from vs_paper.policies import policy_spec
@@ -144,5 +148,5 @@ def _check_policy_names(notebook: str, modes, policy_root: Path) -> None:
         try:
             policy_spec(m)
         except ValueError as e:
-            raise ValueError(f"{notebook} parameter modes: {m!r} is not a known policy and has no folder under "
+            raise ValueError(f"{notebook} parameter {param}: {m!r} is not a known policy and has no folder under "
                              f"{policy_root} ({e})") from None

@@ -131,6 +131,11 @@ def _tracking_job(policy_dir, seconds):
     return meta["seed"], evaluate.tracking(meta["mode"], params, paper.SPEEDS, seconds=seconds, base_config=env_cfg)
 
 
+def _slow_job(policy_dir, segment_s):
+    params, env_cfg, _, meta = load_policy(policy_dir)
+    return evaluate.slow_commands(meta["mode"], params, base_config=env_cfg, segment_s=segment_s)
+
+
 def _push_job(policy_dir, n_trials, dr, batch):
     params, env_cfg, _, meta = load_policy(policy_dir)
     return evaluate.push_trials(meta["mode"], params, n_trials, domain_rand=dr, seed=meta["seed"], base_config=env_cfg,
@@ -216,6 +221,40 @@ def tracking_and_cot(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, m
     write_table(ct, "cot", note, tables)
     plots.tracking_error(tr, out_dir / "tracking_error", note)
     return tr, ct  # the CoT figure is notebook 04's (cot_from_tracking)
+
+
+def slow_commands(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.POLICIES,
+                  segment_s=evaluate.SLOW_SEGMENT_S, workers=None) -> pd.DataFrame | None:
+    """The slow-command protocol (docs/model.md §10.8) for every policy → tables ``slow_commands_runs.csv``
+    (one row per policy and run: what was commanded, whether and when it fell) and ``slow_commands.csv``
+    (one row per policy: falls per kind of run and the slowest safe speed and turning rate, as
+    :func:`vs_paper.evaluate.slow_summary` gives them; the gate of ``hardware_ready``). Returns the latter.
+    ``segment_s`` [s]: each of the runs' segments; ``workers``: as :func:`tracking_and_cot`."""
+    out_dir = Path(out_dir)
+    found = _policies(policy_root, modes)
+    labels = [(mode, d) for mode, dirs in found.items() for d in dirs]
+    if not labels:
+        return None
+    done = _run_jobs([(_slow_job, d, segment_s) for _, d in labels], workers, "slow commands", unit="policies")
+    runs, per_policy = [], []
+    for (mode, d), rows in zip(labels, done):
+        seed = int(d.name.removeprefix("seed"))
+        runs += [{"mode": mode, "seed": seed, **{k: v for k, v in r.items() if k != "fall_command"}} for r in rows]
+        sm = evaluate.slow_summary(rows)
+        per_policy.append({"mode": mode, "seed": seed, "runs": sm["runs"], "falls": sm["falls"],
+                           **{f"falls_{k}": sm["falls_by_kind"][k] for k in evaluate.SLOW_KINDS},
+                           **{f"runs_{k}": sm["runs_by_kind"][k] for k in evaluate.SLOW_KINDS},
+                           "safe_speed_mps": sm["safe_speed_mps"], "safe_yaw_rate": sm["safe_yaw_rate"],
+                           "passes": sm["passes"]})
+    n_seeds = {m: len(dirs) for m, dirs in found.items()}
+    steps = evaluate.SLOW_SEGMENTS * max(1, int(round(segment_s / go2.CTRL_DT)))
+    note = provenance(n_seeds, f"{len(done[0])} runs per policy (DR off, deterministic)",
+                      f"{steps * go2.CTRL_DT:g} s per run in {evaluate.SLOW_SEGMENTS} segments")
+    tables = out_dir / "tables"
+    note = write_table(pd.DataFrame(runs), "slow_commands_runs", note, tables)
+    table = pd.DataFrame(per_policy)
+    write_table(table, "slow_commands", note, tables)
+    return table
 
 
 def cot_from_tracking(out_dir=outputs.FIGURES):

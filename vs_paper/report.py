@@ -134,6 +134,57 @@ def _sim2sim_md(tables: Path) -> list[str]:
     return out + [""]
 
 
+def _band(x, unit: str) -> str:
+    """A safe band's lower end, or "none" (no speed shown safe) for a missing one."""
+    return "none" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:g} {unit}"
+
+
+def _gate(policy_dir: Path, passes: bool) -> str:
+    """What the policy's own slow_check.json (the gate of hardware_ready) says, beside the table's run."""
+    from vs_paper.checkpoint import read_slow_check
+
+    chk, why = read_slow_check(policy_dir)
+    if chk is None:
+        return "none" if "missing" in why else "stale (rerun scripts/walking_check.py)"
+    word = "pass" if chk["passes"] else "FAIL"
+    return word if chk["passes"] == passes else f"{word} (differs from this run)"
+
+
+def _slow_md(tables: Path, policy_root: Path) -> list[str]:
+    """The slow-command table (docs/model.md §10.8): falls per policy and kind of run, the slowest safe speed
+    and turning rate, each family's sums, and each policy's gate record (slow_check.json)."""
+    from vs_paper.evaluate import SLOW_KINDS
+
+    out = ["## Slow commands: standing, slow walking and turning, joystick-like changes (ours, not the paper's)", ""]
+    t = read_table("slow_commands", tables)
+    if t is None:
+        return out + ["_not generated yet (notebook 02)_", ""]
+    r0 = t.iloc[0]
+    out += [_meta_line(tables, "slow_commands"), "",
+            f"Falls of the {int(r0['runs'])} runs of each policy, 15 s each, DR off (docs/model.md §10.8): standing, "
+            f"walking at 0.05–0.3 and 0.5 m/s in 8 directions ({int(r0['runs_walk'])}), turning in place at ±0.1 "
+            f"and ±0.3 rad/s ({int(r0['runs_turn'])}), and the command changing every 2.5 s "
+            f"({int(r0['runs_change'])}: 0 → 0.1 → 0.2 → 0.3 → 0.1, 0.5 → 0 and 0 → 0.5 m/s, forward and "
+            "sideways). Safe from: the slowest speed (turning rate) from which no faster run fell, the lower end of "
+            "the export's command deadband. `hardware_ready` needs no fall (the policy's slow_check.json, last "
+            "column).", "",
+            "| policy | falls / runs | " + " | ".join(SLOW_KINDS) + " | safe from [m/s] | safe from [rad/s] | "
+            "slow_check.json |", "|---" * (len(SLOW_KINDS) + 5) + "|"]
+    for mode, g in t.groupby("mode", sort=False):
+        for _, r in g.iterrows():
+            cells = [f"{int(r[f'falls_{k}'])}/{int(r[f'runs_{k}'])}" for k in SLOW_KINDS]
+            seed = f"seed{int(r['seed'])}"
+            out.append(f"| {mode}/{seed} | {int(r['falls'])} / {int(r['runs'])} | {' | '.join(cells)} | "
+                       f"{_band(r['safe_speed_mps'], 'm/s')} | {_band(r['safe_yaw_rate'], 'rad/s')} | "
+                       f"{_gate(Path(policy_root) / mode / seed, bool(r['passes']))} |")
+        cells = [f"{int(g[f'falls_{k}'].sum())}/{int(g[f'runs_{k}'].sum())}" for k in SLOW_KINDS]
+        worst = [None if g[c].isna().any() else float(g[c].max()) for c in ("safe_speed_mps", "safe_yaw_rate")]
+        out.append(f"| **{mode}, {len(g)} seed(s)** | **{int(g['falls'].sum())} / {int(g['runs'].sum())}** | "
+                   f"{' | '.join(cells)} | {_band(worst[0], 'm/s')} | {_band(worst[1], 'rad/s')} | "
+                   f"{int(g['passes'].sum())} of {len(g)} pass |")
+    return out + ["", "A family's row sums its seeds' falls; its safe band is the one every seed meets.", ""]
+
+
 def _tolerance_md(tables: Path) -> list[str]:
     """The cells within the paper's tolerances, counted here from the tables (:mod:`vs_paper.tolerances`)."""
     from vs_paper import tolerances
@@ -185,6 +236,7 @@ def write_vs_paper(path: Path = FIGURES / "vs_paper.md", tables: Path = TABLES,
         if (line := _meta_line(tables, name)):
             parts += [line, ""]
         parts += [_speed_md(df) if kind == "speed" else _push_md(df, with_paper=(kind == "push")), ""]
+    parts += _slow_md(tables, Path(policy_root))
     parts += _sim2sim_md(tables)
     parts += ["## The paper's claims, tested on our numbers", "",
               "PASS: every comparison the claim makes has its 95 % interval on the claimed side of 0; FAIL: some "
