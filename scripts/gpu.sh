@@ -12,6 +12,9 @@
 #                                              # continuation (docs/stiffness_experiment.md)
 #   COMMIT=<sha> BUDGET=<s> bash scripts/gpu.sh experiment  # jobs experiment $RUN: the authors'-code
 #                                              # experiment (docs/authors_code.md; RESUME=1: from ROOT)
+#   COMMIT=<sha> bash scripts/gpu.sh driven    # jobs experiment $RUN --name driven: PLS and PLS_blind, seed 0,
+#                                              # from scratch with zero and slow commands, one program,
+#                                              # 765 iterations = 150.4 M env steps each (docs/gpu.md; RESUME=1)
 #   WAIT=270 bash scripts/gpu.sh collect       # jobs wait (<= WAIT s), then jobs collect: the policies to
 #                                              # $OUT/<top>_<k>.tgz, 4 a tarball, and the log; here:
 #                                              # bash scripts/unpack_gpu.sh <files_at> [data/policies]
@@ -26,7 +29,7 @@
 # PEER_STEPS, DETACH=1 (run it detached; collect brings back its table). profile: ENVS, T_PROFILE, T_ENV,
 # PROFILE_POLICY. paper: T_PAPER.
 set -uo pipefail
-cmd=${1:?start, retrain, continue, experiment, collect, stop, bench, profile or paper}
+cmd=${1:?start, retrain, continue, experiment, driven, collect, stop, bench, profile or paper}
 RUN=${RUN:-/root/vs_run}
 POLICIES=${POLICIES:-"P20 P50 PJS PLS IJS HJLS PLS_blind"}
 SEEDS=${SEEDS:-${SEED:-0}}
@@ -83,11 +86,14 @@ continue)
     ${ARM:+--arm $ARM} --commit "$COMMIT" --iterations ${ITERATIONS:-1284} --budget ${BUDGET:-1500} ${EXTRA:+-- $EXTRA} || exit 1
   started
   ;;
-experiment)  # the authors'-code experiment (docs/authors_code.md); RESUME=1: continue ROOT's (data/training) copies
+experiment|driven)  # a named experiment of vs_paper/jobs.py: experiment = the authors'-code one (docs/authors_code.md),
+  # driven = the retrain of PLS and PLS_blind with zero and slow commands (docs/gpu.md); RESUME=1: continue ROOT's
+  # (data/training) copies
   : "${COMMIT:?set COMMIT to the commit this tree was made from}"
   card
   already && exit 0
-  jobs experiment $RUN --commit "$COMMIT" --budget ${BUDGET:-1500} ${ITERATIONS:+--iterations $ITERATIONS} \
+  name=$([ "$cmd" = driven ] && echo driven || echo authors_code)
+  jobs experiment $RUN --name $name --commit "$COMMIT" --budget ${BUDGET:-1500} ${ITERATIONS:+--iterations $ITERATIONS} \
     $([ "${RESUME:-0}" = 1 ] && echo "--from ${ROOT:-data/training}") ${EXTRA:+-- $EXTRA} || exit 1
   started
   ;;

@@ -1,6 +1,6 @@
 """Issue 45: standing, slow walking and changing commands. The slow-command protocol counting falls, the gate
 and the command deadband in deploy.json, the deadband on the robot (a console message) and on the page
-(src/deploy.js, run by node)."""
+(src/deploy.js, run by node), and the training option's sampler (zero commands and small ones zeroed)."""
 import json
 import shutil
 import subprocess
@@ -13,6 +13,7 @@ import pytest
 from conftest import copy_policy
 
 from vs_paper import checkpoint, deploy, evaluate, export, observation, ppo
+from vs_paper.env import EnvConfig, eval_config, make_env, zero_commands
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -182,3 +183,64 @@ def test_make_papers_step_writes_the_tables_and_the_report_counts_falls_per_poli
     assert "| PLS_blind/seed0 | 0 / 67 | 0/1 | 0/56 | 0/4 | 0/6 | 0.05 m/s | 0.1 rad/s | pass |" in text
     assert "| PLS_blind/seed1 | 2 / 67 | 0/1 | 2/56 | 0/4 | 0/6 | 0.2 m/s | 0.1 rad/s | pass (differs from this run) |" in text
     assert "| **PLS_blind, 2 seed(s)** | **2 / 134** | 0/2 | 2/112 | 0/8 | 0/12 | 0.2 m/s | 0.1 rad/s | 1 of 2 pass |" in text
+
+
+# ---- the training option -----------------------------------------------------------------------------------
+def test_the_sampler_gives_the_zero_share_and_zeroes_small_commands():
+    n = 4000
+    keys = jax.random.split(jax.random.PRNGKey(3), n)
+    raw = jax.vmap(lambda k: jax.random.uniform(k, (3,), minval=-1.0, maxval=1.0))(keys)
+    out = np.asarray(jax.vmap(zero_commands, in_axes=(0, 0, None, None))(raw, keys, 0.1, 0.2))
+    raw = np.asarray(raw)
+    still = np.all(out == 0, axis=1)
+    assert 0.08 < still.mean() < 0.12  # 10 % +- 5 binomial sd at n = 4000
+    v = np.linalg.norm(out[:, :2], axis=1)
+    assert not np.any((v > 0) & (v < 0.2))  # no slow planar command survives
+    slow = np.linalg.norm(raw[:, :2], axis=1) < 0.2
+    kept = ~still & slow
+    assert kept.sum() > 50 and np.all(out[kept, :2] == 0) and np.all(out[kept, 2] == raw[kept, 2])  # yaw kept
+    moving = ~still & ~slow
+    np.testing.assert_array_equal(out[moving], raw[moving])  # the rest as drawn
+    # off: every command as drawn
+    np.testing.assert_array_equal(np.asarray(jax.vmap(zero_commands, in_axes=(0, 0, None, None))(raw, keys, 0.0, 0.0)), raw)
+
+
+def test_the_env_draws_zero_commands_only_when_asked_and_the_default_draws_stay():
+    keys = jax.random.split(jax.random.PRNGKey(0), 400)
+    draws = {}
+    for name, cfg in (("default", EnvConfig()), ("on", EnvConfig(command_zero_share=0.5, command_zero_below=0.2))):
+        env = make_env("P20", cfg)
+        draws[name] = np.asarray(jax.jit(jax.vmap(env.reset))(keys).info["command"])
+    assert not np.any(np.all(draws["default"] == 0, axis=1))
+    still = np.all(draws["on"] == 0, axis=1)
+    assert 0.4 < still.mean() < 0.6
+    moving = ~still & (np.linalg.norm(draws["default"][:, :2], axis=1) >= 0.2)
+    # the option draws its zeros from a key of its own: a command it keeps is the default's draw, to the bit
+    np.testing.assert_array_equal(draws["on"][moving], draws["default"][moving])
+    # evaluation sets its own commands: the option is off there
+    assert eval_config(EnvConfig(command_zero_share=0.5)).command_zero_share == 0.0
+
+
+@pytest.mark.parametrize("field, value", [("command_zero_share", 1.5), ("command_zero_share", -0.1),
+                                          ("command_zero_below", -0.2), ("command_zero_below", float("nan"))])
+def test_bad_command_options_name_the_field(field, value):
+    with pytest.raises(ValueError, match=f"EnvConfig.{field}="):
+        EnvConfig(**{field: value})
+
+
+def test_the_driven_retrain_is_one_program_of_pls_and_pls_blind_from_one_command(tmp_path, monkeypatch):
+    from vs_paper import jobs, presets
+
+    e, _ = presets.configs("driven")
+    assert (e.command_zero_share, e.command_zero_below) == (0.1, 0.2)
+    assert presets.matching(*presets.configs("driven")) == ["driven"]
+    started = {}
+    monkeypatch.setattr(jobs, "start_programs", lambda run, programs, commit, budget: started.update(
+        programs=programs, budget=budget) or {"pid": 0, "commit": commit, "programs": programs})
+    jobs.main(["experiment", str(tmp_path / "run"), "--name", "driven", "--commit", "abc", "--budget", "1380"])
+    (prog,) = started["programs"]
+    assert prog["name"] == "driven" and started["budget"] == 1380
+    assert " ".join(prog["train_args"]).startswith("--preset driven --policies PLS PLS_blind --seeds 0 --iterations 765")
+    assert 765 * 4096 * 48 >= 150e6  # env steps each, at the default batch
+    gpu = (ROOT / "scripts" / "gpu.sh").read_text()
+    assert "experiment|driven)" in gpu and "--name $name" in gpu

@@ -130,7 +130,8 @@ def write_configs(out: Path, env_config, train_config) -> None:
 #: EnvConfig fields added since policies were first saved -> the value that the code before them ran with.
 #: A saved env_config.json without the field gets this value, not today's default, so that it keeps meaning
 #: what it meant when it was written.
-LEGACY_ENV_FIELDS = {"clip_kp": True, "reward_params.kp_limit_units": "p_gain"}
+LEGACY_ENV_FIELDS = {"clip_kp": True, "reward_params.kp_limit_units": "p_gain",
+                     "command_zero_share": 0.0, "command_zero_below": 0.0}
 
 
 def _env_config_from_dict(d: dict, where: str):

@@ -43,6 +43,12 @@ class EnvConfig:
     """(lo, hi) of the sampled command: vx, vy [m/s], yaw rate [rad/s]."""
     command: tuple[float, float, float] | None = None
     """Fixed command (vx, vy [m/s], yaw rate [rad/s]) for evaluation; None = sampled from command_range."""
+    command_zero_share: float = 0.0
+    """[0, 1] share of the sampled commands that are (0, 0, 0): standing (ours, docs/model.md §12 #40, after
+    MuJoCo Playground's Go1 joystick, which draws 0.1). 0 = the paper's distribution, the same draws as before."""
+    command_zero_below: float = 0.0
+    """[m/s] a sampled command whose planar speed ‖(vx, vy)‖ is below this gets vx = vy = 0, its yaw rate kept
+    (ours, docs/model.md §12 #40, after legged_gym's 0.2). 0 = the paper's distribution, the same draws as before."""
     command_interval: int = 250
     """[steps] between command resamples (5 s, paper)."""
     episode_length: int = 1000
@@ -70,6 +76,11 @@ class EnvConfig:
 
     def __post_init__(self):
         check_choices(self)
+        share, below = self.command_zero_share, self.command_zero_below
+        if not (isinstance(share, (int, float)) and 0.0 <= share <= 1.0):
+            raise ValueError(f"EnvConfig.command_zero_share={share!r}: want a share in [0, 1] (0 = off)")
+        if not (isinstance(below, (int, float)) and 0.0 <= below < float("inf")):
+            raise ValueError(f"EnvConfig.command_zero_below={below!r}: want a speed in m/s >= 0 (0 = off)")
 
 
 class Task(NamedTuple):
@@ -415,11 +426,15 @@ class Go2Env:
 
     # ---- pieces ---------------------------------------------------------------------------------
     def _sample_command(self, key):
-        if self.config.command is not None:
-            return jnp.asarray(self.config.command, jnp.float32)
-        lo = jnp.array([r[0] for r in self.config.command_range])
-        hi = jnp.array([r[1] for r in self.config.command_range])
-        return jax.random.uniform(key, (3,), minval=lo, maxval=hi)
+        c = self.config
+        if c.command is not None:
+            return jnp.asarray(c.command, jnp.float32)
+        lo = jnp.array([r[0] for r in c.command_range])
+        hi = jnp.array([r[1] for r in c.command_range])
+        cmd = jax.random.uniform(key, (3,), minval=lo, maxval=hi)
+        if c.command_zero_share > 0 or c.command_zero_below > 0:  # off: the paper's draws, and the same program
+            cmd = zero_commands(cmd, jax.random.fold_in(key, 1), c.command_zero_share, c.command_zero_below)
+        return cmd
 
     def _episode_info(self, rng) -> dict:
         k = jax.random.split(rng, 6)
@@ -514,6 +529,19 @@ class Go2Env:
         return {"state": obs + noise, "privileged_state": priv}
 
 
+def zero_commands(command, key, zero_share: float, zero_below: float):
+    """A sampled ``command`` ``[3]`` (vx, vy [m/s], ω [rad/s]) with standing and slow walking made explicit
+    (docs/model.md §12 #40): ``(0, 0, 0)`` with probability ``zero_share`` (one Bernoulli draw from ``key``),
+    else vx = vy = 0 where ‖(vx, vy)‖ < ``zero_below`` [m/s], ω kept. Returns ``[3]``; jit- and vmap-able.
+
+    Why: drawn uniformly from [−1, 1]³, a command is almost never still or slow (‖(vx, vy)‖ < 0.2 m/s in
+    3 % of draws, exactly 0 never), and the committed policies fall at 0.1 m/s or standing (issue 45)."""
+    stand = jax.random.bernoulli(key, zero_share)
+    slow = jnp.linalg.norm(command[:2]) < zero_below
+    cmd = command.at[:2].set(jnp.where(slow, 0.0, command[:2]))
+    return jnp.where(stand, jnp.zeros_like(cmd), cmd)
+
+
 def _quat_to_mat(q):
     """Rotation matrix ``[3, 3]`` of a unit quaternion ``[4]`` (w, x, y, z)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -533,7 +561,10 @@ def make_env(mode: str | stiffness.StiffnessMode = "PLS", config: EnvConfig | No
 
 
 def eval_config(config: EnvConfig | None = None, **changes) -> EnvConfig:
-    """``config`` with randomization and pushes off (docs/model.md §10: evaluation), then ``changes`` applied."""
+    """``config`` with randomization and pushes off (docs/model.md §10: evaluation), and the training's zero
+    and small commands off (a protocol sets its own commands, so that every policy shares its program), then
+    ``changes`` applied."""
     c = config or EnvConfig()
-    c = dataclasses.replace(c, domain_rand=randomization.off(c.domain_rand), push=randomization.NO_PUSHES)
+    c = dataclasses.replace(c, domain_rand=randomization.off(c.domain_rand), push=randomization.NO_PUSHES,
+                            command_zero_share=0.0, command_zero_below=0.0)
     return dataclasses.replace(c, **changes)

@@ -4,6 +4,7 @@ preemptible cloud instance. Nothing here assumes how the machine was obtained.
     python -m vs_paper.jobs start RUN [--commit SHA] -- --policies PLS IJS --seeds 0 --iterations 1030
     python -m vs_paper.jobs continue RUN --job 1 [--from data/policies]   # the continuation's jobs (below)
     python -m vs_paper.jobs experiment RUN [--from data/training]          # the authors'-code experiment
+    python -m vs_paper.jobs experiment RUN --name driven                   # PLS, PLS_blind with slow commands
     python -m vs_paper.jobs status RUN                 # running?, each policy's iteration, the log's end
     python -m vs_paper.jobs wait RUN --seconds 300     # until the job ends or the time is up
     python -m vs_paper.jobs stop RUN                   # SIGTERM: checkpoint after this iteration, exit
@@ -48,6 +49,13 @@ CONTINUATION = {1: (0, {"B": ALL_POLICIES, "A": ("PLS", "IJS")}), 2: (1, None), 
 #: ``policies/<arm>/<policy>/seed0``: ``{arm: (preset, policies)}``; 510 iterations = 100.3 M env steps each
 EXPERIMENT = {"authors_code": ("authors_code", ("PLS", "P20", "IJS")), "ours_100M": ("ours", ("PLS",))}
 EXPERIMENT_ITERATIONS = 510
+#: the retrain for the policies a robot or a visitor of the page drives (issue 45, docs/model.md §12 #40): PLS
+#: and PLS_blind, seed 0, from scratch under the ``driven`` preset (zero and slow commands), in one program,
+#: into ``policies/driven/<policy>/seed0``; 765 iterations = 150.4 M env steps each
+DRIVEN = {"driven": ("driven", ("PLS", "PLS_blind"))}
+DRIVEN_ITERATIONS = 765
+#: the named experiments of ``experiment --name``: name -> (plan as :data:`EXPERIMENT`, default iterations)
+EXPERIMENTS = {"authors_code": (EXPERIMENT, EXPERIMENT_ITERATIONS), "driven": (DRIVEN, DRIVEN_ITERATIONS)}
 
 
 def _write_json(path: Path, obj) -> None:
@@ -182,16 +190,21 @@ def drive(run: str | os.PathLike) -> int:
     return rc
 
 
-def experiment(run: str | os.PathLike, commit: str | None = None, iterations: int = EXPERIMENT_ITERATIONS,
+def experiment(run: str | os.PathLike, commit: str | None = None, iterations: int | None = None,
                budget_s: float = 1500.0, source: str | os.PathLike | None = None, seed: int = 0,
-               checkpoint_every: int = 10, extra: list[str] = ()) -> dict:
-    """Start the authors'-code experiment (:data:`EXPERIMENT`) in ``run`` as one job of programs
-    (:func:`start_programs`). ``source`` (e.g. data/training): continue the copies of its
+               checkpoint_every: int = 10, extra: list[str] = (), name: str = "authors_code") -> dict:
+    """Start the experiment ``name`` of :data:`EXPERIMENTS` (the authors'-code experiment, :data:`EXPERIMENT`;
+    ``driven``: :data:`DRIVEN`) in ``run`` as one job of programs (:func:`start_programs`), each to
+    ``iterations`` (default: the experiment's). ``source`` (e.g. data/training): continue the copies of its
     ``<arm>/<policy>/seed<N>`` folders found there (a run collected from a machine that went away)."""
     import shutil
 
+    if name not in EXPERIMENTS:
+        raise ValueError(f"experiment {name!r}: the experiments are {', '.join(EXPERIMENTS)}")
+    plan, default_iterations = EXPERIMENTS[name]
+    iterations = default_iterations if iterations is None else iterations
     programs = []
-    for arm, (preset, pols) in EXPERIMENT.items():
+    for arm, (preset, pols) in plan.items():
         for n in pols:
             src = None if source is None else Path(source) / arm / n / f"seed{seed}"
             if src is not None and (src / "params.npz").is_file():
@@ -338,10 +351,13 @@ def main(argv=None) -> int:
     c.add_argument("--iterations", type=int, default=CONTINUE_TO)
     c.add_argument("--budget", type=float, default=1500.0, help="seconds of training before it checkpoints and stops")
     c.add_argument("--commit")
-    e = sub.add_parser("experiment", help="the authors'-code experiment (docs/authors_code.md); -- more train flags")
+    e = sub.add_parser("experiment", help="a named experiment: the authors'-code experiment (docs/authors_code.md) or "
+                                          "--name driven (docs/gpu.md); -- more train flags")
     e.add_argument("run", type=Path)
+    e.add_argument("--name", choices=sorted(EXPERIMENTS), default="authors_code")
     e.add_argument("--commit")
-    e.add_argument("--iterations", type=int, default=EXPERIMENT_ITERATIONS)
+    e.add_argument("--iterations", type=int, default=None,
+                   help=f"default: the experiment's ({', '.join(f'{k} {v[1]}' for k, v in EXPERIMENTS.items())})")
     e.add_argument("--budget", type=float, default=1500.0, help="seconds of training for all its programs together")
     e.add_argument("--from", dest="source", type=Path, help="continue the copies found here (e.g. data/training)")
     e.add_argument("--checkpoint-every", type=int, default=10)
@@ -377,7 +393,7 @@ def main(argv=None) -> int:
             print(f"{a.run}: job pid {job['pid']}, commit {job['commit']}: {' '.join(job['command'][1:])}")
         elif a.cmd == "experiment":
             job = experiment(a.run, a.commit, a.iterations, a.budget, a.source, checkpoint_every=a.checkpoint_every,
-                             extra=after)
+                             extra=after, name=a.name)
             print(f"{a.run}: job pid {job['pid']}, commit {job['commit']}: "
                   + "; then ".join(f"{p['name']} ({' '.join(p['train_args'][:6])} ...)" for p in job["programs"]))
         elif a.cmd == "drive":

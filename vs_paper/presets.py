@@ -4,7 +4,9 @@ the Python API (:func:`configs`), the job runner (:mod:`vs_paper.jobs`) and the 
 * ``ours``: the project's defaults (the paper's text where paper and authors' code disagree, plus our own
   departures; docs/model.md §12);
 * ``authors_code``: every value where the authors' code, as it ran for the paper, differs from our default
-  and that a config field can express (docs/model.md §12, column "authors_code").
+  and that a config field can express (docs/model.md §12, column "authors_code");
+* ``driven``: ours, with commands that include standing and slow walking, for the policies a robot or a
+  visitor of the page drives (docs/model.md §12 #40); the paper's policies keep the authors' distribution.
 
 A preset is a flat ``{field: value}`` dict as :func:`vs_paper.run_config.configs_from` takes it, so that
 ``--set`` and a notebook's parameters layer on top of it. Imports nothing heavy.
@@ -43,6 +45,13 @@ PRESETS: dict[str, dict[str, Any]] = {
         "num_minibatches": 4,
         "actor_out_scale": 1.0,
         "critic_input": "stale",
+    },
+    # §12 #40: a tenth of the commands (0, 0, 0), as MuJoCo Playground's Go1 joystick draws them, and the
+    # planar part of a command slower than 0.2 m/s zeroed, as legged_gym does: drawn uniformly from [-1, 1]^3
+    # a command is never still and only 3 % of them are that slow, and the paper's policies fall there
+    "driven": {
+        "command_zero_share": 0.1,
+        "command_zero_below": 0.2,
     },
 }
 
