@@ -16,8 +16,9 @@ Run from the repository root::
     python examples/deploy_loop.py data/export/PLS --seconds 8 --vx 0.5 [--standup] [--out traj.npz]
 
 On a Go2 run ``python -m vs_paper.robot`` instead (README "On a Go2"). This loop warns on an export
-whose deploy.json does not say ``"hardware_ready": true``, refuses a deploy.json whose observation or
-action layout does not fit the ONNX network, and stops on a non-finite action (one NaN stiffness
+whose deploy.json does not say ``"hardware_ready": true``, sends a command slower than deploy.json's
+``command_deadband`` as standing (saying so, as ``vs_paper.robot`` does), refuses a deploy.json whose
+observation or action layout does not fit the ONNX network, and stops on a non-finite action (one NaN stiffness
 component would make every Kp and Kd NaN; on the robot: damp, kp = 0, kd = start.standup.kd).
 """
 from __future__ import annotations
@@ -30,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # vs_paper from a checkout, no install needed
-from vs_paper.deploy import DeployedPolicy, fallen, rotation_matrix, standup_targets
+from vs_paper.deploy import DeployedPolicy, apply_deadband, fallen, rotation_matrix, standup_targets
 
 
 class SimRobot:
@@ -105,6 +106,9 @@ def run(deploy_dir, model_xml=None, seconds: float = 8.0, command=(0.5, 0.0, 0.0
     if not cfg.get("hardware_ready"):  # fine in simulation; on a robot this export must not run
         print("deploy.json: not hardware-ready: " + "; ".join(cfg.get("hardware_not_ready_because", ["?"])),
               file=sys.stderr)
+    command, held = apply_deadband(cfg, command)  # as vs_paper.robot: slower than shown safe -> standing
+    if held:
+        print(f"deploy.json: {held}", file=sys.stderr)
     model_xml = model_xml or Path(__file__).resolve().parent.parent / cfg["model"]["file"]
     robot = SimRobot(model_xml, cfg)
     if standup:

@@ -146,6 +146,16 @@ def test_the_robot_stands_below_the_band_and_says_so_once(monkeypatch):
     assert len(held) == 1 and f"walking at {vx:.2f} m/s" in held[0] and "command deadband" in " ".join(said)
 
 
+def test_the_example_loop_stands_below_the_band_and_says_so(capsys):
+    from conftest import load_module
+
+    loop = load_module(ROOT / "examples" / "deploy_loop.py")
+    band = deploy.read_deploy_json(ROOT / "data" / "export" / "PLS")["command_deadband"]["speed_mps"]
+    assert band > 0.1  # PLS seed 0 fell at 0.1 m/s in its slow-command check
+    loop.run(ROOT / "data" / "export" / "PLS", seconds=0.1, command=(0.1, 0.0, 0.0))
+    assert "walking at 0.10 m/s is slower than the PLS policy" in capsys.readouterr().err
+
+
 def test_the_page_applies_the_same_deadband():
     node = shutil.which("node")
     if node is None:

@@ -161,9 +161,10 @@ def _slow_md(tables: Path, policy_root: Path) -> list[str]:
         return out + ["_not generated yet (notebook 02)_", ""]
     r0 = t.iloc[0]
     out += [_meta_line(tables, "slow_commands"), "",
-            f"Falls of the {int(r0['runs'])} runs of each policy, 15 s each, DR off (docs/model.md §10.8): standing, "
+            f"Falls of the {int(r0['runs'])} runs of each policy, DR off, each as long as the line above says "
+            "(`make paper`: 15 s in 6 segments of 2.5 s; docs/model.md §10.8): standing, "
             f"walking at 0.05–0.3 and 0.5 m/s in 8 directions ({int(r0['runs_walk'])}), turning in place at ±0.1 "
-            f"and ±0.3 rad/s ({int(r0['runs_turn'])}), and the command changing every 2.5 s "
+            f"and ±0.3 rad/s ({int(r0['runs_turn'])}), and the command changing from segment to segment "
             f"({int(r0['runs_change'])}: 0 → 0.1 → 0.2 → 0.3 → 0.1, 0.5 → 0 and 0 → 0.5 m/s, forward and "
             "sideways). Safe from: the slowest speed (turning rate) from which no faster run fell, the lower end of "
             "the export's command deadband. `hardware_ready` needs no fall (the policy's slow_check.json, last "
