@@ -352,7 +352,8 @@ MALFORMED = [  # (field, value): deploy.json with that one field changed
     ("start.standup.duration_s", None), ("command_limits.vx", [1.0, -1.0]), ("command_limits.yaw_rate", [0.2, 1.0]),
     ("hard_joint_limits", [[-1.0, 1.0]] * 11), ("soft_joint_limits", DELETE), ("default_joint_pos", [0.0] * 11 + ["x"]),
     ("joint_order", ["FR_hip"] * 12), ("sdk_motor_index.RL_calf", DELETE), ("observation.blind", "yes"),
-    ("hardware_ready", "true"),
+    ("hardware_ready", "true"), ("command_deadband", DELETE), ("command_deadband.speed_mps", -0.1),
+    ("command_deadband.yaw_rate", "0.1"),
 ]
 
 

@@ -112,6 +112,13 @@ def _check(cfg: dict) -> None:
         raise _Bad(f"hardware_ready is {cfg['hardware_ready']!r}, not true or false")
     _numbers(_get(cfg, "action.target_scale"), "action.target_scale")
     _stiffness(cfg)
+    band = _get(cfg, "command_deadband")
+    if not isinstance(band, dict):
+        raise _Bad(f"command_deadband is {band!r}, not an object with speed_mps and yaw_rate"[:200])
+    for k in ("speed_mps", "yaw_rate"):  # null: no slow speed was shown safe, the part is sent as given
+        v = _get(cfg, f"command_deadband.{k}")
+        if v is not None:
+            _number(v, f"command_deadband.{k}", lo=0.0)
 
 
 def check(cfg, where) -> None:
