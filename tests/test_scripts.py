@@ -325,6 +325,57 @@ def test_stiffness_decision_picks_the_walking_arm_closest_to_the_paper(tmp_path,
     assert "bad.json" in capsys.readouterr().err
 
 
+
+def test_stiffness_table_measures_committed_policies(tmp_path, capsys):
+    """The measuring path itself, on two committed policies at 10 pushes (about a minute on a CPU): each row
+    is its policy, measured in its own env config (PLS_blind's walking check is the one of its own
+    walking_check.json, made blind), with the numbers the earlier 2000-push table and the report's protocols
+    gave for PLS; the paper's cells come from the report's tables and tolerances; --merge remakes the same
+    table, and --decide compares only policies with paper numbers."""
+    from vs_paper import paper
+    from vs_paper.checkpoint import file_sha256
+
+    t = _stiffness_table()
+    root = Path(__file__).parents[1]
+    folders = [root / "data" / "policies" / n / "seed0" for n in ("PLS", "PLS_blind")]
+    out, md = tmp_path / "table.json", tmp_path / "table.md"
+    assert t.main([*map(str, folders), "--trials", "10", "--json", str(out), "--markdown", str(md)]) == 0
+    rows = json.loads(out.read_text())
+    assert [(r["policy"], r["mode"], r["arm"], r["seed"], r["commit"]) for r in rows] == [
+        ("PLS", "PLS", "control", 0, "ced7495"), ("PLS_blind", "PLS", "control", 0, "ced7495")]
+    for r, f in zip(rows, folders):
+        assert r["params_sha256"] == file_sha256(f / "params.npz")
+        committed = json.loads((f / "walking_check.json").read_text())
+        assert r["walking_check"]["passes"] and r["walking_check"]["vx_mean"] == pytest.approx(committed["vx_mean"], abs=1e-3)
+        assert list(r["push"]) == [f"<{b}" for b in paper.FORCE_BINS] and r["push"]["<300"]["n_trials"] == 10
+        assert 0 <= r["push"]["<300"]["n_success"] <= 10 and r["push_trials"] == 10
+    pls = rows[0]
+    # the committed PLS policy at the Kp floor, as the 2000-push table measured it (Kp 21.6, CoT 0.502 / 0.543 /
+    # 0.571) and the sample-efficiency table's tracking errors (0.0307 / 0.0394 / 0.0443 m/s)
+    assert 21.0 < sum(pls["kp_groups"]["0.5"]) / 4 < 22.2 and pls["clip_kp"] is True
+    assert [pls["cot"][k] for k in ("0.5", "0.8", "1")] == pytest.approx([0.502, 0.543, 0.571], abs=0.005)
+    assert [x["tracking_error"] for x in pls["tracking"]] == pytest.approx([0.0307, 0.0394, 0.0443], abs=0.002)
+    assert pls["push"]["<300"]["paper"] == 85.65 and rows[1]["push"]["<300"]["paper"] is None
+    cells = t.paper_cells(rows)["control"]
+    assert cells["policies"] == ["PLS", "PLS_blind"] and {c["mode"] for c in cells["cells"]} == {"PLS"}
+    assert {q: n for q, (_, n) in cells["within"].items()} == {"tracking": 3, "cot": 3, "push": 5}
+    assert cells["within"]["cot"][0] == 0  # 0.50 against 0.654: outside 15 %
+    tracking = [c for c in cells["cells"] if c["quantity"] == "tracking"]
+    assert [c["ours"] for c in tracking] == pytest.approx([x["tracking_error"] for x in pls["tracking"]])
+    assert [c["paper"] for c in tracking] == list(paper.TRACKING_ERROR["PLS"])
+    text = md.read_text()
+    assert "| PLS_blind | control | ced7495 |" in text and "| control | PLS PLS_blind |" in text
+    ours = " / ".join(f"{x['tracking_error']:.4f}" for x in pls["tracking"])
+    assert f"| PLS | control | {ours} | 0.0132 / 0.0145 / 0.0191 | 0 |" in text  # the tracking table
+    capsys.readouterr()
+    assert t.main(["--merge", str(out), "--markdown", str(tmp_path / "merged.md")]) == 0
+    assert (tmp_path / "merged.md").read_text() == text
+    with pytest.raises(SystemExit):
+        t.main(["--decide", str(out)])
+    assert "PLS_blind has no paper numbers" in capsys.readouterr().err
+    assert t.main(["--decide", str(out), "--policies", "PLS"]) == 0
+    assert capsys.readouterr().out.strip().splitlines()[-1].startswith("control: ")
+
 def _tables(folder, push_ours=85.0, tracking=0.03, trial_flip=0):
     import pandas as pd
 
