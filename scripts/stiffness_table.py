@@ -4,7 +4,7 @@ stiffness sits and what that costs and buys.
     python scripts/stiffness_table.py data/policies/PLS/seed0 data/training/cont/B/PLS/seed0 ... \
         [--trials 2000] [--json out/stiffness_table.json] [--markdown out/stiffness_table.md]
     python scripts/stiffness_table.py --merge a.json b.json --json all.json --markdown all.md
-    python scripts/stiffness_table.py --decide all.json [--policies PLS IJS]
+    python scripts/stiffness_table.py --decide all.json [--policies PLS IJS] [--arms control B]
 
 Per policy, run with the policy's own env config as the report's protocols run it (its blindness, and its
 clipped or unclipped Kp, act as in training; all on whatever JAX runs on; DR off except for the push test):
@@ -161,7 +161,9 @@ def _tracking_table(rows: list[dict]) -> list[str]:
                      + " | " + (" / ".join(f"{x:.4f}" for x in ref) if ref else "—")
                      + f" | {sum(t['falls'] for t in r['tracking'])} | "
                      + " / ".join(f"{r['push'][b]['ours']:.1f}" for b in ("<100", "<150")) + " |")
-    return lines if len(lines) > 2 else []
+    note = ("Tracking error: |c − mean ‖v‖| averaged over the 8 headings of the report's heading test, DR off; "
+            "falls: terminations in its 24 runs (the report's `falls`).")
+    return lines + ["", note] if len(lines) > 2 else []
 
 
 def _cells_table(cells: dict) -> list[str]:
@@ -279,11 +281,15 @@ def main(argv=None) -> int:
     p.add_argument("--decide", type=Path, metavar="TABLE_JSON",
                    help="measure nothing: print the arm the decision rule picks from a --json table of earlier runs")
     p.add_argument("--policies", nargs="+", metavar="NAME", help="--decide: compare the arms on these policies only")
+    p.add_argument("--arms", nargs="+", metavar="ARM", help="--decide: compare these arms only")
     a = p.parse_args(argv)
     if a.decide:
         rows = _read_tables(p, "--decide", [a.decide])
         try:
-            d = decide([r for r in rows if not a.policies or _name(r) in a.policies])
+            rows = [r for r in rows if (not a.policies or _name(r) in a.policies) and (not a.arms or r["arm"] in a.arms)]
+            if not rows:
+                raise ValueError("no row of these policies and arms")
+            d = decide(rows)
         except (ValueError, KeyError) as e:
             p.error(f"--decide {a.decide}: {e}")
         print(json.dumps(d, indent=1))

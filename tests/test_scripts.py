@@ -375,6 +375,9 @@ def test_stiffness_table_measures_committed_policies(tmp_path, capsys):
     assert "PLS_blind has no paper numbers" in capsys.readouterr().err
     assert t.main(["--decide", str(out), "--policies", "PLS"]) == 0
     assert capsys.readouterr().out.strip().splitlines()[-1].startswith("control: ")
+    with pytest.raises(SystemExit):
+        t.main(["--decide", str(out), "--policies", "PLS", "--arms", "B"])
+    assert "no row of these policies and arms" in capsys.readouterr().err
 
 def _tables(folder, push_ours=85.0, tracking=0.03, trial_flip=0):
     import pandas as pd
