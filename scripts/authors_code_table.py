@@ -56,8 +56,9 @@ def cells(row: dict | list[dict]) -> dict[str, list[float]]:
     """A measured row's paper cells: ``{"tracking", "cot", "push"}``, each at its three values; for a list of
     rows (seeds of one policy) their mean."""
     rows = row if isinstance(row, list) else [row]
-    one = [{"tracking": [r["tracking"][k] for k in ("0.5", "0.8", "1")], "cot": [r["cot"][k] for k in ("0.5", "0.8", "1")],
-            "push": [r["push"][f"<{b}"]["ours"] for b in BINS]} for r in rows]
+    one = [{"tracking": [t["tracking_error"] for t in sorted(r["tracking"], key=lambda t: t["speed_mps"])],
+            "cot": [r["cot"][k] for k in ("0.5", "0.8", "1")], "push": [r["push"][f"<{b}"]["ours"] for b in BINS]}
+           for r in rows]
     return {q: [float(np.mean([c[q][i] for c in one])) for i in range(3)] for q in one[0]}
 
 

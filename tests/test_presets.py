@@ -198,12 +198,20 @@ def test_the_experiment_is_one_job_of_two_programs_and_a_stop_starts_no_more(tmp
 
 
 def _row(mode: str, tracking, cot, push, walks=True) -> dict:
-    return {"folder": mode, "mode": mode, "arm": "x", "commit": "abc", "env_steps": 100_270_080, "iterations": 510,
-            "engine": "c", "clip_kp": True, "kp_limit_units": "p_gain", "stiffness_std": [0.5], "target_std_mean": 0.3,
-            "kp_groups": {"0.5": [30.0], "1.0": [31.0]}, "tracking": dict(zip(("0.5", "0.8", "1"), tracking)),
+    """A row as scripts/stiffness_table.py's measure() writes one (its own test runs the real protocols)."""
+    from vs_paper import paper
+
+    bins = {f"<{b}": (push[(200, 250, 300).index(b)] if b in (200, 250, 300) else 100.0) for b in paper.FORCE_BINS}
+    return {"folder": mode, "policy": mode, "mode": mode, "seed": 0, "arm": "x", "commit": "abc",
+            "env_steps": 100_270_080, "iterations": 510, "engine": "c", "clip_kp": True, "kp_limit_units": "p_gain",
+            "stiffness_std": [0.5], "target_std_mean": 0.3, "kp_groups": {"0.5": [30.0], "1.0": [31.0]},
+            "tracking": [{"speed_mps": v, "tracking_error": e, "cot": c, "n_runs": 8, "falls": 0}
+                         for v, e, c in zip((0.5, 0.8, 1.0), tracking, cot)],
             "cot": dict(zip(("0.5", "0.8", "1"), cot)),
-            "push": {f"<{b}": {"ours": v, "n_trials": 8, "ci_low": 0, "ci_high": 100} for b, v in zip((200, 250, 300), push)},
-            "walking_check": {"passes": walks, "vx_mean": 0.48, "fell": False}, "eval_s": 1.0}
+            "push": {k: {"paper": paper.PUSH_SUCCESS[mode][paper.FORCE_BINS.index(int(k[1:]))], "ours": v,
+                         "n_trials": 8, "n_success": round(v * 0.08), "ci_low": 0.0, "ci_high": 100.0}
+                     for k, v in bins.items()},
+            "push_trials": 8, "walking_check": {"passes": walks, "vx_mean": 0.48, "fell": False}, "eval_s": 1.0}
 
 
 def test_the_experiment_table_applies_its_rule_and_writes_table_figure_and_doc(tmp_path, monkeypatch):
@@ -226,7 +234,7 @@ def test_the_experiment_table_applies_its_rule_and_writes_table_figure_and_doc(t
         (d / "metrics.csv").write_text("env_steps,vel_error,episode_length,std\n1e6,0.5,100,0.9\n2e6,0.4,200,0.8\n")
     near = {m: _row(m, paper.TRACKING_ERROR[m], paper.COT[m],
                     [paper.PUSH_SUCCESS[m][paper.FORCE_BINS.index(b)] for b in (200, 250, 300)]) for m in paper.COT}
-    far = {m: _row(m, [x + 0.1 for x in r["tracking"].values()], [x * 0.7 for x in r["cot"].values()],
+    far = {m: _row(m, [t["tracking_error"] + 0.1 for t in r["tracking"]], [x * 0.7 for x in r["cot"].values()],
                    [r["push"][f"<{b}"]["ours"] - 10 for b in (200, 250, 300)]) for m, r in near.items()}
     measured = {}
 
