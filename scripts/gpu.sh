@@ -82,7 +82,7 @@ continue)
   : "${COMMIT:?set COMMIT to the commit this tree was made from}"
   card
   already && exit 0
-  jobs continue $RUN --job "${JOB:?set JOB to 1 (seed 0, arms B and A), 2 (seed 1) or 3 (seed 2)}" \
+  jobs continue $RUN --job "${JOB:?set JOB to 1 (seed 0, arms B and A; ran 2026-12-23; jobs 2 and 3 are superseded)}" \
     ${ARM:+--arm $ARM} --commit "$COMMIT" --iterations ${ITERATIONS:-1284} --budget ${BUDGET:-1500} ${EXTRA:+-- $EXTRA} || exit 1
   started
   ;;

@@ -35,15 +35,12 @@ def test_the_continuation_jobs_copy_their_policies_and_name_their_arms(tmp_path)
     copied = sorted(p.parent.relative_to(tmp_path / "run" / "policies").as_posix()
                     for p in (tmp_path / "run" / "policies").glob("*/*/seed*/params.npz"))
     assert copied == sorted([f"B/{n}/seed0" for n in jobs.ALL_POLICIES] + ["A/PLS/seed0", "A/IJS/seed0"])
-    args = jobs.continuation(tmp_path / "run2", 3, arm="A", source=ROOT / "data" / "policies")
-    assert "--seeds 2 --resume" in " ".join(args) and " ".join(args).endswith("--arm A reward_params.kp_limit_units=nm_per_rad")
-    assert "--arm-policies" not in args and (tmp_path / "run2/policies/A/PLS_blind/seed2/params.npz").is_file()
-    for job, arm, msg in ((2, None, "arm job 1 decided"), (1, "B", "arms fixed"), (4, None, "jobs"),
-                          (2, "D", "valid arms")):
+    for job, arm, msg in ((2, None, "superseded by the authors'-code experiment"), (3, "A", "superseded"),
+                          (1, "B", "arms fixed"), (4, None, "jobs")):
         with pytest.raises(ValueError, match=msg):
             jobs.continuation(tmp_path / "bad", job, arm, source=ROOT / "data" / "policies")
-    with pytest.raises(FileNotFoundError, match="not in this tree: .*P20/seed1"):
-        jobs.continuation(tmp_path / "bad", 2, "B", source=tmp_path)
+    with pytest.raises(FileNotFoundError, match="not in this tree: .*P20/seed0"):
+        jobs.continuation(tmp_path / "bad", 1, source=tmp_path)
     assert not (tmp_path / "bad").exists()
 
 
@@ -90,4 +87,4 @@ def test_the_cli_says_what_is_wrong(tmp_path):
     assert r.returncode == 1 and "no job was started" in r.stderr
     r = subprocess.run([sys.executable, "-m", "vs_paper.jobs", "continue", str(tmp_path / "r"), "--job", "2"],
                        capture_output=True, text=True, cwd=ROOT)
-    assert r.returncode == 1 and "arm job 1 decided" in r.stderr
+    assert r.returncode == 1 and "superseded" in r.stderr

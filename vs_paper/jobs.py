@@ -42,6 +42,9 @@ _CHILDREN: dict[int, subprocess.Popen] = {}  # jobs this process started (to rea
 ALL_POLICIES = ("P20", "P50", "PJS", "PLS", "IJS", "HJLS", "PLS_blind")
 CONTINUE_TO = 1284
 CONTINUATION = {1: (0, {"B": ALL_POLICIES, "A": ("PLS", "IJS")}), 2: (1, None), 3: (2, None)}
+#: jobs that are not to run: job 1 (run 2026-12-23, data/training/cont) showed the Kp floor was not the main
+#: cause of the CoT gap, so seeds 1-2 wait for the authors'-code experiment instead
+SUPERSEDED = {2, 3}
 
 
 #: the authors'-code experiment (docs/authors_code.md): seed 0 from scratch, one training program per
@@ -308,6 +311,9 @@ def continuation(run: str | os.PathLike, job: int, arm: str | None = None, sourc
 
     if job not in CONTINUATION:
         raise ValueError(f"job {job}: the continuation has jobs {sorted(CONTINUATION)}")
+    if job in SUPERSEDED:
+        raise ValueError(f"job {job} of the continuation is superseded by the authors'-code experiment "
+                         "(docs/authors_code.md): run `python -m vs_paper.jobs experiment` instead")
     seed, plan = CONTINUATION[job]
     if plan is None:
         if arm is None:
