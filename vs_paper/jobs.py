@@ -97,9 +97,10 @@ def _alive(pid: int) -> bool:
 def running(run: str | os.PathLike) -> bool:
     """True while the job started in ``run`` is alive."""
     try:
-        return _alive(int(read_job(run)["pid"]))
+        pid = read_job(run)["pid"]
     except FileNotFoundError:
         return False
+    return pid is not None and _alive(int(pid))  # None: a job of programs whose driver has not started
 
 
 def start(run: str | os.PathLike, train_args: list[str], commit: str | None = None) -> dict:
