@@ -455,7 +455,9 @@ def test_a_second_writer_of_lowcmd_during_the_walk_damps(tmp_path, participant):
     kd = deploy.read_deploy_json(BLIND)["start"]["standup"]["kd"]
     damp = np.flatnonzero((sim_log["cmd_kp"] == 0).all(1) & np.isclose(sim_log["cmd_kd"], kd).all(1))
     first_in = sim_log["cmd_t"][intruder[0]]
-    assert damp.size and 0 < sim_log["cmd_t"][damp[0]] - first_in <= 0.5, (damp.size, first_in)
+    # DDS announces the new writer with, or before, its first sample, so the damping may reach the robot in
+    # the same instant as the intruder's first frame (a fresh clone saw 0.0 s): within 0.5 s of it is the check
+    assert damp.size and sim_log["cmd_t"][damp[0]] - first_in <= 0.5, (damp.size, first_in)
 
 
 @pytest.mark.slow  # about a minute on the 2-core VM (CPU-bound: 20 Python starts beside the burners)
