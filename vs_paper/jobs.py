@@ -103,33 +103,42 @@ def running(run: str | os.PathLike) -> bool:
     return pid is not None and _alive(int(pid))  # None: a job of programs whose driver has not started
 
 
-def start(run: str | os.PathLike, train_args: list[str], commit: str | None = None) -> dict:
-    """Start ``python -m vs_paper.train TRAIN_ARGS`` detached, logging to ``run/train.log``; ``--out-root``
-    defaults to ``run/policies``. ``commit``: what meta.json records (needed where the copy has no .git)."""
+def _launch(run: Path, cmd: list[str], fields: dict, commit: str | None, banner: bool) -> dict:
+    """Start ``cmd`` detached in ``run`` (its own session, output to ``run/train.log``) and return the job
+    that ``run/job.json`` then holds: ``fields`` with the command, commit, pid and start time. The file is
+    written before the process starts too (pid None), so that a driver can read its programs from it."""
     from vs_paper.provenance import git_commit
 
-    run = Path(run)
     if running(run):
         raise RuntimeError(f"{run}: a job is running already (pid {read_job(run)['pid']}); stop it first")
-    args = list(train_args)
-    if "--policies" in args and "--out-root" not in args:
-        args += ["--out-root", str(run / POLICIES)]
     commit = commit or os.environ.get("VS_PAPER_COMMIT") or git_commit()
     if commit == "unknown":
         raise ValueError("no git checkout here: pass --commit <the commit this copy of the code was made from>")
     run.mkdir(parents=True, exist_ok=True)
-    cmd = [sys.executable, "-m", "vs_paper.train", *args]
+    job = {"command": cmd, **fields, "commit": commit, "pid": None,
+           "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    _write_json(run / JOB, job)
     env = {**os.environ, "VS_PAPER_COMMIT": commit, "PYTHONUNBUFFERED": "1"}
     with open(run / LOG, "ab") as log:
-        log.write(f"\n== {time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())} {' '.join(cmd)}\n".encode())
-        log.flush()
+        if banner:
+            log.write(f"\n== {job['started_utc']} {' '.join(cmd)}\n".encode())
+            log.flush()
         p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
                              start_new_session=True)
     _CHILDREN[p.pid] = p
-    job = {"command": cmd, "train_args": args, "commit": commit, "pid": p.pid,
-           "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    job["pid"] = p.pid
     _write_json(run / JOB, job)
     return job
+
+
+def start(run: str | os.PathLike, train_args: list[str], commit: str | None = None) -> dict:
+    """Start ``python -m vs_paper.train TRAIN_ARGS`` detached, logging to ``run/train.log``; ``--out-root``
+    defaults to ``run/policies``. ``commit``: what meta.json records (needed where the copy has no .git)."""
+    run = Path(run)
+    args = list(train_args)
+    if "--policies" in args and "--out-root" not in args:
+        args += ["--out-root", str(run / POLICIES)]
+    return _launch(run, [sys.executable, "-m", "vs_paper.train", *args], {"train_args": args}, commit, banner=True)
 
 
 def start_programs(run: str | os.PathLike, programs: list[dict], commit: str | None = None,
@@ -139,27 +148,9 @@ def start_programs(run: str | os.PathLike, programs: list[dict], commit: str | N
     TRAIN_ARGS`` in turn, logging to ``run/train.log``, each with what is left of ``budget_s`` [s] as its
     ``--time-budget``. ``stop`` (SIGTERM) checkpoints the program in flight and starts no other; ``resume``
     starts the driver again, and each program continues its policies (its train args carry ``--resume``)."""
-    from vs_paper.provenance import git_commit
-
     run = Path(run)
-    if running(run):
-        raise RuntimeError(f"{run}: a job is running already (pid {read_job(run)['pid']}); stop it first")
-    commit = commit or os.environ.get("VS_PAPER_COMMIT") or git_commit()
-    if commit == "unknown":
-        raise ValueError("no git checkout here: pass --commit <the commit this copy of the code was made from>")
-    run.mkdir(parents=True, exist_ok=True)
-    cmd = [sys.executable, "-m", "vs_paper.jobs", "drive", str(run)]
-    job = {"command": cmd, "programs": programs, "budget_s": budget_s, "commit": commit, "pid": None,
-           "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-    _write_json(run / JOB, job)  # before the driver starts: it reads its programs from here
-    env = {**os.environ, "VS_PAPER_COMMIT": commit, "PYTHONUNBUFFERED": "1"}
-    with open(run / LOG, "ab") as log:
-        p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
-                             start_new_session=True)
-    _CHILDREN[p.pid] = p
-    job["pid"] = p.pid
-    _write_json(run / JOB, job)
-    return job
+    return _launch(run, [sys.executable, "-m", "vs_paper.jobs", "drive", str(run)],
+                   {"programs": programs, "budget_s": budget_s}, commit, banner=False)
 
 
 def drive(run: str | os.PathLike) -> int:
