@@ -80,31 +80,16 @@ def configs(name: str = DEFAULT, *more: Mapping[str, Any] | None):
 
 
 def matching(env_config, train_config) -> list[str]:
-    """The presets whose every override holds in these configs (``ours`` only where none of another preset's
-    fields differ from the default), e.g. to label a policy from its saved configs."""
-    from vs_paper.run_config import configs_from
+    """The presets whose every override holds in these configs and whose every field that another preset sets
+    and it does not is at our default (so ``ours`` only where no other preset's field differs from it),
+    e.g. to label a policy from its saved configs."""
+    from vs_paper.checkpoint import config_to_dict
+    from vs_paper.run_config import flat_fields
 
-    out = []
-    for name in PRESETS:
-        e, t = configs_from(overrides(name), env_config=env_config, train_config=train_config)
-        if (e, t) == (env_config, train_config) and all(
-                _get((env_config, train_config), k) == _get(configs(DEFAULT), k)
-                for other in PRESETS if other != name for k in PRESETS[other] if k not in PRESETS[name]):
-            out.append(name)
-    return out
+    def flat(cfgs):
+        return {k: v for c in cfgs for k, v in flat_fields(config_to_dict(c)).items()}
 
-
-def _get(cfgs, path: str):
-    """A dotted field's value in the first of ``cfgs`` (an EnvConfig, a TrainConfig) that has it."""
-    for c in cfgs:
-        value, ok = c, True
-        for part in path.split("."):
-            if isinstance(value, Mapping):
-                ok, value = part in value, value.get(part)
-            else:
-                ok, value = hasattr(value, part), getattr(value, part, None)
-            if not ok:
-                break
-        if ok:
-            return value
-    raise KeyError(path)
+    given = flat((env_config, train_config))
+    fields = {k for p in PRESETS.values() for k in p}  # what some preset sets: elsewhere a run is its own
+    want = {name: flat(configs(name)) for name in PRESETS}
+    return [name for name in PRESETS if all(given[k] == want[name][k] for k in fields)]
