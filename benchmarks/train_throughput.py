@@ -33,7 +33,7 @@ import numpy as np
 def main(argv=None):
     from vs_paper import evaluate
     from vs_paper.paper import POLICIES as PAPER_POLICIES
-    from vs_paper.train import train, train_many
+    from vs_paper.training.trainer import train, train_many
 
     p = argparse.ArgumentParser()
     p.add_argument("--num-envs", type=int, default=4096, help="per policy")
@@ -47,7 +47,7 @@ def main(argv=None):
     p.add_argument("--peer-timesteps", type=int, default=30_000_000)
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD=VALUE",
                    help="TrainConfig / EnvConfig field for every row and the walking-check run (as in "
-                        "python -m vs_paper.train), e.g. --set unroll_length=24 to try a sample-efficiency lever")
+                        "python -m vs_paper.training), e.g. --set unroll_length=24 to try a sample-efficiency lever")
     a = p.parse_args(argv)
     env_cfg, cfg = configs(a.num_envs, a.iterations, a.overrides)
     for v in a.walk_variants:  # fail now, not after the throughput rows
@@ -99,7 +99,7 @@ def main(argv=None):
 def walk_row(train, walking_check, env_cfg, cfg, check_every: int) -> dict:
     """Train PLS from scratch in one run (no resumes) and stop at the first passing walking check.
 
-    ``train`` and ``walking_check`` are ``vs_paper.train.train`` and ``vs_paper.evaluate.walking_check``
+    ``train`` and ``walking_check`` are ``vs_paper.training.trainer.train`` and ``vs_paper.evaluate.walking_check``
     (passed in so a test can run this on a toy env). Returns ``passed``, ``env_steps`` (at the first pass,
     else at the end), ``train_s`` (wall from the call to the pass, compile included, checks excluded),
     ``check_s`` (the checks' wall) and ``errors`` (|mean v_x − 0.5| [m/s] at every check)."""

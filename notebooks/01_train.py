@@ -19,7 +19,7 @@
 # %% tags=["parameters"]
 from typing import Optional
 
-# None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS / vs_paper.train (smoke or full run)
+# None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS / vs_paper.training (smoke or full run)
 mode: str = "PLS"  # stiffness mode to train
 seed: int = 0
 num_timesteps: Optional[int] = None  # env steps; default the full run's 393 M (smoke: 3 tiny iterations)

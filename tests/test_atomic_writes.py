@@ -9,7 +9,8 @@ import jax
 import pytest
 from test_ppo import ReachEnv
 
-from vs_paper import checkpoint, metrics, train
+from vs_paper import checkpoint, metrics
+from vs_paper.training import trainer
 from vs_paper.config import TrainConfig
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -22,7 +23,7 @@ def test_every_policy_folder_file_is_written_through_a_rename(tmp_path, monkeypa
     renamed = []
     real = os.replace
     monkeypatch.setattr(os, "replace", lambda a, b: renamed.append(Path(b).relative_to(tmp_path)) or real(a, b))
-    train.train("toy", None, dataclasses.replace(TOY, checkpoint_every=2), out_dir=tmp_path, progress=False,
+    trainer.train("toy", None, dataclasses.replace(TOY, checkpoint_every=2), out_dir=tmp_path, progress=False,
                 env=ReachEnv())
     written = {p.relative_to(tmp_path) for p in tmp_path.rglob("*") if p.is_file()}
     assert written == {Path(n) for n in ("params.npz", "env_config.json", "train_config.json", "meta.json",
@@ -50,10 +51,10 @@ class IntEnv(ReachEnv):
 def test_sigint_checkpoints_and_an_interrupted_resume_loses_nothing(tmp_path, monkeypatch):
     before = signal.getsignal(signal.SIGINT)
     cfg = dataclasses.replace(TOY, num_iterations=50)
-    res = train.train("toy", None, cfg, out_dir=tmp_path, progress=False, env=IntEnv())
+    res = trainer.train("toy", None, cfg, out_dir=tmp_path, progress=False, env=IntEnv())
     assert res.iterations == 1 and (tmp_path / "checkpoints" / "ckpt_000001.npz").is_file()  # not a traceback
     assert signal.getsignal(signal.SIGINT) is before
-    train.train("toy", None, dataclasses.replace(cfg, num_iterations=3), out_dir=tmp_path, resume=True,
+    trainer.train("toy", None, dataclasses.replace(cfg, num_iterations=3), out_dir=tmp_path, resume=True,
                 progress=False, env=ReachEnv())
     # a run cut off after its metrics but before its checkpoint: rows 4-5 past the checkpoint at 3
     for it in (4, 5):
@@ -67,19 +68,19 @@ def test_sigint_checkpoints_and_an_interrupted_resume_loses_nothing(tmp_path, mo
 
     monkeypatch.setattr(os, "replace", ctrl_c)
     with pytest.raises(KeyboardInterrupt):
-        train.train("toy", None, dataclasses.replace(cfg, num_iterations=6), out_dir=tmp_path, resume=True,
+        trainer.train("toy", None, dataclasses.replace(cfg, num_iterations=6), out_dir=tmp_path, resume=True,
                     progress=False, env=ReachEnv())
     monkeypatch.setattr(os, "replace", real)
     assert {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()} == snapshot  # nothing lost or half-written
     # interrupted during its first iteration: checkpoints that one, keeps every row
-    res = train.train("toy", None, dataclasses.replace(cfg, num_iterations=6), out_dir=tmp_path, resume=True,
+    res = trainer.train("toy", None, dataclasses.replace(cfg, num_iterations=6), out_dir=tmp_path, resume=True,
                       progress=False, env=IntEnv())
     assert res.iterations == 4
     rows = metrics.read_metrics(tmp_path)
     assert [r["iteration"] for r in rows] == [1, 2, 3, 4] and checkpoint.read_meta(tmp_path)["iterations"] == 4
     old = snapshot[tmp_path / "metrics.csv"].splitlines(keepends=True)
     assert (tmp_path / "metrics.csv").read_bytes().startswith(b"".join(old[:4]))  # rows 1-3 byte for byte
-    res = train.train("toy", None, dataclasses.replace(cfg, num_iterations=6), out_dir=tmp_path, resume=True,
+    res = trainer.train("toy", None, dataclasses.replace(cfg, num_iterations=6), out_dir=tmp_path, resume=True,
                       progress=False, env=ReachEnv())
     assert res.iterations == 6 and [r["iteration"] for r in metrics.read_metrics(tmp_path)] == [1, 2, 3, 4, 5, 6]
     assert not list(tmp_path.rglob("*.tmp"))

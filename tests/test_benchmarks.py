@@ -66,7 +66,8 @@ def test_walk_row_stops_at_the_first_passing_check(tmp_path):
     import functools
 
     from test_ppo import ReachEnv
-    from vs_paper.train import TrainConfig, train
+    from vs_paper.config import TrainConfig
+    from vs_paper.training.trainer import train
 
     tt = _throughput()
     cfg = TrainConfig(num_envs=4, unroll_length=4, num_iterations=40, num_minibatches=2, hidden=8, n_blocks=1,

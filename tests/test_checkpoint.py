@@ -175,7 +175,7 @@ def test_save_checkpoint_writes_the_committed_files_and_keys(tmp_path):
 
     import jax
 
-    from vs_paper.iteration import make_optimizer
+    from vs_paper.training.iteration import make_optimizer
 
     d = POLICIES / "PLS" / "seed0"
     params, env_cfg, tcfg, meta = checkpoint.load_policy(d)

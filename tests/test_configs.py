@@ -6,10 +6,13 @@ from pathlib import Path
 
 import pytest
 
-from vs_paper import config, outputs, paper, pipeline, randomization, rewards, run_config, stiffness, train
+from vs_paper import config, outputs, paper, pipeline, randomization, rewards, run_config, stiffness
 from vs_paper.env import EnvConfig
 from vs_paper.config import SMOKE, TrainConfig
 from vs_paper.run_config import configs_from
+from vs_paper.policies import policy_spec
+from vs_paper.training import cli
+from vs_paper.training.iteration import TrainResult
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -72,9 +75,9 @@ def _get(cfg, path):
 
 def test_cli_set_reaches_the_configs(monkeypatch, tmp_path):
     seen = {}
-    monkeypatch.setattr(train, "train", lambda mode, e, t, **kw: seen.update(mode=mode, env=e, tc=t) or
-                        train.TrainResult({}, [], None, 0, 0, 0.0))
-    train.main(["--mode", "PLS", "--out", str(tmp_path), "--iterations", "7", "--no-dr",
+    monkeypatch.setattr(cli, "train", lambda mode, e, t, **kw: seen.update(mode=mode, env=e, tc=t) or
+                        TrainResult({}, [], None, 0, 0, 0.0))
+    cli.main(["--mode", "PLS", "--out", str(tmp_path), "--iterations", "7", "--no-dr",
                 "--set", "learning_rate=3e-4", "--set", "push.enabled=false", "--set", "command=(0.5, 0, 0)"])
     assert seen["tc"] == dataclasses.replace(TrainConfig(), num_iterations=7, learning_rate=3e-4)
     assert seen["env"] == dataclasses.replace(EnvConfig(), domain_rand=randomization.off(),
@@ -87,7 +90,7 @@ def test_cli_set_reaches_the_configs(monkeypatch, tmp_path):
                                        (["--set", "num_envs"], "FIELD=VALUE")])
 def test_cli_rejects_bad_sets(args, msg, capsys, tmp_path):
     with pytest.raises(SystemExit):
-        train.main(["--mode", "PLS", "--out", str(tmp_path)] + args)
+        cli.main(["--mode", "PLS", "--out", str(tmp_path)] + args)
     assert msg in capsys.readouterr().err
 
 
@@ -113,7 +116,7 @@ def test_makefile_and_gpu_script_list_the_paper_modes():
     assert tuple(mk) == paper.MODES
     gpu = re.search(r'POLICIES=\$\{POLICIES:-"([^"]+)"\}', (ROOT / "scripts" / "gpu.sh").read_text()).group(1).split()
     assert tuple(gpu) == paper.POLICIES
-    assert all(train.policy_spec(n)[0] in stiffness.MODES for n in paper.POLICIES)
+    assert all(policy_spec(n)[0] in stiffness.MODES for n in paper.POLICIES)
     assert sorted(paper.STIFFNESS_TRACE_MODES) == sorted(paper.MODES)
     assert set(paper.VARIABLE_MODES) == {m for m in paper.MODES if stiffness.get_mode(m).variable}
 

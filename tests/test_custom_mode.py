@@ -68,7 +68,7 @@ _USER_SCRIPT = """
     from vs_paper import stiffness
     from vs_paper.config import TrainConfig
     from vs_paper.env import EnvConfig
-    from vs_paper.train import train
+    from vs_paper.training.trainer import train
 
     front_rear = stiffness.register(stiffness.grouped("FRONT_REAR", {"front": FRONT, "rear": REAR}))
     cfg = TrainConfig(num_envs=4, unroll_length=4, num_iterations=1, num_epochs=1, num_minibatches=2,

@@ -16,7 +16,7 @@ from vs_paper import export, go2, ppo, randomization, sim2sim, stiffness
 from vs_paper.env import EnvConfig
 from vs_paper.observation import ACTOR
 from vs_paper.checkpoint import config_to_dict, save_checkpoint, write_json
-from vs_paper.train import TrainConfig
+from vs_paper.config import TrainConfig
 
 COMMITTED_PLS = Path(__file__).resolve().parent.parent / "data" / "policies" / "PLS" / "seed0"
 

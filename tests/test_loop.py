@@ -7,7 +7,7 @@ import signal
 
 import pytest
 
-from vs_paper import loop
+from vs_paper.training import loop
 from vs_paper.config import TrainConfig
 
 CFG = TrainConfig(num_iterations=7, full_reset_every=3, checkpoint_every=2)
@@ -120,7 +120,7 @@ def test_train_and_train_many_hand_their_loop_to_the_driver(monkeypatch, tmp_pat
     is compiled."""
     from test_ppo import ReachEnv
 
-    from vs_paper import train
+    from vs_paper.training import trainer
     from vs_paper.env import EnvConfig
 
     calls = []
@@ -136,12 +136,12 @@ def test_train_and_train_many_hand_their_loop_to_the_driver(monkeypatch, tmp_pat
     cfg = TrainConfig(num_envs=4, unroll_length=4, num_iterations=5, num_minibatches=2, hidden=8, n_blocks=1,
                       checkpoint_every=2, full_reset_every=3, time_budget_s=60.0)
     with pytest.raises(Stop):
-        train.train("toy", None, cfg, out_dir=tmp_path / "one", progress=True, env=ReachEnv(),
+        trainer.train("toy", None, cfg, out_dir=tmp_path / "one", progress=True, env=ReachEnv(),
                     on_iteration=lambda it, p: False)
     with pytest.raises(Stop):
-        train.train_many(["P20", "PLS_blind"], EnvConfig(), cfg, tmp_path / "many", progress=True,
+        trainer.train_many(["P20", "PLS_blind"], EnvConfig(), cfg, tmp_path / "many", progress=True,
                          on_iteration=lambda it, p: False)
     with pytest.raises(Stop):
-        train.train("toy", None, cfg, out_dir=None, progress=False, env=ReachEnv())
+        trainer.train("toy", None, cfg, out_dir=None, progress=False, env=ReachEnv())
     assert calls == [(0, cfg, True, True, "train toy"), (0, cfg, True, True, "train 2 policies"),
                      (0, cfg, False, False, None)]

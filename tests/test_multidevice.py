@@ -13,7 +13,8 @@ SCRIPT = textwrap.dedent("""
     sys.path.insert(0, {root!r}); sys.path.insert(0, {tests!r})
     import jax
     from test_ppo import ReachEnv
-    from vs_paper.train import TrainConfig, train
+    from vs_paper.config import TrainConfig
+    from vs_paper.training.trainer import train
     out = {{}}
     for dev in (1, 2):
         cfg = TrainConfig(num_envs=32, unroll_length=10, num_iterations=4, num_minibatches=2, hidden=16, n_blocks=1,

@@ -9,7 +9,8 @@ import pytest
 
 from vs_paper import ppo
 from vs_paper.env import State
-from vs_paper.train import TrainConfig, train
+from vs_paper.config import TrainConfig
+from vs_paper.training.trainer import train
 
 
 def gae_loop(r, v, d, last, gamma, lam):

@@ -10,10 +10,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from vs_paper import jobs, presets, randomization, rewards, train
+from vs_paper import jobs, presets, randomization, rewards
 from vs_paper.config import TrainConfig
 from vs_paper.env import EnvConfig, make_env
-from vs_paper.iteration import make_iteration, make_optimizer, start_carry
+from vs_paper.training import cli
+from vs_paper.training.iteration import make_iteration, make_optimizer, start_carry
 
 ROOT = Path(__file__).parents[1]
 
@@ -150,17 +151,17 @@ def test_the_cli_preset_is_the_bottom_layer(monkeypatch):
         seen.update(env=env_cfg, train=cfg)
         return {}
 
-    monkeypatch.setattr(train, "train_many", fake)
-    train.main(["--policies", "PLS", "--preset", "authors_code", "--minibatches", "8",
+    monkeypatch.setattr(cli, "train_many", fake)
+    cli.main(["--policies", "PLS", "--preset", "authors_code", "--minibatches", "8",
                 "--set", "reward_weights.action_rate=-0.005"])
     e, t = seen["env"], seen["train"]
     assert (t.num_minibatches, t.init_std, t.critic_input) == (8, 1.0, "stale")  # the flag wins over the preset
     assert e.reward_weights["action_rate"] == -0.005 and e.reward_weights["feet_air_time"] == 0.5
     assert not e.clip_kp and e.domain_rand.draw == "run"
-    train.main(["--policies", "PLS"])
+    cli.main(["--policies", "PLS"])
     assert presets.matching(seen["env"], seen["train"]) == ["ours"]
     with pytest.raises(SystemExit):
-        train.main(["--policies", "PLS", "--preset", "paper"])
+        cli.main(["--policies", "PLS", "--preset", "paper"])
 
 
 def test_the_experiment_is_one_job_of_two_programs_and_a_stop_starts_no_more(tmp_path, monkeypatch):
@@ -267,7 +268,7 @@ def test_the_experiment_table_applies_its_rule_and_writes_table_figure_and_doc(t
 def test_the_logged_std_is_over_the_policys_own_action_dims():
     """A program of several modes pads every policy's actions to the largest mode's; the padded dims keep
     their initial std, so the metric must leave them out (P20 in a program with IJS: 12 of 24 dims)."""
-    from vs_paper.iteration import _mean_std
+    from vs_paper.training.iteration import _mean_std
 
     std, mask = jnp.array([0.2, -0.4, 1.0, 1.0]), jnp.array([1.0, 1.0, 0.0, 0.0])
     assert float(_mean_std(std, mask)) == pytest.approx(0.3) and float(_mean_std(std)) == pytest.approx(0.65)

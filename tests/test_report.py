@@ -208,7 +208,8 @@ def test_executed_notebook_shows_no_clone_folder(tmp_path):
 def test_table_step_is_bitwise_repeatable(tmp_path):
     import jax
 
-    from vs_paper import checkpoint, pipeline, ppo, train
+    from vs_paper import checkpoint, pipeline, ppo
+    from vs_paper.config import TrainConfig
     from vs_paper.env import EnvConfig
 
     params = ppo.init_params(jax.random.PRNGKey(0), 52, 63, 16, actor_out_scale=0.0)
@@ -216,7 +217,7 @@ def test_table_step_is_bitwise_repeatable(tmp_path):
     d.mkdir(parents=True)
     np.savez(d / "params.npz", **checkpoint.tree_to_arrays(params))
     (d / "env_config.json").write_text(json.dumps(checkpoint.config_to_dict(EnvConfig())))
-    (d / "train_config.json").write_text(json.dumps(checkpoint.config_to_dict(train.TrainConfig())))
+    (d / "train_config.json").write_text(json.dumps(checkpoint.config_to_dict(TrainConfig())))
     (d / "meta.json").write_text(json.dumps({"mode": "PLS", "seed": 0, "obs_size": 52, "privileged_size": 63,
                                              "action_size": 16, "env_steps": 0, "iterations": 0}))
     for out in ("a", "b"):

@@ -8,10 +8,11 @@ from pathlib import Path
 import pytest
 from test_ppo import ReachEnv
 
-from vs_paper import checkpoint, many, metrics, train
+from vs_paper import checkpoint, metrics
+from vs_paper.training import cli, trainer
 from vs_paper.env import EnvConfig
 from vs_paper.config import TrainConfig
-from vs_paper.resume import ConfigMismatchError
+from vs_paper.training.resume import ConfigMismatchError
 
 ROOT = Path(__file__).resolve().parent.parent
 POLICIES = ROOT / "data" / "policies"
@@ -27,44 +28,44 @@ def _copy(tmp_path, name="PLS_blind", seed=0):
 
 def test_resume_with_a_contradicting_config_is_an_error_naming_the_field(tmp_path):
     env = ReachEnv()
-    train.train("toy", None, TOY, out_dir=tmp_path, progress=False, env=env)
+    trainer.train("toy", None, TOY, out_dir=tmp_path, progress=False, env=env)
     saved = {n: (tmp_path / n).read_bytes() for n in ("env_config.json", "train_config.json", "metrics.csv")}
     for change, field in [({"num_envs": 8}, "num_envs"), ({"learning_rate": 3e-4}, "learning_rate")]:
         with pytest.raises(ConfigMismatchError, match=rf"{field} is .* in train_config.json, .* now.*--set {field}="):
-            train.train("toy", None, dataclasses.replace(TOY, num_iterations=5, **change), out_dir=tmp_path,
+            trainer.train("toy", None, dataclasses.replace(TOY, num_iterations=5, **change), out_dir=tmp_path,
                         resume=True, progress=False, env=env)
     with pytest.raises(ConfigMismatchError, match=r"blind is False in env_config.json, True now"):
-        train.train("toy", EnvConfig(blind=True), dataclasses.replace(TOY, num_iterations=5), out_dir=tmp_path,
+        trainer.train("toy", EnvConfig(blind=True), dataclasses.replace(TOY, num_iterations=5), out_dir=tmp_path,
                     resume=True, progress=False, env=env)
     assert {n: (tmp_path / n).read_bytes() for n in saved} == saved  # refused before anything was written
     # how long a run goes may change (gpu.sh passes its own --iterations each time): not recorded
-    r = train.train("toy", None, dataclasses.replace(TOY, num_iterations=4, time_budget_s=600.0), out_dir=tmp_path,
+    r = trainer.train("toy", None, dataclasses.replace(TOY, num_iterations=4, time_budget_s=600.0), out_dir=tmp_path,
                     resume=True, progress=False, env=env)
     assert r.iterations == 4 and "resume_overrides" not in checkpoint.read_meta(tmp_path)
     assert json.loads((tmp_path / "train_config.json").read_text())["num_iterations"] == 4
     # a named override changes it on purpose, and meta.json keeps every one
-    r = train.train("toy", None, dataclasses.replace(TOY, num_iterations=5, learning_rate=3e-4), out_dir=tmp_path,
+    r = trainer.train("toy", None, dataclasses.replace(TOY, num_iterations=5, learning_rate=3e-4), out_dir=tmp_path,
                     resume=True, progress=False, env=env, override=["learning_rate"])
     assert r.iterations == 5 and json.loads((tmp_path / "train_config.json").read_text())["learning_rate"] == 3e-4
     assert checkpoint.read_meta(tmp_path)["resume_overrides"] == [
         {"at_iteration": 4, "field": "learning_rate", "saved": 1e-4, "now": 3e-4}]
-    r = train.train("toy", None, dataclasses.replace(TOY, num_iterations=6, learning_rate=3e-4), out_dir=tmp_path,
+    r = trainer.train("toy", None, dataclasses.replace(TOY, num_iterations=6, learning_rate=3e-4), out_dir=tmp_path,
                     resume=True, progress=False, env=env)  # the override is the run's config now
     assert r.iterations == 6 and len(checkpoint.read_meta(tmp_path)["resume_overrides"]) == 1
     with pytest.raises(ConfigMismatchError, match=r"override \['lerning_rate'\]: not config fields"):
-        train.train("toy", None, TOY, out_dir=tmp_path, resume=True, progress=False, env=env, override=["lerning_rate"])
+        trainer.train("toy", None, TOY, out_dir=tmp_path, resume=True, progress=False, env=env, override=["lerning_rate"])
 
 
 def test_a_resume_with_another_batch_size_continues_the_env_step_count(tmp_path):
     """env_steps counts what was done: a resume with twice the envs adds its iterations at the new batch
     size to the recorded count (metrics.csv, meta.json, the result), it does not rescale the history."""
     env = ReachEnv()
-    train.train("toy", None, TOY, out_dir=tmp_path, progress=False, env=env)  # 3 iterations x 16 steps
-    r = train.train("toy", None, dataclasses.replace(TOY, num_iterations=5, num_envs=8), out_dir=tmp_path,
+    trainer.train("toy", None, TOY, out_dir=tmp_path, progress=False, env=env)  # 3 iterations x 16 steps
+    r = trainer.train("toy", None, dataclasses.replace(TOY, num_iterations=5, num_envs=8), out_dir=tmp_path,
                     resume=True, progress=False, env=env, override=["num_envs"])
     assert r.env_steps == 3 * 16 + 2 * 32 == checkpoint.read_meta(tmp_path)["env_steps"]
     assert [row["env_steps"] for row in metrics.read_metrics(tmp_path)] == [16, 32, 48, 80, 112]
-    r = train.train("toy", None, dataclasses.replace(TOY, num_iterations=6, num_envs=8), out_dir=tmp_path,
+    r = trainer.train("toy", None, dataclasses.replace(TOY, num_iterations=6, num_envs=8), out_dir=tmp_path,
                     resume=True, progress=False, env=env)  # the override is the run's config now
     assert r.env_steps == 144 and metrics.read_metrics(tmp_path)[-1]["env_steps"] == 144
 
@@ -75,14 +76,14 @@ def test_cli_resume_keeps_saved_configs_and_refuses_contradicting_flags(tmp_path
     d = _copy(tmp_path)
     before = {p.name: p.read_bytes() for p in d.iterdir() if p.is_file()}
     with pytest.raises(SystemExit) as e:
-        train.main(["--mode", "PLS", "--out", str(d), "--resume", "--iterations", "1031", "--num-envs", "16"])
+        cli.main(["--mode", "PLS", "--out", str(d), "--resume", "--iterations", "1031", "--num-envs", "16"])
     err = capsys.readouterr().err
     assert e.value.code == 2
     assert "num_envs is 4096 in train_config.json, 16 now" in err and "--set num_envs=16" in err
     assert "blind is" not in err  # not given: the saved value, no contradiction
     assert {p.name: p.read_bytes() for p in d.iterdir() if p.is_file()} == before
     with pytest.raises(SystemExit):
-        train.main(["--policies", "PLS_blind", "--out-root", str(tmp_path / "none"), "--resume", "--num-envs", "0"])
+        cli.main(["--policies", "PLS_blind", "--out-root", str(tmp_path / "none"), "--resume", "--num-envs", "0"])
     assert "num_envs=0 (an integer >= 1)" in capsys.readouterr().err
 
 
@@ -92,21 +93,21 @@ def test_an_arm_resuming_a_committed_policy_may_change_its_arm_fields(tmp_path, 
     arm = {"reward_params.kp_limit_units": "nm_per_rad", "clip_kp": False}
     shutil.copytree(POLICIES / "PLS" / "seed0", tmp_path / "B" / "PLS" / "seed0")
     seen = []
-    real = many.start_state
+    real = trainer.start_state
 
     def check_only(out, *args):
         seen.append(args[-1])
         real(out, *args)
         raise StopIteration  # the check passed; no need to compile the program
 
-    monkeypatch.setattr(many, "start_state", check_only)
+    monkeypatch.setattr(trainer, "start_state", check_only)
     with pytest.raises(StopIteration):
-        many.train_many(["PLS"], EnvConfig(), TrainConfig(num_iterations=1031), tmp_path, resume=True,
+        trainer.train_many(["PLS"], EnvConfig(), TrainConfig(num_iterations=1031), tmp_path, resume=True,
                          progress=False, arms={"B": arm})
     assert set(seen[0]) == set(arm)
-    monkeypatch.setattr(many, "start_state", real)
+    monkeypatch.setattr(trainer, "start_state", real)
     with pytest.raises(ConfigMismatchError, match=r"num_envs is 4096 in train_config.json, 8 now"):
-        many.train_many(["PLS"], EnvConfig(), TrainConfig(num_envs=8, num_iterations=1031), tmp_path, resume=True,
+        trainer.train_many(["PLS"], EnvConfig(), TrainConfig(num_envs=8, num_iterations=1031), tmp_path, resume=True,
                          progress=False, arms={"B": arm})
 
 
@@ -158,7 +159,7 @@ def test_impossible_train_configs_are_refused_before_a_folder_exists(tmp_path, c
                       (["--num-envs", "3", "--unroll-length", "5"], "not divisible by num_minibatches=16"),
                       (["--set", "lr_min=0.1"], "lr_min=0.1 > lr_max=0.01")]:
         with pytest.raises(SystemExit):
-            train.main(["--mode", "PLS", "--out", str(tmp_path / "run"), "--iterations", "1"] + args)
+            cli.main(["--mode", "PLS", "--out", str(tmp_path / "run"), "--iterations", "1"] + args)
         assert msg in capsys.readouterr().err, args
         assert not (tmp_path / "run").exists()
     with pytest.raises(ValueError, match="num_envs=0"):

@@ -12,7 +12,7 @@ from vs_paper import ppo
 from vs_paper.env import EnvConfig, make_env
 from vs_paper.checkpoint import load_policy
 from vs_paper.config import TrainConfig
-from vs_paper.many import train_many
+from vs_paper.training.trainer import train_many
 from vs_paper.metrics import read_metrics
 from vs_paper.policies import policy_spec
 from vs_paper.ppo import pad_params, unpad_params
@@ -219,7 +219,7 @@ def test_train_is_train_many_with_one_member(tmp_path):
     """``train(mode, blind config, out_dir=...)`` is the one-member program of ``PLS_blind``: the same
     params bit for bit and the same meta (but the time it was saved); a program of several members takes
     no ``out_dir`` or ``env``, and ``out_root=None`` writes nothing."""
-    from vs_paper.train import train
+    from vs_paper.training.trainer import train
 
     one = train("PLS", EnvConfig(blind=True), _tiny(), out_dir=tmp_path / "one", progress=False)
     many = train_many(["PLS_blind"], EnvConfig(), _tiny(), tmp_path / "many", progress=False)["PLS_blind"]

@@ -225,7 +225,7 @@ def load_checkpoint(path: Path, template: dict) -> tuple[dict, int]:
     """``(state, iteration)``: ``template`` = ``{"params", "opt", "lr", "key"}`` filled from ``path``."""
     saved = read_npz(path)
     if "iteration" not in saved or saved["iteration"].shape != ():
-        raise ValueError(f"{path}: no scalar 'iteration' entry; not a checkpoint written by vs_paper.train")
+        raise ValueError(f"{path}: no scalar 'iteration' entry; not a checkpoint written by vs_paper.training")
     return arrays_to_tree(template, saved, f"checkpoint {path}"), int(saved["iteration"])
 
 
@@ -304,7 +304,7 @@ def read_meta(out: Path) -> dict:
     meta = read_json(path)
     missing = [k for k in META_FIELDS if k not in meta]
     if missing:
-        raise ValueError(f"{path}: missing {missing}; a policy's meta.json is written by vs_paper.train")
+        raise ValueError(f"{path}: missing {missing}; a policy's meta.json is written by vs_paper.training")
     for k, t in META_FIELDS.items():
         if not isinstance(meta[k], t) or isinstance(meta[k], bool) or (t is int and meta[k] < 0):
             raise ValueError(f"{path}: {k} = {meta[k]!r}, expected a{'n' if t is int else ''} "
@@ -324,7 +324,7 @@ def load_policy(policy_dir: str | os.PathLike, env=None):
     missing = [n for n in POLICY_FILES if not (d / n).is_file()]
     if missing:
         raise FileNotFoundError(f"{d} is not a policy directory (missing {missing}); policies live in "
-                                "data/policies/<MODE>/seed<N>/ or are written by vs_paper.train.train")
+                                "data/policies/<MODE>/seed<N>/ or are written by vs_paper.training.trainer.train")
     meta = read_meta(d)
     if "mode_definition" in meta:  # older folders (all committed ones) name a mode of the registry only
         stiffness.ensure_registered(meta["mode_definition"], str(d / "meta.json"))

@@ -5,7 +5,7 @@ Every config (EnvConfig, TrainConfig, DomainRandConfig, ...) is a frozen datacla
 ``{"domain_rand.enabled": False}`` overrides, checking names and types, so the notebooks, the CLI's
 ``--set field=value`` and scripts all change configs the same way.
 
-:class:`TrainConfig` (the PPO settings) and :data:`SMOKE` live here, not in :mod:`vs_paper.train`, so
+:class:`TrainConfig` (the PPO settings) and :data:`SMOKE` live here, not in :mod:`vs_paper.training`, so
 that the policy-folder reader (:mod:`vs_paper.checkpoint`) needs no training code.
 """
 from __future__ import annotations

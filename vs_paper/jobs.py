@@ -132,19 +132,19 @@ def _launch(run: Path, cmd: list[str], fields: dict, commit: str | None, banner:
 
 
 def start(run: str | os.PathLike, train_args: list[str], commit: str | None = None) -> dict:
-    """Start ``python -m vs_paper.train TRAIN_ARGS`` detached, logging to ``run/train.log``; ``--out-root``
+    """Start ``python -m vs_paper.training TRAIN_ARGS`` detached, logging to ``run/train.log``; ``--out-root``
     defaults to ``run/policies``. ``commit``: what meta.json records (needed where the copy has no .git)."""
     run = Path(run)
     args = list(train_args)
     if "--policies" in args and "--out-root" not in args:
         args += ["--out-root", str(run / POLICIES)]
-    return _launch(run, [sys.executable, "-m", "vs_paper.train", *args], {"train_args": args}, commit, banner=True)
+    return _launch(run, [sys.executable, "-m", "vs_paper.training", *args], {"train_args": args}, commit, banner=True)
 
 
 def start_programs(run: str | os.PathLike, programs: list[dict], commit: str | None = None,
                    budget_s: float | None = None) -> dict:
     """Start a job of several training programs run one after the other (``programs``: ``[{"name", "train_args"}]``)
-    in ``run``: a detached driver (``python -m vs_paper.jobs drive RUN``) runs each ``vs_paper.train
+    in ``run``: a detached driver (``python -m vs_paper.jobs drive RUN``) runs each ``vs_paper.training
     TRAIN_ARGS`` in turn, logging to ``run/train.log``, each with what is left of ``budget_s`` [s] as its
     ``--time-budget``. ``stop`` (SIGTERM) checkpoints the program in flight and starts no other; ``resume``
     starts the driver again, and each program continues its policies (its train args carry ``--resume``)."""
@@ -176,7 +176,7 @@ def drive(run: str | os.PathLike) -> int:
             print(f"== {prog['name']}: not started ({'stopped' if state['stop'] else 'no time left'})", flush=True)
             continue
         args = list(prog["train_args"]) + ([] if left is None else ["--time-budget", f"{left:.0f}"])
-        cmd = [sys.executable, "-m", "vs_paper.train", *args]
+        cmd = [sys.executable, "-m", "vs_paper.training", *args]
         print(f"\n== {time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())} {prog['name']}: {' '.join(cmd)}", flush=True)
         state["child"] = subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
         code = state["child"].wait()
@@ -338,7 +338,7 @@ def continuation(run: str | os.PathLike, job: int, arm: str | None = None, sourc
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m vs_paper.jobs", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="cmd", required=True)
-    s = sub.add_parser("start", help="start vs_paper.train detached: start RUN [--commit SHA] -- TRAIN_ARGS")
+    s = sub.add_parser("start", help="start vs_paper.training detached: start RUN [--commit SHA] -- TRAIN_ARGS")
     s.add_argument("run", type=Path)
     s.add_argument("--commit")
     c = sub.add_parser("continue", help="one job of the continuation (docs/stiffness_experiment.md); -- more train flags")
@@ -374,7 +374,7 @@ def main(argv=None) -> int:
     k.add_argument("dest", type=Path)
     k.add_argument("--per-file", type=int, default=4)
     argv = list(sys.argv[1:] if argv is None else argv)
-    # what follows "--" goes to vs_paper.train (start: all its flags; continue: more of them)
+    # what follows "--" goes to vs_paper.training (start: all its flags; continue: more of them)
     after = argv[argv.index("--") + 1:] if "--" in argv else []
     a = p.parse_args(argv[:argv.index("--")] if "--" in argv else argv)
     if after and a.cmd not in ("start", "continue", "experiment"):

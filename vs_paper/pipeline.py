@@ -151,8 +151,8 @@ def train_policy(mode: str, env_config, train_config, out=None, resume: bool = T
                  policy_root=outputs.POLICY_ROOT, figures_dir=outputs.FIGURES, override=()):
     """Train one mode with the configs of :func:`vs_paper.run_config.configs_from` into ``out`` (default
     ``policy_root/<mode>[_blind]/seed<seed>``) and plot its curve. Returns (TrainResult, policy_dir).
-    ``resume`` and ``override``: as :func:`vs_paper.train.train`."""
-    from vs_paper.train import train
+    ``resume`` and ``override``: as :func:`vs_paper.training.trainer.train`."""
+    from vs_paper.training.trainer import train
 
     seed = train_config.seed
     name = policies.policy_name(mode, env_config.blind)  # blind itself is in env_config.json

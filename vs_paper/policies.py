@@ -157,7 +157,7 @@ def missing_policies_message(found: dict, modes=paper.MODES, root=POLICY_ROOT) -
     if not missing:
         return ""
     return (f"No trained policy for {missing} under {root}. Train them with notebooks/01_train.py "
-            "(TRAIN=1 make paper, on a GPU) or python -m vs_paper.train; these rows are left out.")
+            "(TRAIN=1 make paper, on a GPU) or python -m vs_paper.training; these rows are left out.")
 
 
 def policy_status(policy_dir: Path) -> dict:

@@ -73,7 +73,7 @@ def overrides(name: str) -> dict[str, Any]:
 def configs(name: str = DEFAULT, *more: Mapping[str, Any] | None):
     """``(EnvConfig, TrainConfig)`` of the preset, with ``more`` override layers on top (as
     :func:`vs_paper.run_config.configs_from` takes them), e.g. ``configs("authors_code", {"seed": 1})``;
-    hand them to :func:`vs_paper.train.train` or :func:`vs_paper.many.train_many`."""
+    hand them to :func:`vs_paper.training.trainer.train` or :func:`vs_paper.training.trainer.train_many`."""
     from vs_paper.run_config import configs_from
 
     return configs_from(overrides(name), *more)

@@ -1,5 +1,5 @@
 """A training run's configs, built in one place for the CLI (and so the GPU jobs), the notebooks and
-:func:`vs_paper.many.train_many`.
+:func:`vs_paper.training.trainer.train_many`.
 
 * :func:`configs_from`: ``(EnvConfig, TrainConfig)`` from layers of overrides (a notebook's parameters,
   ``--set``, an arm's fields);
@@ -84,7 +84,7 @@ PER_MEMBER_TRAIN_FIELDS = ("init_std",)
 
 def arm_configs(arms: Mapping[str, Mapping[str, Any]] | None, env_config: EnvConfig,
                 train_config: TrainConfig) -> dict[str | None, tuple[EnvConfig, TrainConfig, dict]]:
-    """``{arm: (EnvConfig, TrainConfig, overrides)}`` of :func:`vs_paper.many.train_many`'s ``arms``, each
+    """``{arm: (EnvConfig, TrainConfig, overrides)}`` of :func:`vs_paper.training.trainer.train_many`'s ``arms``, each
     arm's overrides (as :func:`configs_from` takes them) applied to the run's configs;
     ``{None: (env_config, train_config, {})}`` without arms. One program steps every member with one env
     and one PPO, so an arm may change only :data:`vs_paper.env.PER_TASK_FIELDS` (but ``blind``: a policy's

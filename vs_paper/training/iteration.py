@@ -1,7 +1,7 @@
 """One PPO iteration as a jittable function (rollout, GAE, minibatch updates; docs/model.md §9.3), and
 what the training loops built on it carry from iteration to iteration, record and return.
 
-Layering: below train and many, which both drive it through :func:`vs_paper.loop.drive`.
+Layering: below train and many, which both drive it through :func:`vs_paper.training.loop.drive`.
 """
 from __future__ import annotations
 
