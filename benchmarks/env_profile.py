@@ -162,7 +162,7 @@ def main(argv=None):
     from mujoco.mjx._src import forward as fwd
 
     from vs_paper import evaluate, go2, ppo, randomization
-    from vs_paper.checkpoint import load_policy
+    from vs_paper.checkpoint import load_policy, read_settings
 
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--num-envs", type=int, default=1000)
@@ -188,9 +188,10 @@ def main(argv=None):
         check_folder(a.menagerie_go2)  # before any compiling
     elif set(a.variants or ()) & set(MENAGERIE_VARIANTS):
         raise SystemExit(f"--variants {' '.join(MENAGERIE_VARIANTS)} need --menagerie-go2 FOLDER")
-    params, env_cfg, _, meta = load_policy(a.policy or f"data/policies/{a.mode}/seed0")
+    folder = a.policy or f"data/policies/{a.mode}/seed0"
+    params, env_cfg, _, meta = load_policy(folder)
     push = dataclasses.replace(randomization.PUSH_TEST, force=(50.0, 300.0))
-    pe = evaluate._env_for(meta["mode"], env_cfg, "mjx", domain_rand=randomization.PUSH_TEST_DR, push=push,
+    pe = evaluate._env_for(read_settings(folder), env_cfg, "mjx", domain_rand=randomization.PUSH_TEST_DR, push=push,
                            command=(0.3, 0.0, 0.0))
     env, m = pe.env, pe.env.sys
     states = pe.reset(a.num_envs, 0)

@@ -46,7 +46,7 @@ def _timed(fn, *a, **k):
 
 def main(argv=None):
     from vs_paper import evaluate
-    from vs_paper.checkpoint import load_policy
+    from vs_paper.checkpoint import load_policy, read_settings
 
     p = argparse.ArgumentParser()
     p.add_argument("--policy", default="data/policies/PLS/seed0")
@@ -54,7 +54,7 @@ def main(argv=None):
     p.add_argument("--batch", type=int, default=1000)
     a = p.parse_args(argv)
     params, cfg, _, meta = load_policy(a.policy)
-    mode = meta["mode"]
+    mode = read_settings(a.policy)
     params2 = jax.tree.map(lambda x: x * 1.0, params)  # "a second policy of the mode": new arrays, same shapes
     rows = []
     for dr in (True, False):
@@ -65,7 +65,7 @@ def main(argv=None):
                 if np.array_equal(before["force"], after["force"]) else float("nan"))
         rows.append((f"push_trials {a.n_trials} ({'narrow DR' if dr else 'DR off'})", t_b, t_a, t_w, same))
     dev = jax.devices()[0]
-    print(f"\npolicy {a.policy} ({mode}); {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}")
+    print(f"\npolicy {a.policy} ({mode.name}); {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}")
     print("| protocol | before [s] | after, cold [s] | after, warm [s] | same pushes, same outcome |")
     print("|---|---|---|---|---|")
     for name, b, c, w, same in rows:

@@ -52,10 +52,10 @@ def materialize(spec: str, tmp: Path) -> tuple[Path, str]:
 def evaluate_snapshot(folder: Path) -> dict:
     """Walking check and tracking errors of one policy folder (CPU or whatever JAX runs on)."""
     from vs_paper import evaluate
-    from vs_paper.checkpoint import load_policy
+    from vs_paper.checkpoint import load_policy, read_settings
 
     params, env_cfg, _, meta = load_policy(folder)
-    chk = evaluate.walking_check(meta["mode"], params, base_config=env_cfg)
+    chk = evaluate.walking_check(read_settings(folder), params, base_config=env_cfg)
     tr = evaluate.tracking(meta["mode"], params, SPEEDS, base_config=env_cfg)
     return {"meta": meta, "walk_error": chk["vel_error"], "walks": chk["passes"],
             "tracking": [r["tracking_error"] for r in tr], "falls": sum(r["falls"] for r in tr)}

@@ -129,6 +129,7 @@ def configs(num_envs: int, iterations: int, overrides=()):
     """``(EnvConfig, TrainConfig)`` of the benchmark: ``num_envs`` per policy, ``iterations`` a row, no
     checkpoints, then the ``FIELD=VALUE`` overrides (``--set``); a bad one exits with the reason."""
     from vs_paper import config
+    from vs_paper.policy_settings import PolicySettings
     from vs_paper.run_config import configs_from
 
     over = {"num_envs": num_envs, "num_iterations": iterations, "checkpoint_every": 10**9}
@@ -138,9 +139,12 @@ def configs(num_envs: int, iterations: int, overrides=()):
             raise SystemExit(f"--set {item!r}: write FIELD=VALUE")
         over[key.strip()] = config.parse_value(value)
     try:
-        return configs_from(over)
+        env_cfg, cfg, own = configs_from(over)
     except (TypeError, ValueError) as e:
         raise SystemExit(f"--set: {e}") from None
+    if own != PolicySettings():  # the benchmark's policies are the paper's, with their default settings
+        raise SystemExit(f"--set: the benchmark does not change a policy's own settings ({own})")
+    return env_cfg, cfg
 
 
 def _peer_row(menagerie, timesteps: int) -> str:

@@ -42,12 +42,12 @@ p = pipeline.notebook_params("01_train", smoke, mode=mode, seed=seed, num_timest
                              blind=blind, overrides=overrides, train=train, out=out, resume=resume,
                              policy_root=policy_root, figures_dir=figures_dir)
 if p.train:
-    env_config, train_config = run_config.configs_from(
+    env_config, train_config, policy = run_config.configs_from(
         config.SMOKE if p.smoke else None,
         {"num_timesteps": p.num_timesteps, "num_envs": p.num_envs, "seed": p.seed, "blind": p.blind}, p.overrides)
     # a resume keeps the run's saved configs; the overrides change them on purpose (meta.json records it)
     result, out = pipeline.train_policy(p.mode, env_config, train_config, p.out, p.resume, p.policy_root,
-                                        p.figures_dir, override=list(p.overrides))
+                                        p.figures_dir, override=list(p.overrides), policy=policy)
     print(pd.read_csv(out / "metrics.csv").tail(3)[["iteration", "env_steps", "episode_return", "vel_error"]])
 
 # %%

@@ -36,14 +36,15 @@ SPEEDS_KP = (0.5, 1.0)  # [m/s]
 BINS = (200, 250, 300)  # [N]
 
 
-def group_kp(mode: str, params, speed: float, env_cfg=None, seconds: float = 8.0, skip_s: float = 1.0) -> list[float]:
+def group_kp(mode, params, speed: float, env_cfg=None, seconds: float = 8.0, skip_s: float = 1.0) -> list[float]:
     """Mean deterministic Kp [N·m/rad] of each stiffness group (outer product: each row, then each column)
     walking forward at ``speed`` [m/s] on flat ground, DR off, after the first ``skip_s`` seconds, in the
-    policy's env config ``env_cfg`` (None: the defaults)."""
-    from vs_paper import evaluate, stiffness
+    policy's env config ``env_cfg`` (None: the defaults). ``mode``: a mode, or the policy's PolicySettings."""
+    from vs_paper import evaluate, policy_settings, stiffness
 
-    m = stiffness.get_mode(mode)
-    env = evaluate._env_for(m, env_cfg, command=(speed, 0.0, 0.0))
+    own = policy_settings.of(mode)
+    m = stiffness.get_mode(own.mode)
+    env = evaluate._env_for(own, env_cfg, command=(speed, 0.0, 0.0))
     steps = int(round(seconds / env.dt))
     _, rec = env.run(steps, ("kp",))(params, env.reset(1, 0))
     kp = np.asarray(rec["kp"])[int(round(skip_s / env.dt)):, 0]  # [T, 12]
@@ -59,14 +60,15 @@ def _finite_or_none(x):
 
 def measure(folder: Path, trials: int) -> dict:
     """The table's row of the policy in ``folder``, measured (see the module docstring); ``trials`` pushes."""
-    from vs_paper import evaluate, policies, tables
-    from vs_paper.checkpoint import load_policy, policy_fingerprint
+    from vs_paper import evaluate, tables
+    from vs_paper.checkpoint import load_policy, policy_fingerprint, read_settings
     from vs_paper.provenance import short_commit
 
     params, env_cfg, _, meta = load_policy(folder)
-    mode = meta["mode"]
+    own = read_settings(folder)
+    mode = own.mode
     # the policy's name, not its mode, keys the paper's numbers: PLS_blind is mode PLS but has none
-    name = policies.policy_name(mode, env_cfg.blind)
+    name = own.name
     std = np.abs(np.asarray(params["std"]))
     t0 = time.time()
     out = {
@@ -74,19 +76,19 @@ def measure(folder: Path, trials: int) -> dict:
         "arm": meta.get("arm", "control"), "commit": short_commit(meta["commit"]),
         "env_steps": int(meta["env_steps"]), "iterations": int(meta["iterations"]), **policy_fingerprint(folder),
         "engine": evaluate.default_engine(),  # of the Kp, tracking, CoT and push columns (the walking check: MJX)
-        "clip_kp": env_cfg.clip_kp, "kp_limit_units": env_cfg.reward_params.kp_limit_units,
+        "clip_kp": own.clip_kp, "kp_limit_units": own.kp_limit_units,
         "stiffness_std": [float(x) for x in std[12:]], "target_std_mean": float(std[:12].mean()),
-        "kp_groups": {str(v): group_kp(mode, params, v, env_cfg) for v in SPEEDS_KP},
+        "kp_groups": {str(v): group_kp(own, params, v, env_cfg) for v in SPEEDS_KP},
     }
     # the heading test and the push trials as the report's tables run them (pipeline.py)
-    out["tracking"] = evaluate.tracking(mode, params, base_config=env_cfg)
+    out["tracking"] = evaluate.tracking(own, params, base_config=env_cfg)
     out["cot"] = {f"{r['speed_mps']:g}": r["cot"] for r in out["tracking"]}
-    tr = evaluate.push_trials(mode, params, n_trials=trials, domain_rand=True, seed=out["seed"], base_config=env_cfg)
+    tr = evaluate.push_trials(own, params, n_trials=trials, domain_rand=True, seed=out["seed"], base_config=env_cfg)
     keys = ("paper", "ours", "n_trials", "n_success", "ci_low", "ci_high")
     out["push"] = {r["force_bin"]: {k: _finite_or_none(r[k]) for k in keys}
                    for r in tables.push_success_table({name: [tr]}).to_dict("records")}
     out["push_trials"] = trials
-    out["walking_check"] = evaluate.walking_check(mode, params, base_config=env_cfg)
+    out["walking_check"] = evaluate.walking_check(own, params, base_config=env_cfg)
     out["eval_s"] = time.time() - t0
     return out
 

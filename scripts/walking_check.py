@@ -61,13 +61,14 @@ def main(argv=None) -> int:
     for d in a.policy_dirs:
         try:
             params, env_cfg, _, meta = checkpoint.load_policy(d)
+            own = checkpoint.read_settings(d)
         except ValueError as e:
             p.error(str(e))
         if "walking" in rows:
-            chk = checkpoint.write_walking_check(d, evaluate.walking_check(meta["mode"], params, base_config=env_cfg))
+            chk = checkpoint.write_walking_check(d, evaluate.walking_check(own, params, base_config=env_cfg))
             rows["walking"].append((d, meta, chk))
         if "slow" in rows:
-            chk = checkpoint.write_slow_check(d, evaluate.slow_check(meta["mode"], params, base_config=env_cfg))
+            chk = checkpoint.write_slow_check(d, evaluate.slow_check(own, params, base_config=env_cfg))
             rows["slow"].append((d, meta, chk))
     tables = {"walking": ("Walking check (8 s at 0.5 m/s forward, DR off)", _walking_table),
               "slow": ("Slow-command check (falls per kind of run, DR off; safe from: the slowest speed and turning "

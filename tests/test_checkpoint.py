@@ -78,22 +78,30 @@ def test_policy_saved_before_a_reward_term_existed_loads_with_weight_zero(tmp_pa
 
 def test_policy_saved_before_the_kp_options_loads_as_it_was_trained(tmp_path, monkeypatch):
     """A saved env_config.json without clip_kp or reward_params.kp_limit_units (every policy saved before
-    they existed) loads with the values its code ran with, whatever today's defaults are."""
+    they existed) reads with the values its code ran with, whatever today's defaults are; a folder saved
+    before policy.json gets its settings from env_config.json and meta.json, and its env config without them."""
     import dataclasses
 
-    import vs_paper.env as E
+    from vs_paper import policy_settings
 
     d = _copy(tmp_path)
     _edit_env_config(d, lambda c: (c.pop("clip_kp", None), c["reward_params"].pop("kp_limit_units", None)))
     # today's defaults moved to the authors' arm: the old file must not follow them
-    new_rp = dataclasses.replace(rewards.RewardParams(), kp_limit_units="nm_per_rad")
-    monkeypatch.setattr(E, "EnvConfig", dataclasses.make_dataclass(
-        "EnvConfig", [("clip_kp", bool, dataclasses.field(default=False)),
-                      ("reward_params", rewards.RewardParams, dataclasses.field(default=new_rp))],
-        bases=(E.EnvConfig,), frozen=True))
+    monkeypatch.setattr(policy_settings, "PolicySettings", dataclasses.make_dataclass(
+        "PolicySettings", [("clip_kp", bool, dataclasses.field(default=False)),
+                           ("kp_limit_units", str, dataclasses.field(default="nm_per_rad"))],
+        bases=(policy_settings.PolicySettings,), frozen=True))
+    own = checkpoint.read_settings(d)
+    assert (own.mode, own.blind, own.clip_kp, own.kp_limit_units) == ("PLS", False, True, "p_gain")
+    assert policy_settings.PolicySettings().clip_kp is False  # the stand-in defaults were in force
     _, env_cfg, _, _ = checkpoint.load_policy(d)
-    assert env_cfg.clip_kp is True and env_cfg.reward_params.kp_limit_units == "p_gain"
-    assert E.EnvConfig().clip_kp is False  # the stand-in defaults were in force
+    assert env_cfg == EnvConfig()  # nothing of the policy's own left in the shared config
+    # an unclipped arm's folder of before (data/training/cont/B): its own settings, from the same files
+    _edit_env_config(d, lambda c: (c.update(clip_kp=False, blind=True), c["reward_params"].update(kp_limit_units="nm_per_rad")))
+    monkeypatch.undo()
+    assert checkpoint.read_settings(d) == policy_settings.PolicySettings("PLS", True, False, "nm_per_rad")
+    checkpoint.write_settings(d, policy_settings.PolicySettings("PLS", False, True, "p_gain"))  # policy.json wins
+    assert checkpoint.read_settings(d) == policy_settings.PolicySettings("PLS")
 
 
 def test_metrics_csv_takes_a_new_metric_on_resume(tmp_path):

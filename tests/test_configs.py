@@ -11,6 +11,7 @@ from vs_paper.env import EnvConfig
 from vs_paper.config import SMOKE, TrainConfig
 from vs_paper.run_config import configs_from
 from vs_paper.policies import policy_spec
+from vs_paper.policy_settings import OVERRIDE_NAMES, PolicySettings
 from vs_paper.training import cli
 from vs_paper.training.iteration import TrainResult
 
@@ -18,27 +19,31 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_configs_from_sets_train_env_and_nested_fields():
-    env, tc = configs_from({"num_envs": 64, "learning_rate": 1, "blind": True, "domain_rand.enabled": False,
-                            "push.force": [10, 20], "reward_weights.power": -1e-3})
+    env, tc, own = configs_from({"num_envs": 64, "learning_rate": 1, "blind": True, "domain_rand.enabled": False,
+                                 "push.force": [10, 20], "reward_weights.power": -1e-3,
+                                 "reward_params.kp_limit_units": "nm_per_rad"})
     assert tc == dataclasses.replace(TrainConfig(), num_envs=64, learning_rate=1.0)
     assert isinstance(tc.learning_rate, float)  # an int for a float field becomes a float (JSON "1.0")
-    assert env.blind and env.domain_rand == randomization.off() and env.push.force == (10.0, 20.0)
+    # a policy's own settings go to the run's policy defaults, not into the shared env config
+    assert own == PolicySettings(blind=True, kp_limit_units="nm_per_rad") and not hasattr(env, "blind")
+    assert env.reward_params == EnvConfig().reward_params
+    assert env.domain_rand == randomization.off() and env.push.force == (10.0, 20.0)
     assert env.reward_weights["power"] == -1e-3
     assert {k: v for k, v in env.reward_weights.items() if k != "power"} == \
         {k: v for k, v in EnvConfig().reward_weights.items() if k != "power"}
 
 
 def test_num_timesteps_sets_iterations_from_the_final_sizes():
-    _, tc = configs_from({"num_timesteps": 100_000_000})
+    _, tc, _ = configs_from({"num_timesteps": 100_000_000})
     assert tc.num_iterations == 100_000_000 // (4096 * 48) == 508
-    _, tc = configs_from({"num_timesteps": 10, "num_envs": 2}, {"unroll_length": 5})
+    _, tc, _ = configs_from({"num_timesteps": 10, "num_envs": 2}, {"unroll_length": 5})
     assert tc.num_iterations == 1 and tc.unroll_length == 5
 
 
 def test_later_layers_win_and_none_keeps_the_earlier_value():
-    _, tc = configs_from(SMOKE, {"num_envs": None, "num_timesteps": None, "seed": 3})
+    _, tc, _ = configs_from(SMOKE, {"num_envs": None, "num_timesteps": None, "seed": 3})
     assert (tc.num_envs, tc.num_iterations, tc.seed) == (16, 3, 3)
-    _, tc = configs_from(SMOKE, {"num_timesteps": 16 * 8 * 7})  # replaces the smoke iteration count
+    _, tc, _ = configs_from(SMOKE, {"num_timesteps": 16 * 8 * 7})  # replaces the smoke iteration count
     assert tc.num_iterations == 7 and tc.num_envs == 16
 
 
@@ -49,8 +54,10 @@ def test_unknown_fields_and_bad_types_are_clear_errors():
         configs_from({"domain_rand.wind": 3})
     with pytest.raises(TypeError, match="TrainConfig.num_envs: 'many' is not a int"):
         configs_from({"num_envs": "many"})
-    with pytest.raises(TypeError, match="EnvConfig.blind"):
+    with pytest.raises(TypeError, match="PolicySettings.blind"):
         configs_from({"blind": 1})
+    with pytest.raises(ValueError, match="PolicySettings.kp_limit_units='N/m'; valid choices"):
+        configs_from({"reward_params.kp_limit_units": "N/m"})
     with pytest.raises(TypeError, match="EnvConfig.contacts: 'some' is not one of"):
         configs_from({"contacts": "some"})
     with pytest.raises(ValueError, match="has no key 'powr'"):
@@ -60,11 +67,14 @@ def test_unknown_fields_and_bad_types_are_clear_errors():
 def test_every_field_is_reachable():
     names = run_config.override_names()
     assert {f.name for f in dataclasses.fields(TrainConfig)} <= set(names)
-    assert {"blind", "contacts", "domain_rand.noise_lin_vel", "push.kick_vel", "reward_params.hip_gate"} <= set(names)
+    assert {"blind", "clip_kp", "reward_params.kp_limit_units", "contacts", "domain_rand.noise_lin_vel",
+            "push.kick_vel", "reward_params.hip_gate"} <= set(names)
     for n in names:  # each one can be set to its own current value
-        if n != "num_timesteps":
-            env, tc = configs_from({n: _get(EnvConfig(), n) if config.has_field(EnvConfig, n) else _get(TrainConfig(), n)})
-            assert env == EnvConfig() and tc == TrainConfig(), n
+        if n == "num_timesteps":
+            continue
+        value = (getattr(PolicySettings(), OVERRIDE_NAMES[n]) if n in OVERRIDE_NAMES else
+                 _get(EnvConfig(), n) if config.has_field(EnvConfig, n) else _get(TrainConfig(), n))
+        assert configs_from({n: value}) == (EnvConfig(), TrainConfig(), PolicySettings()), n
 
 
 def _get(cfg, path):
@@ -77,8 +87,10 @@ def test_cli_set_reaches_the_configs(monkeypatch, tmp_path):
     seen = {}
     monkeypatch.setattr(cli, "train", lambda mode, e, t, **kw: seen.update(mode=mode, env=e, tc=t) or
                         TrainResult({}, [], None, 0, 0, 0.0))
-    cli.main(["--mode", "PLS", "--out", str(tmp_path), "--iterations", "7", "--no-dr",
-                "--set", "learning_rate=3e-4", "--set", "push.enabled=false", "--set", "command=(0.5, 0, 0)"])
+    cli.main(["--mode", "PLS", "--out", str(tmp_path), "--iterations", "7", "--no-dr", "--blind",
+              "--set", "learning_rate=3e-4", "--set", "push.enabled=false", "--set", "command=(0.5, 0, 0)",
+              "--set", "clip_kp=false"])
+    assert seen["mode"] == PolicySettings("PLS", blind=True, clip_kp=False)  # the policy's own, in one record
     assert seen["tc"] == dataclasses.replace(TrainConfig(), num_iterations=7, learning_rate=3e-4)
     assert seen["env"] == dataclasses.replace(EnvConfig(), domain_rand=randomization.off(),
                                               push=dataclasses.replace(EnvConfig().push, enabled=False),
@@ -143,6 +155,6 @@ def test_smoke_keeps_injected_parameters_and_paths_are_from_the_repo_root():
     p = pipeline.notebook_params("01_train", True, out=None, policy_root=None, num_timesteps=None)
     assert p.out is None and p.num_timesteps is None and p.policy_root == outputs.ROOT / "out/smoke/policies"
     full = pipeline.notebook_params("01_train", False, num_timesteps=None)  # the full run: TrainConfig's 2000 iterations
-    assert full.num_timesteps is None and configs_from({"num_timesteps": full.num_timesteps})[1].num_iterations == 2000
+    assert full.num_timesteps is None and configs_from({"num_timesteps": full.num_timesteps}).train.num_iterations == 2000
     with pytest.raises(ValueError, match="04_cot parameter seconds: not declared in the parameters cell"):
         pipeline.notebook_params("04_cot", False, seconds=3.0)

@@ -10,6 +10,7 @@ from conftest import jitted
 
 from vs_paper import go2
 from vs_paper.env import EnvConfig, make_env
+from vs_paper.policy_settings import PolicySettings
 
 OBS = {"P20": 48, "P50": 48, "PJS": 51, "PLS": 52, "IJS": 60, "HJLS": 55}  # docs/model.md §4.1
 PRIV = {"P20": 59, "P50": 59, "PJS": 62, "PLS": 63, "IJS": 71, "HJLS": 66}  # docs/model.md §4.2
@@ -88,20 +89,18 @@ def _stiffness_action(env, value):
 def test_unclipped_kp_reaches_the_pd_law_and_kp_at_or_below_zero_terminates(get_env):
     """clip_kp=False (the authors' code): Kp below 20 N·m/rad drives the physics and costs the limit
     penalty in N·m/rad; a Kp <= 0 ends the episode with reward 0, the start state and no NaN. The env that
-    a program shares (``shared_config``) gives the same steps, bitwise, from the policy's Task alone, and
-    a clipping task never reports ``kp_nonpositive``."""
-    from vs_paper.env import PER_TASK_FIELDS, eval_config, shared_config
-    from vs_paper.rewards import RewardParams
+    a program shares (the default policy settings) gives the same steps, bitwise, from the policy's Task
+    alone, and a clipping task never reports ``kp_nonpositive``."""
+    from vs_paper.env import eval_config
 
-    cfg = eval_config(clip_kp=False, reward_params=RewardParams(kp_limit_units="nm_per_rad"))
-    assert len(PER_TASK_FIELDS) == 3 and shared_config(dataclasses.replace(cfg, blind=True)) == eval_config()
-    env = make_env("PLS", cfg)
+    own = PolicySettings("PLS", clip_kp=False, kp_limit_units="nm_per_rad")
+    env = make_env(own, eval_config())
     s, step = _one(env)
     shared = get_env("PLS", "eval")
     shared_step = jax.jit(shared.step)
     for value in (-1.6, -2.5):
         jax.tree.map(np.testing.assert_array_equal, step(s, _stiffness_action(env, value)),
-                     shared_step(s, _stiffness_action(env, value), shared.task_for("PLS", config=cfg)))
+                     shared_step(s, _stiffness_action(env, value), shared.task_for(own)))
     clipped = shared_step(s, _stiffness_action(env, -2.5), shared.task)
     assert float(clipped.metrics["kp_nonpositive"]) == 0.0 and float(clipped.done) == 0.0
 
@@ -122,9 +121,7 @@ def test_unclipped_kp_reaches_the_pd_law_and_kp_at_or_below_zero_terminates(get_
 
 def test_kp_clip_and_limit_units_are_per_task(get_env):
     """The default env clips Kp to [20, 60] and charges the excess per p_gain; a task built from another
-    config (what train_many gives each policy of one program) gets that config's clip and units."""
-    from vs_paper.env import eval_config
-    from vs_paper.rewards import RewardParams
+    policy's settings (what train_many gives each policy of one program) gets its clip and units."""
 
     env = get_env("PLS", "eval")
     s, step = _one(env)
@@ -132,7 +129,7 @@ def test_kp_clip_and_limit_units_are_per_task(get_env):
     np.testing.assert_allclose(out.info["kp"][:3], 20.0, rtol=1e-6)
     assert float(out.done) == 0.0
     assert float(out.metrics["reward/limits"]) == pytest.approx(-0.02 * 0.02 * 3 * 30.0 / 40.0, rel=1e-4)
-    task = env.task_for("PLS", config=eval_config(clip_kp=False, reward_params=RewardParams(kp_limit_units="nm_per_rad")))
+    task = env.task_for(PolicySettings("PLS", clip_kp=False, kp_limit_units="nm_per_rad"))
     out = step(s, _stiffness_action(env, -1.6), task)
     np.testing.assert_allclose(out.info["kp"][:3], 8.0, rtol=1e-6)
     assert float(out.metrics["reward/limits"]) == pytest.approx(-0.02 * 0.02 * 36.0, rel=1e-4)
@@ -288,7 +285,7 @@ def test_padded_env_and_tasks_match_each_mode_alone(get_env):
     as each mode's own env does; junk in the padded action dims changes nothing."""
     big = make_env("PLS", EnvConfig(), action_size=24)
     names = [("P20", False), ("HJLS", False), ("PLS", True)]
-    tasks = jax.tree.map(lambda *x: jnp.stack(x), *[big.task_for(m, b) for m, b in names])
+    tasks = jax.tree.map(lambda *x: jnp.stack(x), *[big.task_for(PolicySettings(m, blind=b)) for m, b in names])
     keys = jax.random.split(jax.random.PRNGKey(4), 3)
     acts = 0.8 * jax.random.normal(jax.random.PRNGKey(5), (6, 3, 24))
     reset = jax.jit(jax.vmap(big.reset))
@@ -297,7 +294,7 @@ def test_padded_env_and_tasks_match_each_mode_alone(get_env):
     for t in range(6):
         s = step(s, acts[t], tasks)
     for i, (m, blind) in enumerate(names):
-        own = get_env(m, "train") if not blind else make_env(m, EnvConfig(blind=True))
+        own = get_env(m, "train") if not blind else make_env(PolicySettings(m, blind=True), EnvConfig())
         n = own.action_size
         own_reset, own_step = jitted(own)
         so = own_reset(keys[i])

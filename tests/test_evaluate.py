@@ -141,7 +141,9 @@ def test_one_program_serves_every_policy_and_mode(standing):
     evaluate.stiffness_trace("PLS", other, seconds=0.2, push_step=5)
     p20 = ppo.init_params(jax.random.PRNGKey(2), 48, 59, 12)  # another mode, another action size
     evaluate.stiffness_trace("P20", p20, seconds=0.2, push_step=5)
-    blind = evaluate._env_for("PLS", evaluate.EnvConfig(blind=True))
+    from vs_paper.policy_settings import PolicySettings
+
+    blind = evaluate._env_for(PolicySettings("PLS", blind=True), None)
     assert float(blind.task.blind) == 1.0 and blind.env is evaluate._env_for("PLS", None).env
     assert len(evaluate._RUNS) == n_fns and fn._cache_size() == 1  # no new env, no recompilation
     with pytest.raises(ValueError, match="wrong mode"):

@@ -28,7 +28,7 @@ def _mutations(rng):
         yield name, lambda b: b[: len(b) // 2], "not valid JSON"
         yield name, lambda b: b"[1, 2]", "expected a JSON object"
         yield name, lambda b: b"\xff\xfe\x00", "not a text file"
-    yield "env_config.json", _edit(lambda c: c.update(blind="yes")), "blind: 'yes' is not a bool"
+    yield "env_config.json", _edit(lambda c: c.update(blind="yes")), "blind='yes': want true or false"
     yield "env_config.json", _edit(lambda c: c["domain_rand"].update(enabled=3)), "domain_rand: enabled: 3 is not a bool"
     yield "env_config.json", _edit(lambda c: c.update(contacts="some")), "contacts"
     yield "env_config.json", _edit(lambda c: c.update(push=5)), "push must be an object"
@@ -60,6 +60,21 @@ def test_fuzz_malformed_policy_files_give_errors_naming_the_file(tmp_path):
         with pytest.raises(ValueError) as e:
             checkpoint.load_policy(d)
         assert str(d) in str(e.value) and message in str(e.value), (name, message, str(e.value))
+
+
+@pytest.mark.parametrize("settings, message", [
+    ({"mode": "PLS", "blind": "yes"}, "blind='yes': want true or false"),
+    ({"mode": "PLS", "kp_limit_units": "N/m"}, "kp_limit_units='N/m'; valid choices"),
+    ({"mode": "PLS", "clip": True}, "unknown policy settings ['clip']"),
+    ({"blind": True}, "mode is None, not a mode's name"),
+    ([1], "want an object of policy settings"),
+])
+def test_a_malformed_policy_json_is_an_error_naming_it(tmp_path, settings, message):
+    d = copy_policy(tmp_path, "PLS_blind", 1)
+    (d / "policy.json").write_text(json.dumps(settings))
+    with pytest.raises(ValueError) as e:
+        checkpoint.load_policy(d)
+    assert str(d / "policy.json") in str(e.value) and message in str(e.value), str(e.value)
 
 
 def test_params_with_nan_are_refused(tmp_path):

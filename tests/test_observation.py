@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 from conftest import jitted
 
+from vs_paper.policy_settings import PolicySettings
 from vs_paper import export, go2, observation, stiffness
 
 SIZES = {"P20": 12, "P50": 12, "PJS": 15, "PLS": 16, "IJS": 24, "HJLS": 19}
@@ -48,7 +49,7 @@ def test_observe_matches_the_hand_written_layout(get_env, blind):
     for k in range(3):
         s = step(s, 0.5 * jax.random.normal(jax.random.PRNGKey(k), (env.action_size,)))
     d, info = s.pipeline_state, dict(s.info, push_applied=jnp.array([30.0, -70.0]))
-    task = env.task_for("PLS", blind)
+    task = env.task_for(PolicySettings("PLS", blind=blind))
     got = env._observe(d, info, jax.random.PRNGKey(0), task)
     rot = np.asarray(_quat_to_mat(d.qpos[3:7]))
     v = np.zeros(3, np.float32) if blind else rot.T @ np.asarray(d.qvel[0:3]) * 2.0

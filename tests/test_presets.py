@@ -13,6 +13,7 @@ import pytest
 from vs_paper import jobs, presets, randomization, rewards
 from vs_paper.config import TrainConfig
 from vs_paper.env import EnvConfig, make_env
+from vs_paper.policy_settings import PolicySettings
 from vs_paper.training import cli
 from vs_paper.training.iteration import make_iteration, make_optimizer, start_carry
 
@@ -26,15 +27,16 @@ AUTHORS = {
 
 
 def test_the_authors_code_preset_sets_each_of_their_values():
-    e, t = presets.configs("authors_code")
-    d, dt = EnvConfig(), TrainConfig()
+    e, t, own = presets.configs("authors_code")
+    d, dt, dp = EnvConfig(), TrainConfig(), PolicySettings()
     for term, w in AUTHORS.items():
         assert e.reward_weights[term] == w != d.reward_weights[term]
     others = {k: v for k, v in e.reward_weights.items() if k not in AUTHORS}
     assert others == {k: v for k, v in d.reward_weights.items() if k not in AUTHORS}
     rp = e.reward_params
-    assert (rp.move_gate, rp.move_gate_rule, rp.com_squared, rp.kp_limit_units) == (0.05, "any", False, "nm_per_rad")
-    assert (e.command_interval, e.clip_kp) == (500, False) and e.episode_length > 50 * 48  # no time-out
+    assert (rp.move_gate, rp.move_gate_rule, rp.com_squared) == (0.05, "any", False)
+    assert own == PolicySettings(clip_kp=False, kp_limit_units="nm_per_rad")  # each policy's own, unclipped
+    assert e.command_interval == 500 and e.episode_length > 50 * 48  # no time-out
     dr = e.domain_rand
     assert (dr.delay_substeps_min, dr.delay_substeps_max, dr.gain_factors_fixed_only, dr.draw, dr.shared_draw) == \
         (1, 2, True, "run", True)
@@ -43,8 +45,9 @@ def test_the_authors_code_preset_sets_each_of_their_values():
     assert e.push == d.push and e.command_range == d.command_range and e.clip_reward == d.clip_reward
     assert (t.num_envs, t.unroll_length, t.learning_rate, t.num_epochs) == (dt.num_envs, dt.unroll_length,
                                                                              dt.learning_rate, dt.num_epochs)
-    assert presets.configs("ours") == (d, dt)
-    assert presets.matching(e, t) == ["authors_code"] and presets.matching(d, dt) == ["ours"]
+    assert presets.configs("ours") == (d, dt, dp)
+    assert presets.matching(e, t, own) == ["authors_code"] and presets.matching(d, dt, dp) == ["ours"]
+    assert presets.matching(e, t, dp) == []  # clipped Kp: not quite the authors' code
     mixed = presets.configs("ours", {"num_minibatches": 4})
     assert presets.matching(*mixed) == []  # half of one preset is neither
     with pytest.raises(ValueError, match="valid presets are ours, authors_code"):
@@ -148,7 +151,7 @@ def test_the_cli_preset_is_the_bottom_layer(monkeypatch):
     seen = {}
 
     def fake(policies, env_cfg, cfg, *a, **k):
-        seen.update(env=env_cfg, train=cfg)
+        seen.update(env=env_cfg, train=cfg, policy=k["policy"])
         return {}
 
     monkeypatch.setattr(cli, "train_many", fake)
@@ -157,9 +160,9 @@ def test_the_cli_preset_is_the_bottom_layer(monkeypatch):
     e, t = seen["env"], seen["train"]
     assert (t.num_minibatches, t.init_std, t.critic_input) == (8, 1.0, "stale")  # the flag wins over the preset
     assert e.reward_weights["action_rate"] == -0.005 and e.reward_weights["feet_air_time"] == 0.5
-    assert not e.clip_kp and e.domain_rand.draw == "run"
+    assert not seen["policy"].clip_kp and e.domain_rand.draw == "run"
     cli.main(["--policies", "PLS"])
-    assert presets.matching(seen["env"], seen["train"]) == ["ours"]
+    assert presets.matching(seen["env"], seen["train"], seen["policy"]) == ["ours"]
     with pytest.raises(SystemExit):
         cli.main(["--policies", "PLS", "--preset", "paper"])
 

@@ -12,6 +12,7 @@ from vs_paper import checkpoint, metrics
 from vs_paper.training import cli, trainer
 from vs_paper.env import EnvConfig
 from vs_paper.config import TrainConfig
+from vs_paper.policy_settings import PolicySettings
 from vs_paper.training.resume import ConfigMismatchError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -34,9 +35,6 @@ def test_resume_with_a_contradicting_config_is_an_error_naming_the_field(tmp_pat
         with pytest.raises(ConfigMismatchError, match=rf"{field} is .* in train_config.json, .* now.*--set {field}="):
             trainer.train("toy", None, dataclasses.replace(TOY, num_iterations=5, **change), out_dir=tmp_path,
                         resume=True, progress=False, env=env)
-    with pytest.raises(ConfigMismatchError, match=r"blind is False in env_config.json, True now"):
-        trainer.train("toy", EnvConfig(blind=True), dataclasses.replace(TOY, num_iterations=5), out_dir=tmp_path,
-                    resume=True, progress=False, env=env)
     assert {n: (tmp_path / n).read_bytes() for n in saved} == saved  # refused before anything was written
     # how long a run goes may change (gpu.sh passes its own --iterations each time): not recorded
     r = trainer.train("toy", None, dataclasses.replace(TOY, num_iterations=4, time_budget_s=600.0), out_dir=tmp_path,
@@ -87,6 +85,32 @@ def test_cli_resume_keeps_saved_configs_and_refuses_contradicting_flags(tmp_path
     assert "num_envs=0 (an integer >= 1)" in capsys.readouterr().err
 
 
+def test_a_resume_that_contradicts_the_policys_own_settings_names_the_setting(tmp_path, monkeypatch):
+    """The committed PLS_blind (saved before policy.json: its settings are read from env_config.json) resumed
+    as a sighted or unclipped policy is refused before anything is written; the same settings resume, and
+    the folder then holds its policy.json."""
+    d = _copy(tmp_path)
+    before = {p.name: p.read_bytes() for p in d.iterdir() if p.is_file()}
+    for own, msg in ((PolicySettings("PLS"), "blind is True in env_config.json, False now"),
+                     (PolicySettings("PLS", blind=True, clip_kp=False), "clip_kp is True in env_config.json, False now")):
+        with pytest.raises(ConfigMismatchError, match=msg):
+            trainer.train(own, EnvConfig(), TrainConfig(num_iterations=1031), out_dir=d, resume=True, progress=False)
+    assert {p.name: p.read_bytes() for p in d.iterdir() if p.is_file()} == before
+
+    class Stop(Exception):
+        pass
+
+    def stop(*args, **kwargs):
+        raise Stop
+
+    monkeypatch.setattr(trainer.loop, "drive", stop)  # the check passed and the start written: no need to compile
+    with pytest.raises(Stop):
+        trainer.train(PolicySettings("PLS", blind=True), EnvConfig(), TrainConfig(num_iterations=1031),
+                      out_dir=d, resume=True, progress=False)
+    assert checkpoint.read_settings(d) == PolicySettings("PLS", blind=True)
+    assert json.loads((d / "policy.json").read_text())["blind"] is True
+
+
 def test_an_arm_resuming_a_committed_policy_may_change_its_arm_fields(tmp_path, monkeypatch):
     """The continuation's job 1 (vs_paper.jobs continue) resumes copies of committed policies under arms A and
     B: the arm's overrides are named on purpose, so they are allowed (and recorded), nothing else is."""
@@ -113,26 +137,25 @@ def test_an_arm_resuming_a_committed_policy_may_change_its_arm_fields(tmp_path, 
 
 def test_cli_resume_base_takes_each_arms_fields_from_an_arm_that_does_not_override_them(tmp_path):
     from vs_paper import run_config
-    from vs_paper.rewards import RewardParams
-
     saved_train = TrainConfig(learning_rate=3e-4)
-    a_env = EnvConfig(reward_params=RewardParams(kp_limit_units="nm_per_rad"))
-    for arm, env_cfg in (("control", EnvConfig()), ("A", a_env)):
+    a_own = PolicySettings("PLS", kp_limit_units="nm_per_rad")
+    for arm, own in (("control", PolicySettings("PLS")), ("A", a_own)):
         d = tmp_path / arm / "PLS" / "seed0"
         d.mkdir(parents=True)
-        checkpoint.write_configs(d, env_cfg, saved_train)
+        checkpoint.write_configs(d, EnvConfig(), saved_train)
+        checkpoint.write_settings(d, own)
     arms = {"A": {"reward_params.kp_limit_units": "nm_per_rad"}, "control": {}}
     folders = run_config.run_folders(out_root=tmp_path, policies=["PLS"], seeds=[0], arms=arms)
     assert folders == {"A": [tmp_path / "A" / "PLS" / "seed0"], "control": [tmp_path / "control" / "PLS" / "seed0"]}
     base = run_config.saved_base(folders, arms, members=True)
     assert base["train_config"] == saved_train  # --learning-rate not given: the saved 3e-4, not the default
-    assert base["env_config"] == EnvConfig()  # the arm's field from the control arm's folder
+    assert base["policy"] == PolicySettings()  # the arm's field from the control arm's folder
     run = run_config.run_configs({"num_iterations": 7}, arms=arms, resume_from=folders, members=True)
     assert run.train_config.learning_rate == 3e-4 and run.train_config.num_iterations == 7
-    assert run.arms["A"][0].reward_params.kp_limit_units == "nm_per_rad" and run.arms["control"][0] == EnvConfig()
+    assert run.arms["A"][2].kp_limit_units == "nm_per_rad" and run.arms["control"][2] == PolicySettings()
     (tmp_path / "control" / "PLS" / "seed0" / "env_config.json").unlink()
     base = run_config.saved_base(folders, arms, members=True)  # only A's folder: its field stays (every arm sets it)
-    assert base["env_config"].reward_params.kp_limit_units == "nm_per_rad"
+    assert base["policy"].kp_limit_units == "nm_per_rad"
     assert run_config.saved_base(run_config.run_folders(out_root=tmp_path / "none", policies=["PLS"], arms=arms),
                                  arms, members=True) == {}
     with pytest.raises(ValueError, match="--arm A 'clip_kp': write FIELD=VALUE"):

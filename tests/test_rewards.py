@@ -114,16 +114,21 @@ def _authors_stiff_limits(kp, p_gain):
 def test_limits_kp_part_at_the_authors_scale():
     """A hand-built Kp vector (below, inside and above [20, 60], and negative): the "nm_per_rad" scale is the
     authors' formula, the "p_gain" scale that divided by p_gain (1/40 of it), and the env's scale factor
-    follows RewardParams.kp_limit_units."""
+    follows PolicySettings.kp_limit_units."""
     kp = np.array([10.0, 20.0, 65.0, 40.0, -5.0, 60.0, 59.0, 19.5, 100.0, 40.0, 40.0, 40.0])
     authors = _authors_stiff_limits(kp, 40.0)
     assert authors == pytest.approx(10 + 5 + 25 + 0.5 + 40)
     at = lambda scale: f("limits", kp_raw=kp, kp_limit_scale=scale)  # noqa: E731
     assert at(1.0) == pytest.approx(authors, rel=1e-6)
     assert at(1.0 / 40.0) == pytest.approx(authors / 40.0, rel=1e-6)
-    assert R.RewardParams(kp_limit_units="nm_per_rad").kp_limit_units == "nm_per_rad"
+    from vs_paper.env import make_env
+    from vs_paper.policy_settings import PolicySettings
+
+    env = make_env("PLS")  # p_gain 40
+    assert float(env.task_for(PolicySettings("PLS", kp_limit_units="nm_per_rad")).kp_limit_scale) == 1.0
+    assert float(env.task.kp_limit_scale) == pytest.approx(1.0 / 40.0)
     with pytest.raises(ValueError, match="kp_limit_units"):
-        R.RewardParams(kp_limit_units="N/m")
+        PolicySettings("PLS", kp_limit_units="N/m")
 
 
 def test_weights_validated_and_total_clipped():

@@ -241,7 +241,7 @@ def test_bad_command_options_name_the_field(field, value):
 def test_the_driven_retrain_is_one_program_of_pls_and_pls_blind_from_one_command(tmp_path, monkeypatch):
     from vs_paper import jobs, presets
 
-    e, _ = presets.configs("driven")
+    e, _, _ = presets.configs("driven")
     assert (e.command_zero_share, e.command_zero_below) == (0.1, 0.2)
     assert presets.matching(*presets.configs("driven")) == ["driven"]
     started = {}

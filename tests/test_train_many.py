@@ -10,11 +10,12 @@ import pytest
 
 from vs_paper import ppo
 from vs_paper.env import EnvConfig, make_env
-from vs_paper.checkpoint import load_policy
+from vs_paper.checkpoint import load_policy, read_settings
 from vs_paper.config import TrainConfig
 from vs_paper.training.trainer import train_many
 from vs_paper.metrics import read_metrics
 from vs_paper.policies import policy_spec
+from vs_paper.policy_settings import PolicySettings
 from vs_paper.ppo import pad_params, unpad_params
 
 
@@ -79,9 +80,10 @@ def test_train_many_writes_resumes_and_reloads(tmp_path):
         d = tmp_path / name / "seed0"
         params, env_cfg, tcfg, meta = load_policy(d)
         assert meta["iterations"] == 2 and meta["action_size"] == size and meta["program"] == names
-        assert env_cfg.blind == (name == "PLS_blind") and meta["mode"] == policy_spec(name)[0]
+        own = read_settings(d)
+        assert own == PolicySettings(*policy_spec(name)) and meta["mode"] == own.mode and env_cfg == EnvConfig()
         assert params["std"].shape == (size,)
-        env = make_env(meta["mode"], env_cfg)
+        env = make_env(own, env_cfg)
         load_policy(d, env)  # sizes match the policy's own env
         assert len(res[name].metrics) == 2
     # resumed with twice the batch (an override on purpose): the env-step count goes on from 2 x 16
@@ -141,10 +143,12 @@ def test_train_many_arms_write_each_arms_configs(tmp_path):
                      arms={"control": {}, "B": _ARM_B})
     assert set(res) == {("control", "PLS", 0), ("B", "PLS", 0)}
     _, e, t, meta = load_policy(tmp_path / "arms" / "B" / "PLS" / "seed0")
-    assert (e.clip_kp, e.reward_params.kp_limit_units, t.init_std) == (False, "nm_per_rad", 1.0)
+    own = read_settings(tmp_path / "arms" / "B" / "PLS" / "seed0")  # the policy's own settings: policy.json
+    assert own == PolicySettings("PLS", clip_kp=False, kp_limit_units="nm_per_rad") and t.init_std == 1.0
     assert meta["arm"] == "B" and meta["arm_overrides"] == _ARM_B and meta["program_arms"] == ["control", "B"]
-    _, e, t, meta = load_policy(tmp_path / "arms" / "control" / "PLS" / "seed0")
-    assert (e.clip_kp, e.reward_params.kp_limit_units, t.init_std) == (True, "p_gain", TrainConfig().init_std)
+    _, e_control, t, meta = load_policy(tmp_path / "arms" / "control" / "PLS" / "seed0")
+    assert read_settings(tmp_path / "arms" / "control" / "PLS" / "seed0") == PolicySettings("PLS")
+    assert t.init_std == TrainConfig().init_std and e == e_control == EnvConfig()  # one shared env config
     header = (tmp_path / "arms" / "B" / "PLS" / "seed0" / "metrics.csv").read_text().splitlines()[0]
     assert "kp_nonpositive" in header.split(",")
     header = (tmp_path / "arms" / "control" / "PLS" / "seed0" / "metrics.csv").read_text().splitlines()[0]
@@ -183,12 +187,10 @@ def test_train_many_arm_policies_restrict_an_arm_to_some_policies(tmp_path):
 def test_train_many_arm_is_the_run_of_its_configs_alone(tmp_path):
     """An arm's member learns what a run with the arm's configs alone learns (same keys: arms of one
     policy and seed share their random streams, a paired comparison)."""
-    from vs_paper.rewards import RewardParams
-
     both = train_many(["PLS"], EnvConfig(), _tiny(), tmp_path / "both", progress=False,
                       arms={"control": {}, "B": _ARM_B})
-    alone = train_many(["PLS"], EnvConfig(clip_kp=False, reward_params=RewardParams(kp_limit_units="nm_per_rad")),
-                       _tiny(init_std=1.0), tmp_path / "alone", progress=False)
+    alone = train_many(["PLS"], EnvConfig(), _tiny(init_std=1.0), tmp_path / "alone", progress=False,
+                       policy=PolicySettings(clip_kp=False, kp_limit_units="nm_per_rad"))
     jax.tree.map(lambda u, v: np.testing.assert_allclose(u, v, rtol=1e-4, atol=1e-6),
                  both[("B", "PLS", 0)].params, alone["PLS"].params)
 
@@ -216,12 +218,12 @@ def test_train_many_on_iteration_sees_each_policys_params_and_can_stop(tmp_path)
 
 
 def test_train_is_train_many_with_one_member(tmp_path):
-    """``train(mode, blind config, out_dir=...)`` is the one-member program of ``PLS_blind``: the same
+    """``train(blind PLS settings, out_dir=...)`` is the one-member program of ``PLS_blind``: the same
     params bit for bit and the same meta (but the time it was saved); a program of several members takes
     no ``out_dir`` or ``env``, and ``out_root=None`` writes nothing."""
     from vs_paper.training.trainer import train
 
-    one = train("PLS", EnvConfig(blind=True), _tiny(), out_dir=tmp_path / "one", progress=False)
+    one = train(PolicySettings("PLS", blind=True), EnvConfig(), _tiny(), out_dir=tmp_path / "one", progress=False)
     many = train_many(["PLS_blind"], EnvConfig(), _tiny(), tmp_path / "many", progress=False)["PLS_blind"]
     jax.tree.map(np.testing.assert_array_equal, one.params, many.params)
     meta = [json.loads(p.read_text()) for p in (tmp_path / "one" / "meta.json",

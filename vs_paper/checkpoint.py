@@ -45,6 +45,8 @@ from vs_paper.config import TrainConfig
 from vs_paper.provenance import device_name, git_commit
 
 POLICY_FILES = ("params.npz", "env_config.json", "train_config.json", "meta.json")
+#: a policy's own settings (:mod:`vs_paper.policy_settings`); a folder saved before it was written has none
+SETTINGS_FILE = "policy.json"
 
 
 # ---- configs <-> JSON ------------------------------------------------------------------------------
@@ -130,8 +132,7 @@ def write_configs(out: Path, env_config, train_config) -> None:
 #: EnvConfig fields added since policies were first saved -> the value that the code before them ran with.
 #: A saved env_config.json without the field gets this value, not today's default, so that it keeps meaning
 #: what it meant when it was written.
-LEGACY_ENV_FIELDS = {"clip_kp": True, "reward_params.kp_limit_units": "p_gain",
-                     "reward_params.move_gate_rule": "norm", "reward_params.com_squared": True,
+LEGACY_ENV_FIELDS = {"reward_params.move_gate_rule": "norm", "reward_params.com_squared": True,
                      "domain_rand.draw": "episode", "domain_rand.shared_draw": False,
                      "command_zero_share": 0.0, "command_zero_below": 0.0}
 #: the same for TrainConfig (train_config.json)
@@ -151,13 +152,36 @@ def _with_legacy(d: dict, legacy: dict) -> dict:
     return d
 
 
+#: a policy's own settings as a folder saved before policy.json held them: where each was, and the value the
+#: code before it ran with where the file has none
+LEGACY_SETTINGS = {"blind": ("blind", False), "clip_kp": ("clip_kp", True),
+                   "kp_limit_units": ("reward_params.kp_limit_units", "p_gain")}
+
+
+def _pop_legacy_settings(d: dict) -> dict:
+    """Take the :data:`LEGACY_SETTINGS` out of a saved env_config.json's dict (deep-copied): ``{field: value}``
+    of those it had."""
+    out = {}
+    for field, (path, _) in LEGACY_SETTINGS.items():
+        *parents, name = path.split(".")
+        node = d
+        for key in parents:
+            node = node.get(key) if isinstance(node, dict) else None
+        if isinstance(node, dict) and name in node:
+            out[field] = node.pop(name)
+    return out
+
+
 def _env_config_from_dict(d: dict, where: str):
     """The saved EnvConfig; reward terms added to the code since it was saved get weight 0 (and a warning),
-    fields added since then their :data:`LEGACY_ENV_FIELDS` value."""
+    fields added since then their :data:`LEGACY_ENV_FIELDS` value. A policy's own settings that older files
+    hold there (:data:`LEGACY_SETTINGS`) are left out: :func:`read_settings` reads them."""
     from vs_paper import rewards
     from vs_paper.env import EnvConfig
 
-    d = _with_legacy(d, LEGACY_ENV_FIELDS) if isinstance(d, dict) else d
+    if isinstance(d, dict):
+        d = _with_legacy(d, LEGACY_ENV_FIELDS)
+        _pop_legacy_settings(d)
     if "reward_weights" in d:
         if not isinstance(d["reward_weights"], dict):
             raise ValueError(f"{where}: reward_weights must be an object of term weights, got {d['reward_weights']!r}")
@@ -313,7 +337,8 @@ def read_meta(out: Path) -> dict:
 
 
 def load_policy(policy_dir: str | os.PathLike, env=None):
-    """Load a trained policy directory. Returns ``(params, env_config, train_config, meta)``.
+    """Load a trained policy directory. Returns ``(params, env_config, train_config, meta)``; the policy's
+    own settings: :func:`read_settings`.
 
     A mode that meta.json defines (``mode_definition``) and this process has not registered is registered
     now, so ``make_env(meta["mode"])`` and the evaluation find it; a registered mode of the same name must
@@ -329,6 +354,7 @@ def load_policy(policy_dir: str | os.PathLike, env=None):
     if "mode_definition" in meta:  # older folders (all committed ones) name a mode of the registry only
         stiffness.ensure_registered(meta["mode_definition"], str(d / "meta.json"))
     env_cfg, tcfg = read_configs(d)
+    read_settings(d)  # its own settings (policy.json, or from the older files) checked here too
     try:
         mode = stiffness.get_mode(meta["mode"])
     except ValueError:  # neither defined nor registered: an error where the mode is used, not here
@@ -347,6 +373,31 @@ def load_policy(policy_dir: str | os.PathLike, env=None):
     return load_params(d, template), env_cfg, tcfg, meta
 
 
+def write_settings(out: Path, settings) -> None:
+    """``policy.json``: the policy's own :class:`~vs_paper.policy_settings.PolicySettings`."""
+    write_json(Path(out) / SETTINGS_FILE, settings.to_dict())
+
+
+def read_settings(out: Path, mode=None):
+    """The :class:`~vs_paper.policy_settings.PolicySettings` of the policy folder ``out``: its policy.json,
+    or, in a folder saved before that file (every committed policy), its mode from meta.json (else ``mode``)
+    and the rest from env_config.json and meta.json as that code wrote them (:data:`LEGACY_SETTINGS`)."""
+    from vs_paper import policy_settings
+
+    out = Path(out)
+    if (out / SETTINGS_FILE).is_file():
+        return policy_settings.from_dict(read_json(out / SETTINGS_FILE), str(out / SETTINGS_FILE))
+    env = read_json(out / "env_config.json")
+    meta = read_json(out / "meta.json") if (out / "meta.json").is_file() else {}
+    found = _pop_legacy_settings(json.loads(json.dumps(env))) if isinstance(env, dict) else {}
+    if "blind" not in found and "blind" in meta:
+        found["blind"] = meta["blind"]
+    d = {"mode": meta.get("mode", mode), **{f: found.get(f, legacy) for f, (_, legacy) in LEGACY_SETTINGS.items()}}
+    if d["mode"] is None:
+        raise ValueError(f"{out}: no meta.json and no policy.json, so no mode to read the policy's settings for")
+    return policy_settings.from_dict(d, str(out / "env_config.json"))
+
+
 def read_configs(out: Path):
     """``(EnvConfig, TrainConfig)`` saved in ``out`` (env_config.json, train_config.json)."""
     out = Path(out)
@@ -363,10 +414,17 @@ def file_sha256(path: Path) -> str:
 
 
 def policy_fingerprint(out: Path) -> dict:
-    """What a walking check checked: sha256 of ``params.npz`` and of ``env_config.json`` (the observation
-    and the model the params were run with)."""
+    """What a walking check checked: sha256 of ``params.npz``, of ``env_config.json`` (the observation
+    and the model the params were run with) and, in a folder that has one, of ``policy.json`` (the
+    policy's own settings: blindness, Kp clipping)."""
     out = Path(out)
-    return {"params_sha256": file_sha256(out / "params.npz"), "env_config_sha256": file_sha256(out / "env_config.json")}
+    return {name: file_sha256(out / f) for name, f in FINGERPRINT_FILES.items()
+            if name != "policy_sha256" or (out / f).is_file()}
+
+
+#: a check's record of the files it checked -> the file
+FINGERPRINT_FILES = {"params_sha256": "params.npz", "env_config_sha256": "env_config.json",
+                     "policy_sha256": SETTINGS_FILE}
 
 
 #: the checks of a policy's params kept in its folder: check name -> file (scripts/walking_check.py writes both)
@@ -419,7 +477,7 @@ def read_check(out: Path, check: str) -> tuple[dict | None, str]:
     now = policy_fingerprint(out)
     stale = [k for k, v in now.items() if chk.get(k) != v]
     if stale:
-        what = " and ".join({"params_sha256": "params.npz", "env_config_sha256": "env_config.json"}[k] for k in stale)
+        what = " and ".join(FINGERPRINT_FILES[k] for k in stale)
         return None, (f"{path} is not a check of the {what} in {Path(out)} now "
                       f"({'no sha256 recorded' if all(k not in chk for k in stale) else 'sha256 differs'})")
     return chk, ""

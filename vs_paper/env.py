@@ -19,15 +19,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from vs_paper import control, go2, observation, randomization, rewards, stiffness
-from vs_paper.config import check_choices, replace as replace_fields
+from vs_paper import control, go2, observation, policy_settings, randomization, rewards, stiffness
+from vs_paper.config import check_choices
+from vs_paper.policy_settings import PolicySettings
 
 logging.getLogger("mujoco").setLevel(logging.ERROR)
 
 
 @dataclass(frozen=True)
 class EnvConfig:
-    """Everything that defines the task. Change with ``dataclasses.replace``."""
+    """Everything that defines the task and that every policy of one training program shares (each
+    policy's own settings: :class:`~vs_paper.policy_settings.PolicySettings`). Change with
+    ``dataclasses.replace``."""
 
     reward_weights: Mapping[str, float] = field(default_factory=lambda: dict(rewards.DEFAULT_WEIGHTS))
     """Reward term name -> weight, one per term of :data:`vs_paper.rewards.REGISTRY` (0 switches a term off)."""
@@ -53,9 +56,6 @@ class EnvConfig:
     """[steps] between command resamples (5 s, paper)."""
     episode_length: int = 1000
     """[steps] 20 s, then time-out."""
-    blind: bool = False
-    """Zero the base linear velocity observation (hardware policies; docs/model.md §11). Per policy: the env
-    reads it only into a :class:`Task` (:data:`PER_TASK_FIELDS`)."""
     contacts: go2.Contacts = "feet"
     """"feet": only the feet collide, the other spheres are analytic floor distances; "all": every sphere collides."""
     auto_reset: bool = True
@@ -64,12 +64,6 @@ class EnvConfig:
     """MJX Newton iterations; None = the MJCF's (6, authors' code)."""
     ls_iterations: int | None = None
     """MJX line-search iterations; None = the MJCF's (6)."""
-    clip_kp: bool = True
-    """Clip a variable mode's Kp to its range ([20, 60] N·m/rad) before the PD law (ours, docs/model.md §12
-    #35). False = the authors' code: Kp unclipped, so a Gaussian action sample can take it outside the
-    range, and a Kp ≤ 0 ends the episode as a termination with that step's reward 0 and the robot back at
-    the start state (their NaN path, made explicit: no NaN enters the state; metric ``kp_nonpositive``).
-    Per policy, as ``blind``."""
     jacobian: Literal["mjcf", "dense", "sparse"] = "mjcf"
     """Layout of the mass matrix and Jacobians MJX computes with; "mjcf" = the MJCF's ("sparse", authors'
     code). "dense" is the same physics up to float rounding (MJX's own choice on GPUs for nv < 60)."""
@@ -84,7 +78,8 @@ class EnvConfig:
 
 
 class Task(NamedTuple):
-    """What may differ between policies that one program steps side by side (vmap over tasks).
+    """A policy's :class:`~vs_paper.policy_settings.PolicySettings` as arrays: what may differ between
+    policies that one program steps side by side (vmap over tasks).
 
     Built by :meth:`Go2Env.task_for`; ``env.step(state, action, task)`` with the env's own task by default.
     """
@@ -93,23 +88,6 @@ class Task(NamedTuple):
     blind: jax.Array  # [] 1.0: the base linear velocity observation is zeroed
     clip_kp: jax.Array  # [] 1.0: Kp clipped to the mode's range; 0.0: unclipped, Kp <= 0 terminates
     kp_limit_scale: jax.Array  # [] factor on the Kp excess [N·m/rad] in the limits term
-
-
-#: EnvConfig fields that a :class:`Task` carries, so that they may differ between the policies of one program.
-#: They are each policy's own (its env_config.json records them); an env reads them only to build a Task.
-PER_TASK_FIELDS = ("blind", "clip_kp", "reward_params.kp_limit_units")
-
-
-def shared_config(config: EnvConfig) -> EnvConfig:
-    """``config`` with its :data:`PER_TASK_FIELDS` at their defaults: the config of the one env that a
-    program of several policies steps (each policy's values reach it through that policy's :class:`Task`)."""
-    def default(path):
-        value = EnvConfig()
-        for part in path.split("."):
-            value = getattr(value, part)
-        return value
-
-    return replace_fields(config, {f: default(f) for f in PER_TASK_FIELDS})
 
 
 try:  # brax's State when brax is installed, so brax's wrappers accept our states unchanged
@@ -138,9 +116,10 @@ PHYSICS = ("mjx", "c")
 class Go2Env:
     """Unitree Go2 velocity-tracking env with a stiffness mode. Use :func:`make_env`."""
 
-    def __init__(self, mode: str | stiffness.StiffnessMode, config: EnvConfig | None = None,
+    def __init__(self, policy: str | stiffness.StiffnessMode | PolicySettings, config: EnvConfig | None = None,
                  action_size: int | None = None, physics: str = "mjx"):
-        """``action_size``: pad actions (and the last-action observation) to this size, so that tasks of
+        """``policy``: a stiffness mode (with the default :class:`PolicySettings`) or a policy's settings,
+        the env's own task. ``action_size``: pad actions (and the last-action observation) to this size, so that tasks of
         several modes (:meth:`task_for`) run in one program; default the mode's own size. ``physics``: the
         engine of the physics substeps, ``"mjx"`` (training) or ``"c"`` (MuJoCo C batch-stepped from inside
         the jitted program, :mod:`vs_paper.cphysics`: the evaluation's engine on a CPU); everything else is
@@ -150,7 +129,8 @@ class Go2Env:
         if physics not in PHYSICS:
             raise ValueError(f"physics={physics!r}; valid choices: {PHYSICS}")
 
-        self.mode = stiffness.get_mode(mode)
+        self.policy = policy_settings.of(policy)
+        self.mode = stiffness.get_mode(self.policy.mode)
         self._action_size = int(action_size or self.mode.action_size)
         self.config = config = config or EnvConfig()
         rewards.check_weights(config.reward_weights)
@@ -201,22 +181,20 @@ class Go2Env:
         self.obs_size = observation.actor_size(self._action_size)
         self.privileged_size = observation.privileged_size(self._action_size)
         self._obs_noise = observation.noise_half_widths(config.domain_rand, self._action_size)
-        self.task = self.task_for(self.mode, config.blind)
+        self.task = self.task_for(self.policy)
 
     def observation_index(self, action_size: int) -> tuple[np.ndarray, np.ndarray]:
         """Indices of a policy with ``action_size`` actions inside this env's (padded) observations:
         ``(actor [obs], critic [privileged])``; the padded last-action dims are left out."""
         return observation.index(action_size, self._action_size)
 
-    def task_for(self, mode: str | stiffness.StiffnessMode, blind: bool | None = None,
-                 config: EnvConfig | None = None) -> Task:
-        """The :class:`Task` of ``mode`` at this env's action size, with the :data:`PER_TASK_FIELDS` of
-        ``config`` (default: the env's own); ``blind`` overrides the config's."""
-        c = self.config if config is None else config
-        mp = stiffness.mode_params(mode, self._action_size)
-        scale = 1.0 if c.reward_params.kp_limit_units == "nm_per_rad" else 1.0 / float(mp.p_gain)
-        return Task(mode=mp, blind=jnp.float32(bool(c.blind if blind is None else blind)),
-                    clip_kp=jnp.float32(bool(c.clip_kp)), kp_limit_scale=jnp.float32(scale))
+    def task_for(self, policy: str | stiffness.StiffnessMode | PolicySettings) -> Task:
+        """The :class:`Task` of a policy's settings (a mode: its default settings) at this env's action size."""
+        p = policy_settings.of(policy)
+        mp = stiffness.mode_params(p.mode, self._action_size)
+        scale = 1.0 if p.kp_limit_units == "nm_per_rad" else 1.0 / float(mp.p_gain)
+        return Task(mode=mp, blind=jnp.float32(bool(p.blind)), clip_kp=jnp.float32(bool(p.clip_kp)),
+                    kp_limit_scale=jnp.float32(scale))
 
     # ---- brax Env interface -------------------------------------------------------------------
     @property
@@ -552,12 +530,13 @@ def _quat_to_mat(q):
     ])
 
 
-def make_env(mode: str | stiffness.StiffnessMode = "PLS", config: EnvConfig | None = None,
+def make_env(policy: str | stiffness.StiffnessMode | PolicySettings = "PLS", config: EnvConfig | None = None,
              action_size: int | None = None, physics: str = "mjx") -> Go2Env:
-    """Build the env for a stiffness mode (name from :data:`vs_paper.stiffness.MODES`); ``action_size``
+    """Build the env for a stiffness mode (name from :data:`vs_paper.stiffness.MODES`) or a policy's
+    :class:`~vs_paper.policy_settings.PolicySettings`; ``action_size``
     pads actions so that tasks of several modes run in one program (:meth:`Go2Env.task_for`); ``physics``:
     ``"mjx"`` or ``"c"`` (:class:`Go2Env`)."""
-    return Go2Env(mode, config, action_size, physics)
+    return Go2Env(policy, config, action_size, physics)
 
 
 def eval_config(config: EnvConfig | None = None, **changes) -> EnvConfig:

@@ -33,8 +33,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from vs_paper import go2, paper, ppo, randomization, stiffness
-from vs_paper.env import EnvConfig, Go2Env, Task, eval_config, make_env, shared_config
+from vs_paper import go2, paper, policy_settings, ppo, randomization, stiffness
+from vs_paper.env import EnvConfig, Go2Env, Task, eval_config, make_env
 
 GRAVITY = 9.81
 NO_SCHEDULE = 10**9  # command resampling / time-out disabled during protocols
@@ -99,25 +99,27 @@ def _reset_fn(env):
 
 
 def _env_for(mode, base: EnvConfig | None, engine: str | None = None, **changes) -> ProtocolEnv:
-    """The protocol's env for ``mode`` (a name or a StiffnessMode): one padded env per config, engine and
-    process, shared by every mode, so that its compiled rollouts are reused (blindness is in the task).
+    """The protocol's env for ``mode`` (a name or a StiffnessMode, with the default policy settings; or a
+    policy's :class:`~vs_paper.policy_settings.PolicySettings`, as every protocol takes it: a blind policy
+    is evaluated blind): one padded env per config, engine and process, shared by every mode, so that its
+    compiled rollouts are reused (blindness and the other settings are in the task).
     ``engine``: ``"mjx"`` (the training env) or ``"c"`` (the same env on MuJoCo C, :mod:`vs_paper.cphysics`);
     default :func:`default_engine`."""
     engine = engine or default_engine()
     if engine not in ENGINES:
         raise ValueError(f"engine={engine!r}; valid choices: {ENGINES}")
     cfg = dataclasses.replace(eval_config(base, command_interval=NO_SCHEDULE, episode_length=NO_SCHEDULE), **changes)
-    m = stiffness.get_mode(mode)
+    own = policy_settings.of(mode)
+    m = stiffness.get_mode(own.mode)
     pad = max(ACTION_SIZE, m.action_size)
-    shared = shared_config(cfg)
-    key = (pad, repr(shared), engine)
+    key = (pad, repr(cfg), engine)
     env = _ENVS.get(key)
     if env is None:
         if len(_ENVS) >= _CACHE_SIZE:
             _ENVS.clear()
             _RUNS.clear()
-        env = _ENVS[key] = make_env(m, shared, action_size=pad, physics=engine)
-    return ProtocolEnv(env, env.task_for(m, config=cfg), m.action_size)
+        env = _ENVS[key] = make_env(m, cfg, action_size=pad, physics=engine)
+    return ProtocolEnv(env, env.task_for(own), m.action_size)
 
 
 def default_engine() -> str:
@@ -468,7 +470,7 @@ def walking_check(mode: str, params, speed: float = 0.5, seconds: float = 8.0,
     _, rec = env.run(steps, ("v_body", "terminated"))(params, states)
     v = np.asarray(rec["v_body"])[:, 0]
     vel_error, fell = float(abs(v[:, 0].mean() - speed)), bool(np.asarray(rec["terminated"]).any())
-    return {"mode": mode, "vx_mean": float(v[:, 0].mean()), "vel_error": vel_error,
+    return {"mode": policy_settings.of(mode).mode_name, "vx_mean": float(v[:, 0].mean()), "vel_error": vel_error,
             "vx_abs_error": float(np.abs(v[:, 0] - speed).mean()),
             "speed_error": float(abs(np.linalg.norm(v, axis=-1).mean() - speed)),
             "fell": fell, "passes": vel_error <= WALK_TOLERANCE and not fell}
@@ -625,4 +627,4 @@ def slow_check(mode: str, params, base_config: EnvConfig | None = None, engine: 
     protocol = {"segment_s": SLOW_SEGMENT_S, "segments": SLOW_SEGMENTS, "speeds_mps": list(SLOW_SPEEDS),
                 "headings": SLOW_HEADINGS, "yaw_rates": list(SLOW_YAW_RATES),
                 "changes_mps": {k: list(v) for k, v in SLOW_CHANGES.items()}, "domain_rand": False}
-    return {"mode": mode, "engine": engine, "protocol": protocol, **slow_summary(rows)}
+    return {"mode": policy_settings.of(mode).mode_name, "engine": engine, "protocol": protocol, **slow_summary(rows)}

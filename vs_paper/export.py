@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vs_paper import control, go2, observation, stiffness
+from vs_paper import control, go2, observation, policy_settings, stiffness
 # the reader of what this module writes lives in vs_paper.deploy (numpy + onnxruntime only: a robot's
 # computer needs no JAX); re-exported here, where callers have always found it
 from vs_paper.deploy import FORMAT, DeployedPolicy, check_deploy, deadband_text  # noqa: F401
@@ -121,20 +121,21 @@ def model_info(contacts: str) -> dict:
     }
 
 
-def hardware_readiness(env_config, walking_check: dict | None = None,
+def hardware_readiness(env_config, blind: bool, walking_check: dict | None = None,
                        no_check_because: str = "no walking check was given", slow_check: dict | None = None,
                        no_slow_because: str = "no slow-command check was given") -> tuple[list[str], list[str]]:
-    """(reasons the policy is not fit for a robot, warnings). No reasons = hardware-ready.
+    """(reasons the policy is not fit for a robot, warnings). No reasons = hardware-ready. ``blind``: the
+    policy's own setting (:class:`~vs_paper.policy_settings.PolicySettings`).
 
     Ready needs a blind policy trained with domain randomization AND a passing ``walking_check`` (a
     :func:`vs_paper.evaluate.walking_check` result of these very params) AND a passing ``slow_check``
     (:func:`vs_paper.evaluate.slow_check`: no fall standing, walking slowly, turning or when the command
     changes); without a check, the reason says ``no_check_because`` / ``no_slow_because``."""
     reasons, warnings = [], []
-    if not env_config.blind:
+    if not blind:
         reasons.append("the observation includes the base linear velocity (obs[0:3]), which the Go2 does not "
-                       "measure with sport mode off (docs/model.md §11); train with EnvConfig(blind=True) and deploy "
-                       "that export (data/export/PLS_blind)")
+                       "measure with sport mode off (docs/model.md §11); train the policy blind (--blind, "
+                       "PolicySettings(blind=True)) and deploy that export (data/export/PLS_blind)")
     if not env_config.domain_rand.enabled:
         reasons.append("trained without domain randomization (no delay, observation noise or model ranges)")
     if walking_check is None:
@@ -180,18 +181,20 @@ def command_deadband(slow_check: dict | None, no_slow_because: str = "no slow-co
             "rule": DEADBAND_RULE}
 
 
-def deploy_config(mode: str, obs_size: int, env_config=None, meta: dict | None = None, onnx_sha256: str = "",
+def deploy_config(mode, obs_size: int, env_config=None, meta: dict | None = None, onnx_sha256: str = "",
                   walking_check: dict | None = None, no_check_because: str = "no walking check was given",
                   slow_check: dict | None = None, no_slow_because: str = "no slow-command check was given") -> dict:
-    """The ``deploy.json`` dictionary for a policy of ``mode`` trained with ``env_config`` (an EnvConfig).
+    """The ``deploy.json`` dictionary for a policy of ``mode`` (a mode's name, with the default settings, or
+    the policy's :class:`~vs_paper.policy_settings.PolicySettings`) trained with ``env_config`` (an EnvConfig).
 
     ``walking_check``, ``slow_check``: the passing-or-failing checks of these params (:func:`hardware_readiness`);
     the slow check also gives the command deadband (:func:`command_deadband`)."""
     from vs_paper.env import EnvConfig
 
     env_config = env_config or EnvConfig()
-    blind, dr = env_config.blind, env_config.domain_rand
-    m = stiffness.get_mode(mode)
+    own = policy_settings.of(mode)
+    blind, dr = own.blind, env_config.domain_rand
+    m = stiffness.get_mode(own.mode)
     a = m.action_size
     layout, i = [], 0
     for b in observation.ACTOR:
@@ -204,7 +207,7 @@ def deploy_config(mode: str, obs_size: int, env_config=None, meta: dict | None =
                        "train_noise": noise})
         i += n
     if i != obs_size:
-        raise ValueError(f"mode {mode}: observation layout has {i} entries but the policy takes {obs_size}; "
+        raise ValueError(f"mode {m.name}: observation layout has {i} entries but the policy takes {obs_size}; "
                          "the checkpoint is from another vs_paper version (retrain or fix the layout)")
     stiff = {"kind": m.kind, "kd_rule": f"kd = {stiffness.KD_FACTOR} * sqrt(kp)" if m.variable
              else f"kd = {m.fixed_kd}"}
@@ -217,14 +220,14 @@ def deploy_config(mode: str, obs_size: int, env_config=None, meta: dict | None =
                               "kp_j = p_gain * (0.5 + (l @ rows)_j * (c @ cols)_j), clipped to kp_range"))
     else:
         stiff.update(kp=m.fixed_kp, kd=m.fixed_kd)
-    reasons, warnings = hardware_readiness(env_config, walking_check, no_check_because, slow_check, no_slow_because)
+    reasons, warnings = hardware_readiness(env_config, blind, walking_check, no_check_because, slow_check, no_slow_because)
     # as randomization.sample_delay draws it (0 when disabled)
     on = dr.enabled and dr.delay_substeps_max > 0
     delay = [int(getattr(dr, "delay_substeps_min", 0)) if on else 0, int(dr.delay_substeps_max) if on else 0]
     cr = env_config.command_range
     return {
         "format": FORMAT,
-        "mode": mode,
+        "mode": m.name,
         "hardware_ready": not reasons,
         "hardware_not_ready_because": reasons,
         "hardware_warnings": warnings,
@@ -312,20 +315,20 @@ def export_policy(policy_dir: str | os.PathLike, out_dir: str | os.PathLike, wal
     if walking_check not in ("run", "require"):
         raise ValueError(f"walking_check={walking_check!r}; want 'run' or 'require'")
     params, env_cfg, _, meta = checkpoint.load_policy(policy_dir)
+    own = checkpoint.read_settings(policy_dir)
     chk, why = checkpoint.read_walking_check(policy_dir)
     slow, slow_why = checkpoint.read_slow_check(policy_dir)
-    if walking_check == "run" and env_cfg.blind and env_cfg.domain_rand.enabled:
+    if walking_check == "run" and own.blind and env_cfg.domain_rand.enabled:
         from vs_paper import evaluate
 
         if chk is None:
-            chk = checkpoint.write_walking_check(policy_dir, evaluate.walking_check(meta["mode"], params,
-                                                                                    base_config=env_cfg))
+            chk = checkpoint.write_walking_check(policy_dir, evaluate.walking_check(own, params, base_config=env_cfg))
         if slow is None:
-            slow = checkpoint.write_slow_check(policy_dir, evaluate.slow_check(meta["mode"], params, base_config=env_cfg))
+            slow = checkpoint.write_slow_check(policy_dir, evaluate.slow_check(own, params, base_config=env_cfg))
     out = Path(out_dir)
     onnx_path = to_onnx(params, out / "policy.onnx", meta["obs_size"])
     sha = hashlib.sha256(onnx_path.read_bytes()).hexdigest()
-    cfg = deploy_config(meta["mode"], meta["obs_size"], env_cfg, meta, sha, chk, why, slow, slow_why)
+    cfg = deploy_config(own, meta["obs_size"], env_cfg, meta, sha, chk, why, slow, slow_why)
     checkpoint.write_bytes(out / "deploy.json", (json.dumps(cfg, indent=2) + "\n").encode())
     return cfg
 

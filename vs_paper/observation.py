@@ -34,7 +34,7 @@ ACTOR: tuple[Block, ...] = (
     Block("last_action", None, 1.0, None, "-", "previous raw network output (zeros at start)"),
     Block("command", 3, 2.0, None, "m/s, m/s, rad/s", "vx, vy, yaw rate in the body frame"),
 )
-#: what a blind policy (EnvConfig.blind) sees as zeros, without noise
+#: what a blind policy (PolicySettings.blind) sees as zeros, without noise
 BLIND_BLOCK = "base_lin_vel"
 CLIP = 100.0
 

@@ -6,6 +6,7 @@ writes into ``out/smoke/`` and leaves the committed ``figures/`` alone.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import sys
@@ -21,7 +22,7 @@ from tqdm.std import tqdm
 from vs_paper import evaluate, go2, outputs, paper, plots, policies, stiffness
 from vs_paper.provenance import provenance
 from vs_paper.tables import push_success_table, round_speeds, speed_table, write_table
-from vs_paper.checkpoint import load_policy
+from vs_paper.checkpoint import load_policy, read_settings
 # the notebooks call pipeline.notebook_params (and name pipeline.NOTEBOOK_DEFAULTS), as their executed copies
 # in figures/notebooks/ record
 from vs_paper.notebook_params import NOTEBOOK_DEFAULTS, notebook_params  # noqa: F401
@@ -128,36 +129,39 @@ def _run_jobs(calls: list, workers: int | None = None, desc: str = "", weights: 
 
 def _tracking_job(policy_dir, seconds):
     params, env_cfg, _, meta = load_policy(policy_dir)
-    return meta["seed"], evaluate.tracking(meta["mode"], params, paper.SPEEDS, seconds=seconds, base_config=env_cfg)
+    return meta["seed"], evaluate.tracking(read_settings(policy_dir), params, paper.SPEEDS, seconds=seconds, base_config=env_cfg)
 
 
 def _slow_job(policy_dir, segment_s):
     params, env_cfg, _, meta = load_policy(policy_dir)
-    return evaluate.slow_commands(meta["mode"], params, base_config=env_cfg, segment_s=segment_s)
+    return evaluate.slow_commands(read_settings(policy_dir), params, base_config=env_cfg, segment_s=segment_s)
 
 
 def _push_job(policy_dir, n_trials, dr, batch):
     params, env_cfg, _, meta = load_policy(policy_dir)
-    return evaluate.push_trials(meta["mode"], params, n_trials, domain_rand=dr, seed=meta["seed"], base_config=env_cfg,
-                                batch=batch)
+    return evaluate.push_trials(read_settings(policy_dir), params, n_trials, domain_rand=dr, seed=meta["seed"],
+                                base_config=env_cfg, batch=batch)
 
 
 def _trace_job(policy_dir):
     params, env_cfg, _, meta = load_policy(policy_dir)
-    return evaluate.stiffness_trace(meta["mode"], params, base_config=env_cfg)
+    return evaluate.stiffness_trace(read_settings(policy_dir), params, base_config=env_cfg)
 
 
 def train_policy(mode: str, env_config, train_config, out=None, resume: bool = True,
-                 policy_root=outputs.POLICY_ROOT, figures_dir=outputs.FIGURES, override=()):
-    """Train one mode with the configs of :func:`vs_paper.run_config.configs_from` into ``out`` (default
-    ``policy_root/<mode>[_blind]/seed<seed>``) and plot its curve. Returns (TrainResult, policy_dir).
-    ``resume`` and ``override``: as :func:`vs_paper.training.trainer.train`."""
+                 policy_root=outputs.POLICY_ROOT, figures_dir=outputs.FIGURES, override=(), policy=None):
+    """Train one mode with the configs of :func:`vs_paper.run_config.configs_from` (``policy``: its
+    PolicySettings, the defaults' without a mode) into ``out`` (default ``policy_root/<mode>[_blind]/seed<seed>``)
+    and plot its curve. Returns (TrainResult, policy_dir). ``resume`` and ``override``: as
+    :func:`vs_paper.training.trainer.train`."""
+    from vs_paper.policy_settings import PolicySettings
     from vs_paper.training.trainer import train
 
     seed = train_config.seed
-    name = policies.policy_name(mode, env_config.blind)  # blind itself is in env_config.json
+    own = dataclasses.replace(policy or PolicySettings(), mode=mode)
+    name = own.name
     out = Path(out) if out else Path(policy_root) / name / f"seed{seed}"
-    res = train(mode, env_config, train_config, out_dir=out, resume=resume and Path(out, "params.npz").exists(),
+    res = train(own, env_config, train_config, out_dir=out, resume=resume and Path(out, "params.npz").exists(),
                 override=override)
     df = read_metrics_frame(out)
     plots.learning_curves({f"{name}/seed{seed}": df}, Path(figures_dir) / f"learning_curve_{name}",
@@ -422,7 +426,7 @@ def push_clips(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=p
     rollouts = {}
     for mode, dirs in tqdm(list(found.items()), desc="push clips", unit="modes", file=sys.stderr, bar_format=_BAR):
         params, env_cfg, _, meta = load_policy(dirs[0])
-        rollouts[mode] = evaluate.push_rollout(meta["mode"], params, force, angle_deg, int(round(push_time / dt)),
+        rollouts[mode] = evaluate.push_rollout(read_settings(dirs[0]), params, force, angle_deg, int(round(push_time / dt)),
                                                push_time + after, speed, base_config=env_cfg)
     caption = (f"{force:g} N for 0.1 s toward {angle_deg:g} deg at t = {push_time:g} s, {speed:g} m/s, "
                "MJX eval env, DR off")

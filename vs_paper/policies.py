@@ -167,10 +167,9 @@ def policy_status(policy_dir: Path) -> dict:
     wc = json.loads((d / "walking_check.json").read_text()) if (d / "walking_check.json").is_file() else None
     stale = ""
     if wc is not None:  # a check records the sha256 of the files it checked (older checks do not): of these?
-        from vs_paper.checkpoint import file_sha256
+        from vs_paper.checkpoint import FINGERPRINT_FILES, file_sha256
 
-        files = {"params_sha256": "params.npz", "env_config_sha256": "env_config.json"}
-        if any(k in wc and (not (d / f).is_file() or wc[k] != file_sha256(d / f)) for k, f in files.items()):
+        if any(k in wc and (not (d / f).is_file() or wc[k] != file_sha256(d / f)) for k, f in FINGERPRINT_FILES.items()):
             stale = "walking check of other params (rerun scripts/walking_check.py)"
     steps = meta.get("env_steps")
     reasons = []

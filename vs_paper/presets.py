@@ -71,25 +71,29 @@ def overrides(name: str) -> dict[str, Any]:
 
 
 def configs(name: str = DEFAULT, *more: Mapping[str, Any] | None):
-    """``(EnvConfig, TrainConfig)`` of the preset, with ``more`` override layers on top (as
+    """``(EnvConfig, TrainConfig, PolicySettings)`` of the preset (:class:`vs_paper.run_config.Configs`; the
+    last: the defaults of each policy's own settings, no mode), with ``more`` override layers on top (as
     :func:`vs_paper.run_config.configs_from` takes them), e.g. ``configs("authors_code", {"seed": 1})``;
-    hand them to :func:`vs_paper.training.trainer.train` or :func:`vs_paper.training.trainer.train_many`."""
+    hand them to :func:`vs_paper.training.trainer.train_many` (``policy=``) or, with a mode,
+    :func:`vs_paper.training.trainer.train`."""
     from vs_paper.run_config import configs_from
 
     return configs_from(overrides(name), *more)
 
 
-def matching(env_config, train_config) -> list[str]:
-    """The presets whose every override holds in these configs and whose every field that another preset sets
-    and it does not is at our default (so ``ours`` only where no other preset's field differs from it),
-    e.g. to label a policy from its saved configs."""
+def matching(env_config, train_config, settings) -> list[str]:
+    """The presets whose every override holds in these configs and policy settings and whose every field
+    that another preset sets and it does not is at our default (so ``ours`` only where no other preset's
+    field differs from it), e.g. to label a policy from its saved configs and settings."""
     from vs_paper.checkpoint import config_to_dict
+    from vs_paper.policy_settings import as_overrides
     from vs_paper.run_config import flat_fields
 
     def flat(cfgs):
-        return {k: v for c in cfgs for k, v in flat_fields(config_to_dict(c)).items()}
+        env, train, own = cfgs
+        return {**flat_fields(config_to_dict(env)), **flat_fields(config_to_dict(train)), **as_overrides(own)}
 
-    given = flat((env_config, train_config))
+    given = flat((env_config, train_config, settings))
     fields = {k for p in PRESETS.values() for k in p}  # what some preset sets: elsewhere a run is its own
     want = {name: flat(configs(name)) for name in PRESETS}
     return [name for name in PRESETS if all(given[k] == want[name][k] for k in fields)]

@@ -37,7 +37,7 @@ class RewardInputs(NamedTuple):
     soft_limits: jax.Array  # [12, 2] [rad]
     kp_raw: jax.Array  # [12] Kp of the action before any clipping [N·m/rad] (fixed modes: their Kp)
     kp_range: jax.Array  # [2] the mode's Kp range [N·m/rad] (fixed modes: [Kp, Kp])
-    kp_limit_scale: jax.Array  # [] factor on the Kp excess [N·m/rad] in `limits` (RewardParams.kp_limit_units)
+    kp_limit_scale: jax.Array  # [] factor on the Kp excess [N·m/rad] in `limits` (PolicySettings.kp_limit_units)
     default_joint_pos: jax.Array  # [12] [rad]
     foot_pos: jax.Array  # [4, 3] world [m]
     foot_floor_dist: jax.Array  # [4] foot sphere to floor distance (centre height − radius) [m]
@@ -78,12 +78,6 @@ class RewardParams:
     """[m] foot–floor distance below which a foot counts as on the floor"""
     com_squared: bool = True
     """The CoM term as the squared distance (paper); False = the unsquared distance (authors' code, §12 #8)."""
-    kp_limit_units: Literal["nm_per_rad", "p_gain"] = "p_gain"
-    """Units of the Kp part of ``limits``: "nm_per_rad" = Kp's excess over its range in N·m/rad, as the
-    authors' code charges it; "p_gain" = that excess divided by p_gain (1/40 of theirs for p_gain 40),
-    what the committed policies were trained with (docs/model.md §12 #39). The env turns it into
-    ``RewardInputs.kp_limit_scale`` (1 or 1/p_gain) per policy, so that one program can train both."""
-
     def __post_init__(self):
         check_choices(self)
 

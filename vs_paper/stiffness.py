@@ -11,7 +11,7 @@ An action is ``a ∈ R^(12 + k)``: 12 joint-target components (see :mod:`vs_pape
 
 Variable modes use p_gain = 40 so Kp spans [20, 60] for actions in [−1, 1] (paper; docs/model.md §3.3).
 A Gaussian training sample can leave that range: by default Kp is clipped to it for the physics; the
-authors' code does not clip (``EnvConfig.clip_kp``, docs/model.md §12 #35, §13.3). Kd = 0.2·√Kp (paper Eq. 4).
+authors' code does not clip (``PolicySettings.clip_kp``, docs/model.md §12 #35, §13.3). Kd = 0.2·√Kp (paper Eq. 4).
 :func:`raw_kp_params` is the one Kp law; everything else (:func:`raw_kp`, :func:`stiffness_from_action`,
 the env) goes through it.
 
@@ -61,7 +61,7 @@ class StiffnessMode:
     """[N·m/rad] centre of a variable mode's Kp range."""
     kp_range: tuple[float, float] = KP_RANGE
     """[N·m/rad] Kp range of a variable mode: the limit penalty charges Kp outside it, and the physics clips
-    Kp to it unless ``EnvConfig.clip_kp`` is False."""
+    Kp to it unless ``PolicySettings.clip_kp`` is False."""
 
     def __post_init__(self):
         check_choices(self)
@@ -294,7 +294,7 @@ def gains_from_raw(mp: ModeParams, raw, clip: bool | jax.Array = True):
 
     Variable modes: Kp clipped to ``kp_range`` when ``clip`` (ours, docs/model.md §12 #35), and
     Kd = 0.2·√max(Kp, 0). Unclipped (the authors' code), a Kp ≤ 0 gets Kd 0 here instead of their NaN;
-    the env ends such an episode (``EnvConfig.clip_kp``). Fixed modes: the mode's Kp and Kd. ``clip``: a
+    the env ends such an episode (``PolicySettings.clip_kp``). Fixed modes: the mode's Kp and Kd. ``clip``: a
     bool, or a ``[]`` array (1 clips; the env's per-policy ``Task.clip_kp``)."""
     variable = mp.variable > 0
     kp = jnp.where(variable & (jnp.asarray(clip) > 0), jnp.clip(raw, mp.kp_range[0], mp.kp_range[1]), raw)

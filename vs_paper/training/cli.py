@@ -7,6 +7,7 @@ saved configs), then :func:`_run_program` or :func:`_run_one`.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 from vs_paper import paper, presets, run_config
 from vs_paper.config import TrainConfig
@@ -80,7 +81,8 @@ def _arms(p: argparse.ArgumentParser, a: argparse.Namespace):
 
 
 def _configs(p: argparse.ArgumentParser, a: argparse.Namespace, arms):
-    """``(EnvConfig, TrainConfig, names set with --set)``: the preset, then the shorthand flags and
+    """``(EnvConfig, TrainConfig, the policies' default PolicySettings, names set with --set)``: the preset
+    (then the shorthand flags and
     ``--set`` on top; a resume starts from the run's saved configs (what is not given now is the saved
     run's, not the default). p.error names a bad field."""
     over = {f: getattr(a, f) for f in SHORTHANDS}
@@ -92,11 +94,11 @@ def _configs(p: argparse.ArgumentParser, a: argparse.Namespace, arms):
                                       a.seeds or [a.seed or 0], arms) if a.resume else None)
     try:
         set_over = run_config.assignments(a.overrides)
-        env_cfg, cfg, _ = run_config.run_configs(presets.overrides(a.preset or presets.DEFAULT), over, set_over,
-                                                 arms=arms, resume_from=folders, members=bool(a.policies))
+        env_cfg, cfg, policy, _ = run_config.run_configs(presets.overrides(a.preset or presets.DEFAULT), over, set_over,
+                                                         arms=arms, resume_from=folders, members=bool(a.policies))
     except (TypeError, ValueError) as e:
         p.error(str(e))
-    return env_cfg, cfg, list(set_over)
+    return env_cfg, cfg, policy, list(set_over)
 
 
 def _done_line(name, r, extra: str = "") -> str:
@@ -105,9 +107,9 @@ def _done_line(name, r, extra: str = "") -> str:
             f"vel_error {float(last.get('vel_error', float('nan'))):.3f}")
 
 
-def _run_program(p, a, env_cfg, cfg, set_names, arms, arm_policies) -> None:
+def _run_program(p, a, env_cfg, cfg, policy, set_names, arms, arm_policies) -> None:
     """``--policies``: every named policy (x seeds x arms) in one program; one line per member at the end."""
-    if env_cfg.blind:
+    if policy.blind:
         p.error("with --policies, name blind policies <MODE>_blind instead of --blind")
     for name in a.policies:
         try:
@@ -116,7 +118,7 @@ def _run_program(p, a, env_cfg, cfg, set_names, arms, arm_policies) -> None:
             p.error(f"--policies {name}: {e}")
     try:
         results = train_many(a.policies, env_cfg, cfg, a.out_root, resume=a.resume, seeds=a.seeds, arms=arms,
-                             override=set_names, arm_policies=arm_policies)
+                             override=set_names, arm_policies=arm_policies, policy=policy)
     except (ValueError, FileExistsError) as e:
         p.error(str(e))
     for name, r in results.items():
@@ -124,10 +126,11 @@ def _run_program(p, a, env_cfg, cfg, set_names, arms, arm_policies) -> None:
         print(_done_line(name, r))
 
 
-def _run_one(p, a, env_cfg, cfg, set_names) -> None:
+def _run_one(p, a, env_cfg, cfg, policy, set_names) -> None:
     """``--mode M --out DIR``: one policy."""
     try:
-        r = train(a.mode, env_cfg, cfg, out_dir=a.out, resume=a.resume, progress=True, override=set_names)
+        r = train(dataclasses.replace(policy, mode=a.mode), env_cfg, cfg, out_dir=a.out, resume=a.resume,
+                  progress=True, override=set_names)
     except (ConfigMismatchError, FileExistsError) as e:
         p.error(str(e))
     last = r.metrics[-1] if r.metrics else {}
@@ -152,8 +155,8 @@ def main(argv=None) -> None:
         p.error("give --seed or --seeds, not both")
     if (a.policies is None) == (a.mode is None) or (a.mode is not None and a.out is None):
         p.error("give either --mode and --out (one policy) or --policies (several side by side)")
-    env_cfg, cfg, set_names = _configs(p, a, arms)
+    env_cfg, cfg, policy, set_names = _configs(p, a, arms)
     if a.policies:
-        _run_program(p, a, env_cfg, cfg, set_names, arms, arm_policies)
+        _run_program(p, a, env_cfg, cfg, policy, set_names, arms, arm_policies)
     else:
-        _run_one(p, a, env_cfg, cfg, set_names)
+        _run_one(p, a, env_cfg, cfg, policy, set_names)

@@ -12,6 +12,7 @@ import jax.numpy as jnp
 
 from vs_paper import checkpoint, metrics
 from vs_paper.config import TrainConfig
+from vs_paper.policy_settings import OVERRIDE_NAMES, PolicySettings, as_overrides
 from vs_paper.run_config import flat_fields, override_names
 
 
@@ -27,7 +28,10 @@ def config_changes(saved, given) -> dict[str, tuple]:
     def flat(cs):
         out = {}
         for c in cs if isinstance(cs, tuple) else (cs,):
-            out.update(flat_fields(checkpoint.config_to_dict(c)))
+            if isinstance(c, PolicySettings):  # under its override names, as --set names its fields
+                out.update(as_overrides(c))
+            else:
+                out.update(flat_fields(checkpoint.config_to_dict(c)))
         return out
 
     a, b = flat(saved), flat(given)
@@ -38,18 +42,22 @@ class ConfigMismatchError(ValueError):
     """A resume given settings that contradict the run's saved configs."""
 
 
-def _check_resume(out: Path, env_config, cfg: TrainConfig, override) -> list[dict]:
+def _check_resume(out: Path, env_config, cfg: TrainConfig, settings, override) -> list[dict]:
     """The saved run's configs against the ones given now: a difference is a ValueError naming the field,
     unless the field is in :data:`RUN_CONTROL` or in ``override`` (changed on purpose). Returns the
     overridden fields as meta.json records them."""
     if not ((out / "env_config.json").is_file() and (out / "train_config.json").is_file()):
         return []
     saved = checkpoint.read_configs(out)
-    changes = config_changes(saved, (env_config, cfg))
+    if settings is not None:
+        saved = (*saved, checkpoint.read_settings(out, settings.mode))
+    # a folder saved before policy.json has the policy's own settings in env_config.json
+    own_file = checkpoint.SETTINGS_FILE if (out / checkpoint.SETTINGS_FILE).is_file() else "env_config.json"
+    changes = config_changes(saved, (env_config, cfg) + (() if settings is None else (settings,)))
     refused = {k: v for k, v in changes.items() if k not in RUN_CONTROL and k not in override}
     if refused:
         files = {k: "train_config.json" if k.split(".")[0] in {f.name for f in dataclasses.fields(TrainConfig)}
-                 else "env_config.json" for k in refused}
+                 else own_file if k in OVERRIDE_NAMES else "env_config.json" for k in refused}
         raise ConfigMismatchError(
             f"resuming {out} with settings that contradict the saved run: "
             + "; ".join(f"{k} is {a!r} in {files[k]}, {b!r} now" for k, (a, b) in refused.items())
@@ -59,12 +67,15 @@ def _check_resume(out: Path, env_config, cfg: TrainConfig, override) -> list[dic
     return [{"field": k, "saved": a, "now": b} for k, (a, b) in changes.items() if k in override]
 
 
-def start_state(out: Path | None, params, tx, cfg: TrainConfig, key, resume: bool, env_config, override=()):
+def start_state(out: Path | None, params, tx, cfg: TrainConfig, key, resume: bool, env_config, settings=None,
+                override=()):
     """(params, opt_state, lr, key, start iteration, metrics rows, resume overrides) for a run writing into
     ``out``: fresh, from the newest checkpoint, or from a committed ``params.npz`` (fresh Adam state).
 
-    A resume keeps the saved configs (:func:`_check_resume`); the overrides returned are every resume's
-    so far, for meta.json. Writes the configs unless the saved ones are the same."""
+    A resume keeps the saved configs and the policy's saved settings (:func:`_check_resume`); the
+    overrides returned are every resume's so far, for meta.json. Writes the configs (and ``settings``, a
+    :class:`~vs_paper.policy_settings.PolicySettings`, as policy.json; None: a toy env's, none) unless the
+    saved ones are the same."""
     opt_state = tx.init(params)
     lr = jnp.float32(cfg.learning_rate)
     start_it, rows, overrides = 0, [], []
@@ -78,7 +89,7 @@ def start_state(out: Path | None, params, tx, cfg: TrainConfig, key, resume: boo
     if not resume and (ck is not None or (out / "params.npz").is_file()):
         raise FileExistsError(f"{out} already holds a policy or checkpoints; pass resume=True to continue or pick a new out_dir")
     if resume and (ck is not None or committed):
-        changed = _check_resume(out, env_config, cfg, set(override))  # before any state is loaded
+        changed = _check_resume(out, env_config, cfg, settings, set(override))  # before any state is loaded
         if ck is not None:
             state, start_it = checkpoint.load_checkpoint(ck, {"params": params, "opt": opt_state, "lr": lr, "key": key})
             params, opt_state, lr, key = state["params"], state["opt"], state["lr"], state["key"]
@@ -95,4 +106,7 @@ def start_state(out: Path | None, params, tx, cfg: TrainConfig, key, resume: boo
         config_changes(checkpoint.read_configs(out), (env_config, cfg)))
     if not same:
         checkpoint.write_configs(out, env_config, cfg)
+    if settings is not None and not (resume and (out / checkpoint.SETTINGS_FILE).is_file()
+                                     and checkpoint.read_settings(out) == settings):
+        checkpoint.write_settings(out, settings)
     return params, opt_state, lr, key, start_it, rows, overrides

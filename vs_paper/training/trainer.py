@@ -18,7 +18,8 @@ import numpy as np
 
 from vs_paper import checkpoint, metrics, paper, ppo
 from vs_paper.config import TrainConfig
-from vs_paper.env import EnvConfig, make_env, shared_config
+from vs_paper.env import EnvConfig, make_env
+from vs_paper.policy_settings import PolicySettings, with_overrides
 from vs_paper.training import loop
 from vs_paper.training.iteration import (TrainResult, TrainState, env_steps_counter, make_iteration, make_optimizer, metrics_row,
                                 start_carry)
@@ -67,8 +68,11 @@ def _shard_envs(tree, n_dev: int):
 
 def _resolve(item, custom_env: bool) -> tuple[str, Any, bool]:
     """``(name, mode, blind)`` of one entry of :func:`train_many`'s ``policies``: a policy name (``"PLS"``,
-    ``"PLS_blind"``), a :class:`~vs_paper.stiffness.StiffnessMode`, or a ``(mode, blind)`` pair. With a
-    custom env any name is the mode's (a test's toy env has no stiffness mode)."""
+    ``"PLS_blind"``), a :class:`~vs_paper.stiffness.StiffnessMode`, a ``(mode, blind)`` pair or a
+    :class:`~vs_paper.policy_settings.PolicySettings`. With a custom env any name is the mode's (a test's
+    toy env has no stiffness mode)."""
+    if isinstance(item, PolicySettings):
+        return item.name, item.mode, item.blind
     if isinstance(item, tuple):
         mode, blind = item
         name = getattr(mode, "name", mode)
@@ -98,11 +102,19 @@ def _arm_policies(arm_policies, arm_cfgs, names) -> dict[str, list[str]]:
     return out
 
 
+def _member_settings(item, mode, blind: bool, arm_policy: PolicySettings, arm_over: dict) -> PolicySettings:
+    """A member's own settings: an entry given as PolicySettings with its arm's overrides on top, else
+    the run's defaults under the member's arm (``arm_policy``) with the entry's mode and blindness."""
+    if isinstance(item, PolicySettings):
+        return with_overrides(item, arm_over)
+    return dataclasses.replace(arm_policy, mode=mode, blind=blind)
+
+
 @dataclass
 class _Member:
     name: str
     mode: Any  # a registered mode's name or a StiffnessMode
-    blind: bool
+    settings: Any  # the member's PolicySettings (None for an env without tasks)
     out: Path | None
     obs_idx: np.ndarray
     priv_idx: np.ndarray
@@ -115,25 +127,28 @@ class _Member:
     overrides: list = dataclasses.field(default_factory=list)  # meta.json's resume_overrides
 
 
-def _plan(policies, cfg: TrainConfig, base_cfg: EnvConfig, seeds, arms, arm_policies, single: bool, custom_env: bool):
-    """The program's members as ``(seed, arm, name)``, seed-major, with ``{name: (mode, blind)}``, the
-    checked seeds and ``{arm: (EnvConfig, TrainConfig, overrides)}``; ValueError naming what is wrong."""
+def _plan(policies, cfg: TrainConfig, base_cfg: EnvConfig, policy: PolicySettings, seeds, arms, arm_policies,
+          single: bool, custom_env: bool):
+    """The program's members as ``(seed, arm, name)``, seed-major, with ``{name: (entry, mode, blind)}``, the
+    checked seeds and ``{arm: (EnvConfig, TrainConfig, PolicySettings, overrides)}``; ValueError naming what
+    is wrong."""
     resolved = [_resolve(p, custom_env) for p in policies]
+    items = {n: p for (n, _, _), p in zip(resolved, policies)}
     names = [n for n, _, _ in resolved]
     if len(set(names)) != len(names) or not names:
         raise ValueError(f"policies must be distinct names, got {names}")
     seeds = (cfg.seed,) if seeds is None else tuple(seeds)
     if not seeds or len(set(seeds)) != len(seeds) or not all(isinstance(x, int) and x >= 0 for x in seeds):
         raise ValueError(f"seeds must be distinct integers >= 0, got {seeds}")
-    arm_cfgs = arm_configs(arms, base_cfg, cfg)
+    arm_cfgs = arm_configs(arms, base_cfg, cfg, policy)
     only = _arm_policies(arm_policies, arm_cfgs, names)
     combos = [(x, arm, n) for x in seeds for arm in arm_cfgs for n in names if n in only.get(arm, names)]
     if single and len(combos) != 1:
         raise ValueError(f"out_dir and env are for a program of one policy and one seed, not {len(combos)}")
-    return combos, {n: (m, b) for n, m, b in resolved}, names, seeds, arm_cfgs
+    return combos, {n: (items[n], m, b) for n, m, b in resolved}, names, seeds, arm_cfgs
 
 
-def _start_member(env, tx, cfg: TrainConfig, combo, spec, arm_cfg, pad: int, out: Path | None, resume: bool,
+def _start_member(env, tx, cfg: TrainConfig, combo, settings, arm_cfg, pad: int, out: Path | None, resume: bool,
                   override, has_tasks: bool):
     """One member's :class:`_Member` and its padded start ``(params, Adam state, lr, key)``: fresh, or
     resumed from ``out`` (:func:`vs_paper.training.resume.start_state`)."""
@@ -143,7 +158,8 @@ def _start_member(env, tx, cfg: TrainConfig, combo, spec, arm_cfg, pad: int, out
     from vs_paper import stiffness
 
     seed, arm, name = combo
-    (mode, blind), (env_cfg_a, cfg_a, arm_over) = spec, arm_cfg
+    mode, blind = (settings.mode, settings.blind) if settings is not None else (name, False)
+    env_cfg_a, cfg_a, _, arm_over = arm_cfg
     cfg_m = dataclasses.replace(cfg_a, seed=seed)
     obs_p, priv_p = env.observation_size["state"][0], env.observation_size["privileged_state"][0]
     if hasattr(env, "observation_index"):
@@ -157,9 +173,8 @@ def _start_member(env, tx, cfg: TrainConfig, combo, spec, arm_cfg, pad: int, out
     own = ppo.init_params(k_init, len(obs_idx), len(priv_idx), a, cfg.hidden, cfg.n_blocks, cfg_m.init_std,
                           cfg.actor_out_scale)
     # an arm's overrides are named on purpose too: a resumed committed policy takes them (meta.json records both)
-    own, opt, lr, key, start_it, rows, overrides = start_state(out, own, tx, cfg_m, key, resume,
-                                                               dataclasses.replace(env_cfg_a, blind=blind),
-                                                               set(override) | set(arm_over))
+    own, opt, lr, key, start_it, rows, overrides = start_state(out, own, tx, cfg_m, key, resume, env_cfg_a,
+                                                               settings, set(override) | set(arm_over))
     template = ppo.init_params(k_init, obs_p, priv_p, pad, cfg.hidden, cfg.n_blocks, cfg.init_std, cfg.actor_out_scale)
     zeros = jax.tree.map(jnp.zeros_like, template)
     start = (pad_params(own, template, obs_idx, priv_idx, a),
@@ -168,7 +183,7 @@ def _start_member(env, tx, cfg: TrainConfig, combo, spec, arm_cfg, pad: int, out
     sizes = types.SimpleNamespace(observation_size={"state": (len(obs_idx),), "privileged_state": (len(priv_idx),)},
                                   action_size=a)
     saved_mode = mode if has_tasks else getattr(env, "mode", mode)  # a toy env's own mode, if it has one, for meta.json
-    member = _Member(name, saved_mode, blind, out, obs_idx, priv_idx, sizes, start_it, rows, cfg_m, arm, arm_over,
+    member = _Member(name, saved_mode, settings, out, obs_idx, priv_idx, sizes, start_it, rows, cfg_m, arm, arm_over,
                      overrides)
     return member, start
 
@@ -229,7 +244,8 @@ class _Program:
 
     def save(self, it, s: TrainState):
         for i, mem in enumerate(self.members):
-            extra = {**self.meta, "blind": mem.blind, "started_at_iteration": mem.start_it,
+            blind = bool(mem.settings.blind) if mem.settings is not None else False
+            extra = {**self.meta, "blind": blind, "started_at_iteration": mem.start_it,
                      **({"arm": mem.arm, "arm_overrides": mem.arm_overrides, "program_arms": self.arms}
                         if mem.arm else {}),
                      **({"resume_overrides": mem.overrides} if mem.overrides else {})}
@@ -248,7 +264,7 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
                arms: Mapping[str, Mapping[str, Any]] | None = None, override: Sequence[str] = (),
                arm_policies: Mapping[str, Sequence[str]] | None = None,
                on_iteration: Callable[[int, dict], bool] | None = None, *,
-               out_dir: str | os.PathLike | None = None, env: Any = None) -> dict:
+               out_dir: str | os.PathLike | None = None, env: Any = None, policy: PolicySettings | None = None) -> dict:
     """Train several policies (e.g. every stiffness mode) side by side in one jitted program.
 
     Each policy gets ``train_config.num_envs`` envs; actions are padded to the largest mode's size and
@@ -261,6 +277,10 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     (``out_dir``) and train on another ``env`` of the same interface (tests use a toy env; one without
     ``task_for`` runs without tasks). ``train_config.devices`` > 1 splits every policy's envs over that
     many local devices.
+
+    ``policy``: the defaults of every member's own settings (:class:`~vs_paper.policy_settings.PolicySettings`
+    without a mode: Kp clipping, the limit term's units), which its name completes with the mode and
+    blindness; each member's settings are saved in its folder (``policy.json``).
 
     ``seeds`` (e.g. ``(1, 2)``): train every policy once per seed in the same program, each member
     exactly as it would be with ``train_config.seed`` set to that seed (same keys, same folder
@@ -291,24 +311,28 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     base_cfg = env_config or EnvConfig()
     n_dev = _device_count(cfg)
     given_env = env is not None
-    combos, spec_of, names, seeds, arm_cfgs = _plan(policies, cfg, base_cfg, seeds, arms, arm_policies,
-                                                    out_dir is not None or given_env, given_env)
-    specs = [spec_of[n] for _, _, n in combos]
+    combos, spec_of, names, seeds, arm_cfgs = _plan(policies, cfg, base_cfg, policy or PolicySettings(), seeds, arms,
+                                                    arm_policies, out_dir is not None or given_env, given_env)
     if env is None:
-        pad = max(stiffness.get_mode(m).action_size for m, _ in specs)
-        env = make_env(specs[0][0], shared_config(base_cfg), action_size=pad)
+        pad = max(stiffness.get_mode(spec_of[n][1]).action_size for _, _, n in combos)
+        env = make_env(spec_of[combos[0][2]][1], base_cfg, action_size=pad)
     else:
         pad = env.action_size
-    # a Go2 env given ready-made keeps its own config's per-task fields
-    tasks = (_stack([env.task_for(m, b, None if given_env else arm_cfgs[arm][0]) for (m, b), (_, arm, _) in zip(specs, combos)])
-             if hasattr(env, "task_for") else None)
+    if not hasattr(env, "task_for"):  # a toy env: no tasks, no settings
+        settings = [None] * len(combos)
+    elif given_env:  # a Go2 env given ready-made: its own policy's settings
+        settings = [env.policy]
+    else:
+        settings = [_member_settings(spec_of[n][0], spec_of[n][1], spec_of[n][2], arm_cfgs[arm][2], arm_cfgs[arm][3])
+                    for _, arm, n in combos]
+    tasks = _stack([env.task_for(x) for x in settings]) if settings[0] is not None else None
     tx = make_optimizer(cfg)
     members, starts = [], []
-    for combo, spec in zip(combos, specs):
+    for combo, own in zip(combos, settings):
         seed, arm, name = combo
         out = (Path(out_dir) if out_dir is not None else None if out_root is None
                else Path(out_root) / (arm or "") / name / f"seed{seed}")
-        member, start = _start_member(env, tx, cfg, combo, spec, arm_cfgs[arm], pad, out, resume, override,
+        member, start = _start_member(env, tx, cfg, combo, own, arm_cfgs[arm], pad, out, resume, override,
                                       tasks is not None)
         members.append(member)
         starts.append(start)
@@ -332,17 +356,16 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     return prog.results(s, it, wall)
 
 
-def train(mode, env_config: EnvConfig | None = None, train_config: TrainConfig | None = None,
+def train(policy, env_config: EnvConfig | None = None, train_config: TrainConfig | None = None,
           out_dir: str | os.PathLike | None = None, resume: bool = False, progress: bool = True,
           env: Any = None, on_iteration: Callable[[int, Any], bool] | None = None,
           override: Sequence[str] = ()) -> TrainResult:
-    """Train ``mode`` (a registered name or a :class:`~vs_paper.stiffness.StiffnessMode`) with PPO into
-    ``out_dir`` (None: nothing written): :func:`train_many` with one member, blind where
-    ``env_config.blind`` is. ``env`` may be any env with the same interface (tests use a toy env).
-    ``resume``, ``override``, ``on_iteration(it, params)``: as :func:`train_many`'s, with this
-    policy's params."""
-    env_config = env_config or EnvConfig()
-    item = (mode, bool(env_config.blind))
+    """Train ``policy`` (a mode: a registered name or a :class:`~vs_paper.stiffness.StiffnessMode`; or a
+    policy's :class:`~vs_paper.policy_settings.PolicySettings`, e.g. ``PolicySettings("PLS", blind=True)``)
+    with PPO into ``out_dir`` (None: nothing written): :func:`train_many` with one member. ``env`` may be
+    any env with the same interface (tests use a toy env). ``resume``, ``override``,
+    ``on_iteration(it, params)``: as :func:`train_many`'s, with this policy's params."""
+    item = policy if isinstance(policy, PolicySettings) else (policy, False)
     each = None if on_iteration is None else (lambda it, params: on_iteration(it, next(iter(params.values()))))
     (result,) = train_many([item], env_config, train_config, out_root=None, resume=resume, progress=progress,
                            override=override, on_iteration=each, out_dir=out_dir, env=env).values()
