@@ -19,7 +19,7 @@
 # %% tags=["parameters"]
 from typing import Optional
 
-# None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS / vs_paper.training (smoke or full run)
+# None = the default of vs_paper.notebook_params.NOTEBOOK_DEFAULTS / vs_paper.training (smoke or full run)
 mode: str = "PLS"  # stiffness mode to train
 seed: int = 0
 num_timesteps: Optional[int] = None  # env steps; default the full run's 393 M (smoke: 3 tiny iterations)
@@ -37,10 +37,11 @@ figures_dir: Optional[str] = None  # default figures (smoke: out/smoke/figures)
 import pandas as pd
 
 from vs_paper import config, pipeline, run_config
+from vs_paper.notebook_params import notebook_params
 
-p = pipeline.notebook_params("01_train", smoke, mode=mode, seed=seed, num_timesteps=num_timesteps, num_envs=num_envs,
-                             blind=blind, overrides=overrides, train=train, out=out, resume=resume,
-                             policy_root=policy_root, figures_dir=figures_dir)
+p = notebook_params("01_train", smoke, mode=mode, seed=seed, num_timesteps=num_timesteps, num_envs=num_envs,
+                    blind=blind, overrides=overrides, train=train, out=out, resume=resume,
+                    policy_root=policy_root, figures_dir=figures_dir)
 if p.train:
     env_config, train_config = run_config.configs_from(
         config.SMOKE if p.smoke else None,

@@ -19,7 +19,7 @@
 # %% tags=["parameters"]
 from typing import Optional
 
-# None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
+# None = the default of vs_paper.notebook_params.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
 policy_root: Optional[str] = None  # default data/policies (smoke: out/smoke/policies)
 modes: Optional[list[str]] = None  # default vs_paper.paper.MODES
 seconds: Optional[float] = None  # per heading; default 8 (smoke: 0.5)
@@ -30,9 +30,10 @@ smoke: bool = False
 
 # %%
 from vs_paper import pipeline
+from vs_paper.notebook_params import notebook_params
 
-p = pipeline.notebook_params("02_tracking", smoke, policy_root=policy_root, modes=modes, seconds=seconds,
-                             slow_modes=slow_modes, slow_segment_s=slow_segment_s, figures_dir=figures_dir)
+p = notebook_params("02_tracking", smoke, policy_root=policy_root, modes=modes, seconds=seconds,
+                    slow_modes=slow_modes, slow_segment_s=slow_segment_s, figures_dir=figures_dir)
 result = pipeline.tracking_and_cot(p.policy_root, p.figures_dir, p.modes, seconds=p.seconds)
 result[0] if result else None
 

@@ -18,7 +18,7 @@
 # %% tags=["parameters"]
 from typing import Optional
 
-# None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
+# None = the default of vs_paper.notebook_params.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
 policy_root: Optional[str] = None  # default data/policies (smoke: out/smoke/policies)
 modes: Optional[list[str]] = None  # default vs_paper.paper.MODES
 n_trials: Optional[int] = None  # per mode, seed and DR setting; default 2000 (95 pct interval half-width at most 3 points per bin; smoke: 16)
@@ -29,9 +29,10 @@ smoke: bool = False
 
 # %%
 from vs_paper import pipeline
+from vs_paper.notebook_params import notebook_params
 
-p = pipeline.notebook_params("03_push", smoke, policy_root=policy_root, modes=modes, n_trials=n_trials, batch=batch,
-                             figures_dir=figures_dir, clip=clip)
+p = notebook_params("03_push", smoke, policy_root=policy_root, modes=modes, n_trials=n_trials, batch=batch,
+                    figures_dir=figures_dir, clip=clip)
 out = pipeline.push(p.policy_root, p.figures_dir, p.modes, n_trials=p.n_trials, batch=p.batch)
 
 # %%

@@ -16,14 +16,15 @@
 # %% tags=["parameters"]
 from typing import Optional
 
-# None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
+# None = the default of vs_paper.notebook_params.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
 figures_dir: Optional[str] = None  # default figures (smoke: out/smoke/figures)
 smoke: bool = False
 
 # %%
 from vs_paper import pipeline
+from vs_paper.notebook_params import notebook_params
 
-p = pipeline.notebook_params("04_cot", smoke, figures_dir=figures_dir)
+p = notebook_params("04_cot", smoke, figures_dir=figures_dir)
 pipeline.cot_from_tracking(p.figures_dir)
 
 # %%

@@ -18,7 +18,7 @@
 # %% tags=["parameters"]
 from typing import Optional
 
-# None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
+# None = the default of vs_paper.notebook_params.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
 policy_root: Optional[str] = None  # default data/policies (smoke: out/smoke/policies)
 modes: Optional[list[str]] = None  # default vs_paper.paper.POLICIES (the six modes and PLS_blind)
 export_root: Optional[str] = None  # default data/export (smoke: out/smoke/export)
@@ -30,10 +30,11 @@ smoke: bool = False
 
 # %%
 from vs_paper import pipeline
+from vs_paper.notebook_params import notebook_params
 
-p = pipeline.notebook_params("05_sim2real_export", smoke, policy_root=policy_root, modes=modes,
-                             export_root=export_root, seconds=seconds, video=video, video_seconds=video_seconds,
-                             figures_dir=figures_dir)
+p = notebook_params("05_sim2real_export", smoke, policy_root=policy_root, modes=modes,
+                    export_root=export_root, seconds=seconds, video=video, video_seconds=video_seconds,
+                    figures_dir=figures_dir)
 pipeline.sim2real(p.policy_root, p.figures_dir, p.export_root, p.modes, seconds=p.seconds, video=p.video,
                   video_seconds=p.video_seconds)
 

@@ -17,7 +17,7 @@
 # %% tags=["parameters"]
 from typing import Optional
 
-# None = the default of vs_paper.pipeline.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
+# None = the default of vs_paper.notebook_params.NOTEBOOK_DEFAULTS (smoke or full run); paths from the repo root
 figures_dir: Optional[str] = None  # default figures (smoke: out/smoke/figures)
 policy_root: Optional[str] = None  # default data/policies (smoke: out/smoke/policies)
 smoke: bool = False
@@ -25,7 +25,8 @@ smoke: bool = False
 # %%
 from IPython.display import Markdown
 
-from vs_paper import pipeline, report
+from vs_paper import report
+from vs_paper.notebook_params import notebook_params
 
-p = pipeline.notebook_params("06_report", smoke, figures_dir=figures_dir, policy_root=policy_root)
+p = notebook_params("06_report", smoke, figures_dir=figures_dir, policy_root=policy_root)
 Markdown(report.write_vs_paper(p.figures_dir / "vs_paper.md", p.figures_dir / "tables", p.policy_root))

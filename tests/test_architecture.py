@@ -159,11 +159,6 @@ def test_the_robot_side_imports_neither_jax_nor_mujoco():
         print("ok")
     """)
     assert r.returncode == 0 and r.stdout.strip() == "ok", r.stdout + r.stderr[-3000:]
-    import vs_paper.deploy
-    import vs_paper.export
-
-    assert vs_paper.export.DeployedPolicy is vs_paper.deploy.DeployedPolicy
-    assert vs_paper.export.check_deploy is vs_paper.deploy.check_deploy
     g = import_graph()
     assert g["deploy"] == set() and g["robot"] == {"deploy", "go2_dds", "go2_link", "robot_config"}
     assert "robot_sim" not in g["deploy"] | g["robot"] | g["go2_link"] and g["go2_link"] <= {"deploy", "go2_dds"}

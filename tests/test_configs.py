@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from vs_paper import config, outputs, paper, pipeline, randomization, rewards, run_config, stiffness
+from vs_paper import config, notebook_params, outputs, paper, randomization, rewards, run_config, stiffness
 from vs_paper.env import EnvConfig
 from vs_paper.config import SMOKE, TrainConfig
 from vs_paper.run_config import configs_from
@@ -124,25 +124,25 @@ def test_makefile_and_gpu_script_list_the_paper_modes():
 def test_notebooks_hold_no_mode_lists_or_smoke_settings():
     for nb in sorted((ROOT / "notebooks").glob("*.py")):
         text = "\n".join(line.split("#")[0] for line in nb.read_text().splitlines())  # code, not comments
-        assert "out/smoke" not in text, nb.name  # smoke paths: pipeline.NOTEBOOK_DEFAULTS
+        assert "out/smoke" not in text, nb.name  # smoke paths: notebook_params.NOTEBOOK_DEFAULTS
         assert not re.search(r'\["P20"', text), nb.name  # mode lists: vs_paper.paper
         assert "if smoke:" not in text, nb.name
-        assert re.sub(r"\W", "_", nb.stem) in pipeline.NOTEBOOK_DEFAULTS or nb.stem in pipeline.NOTEBOOK_DEFAULTS
+        assert re.sub(r"\W", "_", nb.stem) in notebook_params.NOTEBOOK_DEFAULTS or nb.stem in notebook_params.NOTEBOOK_DEFAULTS
 
 
 # ---- notebook parameters -------------------------------------------------------------------------------
 def test_smoke_keeps_injected_parameters_and_paths_are_from_the_repo_root():
-    p = pipeline.notebook_params("03_push", True, figures_dir="elsewhere/figs", n_trials=None)
+    p = notebook_params.notebook_params("03_push", True, figures_dir="elsewhere/figs", n_trials=None)
     assert p.figures_dir == outputs.ROOT / "elsewhere" / "figs"  # injected: kept, from the repo root
     assert p.policy_root == outputs.ROOT / "out" / "smoke" / "policies" and p.n_trials == 16
-    full = pipeline.notebook_params("03_push", False)
+    full = notebook_params.notebook_params("03_push", False)
     assert (full.policy_root, full.figures_dir, full.n_trials, full.modes) == (outputs.POLICY_ROOT, outputs.FIGURES,
                                                                                2000, paper.MODES)
-    assert pipeline.notebook_params("05_sim2real_export", False).modes == paper.POLICIES
-    assert pipeline.notebook_params("02_tracking", False, figures_dir="/abs/x").figures_dir == Path("/abs/x")
-    p = pipeline.notebook_params("01_train", True, out=None, policy_root=None, num_timesteps=None)
+    assert notebook_params.notebook_params("05_sim2real_export", False).modes == paper.POLICIES
+    assert notebook_params.notebook_params("02_tracking", False, figures_dir="/abs/x").figures_dir == Path("/abs/x")
+    p = notebook_params.notebook_params("01_train", True, out=None, policy_root=None, num_timesteps=None)
     assert p.out is None and p.num_timesteps is None and p.policy_root == outputs.ROOT / "out/smoke/policies"
-    full = pipeline.notebook_params("01_train", False, num_timesteps=None)  # the full run: TrainConfig's 2000 iterations
+    full = notebook_params.notebook_params("01_train", False, num_timesteps=None)  # the full run: TrainConfig's 2000 iterations
     assert full.num_timesteps is None and configs_from({"num_timesteps": full.num_timesteps})[1].num_iterations == 2000
     with pytest.raises(ValueError, match="04_cot parameter seconds: not declared in the parameters cell"):
-        pipeline.notebook_params("04_cot", False, seconds=3.0)
+        notebook_params.notebook_params("04_cot", False, seconds=3.0)

@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from vs_paper import export, go2, ppo, randomization, sim2sim, stiffness
+from vs_paper import deploy, export, go2, ppo, randomization, sim2sim, stiffness
 from vs_paper.env import EnvConfig
 from vs_paper.observation import ACTOR
 from vs_paper.checkpoint import config_to_dict, save_checkpoint, write_json
@@ -54,7 +54,7 @@ def _recorded_obs(env, params, n_envs=100, steps=100):
 
 def test_onnx_matches_jax_policy(exported):
     mode, env, params, out, *_ = exported
-    pol = export.DeployedPolicy(out)
+    pol = deploy.DeployedPolicy(out)
     obs = _recorded_obs(env, params)
     assert obs.shape[0] == 10_000
     ref = np.asarray(ppo.policy_mean(params, jnp.asarray(obs)))
@@ -69,7 +69,7 @@ def test_onnx_matches_jax_policy(exported):
 
 def test_deploy_json_round_trip_gives_same_gains_and_targets(exported):
     mode, env, params, out, cfg, _ = exported
-    pol = export.DeployedPolicy(out)
+    pol = deploy.DeployedPolicy(out)
     a = np.random.default_rng(1).uniform(-1, 1, (50, env.action_size)).astype(np.float32)
     from vs_paper import control
 
@@ -85,7 +85,7 @@ def test_deploy_json_round_trip_gives_same_gains_and_targets(exported):
 
 def test_obs_built_from_deploy_json_matches_env(exported):
     mode, env, params, out, *_ = exported
-    pol = export.DeployedPolicy(out)
+    pol = deploy.DeployedPolicy(out)
     s = jax.jit(env.reset)(jax.random.PRNGKey(0))
     s = jax.jit(env.step)(s, jnp.asarray(np.linspace(-0.5, 0.5, env.action_size), jnp.float32))
     d = s.pipeline_state
@@ -117,13 +117,13 @@ def test_sim2sim_runs_a_few_steps_and_rejects_bad_input(exported, tmp_path):
     with pytest.raises(ValueError, match="unknown scenario"):
         sim2sim.run(out, "moon", seconds=0.1)
     with pytest.raises(FileNotFoundError, match="deploy.json"):
-        export.DeployedPolicy(tmp_path)
+        deploy.DeployedPolicy(tmp_path)
     bad = tmp_path / "bad"
     bad.mkdir()
     (bad / "policy.onnx").write_bytes((out / "policy.onnx").read_bytes() + b"x")
     (bad / "deploy.json").write_text((out / "deploy.json").read_text())
     with pytest.raises(ValueError, match="checksum"):
-        export.DeployedPolicy(bad)
+        deploy.DeployedPolicy(bad)
 
 
 def test_checkpoint_for_other_mode_is_rejected(exported, get_env):
@@ -215,7 +215,7 @@ def test_blind_export_is_hardware_ready_and_non_blind_says_why(tmp_path):
     assert failing["hardware_ready"] is False
     assert any("walking check" in r and "0.190 m/s > 0.05" in r for r in failing["hardware_not_ready_because"])
     # both robot-side loops zero the block
-    pol_rt = export.DeployedPolicy(tmp_path / "PLS_blind")
+    pol_rt = deploy.DeployedPolicy(tmp_path / "PLS_blind")
     parts = {"base_lin_vel": [1.0, 2.0, 3.0], "base_ang_vel": [0.1, 0.2, 0.3], "projected_gravity": [0, 0, -1.0],
              "joint_pos_minus_default": np.zeros(12), "joint_vel": np.ones(12), "command": [0.5, 0, 0]}
     assert np.all(pol_rt.build_obs(parts)[:3] == 0.0)

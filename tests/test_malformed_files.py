@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from conftest import copy_policy
 
-from vs_paper import checkpoint, export, metrics
+from vs_paper import checkpoint, deploy, metrics
 
 ROOT = Path(__file__).resolve().parent.parent
 POLICIES = ROOT / "data" / "policies"
@@ -109,7 +109,7 @@ def test_fuzz_deploy_json_against_the_onnx_is_checked_before_any_tick(tmp_path):
         fn(cfg)
         (d / "deploy.json").write_text(json.dumps(cfg))
         with pytest.raises(ValueError) as e:
-            export.DeployedPolicy(d)
+            deploy.DeployedPolicy(d)
         assert "deploy.json" in str(e.value) and str(d) in str(e.value) and message in str(e.value), \
             (message, str(e.value))
     r = subprocess.run([sys.executable, str(ROOT / "examples" / "deploy_loop.py"), str(tmp_path / "case0"),
@@ -123,9 +123,9 @@ def test_nan_stiffness_is_an_error_in_the_numpy_loop():
     a = np.zeros(16, np.float32)
     a[13] = np.nan
     with pytest.raises(FloatingPointError, match=r"non-finite stiffness components \[0.0, nan, 0.0, 0.0\]"):
-        export.DeployedPolicy(d).gains_and_targets(a)
+        deploy.DeployedPolicy(d).gains_and_targets(a)
     a[13], a[2] = 0.0, np.nan
     with pytest.raises(FloatingPointError, match="joint-target components"):
-        export.DeployedPolicy(d).gains_and_targets(a)
-    q, kp, kd = export.DeployedPolicy(d).gains_and_targets(np.zeros(16, np.float32))
+        deploy.DeployedPolicy(d).gains_and_targets(a)
+    q, kp, kd = deploy.DeployedPolicy(d).gains_and_targets(np.zeros(16, np.float32))
     assert np.isfinite(kp).all() and np.isfinite(kd).all()

@@ -31,19 +31,20 @@ def test_papermill_lists_every_declared_parameter_with_its_type(tmp_path):
 
 
 def test_every_notebook_hands_each_parameter_to_notebook_params():
-    """So each one is checked before the notebook does any work. The notebooks call it as
-    ``pipeline.notebook_params`` (their executed copies in figures/notebooks/ record that call)."""
+    """So each one is checked before the notebook does any work: one call of
+    ``vs_paper.notebook_params.notebook_params``, imported by that name."""
     import ast
 
-    from vs_paper import notebook_params, pipeline
+    from vs_paper import notebook_params
 
-    assert pipeline.notebook_params is notebook_params.notebook_params
     for nb in NOTEBOOKS:
-        calls = [n for n in ast.walk(ast.parse(nb.read_text())) if isinstance(n, ast.Call)
-                 and getattr(n.func, "attr", None) == "notebook_params"]
+        tree = ast.parse(nb.read_text())
+        assert any(isinstance(n, ast.ImportFrom) and n.module == "vs_paper.notebook_params"
+                   and [a.name for a in n.names] == ["notebook_params"] for n in ast.walk(tree)), nb.name
+        calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call)
+                 and getattr(n.func, "id", None) == "notebook_params"]
         assert len(calls) == 1, nb.name
         (call,) = calls
-        assert call.func.value.id == "pipeline", nb.name
         passed = {"smoke"} | {k.arg for k in call.keywords}
         declared = set(notebook_params.declared_parameters(nb.stem))
         assert [a.id for a in call.args[1:]] == ["smoke"] and passed == declared, nb.name
@@ -65,20 +66,21 @@ def test_every_notebook_hands_each_parameter_to_notebook_params():
     ("06_report", {"smoke": "True"}, "06_report parameter smoke = 'True' (str): the notebook declares bool"),
 ])
 def test_bad_notebook_parameters_are_errors_naming_them(notebook, given, message):
-    from vs_paper import pipeline
+    from vs_paper.notebook_params import notebook_params
 
     smoke = given.pop("smoke", False)
     with pytest.raises(ValueError) as e:
-        pipeline.notebook_params(notebook, smoke, **given)
+        notebook_params(notebook, smoke, **given)
     assert message in str(e.value)
 
 
 def test_good_notebook_parameters_pass_in_their_declared_types():
-    from vs_paper import paper, pipeline
+    from vs_paper import paper
+    from vs_paper.notebook_params import notebook_params
 
-    p = pipeline.notebook_params("02_tracking", False, modes=["PLS", "PLS_blind"], seconds=2)
+    p = notebook_params("02_tracking", False, modes=["PLS", "PLS_blind"], seconds=2)
     assert p.modes == ("PLS", "PLS_blind") and p.seconds == 2.0 and isinstance(p.seconds, float)
-    assert pipeline.notebook_params("03_push", True, modes=None).modes == paper.MODES
+    assert notebook_params("03_push", True, modes=None).modes == paper.MODES
 
 
 def test_a_string_for_a_list_stops_the_notebook_before_any_work(tmp_path):

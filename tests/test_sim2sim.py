@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from conftest import load_module
 
-from vs_paper import export, sim2sim
+from vs_paper import deploy, export, sim2sim
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "examples" / "deploy_loop.py"
@@ -99,7 +99,7 @@ def test_example_rejects_wrong_model_and_format(pls_export, tmp_path):
         dl.SimRobot(other, pol.cfg)
     bad = tmp_path / "old"
     bad.mkdir()
-    old = (pls_export / "deploy.json").read_text().replace(export.FORMAT, "vs_paper.deploy/1")
+    old = (pls_export / "deploy.json").read_text().replace(deploy.FORMAT, "vs_paper.deploy/1")
     (bad / "deploy.json").write_text(old)
     with pytest.raises(ValueError, match="format"):
         dl.DeployedPolicy(bad)
@@ -114,7 +114,7 @@ def test_observation_from_sensors_matches_the_simulator_s(pls_export, tmp_path, 
     cfg = json.loads((d / "deploy.json").read_text())
     cfg["observation"]["blind"] = blind
     (d / "deploy.json").write_text(json.dumps(cfg))
-    pol = export.DeployedPolicy(d)
+    pol = deploy.DeployedPolicy(d)
     rng = np.random.default_rng(0)
     quat = rng.normal(size=4)
     state = {"q": pol.default + rng.normal(0, 0.1, 12), "dq": rng.normal(0, 2, 12), "quat": quat / np.linalg.norm(quat),

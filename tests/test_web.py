@@ -21,7 +21,7 @@ import pytest
 from conftest import load_module
 
 from vs_paper import sim2sim
-from vs_paper.export import DeployedPolicy
+from vs_paper.deploy import DeployedPolicy
 from web_browser import OUT, ROOT, SECONDS, WEB, need_tools
 
 EXPORTS = ROOT / "data" / "export"

@@ -20,9 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from vs_paper import control, go2, observation, stiffness
-# the reader of what this module writes lives in vs_paper.deploy (numpy + onnxruntime only: a robot's
-# computer needs no JAX); re-exported here, where callers have always found it
-from vs_paper.deploy import FORMAT, DeployedPolicy, check_deploy, deadband_text  # noqa: F401
+from vs_paper.deploy import FORMAT, deadband_text
 from vs_paper.observation import CLIP as OBS_CLIP
 
 SDK_MOTOR_INDEX = {name: i for i, name in enumerate(go2.JOINT_NAMES)}  # Unitree SDK order = ours (docs/model.md §11)

@@ -22,9 +22,6 @@ from vs_paper import evaluate, go2, outputs, paper, plots, policies, stiffness
 from vs_paper.provenance import provenance
 from vs_paper.tables import push_success_table, round_speeds, speed_table, write_table
 from vs_paper.checkpoint import load_policy
-# the notebooks call pipeline.notebook_params (and name pipeline.NOTEBOOK_DEFAULTS), as their executed copies
-# in figures/notebooks/ record
-from vs_paper.notebook_params import NOTEBOOK_DEFAULTS, notebook_params  # noqa: F401
 
 #: progress line of a step: what is done of how many, elapsed and remaining time (no bar: it reads the same
 #: in a log file as on a terminal)
