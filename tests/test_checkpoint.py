@@ -27,15 +27,19 @@ def test_every_committed_policy_loads():
 @pytest.mark.parametrize("name", ["PLS", "P20", "PLS_blind"])
 def test_rewritten_folder_is_byte_identical(tmp_path, name):
     """Configs written by this code are the committed files byte for byte, but for the fields added since
-    (checkpoint.LEGACY_ENV_FIELDS), which are written at the values the policy ran with; params.npz has the
-    same keys/arrays."""
+    (checkpoint.LEGACY_ENV_FIELDS), which are written at the values the policy ran with, and the fields
+    renamed since (checkpoint.RENAMED_TRAIN_FIELDS), written under today's names; params.npz has the same
+    keys/arrays."""
     d = POLICIES / name / "seed0"
     params, env_cfg, tcfg, meta = checkpoint.load_policy(d)
     checkpoint.write_configs(tmp_path, env_cfg, tcfg)
-    for file, legacy in (("env_config.json", checkpoint.LEGACY_ENV_FIELDS),
-                         ("train_config.json", checkpoint.LEGACY_TRAIN_FIELDS)):
+    for file, legacy, renamed in (("env_config.json", checkpoint.LEGACY_ENV_FIELDS, {}),
+                                  ("train_config.json", checkpoint.LEGACY_TRAIN_FIELDS, checkpoint.RENAMED_TRAIN_FIELDS)):
         written = json.loads((tmp_path / file).read_text())
         committed = json.loads((d / file).read_text())
+        assert (json.dumps(committed, indent=2, sort_keys=True) + "\n").encode() == (d / file).read_bytes()
+        assert set(renamed) <= set(committed) or not renamed  # the committed files have the old names
+        committed = {renamed.get(k, k): v for k, v in committed.items()}
         for path, value in legacy.items():
             *parents, key = path.split(".")
             w, c = written, committed
@@ -43,7 +47,7 @@ def test_rewritten_folder_is_byte_identical(tmp_path, name):
                 w, c = w[p], c[p]
             if key not in c:
                 assert w.pop(key) == value, path
-        assert (json.dumps(written, indent=2, sort_keys=True) + "\n").encode() == (d / file).read_bytes(), file
+        assert json.dumps(written, indent=2, sort_keys=True) == json.dumps(committed, indent=2, sort_keys=True), file
     np.savez(tmp_path / "params.npz", **checkpoint.tree_to_arrays(params))
     old, new = np.load(d / "params.npz"), np.load(tmp_path / "params.npz")
     assert sorted(old.files) == sorted(new.files)
@@ -197,3 +201,39 @@ def test_save_checkpoint_writes_the_committed_files_and_keys(tmp_path):
     state, it = checkpoint.load_checkpoint(ck, {"params": params, "opt": make_optimizer(tcfg).init(params),
                                                 "lr": np.float32(0), "key": jax.random.PRNGKey(1)})
     assert it == meta["iterations"] and float(state["lr"]) == pytest.approx(1e-3)
+
+
+def test_a_renamed_train_field_is_read_under_its_old_name_and_written_under_its_new(tmp_path):
+    d = _copy(tmp_path)
+    assert "value_clip" in json.loads((d / "train_config.json").read_text())  # as committed
+    _, tcfg = checkpoint.read_configs(d)
+    assert tcfg.value_trust_radius == 0.2 and not hasattr(tcfg, "value_clip")
+    cfg = json.loads((d / "train_config.json").read_text())
+    cfg["value_clip"] = 0.3
+    (d / "train_config.json").write_text(json.dumps(cfg))
+    assert checkpoint.read_configs(d)[1].value_trust_radius == 0.3
+    checkpoint.write_configs(d, *checkpoint.read_configs(d))
+    saved = json.loads((d / "train_config.json").read_text())
+    assert saved["value_trust_radius"] == 0.3 and "value_clip" not in saved
+    cfg["value_trust_radius"] = 0.1  # both names: not guessed
+    (d / "train_config.json").write_text(json.dumps(cfg))
+    with pytest.raises(ValueError, match="unknown TrainConfig fields \\['value_clip'\\]"):
+        checkpoint.read_configs(d)
+
+
+def test_a_renamed_metric_is_read_under_its_new_name(tmp_path):
+    """A committed metrics.csv has clipped_reward_frac; a run resumed across the rename has both columns,
+    each row's value in one of them: every row reads as floored_reward_frac."""
+    d = _copy(tmp_path)
+    rows = metrics.read_metrics(d)
+    assert "clipped_reward_frac" in (d / "metrics.csv").read_text().splitlines()[0]
+    assert all("clipped_reward_frac" not in r and np.isfinite(r["floored_reward_frac"]) for r in rows)
+    before = (d / "metrics.csv").read_bytes()
+    metrics.append_metrics(d, {**rows[-1], "iteration": rows[-1]["iteration"] + 1, "floored_reward_frac": 0.25},
+                           first=False)  # the file keeps its old column: the row goes in there
+    assert (d / "metrics.csv").read_bytes().startswith(before)
+    assert metrics.read_metrics(d)[-1]["floored_reward_frac"] == 0.25
+    header = "clipped_reward_frac,floored_reward_frac,iteration"
+    (d / "metrics.csv").write_text(f"{header}\n0.5,,1\n,0.25,2\n")  # resumed across the rename elsewhere
+    assert [r["floored_reward_frac"] for r in metrics.read_metrics(d)] == [0.5, 0.25]
+    assert [r["floored_reward_frac"] for r in metrics.metrics_until(d, 1)] == [0.5]

@@ -14,7 +14,7 @@ A = 12  # action dims of a fixed-stiffness policy
 def _history(n=300, entropy=lambda t: 8.7 - 4.0 * t, length=620.0, vel_error=0.18, clipped=0.02):
     """``n`` metrics rows; ``entropy(t)`` [nats] over training progress t in [0, 1]."""
     return [{"iteration": float(i + 1), "entropy": entropy(i / (n - 1)), "episode_length": length,
-             "vel_error": vel_error, "clipped_reward_frac": clipped} for i in range(n)]
+             "vel_error": vel_error, "floored_reward_frac": clipped} for i in range(n)]
 
 
 def _noise(h):

@@ -71,11 +71,11 @@ def test_loss_on_hand_made_data():
     assert float(ppo.entropy(jnp.ones(1))) == pytest.approx(0.5 * np.log(2 * np.pi * np.e))
 
 
-def test_value_clipping_and_kl():
+def test_value_trust_radius_and_kl():
     params = ppo.init_params(jax.random.PRNGKey(1), 2, 2, 1, hidden=8, n_blocks=1)
     b = _batch(params, [0.0, 0.0])
     v = ppo.value(params, b.privileged_obs)
-    b = b._replace(value=v - 1.0, ret=v + 1.0)  # new value is 1 away from old: clipped to 0.2
+    b = b._replace(value=v - 1.0, ret=v + 1.0)  # new value is 1 away from old: held to 0.2
     _, aux = ppo.ppo_loss(params, b)
     assert float(aux["value_loss"]) == pytest.approx(1.8**2, rel=1e-4)
     kl = ppo.kl_gaussian(jnp.zeros(1), jnp.ones(1), jnp.ones(1), jnp.ones(1))

@@ -140,5 +140,5 @@ def test_weights_validated_and_total_clipped():
     assert float(R.total_reward(terms)) == pytest.approx(sum(float(v) for v in terms.values()), rel=1e-5)
     bad = {"termination": jnp.float32(-0.2), "tracking_lin_vel": jnp.float32(0.03)}
     assert float(R.total_reward(bad)) == 0.0
-    assert float(R.total_reward(bad, clip=False)) == pytest.approx(-0.17)
+    assert float(R.total_reward(bad, floor=False)) == pytest.approx(-0.17)
     assert "com" not in R.weighted_terms(x, {**R.DEFAULT_WEIGHTS, "com": 0.0}, P)

@@ -347,11 +347,22 @@ def load_policy(policy_dir: str | os.PathLike, env=None):
     return load_params(d, template), env_cfg, tcfg, meta
 
 
+#: TrainConfig fields saved under another name by earlier code: old name -> today's (same meaning, same value)
+RENAMED_TRAIN_FIELDS = {"value_clip": "value_trust_radius"}
+
+
+def _renamed(d, renamed: dict):
+    """``d`` with each old key of ``renamed`` under its new name (a dict that has both is left to fail)."""
+    if not isinstance(d, dict):
+        return d
+    return {renamed.get(k, k) if renamed.get(k) not in d else k: v for k, v in d.items()}
+
+
 def read_configs(out: Path):
     """``(EnvConfig, TrainConfig)`` saved in ``out`` (env_config.json, train_config.json)."""
     out = Path(out)
     env_cfg = _env_config_from_dict(read_json(out / "env_config.json"), str(out / "env_config.json"))
-    train = read_json(out / "train_config.json")
+    train = _renamed(read_json(out / "train_config.json"), RENAMED_TRAIN_FIELDS)
     tcfg = config_from_dict(TrainConfig, _with_legacy(train, LEGACY_TRAIN_FIELDS) if isinstance(train, dict) else train,
                             str(out / "train_config.json"))
     return env_cfg, tcfg

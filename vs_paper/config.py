@@ -210,8 +210,9 @@ class TrainConfig:
     """GAE λ."""
     clip: float = 0.2
     """PPO ratio clip ε."""
-    value_clip: float = 0.2
-    """Clip of the value change per update (in return units)."""
+    value_trust_radius: float = 0.2
+    """How far [return units] an update may move the value from the rollout's before its loss stops pulling
+    (PPO's value clipping; saved as ``value_clip`` before)."""
     vf_coef: float = 1.0
     """Weight of the value loss."""
     ent_coef: float = 0.01
@@ -287,7 +288,7 @@ _TRAIN_CHECKS = [
     *((k, _count(0), "an integer >= 0") for k in ("n_blocks", "seed", "full_reset_every", "devices")),
     *((k, lambda x: _real(x) and x > 0, "a number > 0") for k in ("learning_rate", "lr_min", "lr_max", "desired_kl",
                                                                   "max_grad_norm", "init_std", "clip")),
-    *((k, lambda x: _real(x) and x >= 0, "a number >= 0") for k in ("value_clip", "vf_coef", "ent_coef",
+    *((k, lambda x: _real(x) and x >= 0, "a number >= 0") for k in ("value_trust_radius", "vf_coef", "ent_coef",
                                                                    "actor_out_scale")),
     *((k, lambda x: _real(x) and 0 < x <= 1, "in (0, 1]") for k in ("gamma", "gae_lambda")),
     ("time_budget_s", lambda x: x is None or (_real(x) and x >= 0), "None or a number of seconds >= 0"),

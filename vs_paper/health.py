@@ -77,7 +77,7 @@ class RunSummary:
     noise_start: float  # [-] geometric-mean action std, first window (NaN without action size)
     noise_min: float  # [-] its lowest window mean over training
     noise_end: float  # [-] last window
-    clipped_reward_frac: float  # [-] share of steps whose total reward was clipped to 0, last window
+    floored_reward_frac: float  # [-] share of steps whose total reward was floored at 0, last window
 
 
 @dataclass(frozen=True)
@@ -126,7 +126,7 @@ def summarize(rows: Sequence[Mapping[str, float]], action_size: int | None,
         iterations=int(rows[-1]["iteration"]), episode_length=last("episode_length"), vel_error=last("vel_error"),
         entropy_start=float(ent[0]), entropy_end=float(ent[-1]), noise_start=float(noise[0]),
         noise_min=float(finite.min()) if len(finite) else math.nan, noise_end=float(noise[-1]),
-        clipped_reward_frac=last("clipped_reward_frac"))
+        floored_reward_frac=last("floored_reward_frac"))
 
 
 def _median(values) -> float:
@@ -221,7 +221,7 @@ def health_rows(verdicts: Mapping[tuple[str, int], Verdict]) -> list[dict]:
                                                           f"{num(r.noise_end, '.3f')}" if r else "—"),
                      "entropy start → end [nats]": (f"{num(r.entropy_start, '.2f')} → {num(r.entropy_end, '.2f')}"
                                                     if r else "—"),
-                     "reward clipped to 0": num(100 * r.clipped_reward_frac if r else math.nan, ".1f") + " %",
+                     "reward clipped to 0": num(100 * r.floored_reward_frac if r else math.nan, ".1f") + " %",
                      "reasons": "; ".join(v.reasons)})
     return rows
 

@@ -16,6 +16,10 @@ from pathlib import Path
 from vs_paper.checkpoint import write_bytes
 
 
+#: metrics written under another name by earlier code: old column -> today's (the same quantity)
+RENAMED_METRICS = {"clipped_reward_frac": "floored_reward_frac"}
+
+
 def _csv_line(values) -> str:
     buf = io.StringIO()
     csv.writer(buf).writerow(values)  # the csv module's \r\n line ends, as every metrics.csv so far
@@ -28,13 +32,16 @@ def append_metrics(out: Path, row: dict, first: bool) -> None:
     The rows already in the file are copied byte for byte (never parsed and written again); a metric the
     file has that the row lacks is an empty cell. A row with a metric the file has no column for (e.g. a
     resumed run's new arm) rewrites the file once with the columns of both, sorted, each old cell's text
-    as it was and the new cells empty."""
+    as it was and the new cells empty. A file that names a metric as :data:`RENAMED_METRICS` did before
+    gets the row's value in that column (a resumed run's file keeps its columns)."""
     path = Path(out) / "metrics.csv"
     if first or not path.exists():
         keys = sorted(row)
         write_bytes(path, (_csv_line(keys) + _csv_line([row[k] for k in keys])).encode())
         return
     header, lines = _metrics_lines(path)
+    old_names = {new: old for old, new in RENAMED_METRICS.items() if old in header and new not in header}
+    row = {old_names.get(k, k): v for k, v in row.items()}
     line = _csv_line([row.get(k, "") for k in header])  # str(float) is its shortest round-trip repr
     if set(row) <= set(header):
         old = path.read_bytes()
@@ -83,11 +90,23 @@ def _metrics_lines(path: Path) -> tuple[list[str], list[list[str]]]:
     return header, rows[1:]
 
 
+def _row(header: list[str], cells: list[str]) -> dict:
+    """One row as ``{column: float}`` (an empty cell is NaN), an old column under its new name; a file
+    with both (a run resumed across the rename) has each row's value in one of them."""
+    row = {k: float(v) if v != "" else math.nan for k, v in zip(header, cells)}
+    for old, new in RENAMED_METRICS.items():
+        if old in row:
+            value = row.pop(old)
+            if math.isnan(row.get(new, math.nan)):
+                row[new] = value
+    return row
+
+
 def read_metrics(out: Path) -> list[dict]:
-    """The rows of ``out/metrics.csv`` as ``{column: float}`` (an empty cell is NaN), checked as
-    :func:`append_metrics` writes it."""
+    """The rows of ``out/metrics.csv`` as ``{column: float}`` (an empty cell is NaN; old names as
+    :data:`RENAMED_METRICS` has them today), checked as :func:`append_metrics` writes it."""
     header, rows = _metrics_lines(Path(out) / "metrics.csv")
-    return [{k: float(v) if v != "" else math.nan for k, v in zip(header, cells)} for cells in rows]
+    return [_row(header, cells) for cells in rows]
 
 
 def metrics_until(out: Path, iteration: int) -> list[dict]:
@@ -103,4 +122,4 @@ def metrics_until(out: Path, iteration: int) -> list[dict]:
     if len(keep) < len(rows):
         lines = path.read_bytes().splitlines(keepends=True)
         write_bytes(path, b"".join(lines[:1 + len(keep)]))  # the rows rise: the kept ones come first
-    return [{k: float(v) if v != "" else math.nan for k, v in zip(header, cells)} for cells in keep]
+    return [_row(header, cells) for cells in keep]

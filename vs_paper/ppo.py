@@ -185,9 +185,10 @@ class Batch(NamedTuple):
     ret: jax.Array  # [N] return target
 
 
-def ppo_loss(params: dict, batch: Batch, clip: float = 0.2, value_clip: float = 0.2, vf_coef: float = 1.0,
+def ppo_loss(params: dict, batch: Batch, clip: float = 0.2, value_trust_radius: float = 0.2, vf_coef: float = 1.0,
              ent_coef: float = 0.01, mask=None):
-    """Clipped surrogate + vf_coef·clipped value loss − ent_coef·entropy. Returns (loss, aux dict).
+    """Clipped surrogate + vf_coef·value loss within ``value_trust_radius`` of the rollout's value −
+    ent_coef·entropy. Returns (loss, aux dict).
 
     ``mask`` ([A], optional): the action dims that exist (see :func:`log_prob`).
     """
@@ -198,8 +199,8 @@ def ppo_loss(params: dict, batch: Batch, clip: float = 0.2, value_clip: float = 
     surr = -jnp.minimum(ratio * batch.advantage, jnp.clip(ratio, 1 - clip, 1 + clip) * batch.advantage)
     policy_loss = jnp.mean(surr)
     v = value(params, batch.privileged_obs)
-    v_clipped = batch.value + jnp.clip(v - batch.value, -value_clip, value_clip)
-    value_loss = jnp.mean(jnp.maximum(jnp.square(v - batch.ret), jnp.square(v_clipped - batch.ret)))
+    v_trusted = batch.value + jnp.clip(v - batch.value, -value_trust_radius, value_trust_radius)
+    value_loss = jnp.mean(jnp.maximum(jnp.square(v - batch.ret), jnp.square(v_trusted - batch.ret)))
     ent = jnp.mean(entropy(std, mask))
     loss = policy_loss + vf_coef * value_loss - ent_coef * ent
     kl = jnp.mean(kl_gaussian(batch.mean, batch.std, mean, std, mask))

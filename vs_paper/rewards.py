@@ -269,7 +269,7 @@ def weighted_terms(x: RewardInputs, weights: Mapping[str, float], params: Reward
     return {k: w * REGISTRY[k](x, params) * x.dt for k, w in weights.items() if w != 0.0}
 
 
-def total_reward(terms: Mapping[str, jax.Array], clip: bool = True):
-    """Σ of the weighted terms; clipped to [0, 1e4] like the authors' code when ``clip``."""
+def total_reward(terms: Mapping[str, jax.Array], floor: bool = True):
+    """Σ of the weighted terms; floored at 0 (and capped at 1e4) like the authors' code when ``floor``."""
     r = sum(terms.values()) if terms else jnp.zeros(())
-    return jnp.clip(r, 0.0, 1e4) if clip else r
+    return jnp.clip(r, 0.0, 1e4) if floor else r

@@ -88,7 +88,7 @@ def make_iteration(env, cfg: TrainConfig, tx):
             params, opt_state, lr = carry
             batch = data._replace(**{f: getattr(data, f)[idx] for f in data._fields if f != "std"})
             (loss, aux), grads = jax.value_and_grad(ppo.ppo_loss, has_aux=True)(
-                params, batch, cfg.clip, cfg.value_clip, cfg.vf_coef, cfg.ent_coef, mask)
+                params, batch, cfg.clip, cfg.value_trust_radius, cfg.vf_coef, cfg.ent_coef, mask)
             lr = ppo.adapt_lr(lr, aux["kl"], cfg.desired_kl, cfg.lr_min, cfg.lr_max)
             updates, opt_state = tx.update(grads, opt_state, params)
             params = jax.tree.map(lambda p, u: p - lr * u, params, updates)
@@ -101,7 +101,7 @@ def make_iteration(env, cfg: TrainConfig, tx):
         m.update(reward_per_step=jnp.mean(tr["reward"]), episodes=jnp.sum(fn),
                  episode_return=jnp.sum(fr) / jnp.maximum(jnp.sum(fn), 1.0),
                  episode_length=jnp.sum(fl) / jnp.maximum(jnp.sum(fn), 1.0),
-                 lr=lr, std=_mean_std(params["std"], mask), clipped_reward_frac=jnp.mean(tr["reward"] <= 0.0))
+                 lr=lr, std=_mean_std(params["std"], mask), floored_reward_frac=jnp.mean(tr["reward"] <= 0.0))
         return params, opt_state, lr, env_state, ep, m
 
     return iteration
