@@ -18,7 +18,7 @@ endif
 export JAX_COMPILATION_CACHE_DIR := $(CURDIR)/.cache/jax
 export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS := 1
 export MPLBACKEND := Agg
-# offscreen rendering for the rollout and push-clip GIFs: OSMesa where installed, else EGL (GPU, or Mesa's
+# offscreen rendering for the rollout and push-recording GIFs: OSMesa where installed, else EGL (GPU, or Mesa's
 # EGL on a CPU: what renders them on the 2-core VM); skipped, saying why, if neither works
 export MUJOCO_GL ?= $(if $(wildcard /usr/lib/x86_64-linux-gnu/libOSMesa.so*),osmesa,egl)
 export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)

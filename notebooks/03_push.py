@@ -24,7 +24,7 @@ modes: Optional[list[str]] = None  # default vs_paper.paper.MODES
 n_trials: Optional[int] = None  # per mode, seed and DR setting; default 2000 (95 pct interval half-width at most 3 points per bin; smoke: 16)
 batch: Optional[int] = None  # envs simulated at once; default 1000 (smoke: 16)
 figures_dir: Optional[str] = None  # default figures (smoke: out/smoke/figures)
-clip: Optional[bool] = None  # render figures/push_clips.gif; default True (skipped, saying why, without offscreen GL)
+recording: Optional[bool] = None  # render figures/push_clips.gif; default True (skipped, saying why, without offscreen GL)
 smoke: bool = False
 
 # %%
@@ -32,7 +32,7 @@ from vs_paper import pipeline
 from vs_paper.notebook_params import notebook_params
 
 p = notebook_params("03_push", smoke, policy_root=policy_root, modes=modes, n_trials=n_trials, batch=batch,
-                    figures_dir=figures_dir, clip=clip)
+                    figures_dir=figures_dir, recording=recording)
 out = pipeline.push(p.policy_root, p.figures_dir, p.modes, n_trials=p.n_trials, batch=p.batch)
 
 # %%
@@ -41,8 +41,8 @@ import pandas as pd
 pd.read_csv(p.figures_dir / "tables" / "push_success.csv") if out else None
 
 # %%
-if p.clip:  # smoke: the same code path on a 0.4 s clip
-    pipeline.push_clips(p.policy_root, p.figures_dir, p.modes, **p.clip_times)
+if p.recording:  # smoke: the same code path on a 0.4 s recording
+    pipeline.record_push(p.policy_root, p.figures_dir, p.modes, **p.recording_times)
 
 # %%
 pipeline.show_figures(p.figures_dir, "push_boundary_polar", "stiffness_push");

@@ -15,7 +15,7 @@ padded with zeros, so the padded dims act on nothing and a process compiles each
   :func:`vs_paper.stats.push_table`.
 * :func:`push_boundary` — RBF-SVM on (force, direction) → success, 90 % contour (docs/model.md §10.3).
 * :func:`stiffness_trace` — commanded Kp over time for one push (docs/model.md §10.4).
-* :func:`push_rollout` — the state of every step around one push, for the push clips (docs/model.md §10.6).
+* :func:`push_rollout` — the state of every step around one push, for the push recording (docs/model.md §10.6).
 * :func:`slow_commands` — standing, slow walking (0.05–0.3 m/s and 0.5 m/s, 8 directions), turning in place
   (±0.1, ±0.3 rad/s) and joystick-like changes of the command, 15 s each, DR off; counts falls
   (docs/model.md §10.8).

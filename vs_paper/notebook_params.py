@@ -21,9 +21,9 @@ NOTEBOOK_DEFAULTS: dict[str, dict[str, tuple]] = {
     "02_tracking": {"modes": (paper.MODES, paper.MODES), "seconds": (8.0, 0.5),
                     # the slow-command protocol: every policy, 6 segments of 2.5 s (smoke: 0.1 s, the same code path)
                     "slow_modes": (paper.POLICIES, paper.POLICIES), "slow_segment_s": (2.5, 0.1)},
-    "03_push": {"modes": (paper.MODES, paper.MODES), "n_trials": (2000, 16), "batch": (1000, 16), "clip": (True, True),
-                # push-clip timing [s]: the default clip, and a 0.4 s one on the same code path in smoke runs
-                "clip_times": ({}, {"push_time": 0.2, "before": 0.2, "after": 0.2})},
+    "03_push": {"modes": (paper.MODES, paper.MODES), "n_trials": (2000, 16), "batch": (1000, 16), "recording": (True, True),
+                # the push recording's timing [s]: the default one, and a 0.4 s one on the same code path in smoke runs
+                "recording_times": ({}, {"push_time": 0.2, "before": 0.2, "after": 0.2})},
     "04_cot": {},
     "05_sim2real_export": {"modes": (paper.POLICIES, paper.POLICIES), "seconds": (8.0, 0.3), "video": (True, True),
                            # the GIF's length [s]: a 0.4 s one on the same code path in smoke runs

@@ -390,38 +390,38 @@ def render_video(deploy_dir, path, scenario: str = "rough", seconds: float = 4.0
     return path
 
 
-def push_clips(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.MODES, force: float = 200.0,
+def record_push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.MODES, force: float = 200.0,
                angle_deg: float = 225.0, push_time: float = 3.0, before: float = 2.0, after: float = 3.0,
                speed: float = 0.3, every: int = 2) -> Path | None:
     """``out_dir/push_clips.gif``: every seed-0 policy taking the same push, side by side (docs/model.md §10.6).
 
     ``force`` [N] toward world angle ``angle_deg`` (225° as in §10.4: backward and to the robot's right)
-    for 0.1 s at ``push_time`` [s], walking at ``speed`` [m/s], DR off, in the MJX evaluation env; the clip runs from
+    for 0.1 s at ``push_time`` [s], walking at ``speed`` [m/s], DR off, in the MJX evaluation env; the recording runs from
     ``before`` s before the push to ``after`` s after it, one frame per ``every`` control steps. Returns
     the path, or None (with the reason printed) when no policy or no offscreen GL context exists.
     """
-    from vs_paper import clips
+    from vs_paper import recordings
 
-    modes = clips.check_modes(modes, policy_root)
+    modes = recordings.check_modes(modes, policy_root)
     if not (np.isfinite(force) and force > 0 and np.isfinite(angle_deg)):  # before minutes of simulation
         raise ValueError(f"force={force!r} N, angle_deg={angle_deg!r}: want a finite force > 0 and a finite angle")
     if not (0 <= before <= push_time and after > 0 and speed >= 0):
         raise ValueError(f"before={before}, push_time={push_time}, after={after} s, speed={speed} m/s: "
                          "want 0 <= before <= push_time, after > 0, speed >= 0")
-    problem = clips.gl_problem()
+    problem = recordings.gl_problem()
     if problem:
-        print(f"No push clip: {problem}.")
+        print(f"No push recording: {problem}.")
         return None
     found = _policies(policy_root, modes)
     if not found:
         return None
     dt = go2.CTRL_DT  # [s] per control step: the push step and frame times count these
     rollouts = {}
-    for mode, dirs in tqdm(list(found.items()), desc="push clips", unit="modes", file=sys.stderr, bar_format=_BAR):
+    for mode, dirs in tqdm(list(found.items()), desc="push recording", unit="modes", file=sys.stderr, bar_format=_BAR):
         params, env_cfg, _, meta = load_policy(dirs[0])
         rollouts[mode] = evaluate.push_rollout(meta["mode"], params, force, angle_deg, int(round(push_time / dt)),
                                                push_time + after, speed, base_config=env_cfg)
     caption = (f"{force:g} N for 0.1 s toward {angle_deg:g} deg at t = {push_time:g} s, {speed:g} m/s, "
                "MJX eval env, DR off")
-    return clips.push_clip(rollouts, Path(out_dir) / "push_clips.gif", push_time, caption,
+    return recordings.push_recording(rollouts, Path(out_dir) / "push_clips.gif", push_time, caption,
                            start_time=push_time - before, every=every, dt=dt, azimuth=angle_deg + 90.0)

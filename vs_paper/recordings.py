@@ -1,4 +1,4 @@
-"""Push clips: replay evaluated MJX push rollouts as one GIF, every mode side by side in sync.
+"""Push recordings: replay evaluated MJX push rollouts as one GIF, every mode side by side in sync.
 
 The frames show exactly what the evaluation env simulated (:func:`vs_paper.evaluate.push_rollout`):
 each frame copies the recorded ``qpos`` into a ``mujoco.MjData`` and runs forward kinematics, so no
@@ -43,7 +43,7 @@ def check_modes(modes: Sequence[str], policy_root: str | Path | None = None) -> 
     defines the mode, which loading the policy registers)."""
     modes = (modes,) if isinstance(modes, str) else tuple(modes)
     if not modes:
-        raise ValueError("no modes given for the push clip")
+        raise ValueError("no modes given for the push recording")
     bad = [m for m in modes if not isinstance(m, str) or (
         split_policy_name(m)[0] not in stiffness.MODES and not (policy_root is not None and Path(policy_root, m).is_dir()))]
     if bad:
@@ -55,7 +55,7 @@ def check_modes(modes: Sequence[str], policy_root: str | Path | None = None) -> 
 def _camera(lookat, azimuth: float) -> mujoco.MjvCamera:
     """Looks at ``lookat`` [m] from ``azimuth`` [deg] (MuJoCo's: the viewing direction; 0 looks along +x).
 
-    Fixed for the whole clip (not tracking): the drift a push causes stays visible, and the static floor
+    Fixed for the whole recording (not tracking): the drift a push causes stays visible, and the static floor
     keeps the GIF small (unchanged pixels are not stored again, :func:`save_gif`).
     """
     cam = mujoco.MjvCamera()
@@ -65,7 +65,7 @@ def _camera(lookat, azimuth: float) -> mujoco.MjvCamera:
     return cam
 
 
-def clip_lookat(rollouts: dict, steps: Sequence[int]) -> np.ndarray:
+def recording_lookat(rollouts: dict, steps: Sequence[int]) -> np.ndarray:
     """One camera target [m] for every panel: the mean trunk xy over ``steps`` of all rollouts, z 0.2 m."""
     xy = np.concatenate([np.asarray(r["qpos"])[list(steps), :2] for r in rollouts.values()])
     return np.array([*xy.mean(axis=0), 0.2])
@@ -186,7 +186,7 @@ def save_gif(frames: np.ndarray, path, durations_ms: Sequence[int], colors: int 
 
     One palette of ``colors`` (< 256) for all frames, from 8 of them; in every later frame the
     pixels whose colour index did not change are transparent (drawn over the previous frame), which
-    is what keeps a fixed-camera clip small.
+    is what keeps a fixed-camera recording small.
     """
     from PIL import Image
 
@@ -213,12 +213,12 @@ def save_gif(frames: np.ndarray, path, durations_ms: Sequence[int], colors: int 
     return path
 
 
-def push_clip(rollouts: dict, path, push_time: float, caption: str, start_time: float = 0.0, every: int = 2,
+def push_recording(rollouts: dict, path, push_time: float, caption: str, start_time: float = 0.0, every: int = 2,
               dt: float = go2.CTRL_DT, azimuth: float = 0.0, size: tuple[int, int] = PANEL,
               cols: int | None = None) -> Path:
     """One GIF of several :func:`vs_paper.evaluate.push_rollout` results (``{title: rollout}``), in sync.
 
-    All panels share one fixed camera (:func:`clip_lookat`, ``azimuth`` [deg]; push angle + 90° shows
+    All panels share one fixed camera (:func:`recording_lookat`, ``azimuth`` [deg]; push angle + 90° shows
     the push side-on, pointing to the right of the image).
 
     Frames every ``every`` control steps (``dt`` [s] each) from ``start_time`` [s] to the end of the
@@ -235,7 +235,7 @@ def push_clip(rollouts: dict, path, push_time: float, caption: str, start_time: 
         raise ValueError(f"start_time={start_time} s outside the {n * dt:.2f} s rollouts")
     steps = list(range(first, n, every))
     model = go2.load_model(contacts="all")
-    lookat = clip_lookat(rollouts, steps)
+    lookat = recording_lookat(rollouts, steps)
     panels = []
     for title, r in rollouts.items():
         frames = render_panel(r["qpos"], r["push"], steps, lookat, azimuth, size, model)

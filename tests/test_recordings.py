@@ -1,4 +1,4 @@
-"""Push clips: argument checks, frame counts and shapes, the GIF writer, and the rollout they replay."""
+"""Push recordings: argument checks, frame counts and shapes, the GIF writer, and the rollout they replay."""
 import math
 
 import jax
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from vs_paper import clips, evaluate, go2, pipeline, ppo
+from vs_paper import evaluate, go2, pipeline, ppo, recordings
 
-GL = clips.gl_problem()
+GL = recordings.gl_problem()
 needs_gl = pytest.mark.skipif(GL is not None, reason=f"no offscreen GL context here: {GL}")
 
 
@@ -22,56 +22,56 @@ def _still(T=6, push_at=(2, 3)):
 
 def test_bad_modes_and_push_are_refused_before_any_work():
     with pytest.raises(ValueError, match="unknown mode.*'P30'.*valid"):
-        clips.check_modes(["PLS", "P30"])
+        recordings.check_modes(["PLS", "P30"])
     with pytest.raises(ValueError, match="no modes"):
-        clips.check_modes([])
-    assert clips.check_modes("PLS_blind") == ("PLS_blind",)
+        recordings.check_modes([])
+    assert recordings.check_modes("PLS_blind") == ("PLS_blind",)
     with pytest.raises(ValueError, match="unknown mode"):
-        pipeline.push_clips(modes=("XYZ",))
+        pipeline.record_push(modes=("XYZ",))
     for bad in (0.0, -200.0, math.nan, math.inf):
         with pytest.raises(ValueError, match="force"):
-            pipeline.push_clips(force=bad)
+            pipeline.record_push(force=bad)
     with pytest.raises(ValueError, match="angle"):
-        pipeline.push_clips(angle_deg=math.nan)
+        pipeline.record_push(angle_deg=math.nan)
     with pytest.raises(ValueError, match="before"):
-        pipeline.push_clips(before=4.0, push_time=3.0)
+        pipeline.record_push(before=4.0, push_time=3.0)
 
 
 def test_a_grouping_of_ones_own_is_a_mode_where_its_policy_folder_is(tmp_path, capsys, monkeypatch):
     """A mode only a policy's meta.json defines (not registered here) passes the check where its folder
-    exists under the policy root; the clip step then goes on to look for its policies (none here)."""
-    monkeypatch.setattr(clips, "gl_problem", lambda: None)  # as where GL exists: on to the policies
+    exists under the policy root; the recording step then goes on to look for its policies (none here)."""
+    monkeypatch.setattr(recordings, "gl_problem", lambda: None)  # as where GL exists: on to the policies
     with pytest.raises(ValueError, match=f"unknown mode.*'FRONT_REAR'.*or a policy folder under {tmp_path}"):
-        clips.check_modes(["PLS", "FRONT_REAR"], tmp_path)
+        recordings.check_modes(["PLS", "FRONT_REAR"], tmp_path)
     (tmp_path / "FRONT_REAR").mkdir()
-    assert clips.check_modes(["PLS", "FRONT_REAR"], tmp_path) == ("PLS", "FRONT_REAR")
+    assert recordings.check_modes(["PLS", "FRONT_REAR"], tmp_path) == ("PLS", "FRONT_REAR")
     with pytest.raises(ValueError, match="unknown mode"):
-        clips.check_modes(["FRONT_REAR"])  # no policy root: registered modes only
-    assert pipeline.push_clips(tmp_path, tmp_path / "out", modes=("FRONT_REAR",)) is None
+        recordings.check_modes(["FRONT_REAR"])  # no policy root: registered modes only
+    assert pipeline.record_push(tmp_path, tmp_path / "out", modes=("FRONT_REAR",)) is None
     assert "No trained policy for ['FRONT_REAR']" in capsys.readouterr().out
     assert not (tmp_path / "out").exists()
 
 
 def test_outcome_text():
-    assert clips.outcome_text(False, math.nan, 3.0) == "recovered"
-    assert clips.outcome_text(True, 3.64, 3.0) == "fell at 3.64 s"
-    assert clips.outcome_text(True, 1.2, 3.0) == "fell at 1.20 s, before the push"
+    assert recordings.outcome_text(False, math.nan, 3.0) == "recovered"
+    assert recordings.outcome_text(True, 3.64, 3.0) == "fell at 3.64 s"
+    assert recordings.outcome_text(True, 1.2, 3.0) == "fell at 1.20 s, before the push"
 
 
 def test_grid_and_gif_without_gl(tmp_path):
     rng = np.random.default_rng(0)
     panels = [rng.integers(0, 255, (4, 30, 40, 3), dtype=np.uint8) for _ in range(5)]
-    g = clips.grid(panels, [f"t = {i}" for i in range(4)])
-    assert g.shape == (4, clips.HEADER + 2 * 30, 3 * 40, 3)  # 5 panels -> 3 columns, 2 rows
-    np.testing.assert_array_equal(g[:, clips.HEADER + 30:, 80:], 0)  # the empty sixth cell
+    g = recordings.grid(panels, [f"t = {i}" for i in range(4)])
+    assert g.shape == (4, recordings.HEADER + 2 * 30, 3 * 40, 3)  # 5 panels -> 3 columns, 2 rows
+    np.testing.assert_array_equal(g[:, recordings.HEADER + 30:, 80:], 0)  # the empty sixth cell
     with pytest.raises(ValueError, match="captions"):
-        clips.grid(panels, ["only one"])
+        recordings.grid(panels, ["only one"])
     # few colours: the palette holds them all, so the decoded GIF must equal the frames exactly, which
     # checks that "unchanged pixels transparent" composes back into the full frames
     frames = np.zeros((5, 20, 24, 3), np.uint8)
     for i in range(5):
         frames[i, :, : 4 * (i + 1)] = (200, 30, 30)
-    p = clips.save_gif(frames, tmp_path / "x.gif", [40, 40, 160, 40, 40], colors=8)
+    p = recordings.save_gif(frames, tmp_path / "x.gif", [40, 40, 160, 40, 40], colors=8)
     im = Image.open(p)
     assert im.n_frames == 5
     for i in range(5):
@@ -79,36 +79,36 @@ def test_grid_and_gif_without_gl(tmp_path):
         assert im.info["duration"] == (160 if i == 2 else 40)
         np.testing.assert_array_equal(np.asarray(im.convert("RGB")), frames[i])
     with pytest.raises(ValueError, match="durations"):
-        clips.save_gif(frames, tmp_path / "y.gif", [40])
+        recordings.save_gif(frames, tmp_path / "y.gif", [40])
 
 
 @needs_gl
 def test_render_panel_frames_and_push_arrow():
     r = _still()
-    f = clips.render_panel(r["qpos"], r["push"], [0, 2, 4], size=(64, 48))
+    f = recordings.render_panel(r["qpos"], r["push"], [0, 2, 4], size=(64, 48))
     assert f.shape == (3, 48, 64, 3) and f.dtype == np.uint8
     red = lambda x: ((x[..., 0] > 150) & (x[..., 1] < 80) & (x[..., 2] < 80)).sum()  # noqa: E731
     assert red(f[1]) > 5 and red(f[0]) == 0 and red(f[2]) == 0  # the arrow only while the force acts
     with pytest.raises(ValueError, match="outside"):
-        clips.render_panel(r["qpos"], r["push"], [6], size=(64, 48))
+        recordings.render_panel(r["qpos"], r["push"], [6], size=(64, 48))
     with pytest.raises(ValueError, match="push"):
-        clips.render_panel(r["qpos"], r["push"][:3], [0], size=(64, 48))
+        recordings.render_panel(r["qpos"], r["push"][:3], [0], size=(64, 48))
 
 
 @needs_gl
-def test_push_clip_frame_count_and_timing(tmp_path):
+def test_push_recording_frame_count_and_timing(tmp_path):
     rolls = {"PLS": _still(T=10, push_at=(4, 5)), "IJS": _still(T=10, push_at=(4, 5))}
-    p = clips.push_clip(rolls, tmp_path / "c.gif", push_time=0.1, caption="test", start_time=0.04, every=2,
+    p = recordings.push_recording(rolls, tmp_path / "c.gif", push_time=0.1, caption="test", start_time=0.04, every=2,
                         size=(48, 36))
     im = Image.open(p)
-    assert im.n_frames == 4 and im.size == (2 * 48, clips.HEADER + 36)  # steps 2, 4, 6, 8 side by side
+    assert im.n_frames == 4 and im.size == (2 * 48, recordings.HEADER + 36)  # steps 2, 4, 6, 8 side by side
     durations = []
     for i in range(im.n_frames):
         im.seek(i)
         durations.append(im.info["duration"])
-    assert durations == [40, 40 * clips.PUSH_SLOWDOWN, 40, 40]
+    assert durations == [40, 40 * recordings.PUSH_SLOWDOWN, 40, 40]
     with pytest.raises(ValueError, match="every"):
-        clips.push_clip(rolls, tmp_path / "d.gif", 0.1, "test", every=0)
+        recordings.push_recording(rolls, tmp_path / "d.gif", 0.1, "test", every=0)
 
 
 def test_push_rollout_records_the_push_and_holds_the_fall():
