@@ -34,7 +34,8 @@ LIB := $(wildcard vs_paper/*.py)
 SUMS := data/policies/SHA256SUMS
 POLICIES := $(if $(wildcard $(SUMS)),$(SUMS) $(addprefix data/policies/,$(shell awk '{print $$2}' $(SUMS))),$(wildcard data/policies/*/seed*/*))
 ASSETS := $(wildcard assets/*)
-MODES ?= P20 P50 PJS PLS IJS HJLS
+# the modes `make train` trains: vs_paper/paper.py's list (the one list), read when the recipe runs
+MODES ?= $(shell PYTHONPATH=$(CURDIR) $(PY) -c 'from vs_paper.paper import MODES; print(*MODES)')
 
 .PHONY: help paper test unit smoke lab train clean-smoke venv notebook-help web-deps web-meshes demo check-policies lint
 help:  # the targets, and how to see a notebook's parameters

@@ -2,6 +2,8 @@
 modes; smoke settings in one place."""
 import dataclasses
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -111,11 +113,17 @@ def test_config_fields_are_documented():
 
 
 # ---- one list of modes -------------------------------------------------------------------------------
-def test_makefile_and_gpu_script_list_the_paper_modes():
-    mk = re.search(r"^MODES \?= (.+)$", (ROOT / "Makefile").read_text(), re.M).group(1).split()
-    assert tuple(mk) == paper.MODES
-    gpu = re.search(r'POLICIES=\$\{POLICIES:-"([^"]+)"\}', (ROOT / "scripts" / "gpu.sh").read_text()).group(1).split()
-    assert tuple(gpu) == paper.POLICIES
+def test_the_modes_are_listed_in_paper_py_alone():
+    """The Makefile, the scripts, the jobs and the plots read vs_paper/paper.py's list (`make train` trains
+    its modes; gpu.sh's default policies: tests/test_scripts.py) and write none of their own."""
+    listed = re.compile(r"[\"']P20[\"'],\s*[\"']P50|P20 P50 PJS")  # a list in Python or in a shell line
+    for path in [ROOT / "Makefile", *sorted((ROOT / "scripts").glob("*.sh")), *sorted((ROOT / "vs_paper").rglob("*.py"))]:
+        if path.name != "paper.py":
+            assert not listed.search(path.read_text()), path
+    r = subprocess.run(["make", "-n", "train", f"PY={sys.executable}", "STAMP="], cwd=ROOT, capture_output=True,
+                       text=True, timeout=60)
+    assert f"for m in {' '.join(paper.MODES)}; do" in r.stdout, r.stdout + r.stderr
+    assert set(paper.COLORS) == set(paper.POLICIES) and paper.FIXED_MODES == ("P20", "P50")
     assert all(policy_spec(n)[0] in stiffness.MODES for n in paper.POLICIES)
     assert sorted(paper.STIFFNESS_TRACE_MODES) == sorted(paper.MODES)
     assert set(paper.VARIABLE_MODES) == {m for m in paper.MODES if stiffness.get_mode(m).variable}

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from vs_paper import arms, jobs
+from vs_paper import arms, jobs, paper
 
 ROOT = Path(__file__).parents[1]
 TINY = ["--set", "num_envs=4", "--set", "unroll_length=4", "--set", "num_minibatches=2", "--set", "hidden=16",
@@ -28,13 +28,13 @@ def test_arms_are_data_and_their_flags():
 
 def test_the_continuation_jobs_copy_their_policies_and_name_their_arms(tmp_path):
     args = jobs.continuation(tmp_path / "run", 1, source=ROOT / "data" / "policies")
-    assert args[:10] == ["--policies", *jobs.ALL_POLICIES, "--seeds", "0"]
+    assert args[:10] == ["--policies", *paper.POLICIES, "--seeds", "0"]
     line = " ".join(args)
     assert "--resume --iterations 1284" in line and "--arm-policies A PLS IJS" in line
     assert "--arm A reward_params.kp_limit_units=nm_per_rad --arm B reward_params.kp_limit_units=nm_per_rad clip_kp=false" in line
     copied = sorted(p.parent.relative_to(tmp_path / "run" / "policies").as_posix()
                     for p in (tmp_path / "run" / "policies").glob("*/*/seed*/params.npz"))
-    assert copied == sorted([f"B/{n}/seed0" for n in jobs.ALL_POLICIES] + ["A/PLS/seed0", "A/IJS/seed0"])
+    assert copied == sorted([f"B/{n}/seed0" for n in paper.POLICIES] + ["A/PLS/seed0", "A/IJS/seed0"])
     for job, arm, msg in ((2, None, "superseded by the authors'-code experiment"), (3, "A", "superseded"),
                           (1, "B", "arms fixed"), (4, None, "jobs")):
         with pytest.raises(ValueError, match=msg):

@@ -108,8 +108,9 @@ def test_device_slim_keeps_a_folder_below_a_results_folder(tmp_path):
     assert subprocess.run([*wgit, "status", "--porcelain"], capture_output=True, text=True).stdout == ""
 
 
-# a stand-in python3 hands `-m vs_paper.arms` (the arms' flags, printed for the shell scripts) to the real one
-_ARMS_REAL = f'#!/bin/sh\ncase "$*" in *vs_paper.arms*) exec {sys.executable} "$@" ;; esac\n'
+# a stand-in python3 hands `-m vs_paper.arms` (the arms' flags, printed for the shell scripts) and `-c` (the
+# policies of vs_paper.paper) to the real one
+_ARMS_REAL = f'#!/bin/sh\ncase "$*" in *vs_paper.arms*|-c*) exec {sys.executable} "$@" ;; esac\n'
 
 
 @pytest.mark.parametrize("arm, flags", [
@@ -173,6 +174,38 @@ def _stand_in_gpu(tmp_path):
                  "HOME": str(tmp_path)}
 
 
+def test_gpu_start_trains_the_paper_policies_and_the_experiments_go_to_vs_paper_jobs(tmp_path):
+    """``gpu.sh start`` without POLICIES trains vs_paper/paper.py's policies; ``experiment`` and ``driven``
+    are ``vs_paper.jobs experiment`` with the experiment's name, the commit and the budget."""
+    from vs_paper import paper
+
+    run, env = _stand_in_gpu(tmp_path)
+    root = Path(__file__).parents[1]
+    env = {**env, "BENCH_S": "0", "SITE": str(tmp_path)}
+    for cmd, extra in (("start", {}), ("experiment", {"BUDGET": "900"}), ("driven", {})):
+        r = subprocess.run(["bash", "scripts/gpu.sh", cmd], cwd=root, env={**env, **extra}, capture_output=True,
+                           text=True, timeout=60)
+        assert r.returncode == 1 and "the job exited already" in r.stderr, r.stderr  # the stand-in started nothing
+    calls = [" ".join(c.split()) for c in (run / "calls").read_text().splitlines() if "jobs start" in c or "jobs exp" in c]
+    assert calls == [f"-m vs_paper.jobs start {run} --commit abc123 -- --policies {' '.join(paper.POLICIES)} --seeds 0 "
+                     "--iterations 100000 --time-budget 1200 --checkpoint-every 20",
+                     f"-m vs_paper.jobs experiment {run} --name authors_code --commit abc123 --budget 900",
+                     f"-m vs_paper.jobs experiment {run} --name driven --commit abc123 --budget 1500"]
+
+
+def test_gpu_card_names_its_commands_and_needs_out(tmp_path):
+    """scripts/gpu_card.py (gpu.sh bench | profile | paper) refuses before it runs anything."""
+    card = str(Path(__file__).parents[1] / "scripts" / "gpu_card.py")
+    env = {"PATH": "/usr/bin:/bin", "RUN": str(tmp_path / "run"), "SITE": str(tmp_path / "site")}
+    r = subprocess.run([sys.executable, card, "nonsense"], capture_output=True, text=True, env=env, timeout=60)
+    assert r.returncode == 2 and "bench,profile,paper,env_timing" in r.stderr
+    r = subprocess.run([sys.executable, card, "bench"], capture_output=True, text=True, env=env, timeout=60)
+    assert r.returncode == 2 and "set OUT" in r.stderr
+    r = subprocess.run([sys.executable, card, "paper"], capture_output=True, text=True, env={**env, "OUT": str(tmp_path)},
+                       cwd=tmp_path, timeout=60)
+    assert r.returncode == 1 and "no notebook stack here" in r.stderr and not (tmp_path / "paper.log").exists()
+
+
 def test_gpu_continue_hands_the_job_to_vs_paper_jobs(tmp_path):
     """``JOB=1 gpu.sh continue`` is ``python -m vs_paper.jobs continue $RUN --job 1`` with the commit, the
     iteration target and the budget (the job itself: tests/test_jobs.py); ARM and EXTRA pass through;
@@ -182,14 +215,13 @@ def test_gpu_continue_hands_the_job_to_vs_paper_jobs(tmp_path):
     r = subprocess.run(["bash", "scripts/gpu.sh", "continue"], cwd=root, env={**env, "JOB": "1", "BUDGET": "900", "WAIT": "0"},
                        capture_output=True, text=True, timeout=60)
     calls = [" ".join(c.split()) for c in (run / "calls").read_text().splitlines() if "vs_paper.jobs" in c]
-    assert f"-m vs_paper.jobs continue {run} --job 1 --commit abc123 --iterations 1284 --budget 900" in calls
+    assert f"-m vs_paper.jobs continue {run} --job 1 --commit abc123 --budget 900" in calls  # its own iterations
     assert r.returncode == 1 and "the job exited already" in r.stderr  # the stand-in started nothing
     (run / "calls").unlink()
     subprocess.run(["bash", "scripts/gpu.sh", "continue"], cwd=root, capture_output=True, text=True, timeout=60,
                    env={**env, "JOB": "2", "ARM": "A", "EXTRA": "--set num_envs=8"})
     calls = [" ".join(c.split()) for c in (run / "calls").read_text().splitlines() if "jobs continue" in c]
-    assert calls == [f"-m vs_paper.jobs continue {run} --job 2 --arm A --commit abc123 --iterations 1284 "
-                     "--budget 1500 -- --set num_envs=8"]
+    assert calls == [f"-m vs_paper.jobs continue {run} --job 2 --arm A --commit abc123 --budget 1500 -- --set num_envs=8"]
     (run / "calls").unlink()
     r = subprocess.run(["bash", "scripts/gpu.sh", "continue"], cwd=root, env={**env, "COMMIT": ""},
                        capture_output=True, text=True, timeout=60)

@@ -1,10 +1,6 @@
-"""The stiffness experiment's arms (docs/stiffness_experiment.md) as data: each arm's config overrides, the
-one definition the training CLI (``--arm NAME``), the GPU jobs (:mod:`vs_paper.jobs`) and the scripts read.
-
-* ``control``: today's defaults (the Kp excess charged divided by p_gain; Kp clipped to its range);
-* ``A``: the Kp excess charged in N·m/rad (the authors' scale);
-* ``B``: A plus the authors' unclipped Kp (Kp <= 0 terminates); from scratch also their initial action
-  std 1.0 (a resumed policy keeps its own std, so that part only acts from scratch).
+"""The stiffness experiment's arms (docs/stiffness_experiment.md; their overrides are data:
+:data:`vs_paper.experiments.ARMS`) as config overrides and train flags, for the GPU jobs
+(:mod:`vs_paper.jobs`) and the scripts.
 
 Imports nothing heavy: ``python -m vs_paper.arms B --set`` prints an arm's train flags for a shell script.
 """
@@ -13,13 +9,7 @@ from __future__ import annotations
 import sys
 from typing import Any
 
-ARMS: dict[str, dict[str, Any]] = {
-    "control": {},
-    "A": {"reward_params.kp_limit_units": "nm_per_rad"},
-    "B": {"reward_params.kp_limit_units": "nm_per_rad", "clip_kp": False},
-}
-#: what an arm adds when it trains from scratch (not when it resumes a policy)
-FROM_SCRATCH: dict[str, dict[str, Any]] = {"B": {"init_std": 1.0}}
+from vs_paper.experiments import ARMS, FROM_SCRATCH
 
 
 def overrides(name: str, from_scratch: bool = False) -> dict[str, Any]:

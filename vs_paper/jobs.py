@@ -2,7 +2,7 @@
 preemptible cloud instance. Nothing here assumes how the machine was obtained.
 
     python -m vs_paper.jobs start RUN [--commit SHA] -- --policies PLS IJS --seeds 0 --iterations 1030
-    python -m vs_paper.jobs continue RUN --job 1 [--from data/policies]   # the continuation's jobs (below)
+    python -m vs_paper.jobs continue RUN --job 1 [--from data/policies]   # the continuation's jobs
     python -m vs_paper.jobs experiment RUN [--from data/training]          # the authors'-code experiment
     python -m vs_paper.jobs experiment RUN --name driven                   # PLS, PLS_blind with slow commands
     python -m vs_paper.jobs status RUN                 # running?, each policy's iteration, the log's end
@@ -18,6 +18,8 @@ step) and checkpoints on SIGTERM (a scheduler's preemption notice, ``stop``) bef
 ``resume`` continues from the last checkpoint. ``collect`` packs every policy folder (params, configs,
 meta, metrics) into ``<top>_<k>.tgz`` files of at most ``--per-file`` policies, whole files only, to copy
 off a machine before it goes; ``scripts/unpack_gpu.sh DEST`` unpacks them into data/policies (or any root).
+The continuation and the named experiments are data (:mod:`vs_paper.experiments`) that ``continue`` and
+``experiment`` turn into a job.
 """
 from __future__ import annotations
 
@@ -31,34 +33,13 @@ import tarfile
 import time
 from pathlib import Path
 
+from vs_paper import paper
+from vs_paper.experiments import ARMS, CONTINUATION, CONTINUE_TO, EXPERIMENTS, SUPERSEDED
+
 JOB = "job.json"
 LOG = "train.log"
 POLICIES = "policies"
 _CHILDREN: dict[int, subprocess.Popen] = {}  # jobs this process started (to reap them when they end)
-
-#: the continuation (docs/stiffness_experiment.md): every committed policy of one seed resumed to
-#: CONTINUE_TO iterations in one program. Job 1: seed 0, every policy under arm B and PLS, IJS under A
-#: too (the paired comparison); jobs 2 and 3: seeds 1 and 2 under the arm job 1 decided.
-ALL_POLICIES = ("P20", "P50", "PJS", "PLS", "IJS", "HJLS", "PLS_blind")
-CONTINUE_TO = 1284
-CONTINUATION = {1: (0, {"B": ALL_POLICIES, "A": ("PLS", "IJS")}), 2: (1, None), 3: (2, None)}
-#: jobs that are not to run: job 1 (run 2026-12-23, data/training/cont) showed the Kp floor was not the main
-#: cause of the CoT gap, so seeds 1-2 wait for the authors'-code experiment instead
-SUPERSEDED = {2, 3}
-
-
-#: the authors'-code experiment (docs/authors_code.md): seed 0 from scratch, one training program per
-#: preset (one program cannot step two presets), run one after the other in one job into
-#: ``policies/<arm>/<policy>/seed0``: ``{arm: (preset, policies)}``; 510 iterations = 100.3 M env steps each
-EXPERIMENT = {"authors_code": ("authors_code", ("PLS", "P20", "IJS")), "ours_100M": ("ours", ("PLS",))}
-EXPERIMENT_ITERATIONS = 510
-#: the retrain for the policies a robot or a visitor of the page drives (issue 45, docs/model.md §12 #40): PLS
-#: and PLS_blind, seed 0, from scratch under the ``driven`` preset (zero and slow commands), in one program,
-#: into ``policies/driven/<policy>/seed0``; 765 iterations = 150.4 M env steps each
-DRIVEN = {"driven": ("driven", ("PLS", "PLS_blind"))}
-DRIVEN_ITERATIONS = 765
-#: the named experiments of ``experiment --name``: name -> (plan as :data:`EXPERIMENT`, default iterations)
-EXPERIMENTS = {"authors_code": (EXPERIMENT, EXPERIMENT_ITERATIONS), "driven": (DRIVEN, DRIVEN_ITERATIONS)}
 
 
 def _write_json(path: Path, obj) -> None:
@@ -188,10 +169,10 @@ def drive(run: str | os.PathLike) -> int:
 def experiment(run: str | os.PathLike, commit: str | None = None, iterations: int | None = None,
                budget_s: float = 1500.0, source: str | os.PathLike | None = None, seed: int = 0,
                checkpoint_every: int = 10, extra: list[str] = (), name: str = "authors_code") -> dict:
-    """Start the experiment ``name`` of :data:`EXPERIMENTS` (the authors'-code experiment, :data:`EXPERIMENT`;
-    ``driven``: :data:`DRIVEN`) in ``run`` as one job of programs (:func:`start_programs`), each to
-    ``iterations`` (default: the experiment's). ``source`` (e.g. data/training): continue the copies of its
-    ``<arm>/<policy>/seed<N>`` folders found there (a run collected from a machine that went away)."""
+    """Start the experiment ``name`` of :data:`vs_paper.experiments.EXPERIMENTS` in ``run`` as one job of
+    programs (:func:`start_programs`), each to ``iterations`` (default: the experiment's). ``source`` (e.g.
+    data/training): continue the copies of its ``<arm>/<policy>/seed<N>`` folders found there (a run
+    collected from a machine that went away)."""
     import shutil
 
     if name not in EXPERIMENTS:
@@ -296,7 +277,8 @@ def collect(run: str | os.PathLike, dest: str | os.PathLike, per_file: int = 4) 
 def continuation(run: str | os.PathLike, job: int, arm: str | None = None, source: str | os.PathLike = "data/policies",
                  iterations: int = CONTINUE_TO, budget_s: float = 1500.0, extra: list[str] = ()) -> list[str]:
     """Copy the committed policies job ``job`` continues into ``run/policies/<arm>/<policy>/seed<N>/`` and
-    return its train arguments (:data:`CONTINUATION`). Jobs 2 and 3 need the ``arm`` job 1 decided."""
+    return its train arguments (:data:`vs_paper.experiments.CONTINUATION`). Jobs 2 and 3 need the ``arm`` job 1
+    decided."""
     import shutil
 
     from vs_paper import arms
@@ -309,9 +291,9 @@ def continuation(run: str | os.PathLike, job: int, arm: str | None = None, sourc
     seed, plan = CONTINUATION[job]
     if plan is None:
         if arm is None:
-            raise ValueError(f"job {job} continues under the arm job 1 decided: give it (one of {', '.join(arms.ARMS)})")
+            raise ValueError(f"job {job} continues under the arm job 1 decided: give it (one of {', '.join(ARMS)})")
         arms.overrides(arm)
-        plan = {arm: ALL_POLICIES}
+        plan = {arm: paper.POLICIES}
     elif arm is not None:
         raise ValueError(f"job {job} has its arms fixed ({', '.join(plan)}); leave the arm out")
     source = Path(source)
@@ -325,17 +307,17 @@ def continuation(run: str | os.PathLike, job: int, arm: str | None = None, sourc
             if dst.exists():
                 shutil.rmtree(dst)
             shutil.copytree(source / n / f"seed{seed}", dst)
-    args = ["--policies", *ALL_POLICIES, "--seeds", str(seed), "--resume", "--iterations", str(iterations),
+    args = ["--policies", *paper.POLICIES, "--seeds", str(seed), "--resume", "--iterations", str(iterations),
             "--time-budget", f"{budget_s:g}", "--checkpoint-every", "10"]
     for a in sorted(plan, key=lambda a: a != "A"):  # A first, as the runs of job 1 were started
         args += arms.flags(a, "arm")
     for a, pols in plan.items():
-        if tuple(pols) != ALL_POLICIES:
+        if tuple(pols) != paper.POLICIES:
             args += ["--arm-policies", a, *pols]
     return args + list(extra)
 
 
-def main(argv=None) -> int:
+def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m vs_paper.jobs", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="cmd", required=True)
     s = sub.add_parser("start", help="start vs_paper.training detached: start RUN [--commit SHA] -- TRAIN_ARGS")
@@ -373,6 +355,11 @@ def main(argv=None) -> int:
     k.add_argument("run", type=Path)
     k.add_argument("dest", type=Path)
     k.add_argument("--per-file", type=int, default=4)
+    return p
+
+
+def main(argv=None) -> int:
+    p = _parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     # what follows "--" goes to vs_paper.training (start: all its flags; continue: more of them)
     after = argv[argv.index("--") + 1:] if "--" in argv else []

@@ -2,12 +2,17 @@
 "force_push_comparison" and Fig. "cot" (the experiments are described in docs/model.md §1). Every table
 in figures/ puts ours next to these."""
 
-#: the paper's six stiffness modes: every list of modes (notebooks, pipeline, report, Makefile) is this one
+#: the paper's six stiffness modes: every list of modes (notebooks, pipeline, report, plots, Makefile, the GPU
+#: jobs and scripts/gpu.sh) is this one
 MODES = ("P20", "P50", "PJS", "PLS", "IJS", "HJLS")
 VARIABLE_MODES = ("PJS", "PLS", "IJS", "HJLS")
 #: the policies we train: the six modes and the blind PLS for hardware (docs/model.md §11). A policy's
 #: folder name; its mode and blindness are in its env_config.json / meta.json (policies.policy_spec parses names)
 POLICIES = MODES + ("PLS_blind",)
+#: the fixed-stiffness modes: the push figure draws their recovery boundary in every other mode's panel
+FIXED_MODES = tuple(m for m in MODES if m not in VARIABLE_MODES)
+#: each policy's colour in every figure (vs_paper.plots.color; a grouping of one's own gets one by its name)
+COLORS = dict(zip(POLICIES, ("#7f7f7f", "#2b2b2b", "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff9896")))
 #: the modes of the stiffness-during-a-push figure, in its (the paper's Fig. "push_test_stiff") order
 STIFFNESS_TRACE_MODES = ("P20", "P50", "PLS", "PJS", "IJS", "HJLS")
 SPEEDS = (0.5, 0.8, 1.0)  # [m/s]

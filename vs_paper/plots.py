@@ -24,17 +24,15 @@ from vs_paper.outputs import write_if_changed
 from vs_paper.policies import split_policy_name
 from vs_paper.tables import round_speeds
 
-COLORS = {"P20": "#7f7f7f", "P50": "#2b2b2b", "PJS": "#1f77b4", "PLS": "#d62728", "IJS": "#2ca02c",
-          "HJLS": "#9467bd", "PLS_blind": "#ff9896"}
-#: colours of modes not in :data:`COLORS` (a grouping of one's own), picked by name so they stay put
+#: colours of modes not in :data:`vs_paper.paper.COLORS` (a grouping of one's own), picked by name so they stay put
 OTHER_COLORS = ("#ff7f0e", "#8c564b", "#e377c2", "#bcbd22", "#17becf", "#aec7e8", "#98df8a", "#c5b0d5")
 
 
 def color(mode: str) -> str:
-    """The colour of ``mode`` (or policy name) in every figure: :data:`COLORS`, else one of
+    """The colour of ``mode`` (or policy name) in every figure: :data:`vs_paper.paper.COLORS`, else one of
     :data:`OTHER_COLORS` by a hash of the name (the same in every figure and run)."""
-    if mode in COLORS:
-        return COLORS[mode]
+    if mode in paper.COLORS:
+        return paper.COLORS[mode]
     return OTHER_COLORS[zlib.crc32(mode.encode()) % len(OTHER_COLORS)]
 
 
@@ -193,9 +191,9 @@ def push_boundaries(trials: dict[str, dict], boundaries: dict[str, tuple], path,
         ax.scatter(t["angle"][bad], t["force"][bad], s=4, c="tab:red", alpha=0.7, lw=0)
         th, r = boundaries[m]
         ax.plot(th, r, color="k", lw=1.8, label="90 % recovery")
-        for other in ("P20", "P50"):
+        for other in paper.FIXED_MODES:
             if other in boundaries and other != m:
-                ax.plot(*boundaries[other], color=COLORS[other], lw=1, ls="--", label=f"{other} 90 %")
+                ax.plot(*boundaries[other], color=color(other), lw=1, ls="--", label=f"{other} 90 %")
         ax.set_title(m, color=color(m), fontsize=10)
         ax.set_rlim(0, 300)
         ax.set_rticks([100, 200, 300], labels=["100 N", "200 N", "300 N"])  # the radius is a force

@@ -1,0 +1,165 @@
+"""What ``scripts/gpu.sh bench | profile | paper`` (and ``start``'s env timing) run on the borrowed GPU card:
+the benchmarks and ``make paper``, each table to the call's ``$OUT`` (docs/gpu.md). Settings from the env:
+
+* bench: BENCH_IT, WALK_IT, WALK_VARIANTS ("unroll_length=24; num_minibatches=8": one walking row per lever,
+  beside the baseline), BENCH_SET (overrides for every row), PEER_STEPS, T_BENCH [s], DETACH=1 (run it
+  detached, longer than a call: ``gpu.sh collect`` brings back its table);
+* profile: ENVS, T_PROFILE, T_ENV [s], PROFILE_POLICY; paper: T_PAPER [s]; env_timing: BENCH_S [s].
+
+RUN (the run folder), SITE (where the carried wheels go) and OUT come from gpu.sh and the device call.
+"""
+from __future__ import annotations
+
+import os
+import shlex
+import subprocess
+import sys
+import tarfile
+import time
+from pathlib import Path
+
+ENV = os.environ
+RUN, SITE = Path(ENV.get("RUN", "/root/vs_run")), Path(ENV.get("SITE", "/root/vs_site"))
+PY = sys.executable
+ENV_BENCH = ["benchmarks/env_throughput.py", "--num-envs", "4096", "--modes", "PLS", "--tasks", "7", "--steps", "40"]
+
+
+def _tail(path: Path, n: int) -> None:
+    """The last ``n`` lines of ``path``, without MuJoCo Warp's import notices."""
+    lines = [line for line in path.read_text(errors="replace").splitlines() if "warp" not in line.lower()]
+    print("\n".join(lines[-n:]))
+
+
+def _install(wheels: str, stamp: str) -> None:
+    """The carried ``wheels`` folder's wheels into SITE, once (``SITE/stamp`` marks it done)."""
+    if not (SITE / stamp).is_file():
+        subprocess.run([PY, "-m", "pip", "install", "-q", "--no-index", "--no-deps", "--no-compile", "--no-cache-dir",
+                        "--target", str(SITE), *map(str, sorted(Path(wheels).glob("*.whl")))], check=True)
+        (SITE / stamp).touch()
+
+
+def _timed(seconds: str, cmd: list[str], log: Path, **env) -> int:
+    """``cmd`` under ``timeout seconds``, its output into ``log``; its exit status."""
+    with open(log, "wb") as f:
+        return subprocess.run(["timeout", seconds, *cmd], stdout=f, stderr=subprocess.STDOUT,
+                              env={**ENV, **env}).returncode
+
+
+def _bench_alive() -> bool:
+    try:
+        os.kill(int((RUN / "bench.pid").read_text()), 0)
+    except (OSError, ValueError):
+        return False
+    return True
+
+
+def bench(out: Path) -> int:
+    """benchmarks/train_throughput.py, with MuJoCo Playground's Go1 peer where .whl_peer/ is carried."""
+    peer = []
+    if Path(".whl_peer/menagerie_go1.tar.xz").is_file():
+        _install(".whl_peer", ".peer_installed")
+        (RUN / "menagerie").mkdir(parents=True, exist_ok=True)
+        with tarfile.open(".whl_peer/menagerie_go1.tar.xz") as tar:
+            tar.extractall(RUN / "menagerie", filter="data")
+        peer = ["--peer-menagerie", str(RUN / "menagerie")]
+    else:
+        print("no .whl_peer/menagerie_go1.tar.xz (carry .whl_peer, made by PEER=1 scripts/gpu_wheels.sh): "
+              "the Playground peer is left out")
+    variants = [x for v in ENV.get("WALK_VARIANTS", "").split(";") if v.strip() for x in ("--walk-variant", v)]
+    cmd = [PY, "benchmarks/train_throughput.py", "--iterations", ENV.get("BENCH_IT", "20"), "--walk-iterations",
+           ENV.get("WALK_IT", "0"), "--peer-timesteps", ENV.get("PEER_STEPS", "30000000"), *peer,
+           *shlex.split(ENV.get("BENCH_SET", "")), *variants]
+    no_prealloc = {"XLA_PYTHON_CLIENT_PREALLOCATE": "false"}  # the peer runs in a second process on the same card
+    if ENV.get("DETACH", "0") != "1":
+        print(f"exit {_timed(ENV.get('T_BENCH', '540'), cmd, out / 'train_throughput.txt', **no_prealloc)}")
+        _tail(out / "train_throughput.txt", 25)
+        return 0
+    from vs_paper import jobs
+
+    if jobs.running(RUN) or _bench_alive():
+        print("a job or bench is running already: stop it first")
+        return 1
+    RUN.mkdir(parents=True, exist_ok=True)
+    with open(RUN / "train_throughput.txt", "wb") as log:
+        p = subprocess.Popen(["timeout", ENV.get("T_BENCH", "1500"), *cmd], stdout=log, stderr=subprocess.STDOUT,
+                             stdin=subprocess.DEVNULL, env={**ENV, **no_prealloc}, start_new_session=True)
+    (RUN / "bench.pid").write_text(f"{p.pid}\n")
+    print(f"bench pid {p.pid} detached: bring its table back with collect")
+    time.sleep(float(ENV.get("WAIT", "20")))
+    _tail(RUN / "train_throughput.txt", 8)
+    return 0
+
+
+def profile(out: Path) -> int:
+    """benchmarks/env_profile.py (mjx.step variants, the env beside the physics), then env_throughput.py; each
+    table is printed as soon as it is measured, so a time limit keeps the ones before it."""
+    go2 = []
+    if Path(".whl_go2/unitree_go2/scene_mjx.xml").is_file():
+        go2 = ["--menagerie-go2", ".whl_go2/unitree_go2"]
+    else:
+        print("no .whl_go2/unitree_go2/ (carry .whl_go2, made by MENAGERIE_GO2=<folder> scripts/gpu_wheels.sh): "
+              "menagerie's rows are left out")
+    policy = ["--policy", ENV["PROFILE_POLICY"]] if ENV.get("PROFILE_POLICY") else []
+    cmd = [PY, "benchmarks/env_profile.py", "--num-envs", ENV.get("ENVS", "4096"), *go2, *policy]
+    print(f"exit {_timed(ENV.get('T_PROFILE', '200'), cmd, out / 'env_profile.txt')}")
+    _tail(out / "env_profile.txt", 60)
+    print(f"exit {_timed(ENV.get('T_ENV', '80'), [PY, *ENV_BENCH], out / 'env_throughput.txt')}")
+    _tail(out / "env_throughput.txt", 10)
+    return 0
+
+
+def paper(out: Path) -> int:
+    """``make paper`` with the machine's python and jax (no .venv); GPU=1: the protocols run on MJX."""
+    if Path(".whl_paper").is_dir():
+        _install(".whl_paper", ".paper_installed")
+    if not (SITE / ".paper_installed").is_file():
+        print("no notebook stack here: carry .whl_paper (PAPER=1 scripts/gpu_wheels.sh), in this call or an "
+              "earlier one", file=sys.stderr)
+        return 1
+    if not list(Path("data/policies").glob("*/seed*/params.npz")):
+        print("no data/policies in this tree: ship it (device_slim.sh on data/policies)", file=sys.stderr)
+        return 1
+    t0 = time.time()
+    make = ["make", "paper", f"PY={PY}", "STAMP=", "GPU_STAMP=", "GPU=1", f"PYTHONPATH={SITE}:{Path.cwd()}"]
+    rc = _timed(ENV.get("T_PAPER", "560"), make, out / "paper.log")
+    card = subprocess.run(["nvidia-smi", "--query-gpu=name", "--format=csv,noheader"], capture_output=True,
+                          text=True).stdout.splitlines()[:1]
+    line = f"make paper: exit {rc} after {time.time() - t0:.0f} s on {' '.join(card)}"
+    print(line)
+    (out / "paper_time.txt").write_text(line + "\n")
+    log = (out / "paper.log").read_bytes()[-3000:].decode(errors="replace").replace("\r", "\n")
+    print("\n".join([x for x in log.splitlines() if x][-15:]))
+    with tarfile.open(out / "paper_tables.tgz", "w:gz") as tar:
+        for p in ("figures/tables", "figures/vs_paper.md"):
+            if Path(p).exists():
+                tar.add(p)
+    return 0
+
+
+def env_timing(out: Path | None) -> int:
+    """The env's steps/s while a job compiles (the GPU is idle then), into RUN/bench_env.txt (and $OUT)."""
+    log = RUN / "bench_env.txt"
+    _timed(ENV.get("BENCH_S", "150"), [PY, *ENV_BENCH], log)
+    _tail(log, 8)
+    if out is not None:
+        (out / log.name).write_bytes(log.read_bytes())
+    return 0
+
+
+COMMANDS = {"bench": bench, "profile": profile, "paper": paper, "env_timing": env_timing}
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 1 or argv[0] not in COMMANDS:
+        print(f"usage: python scripts/gpu_card.py {{{','.join(COMMANDS)}}}", file=sys.stderr)
+        return 2
+    out = Path(ENV["OUT"]) if ENV.get("OUT") else None
+    if out is None and argv[0] != "env_timing":
+        print(f"gpu_card.py {argv[0]}: set OUT to the folder for its tables (the device call sets it)", file=sys.stderr)
+        return 2
+    return COMMANDS[argv[0]](out)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
