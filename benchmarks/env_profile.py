@@ -136,7 +136,8 @@ def variants(env, d, a, out=print):
                     cache[key] = _states(mj, qpos, qvel, ctrl)
                 mx, dd = cache[key]
             if batched:
-                apply = lambda p, x, mx=mx: mjx.step(  # noqa: E731
+                def apply(p, x, mx=mx):
+                    return mjx.step(
                     randomization.apply_model_params(mx, p, dr_cfg, env._trunk, env._hips), x)
                 t = _timer(jax.jit(jax.vmap(apply)), (dr, dd), a.repeats)
             else:
@@ -200,7 +201,8 @@ def main(argv=None):
     d = states.pipeline_state
     if {"solver", "stages"} & set(a.tables):
         d = jax.jit(jax.vmap(lambda x: mjx.forward(m, x)))(d)  # every field filled in
-    out = lambda s: print(s, flush=True)  # noqa: E731 - a time limit keeps what was printed
+    def out(s):  # a time limit keeps what was printed
+        return print(s, flush=True)
     dev = jax.devices()[0]
     out(f"\ndevice: {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}; {a.num_envs} envs; "
         f"{meta['mode']} policy after {a.warm_steps} control steps (push-test DR, 0.3 m/s); solver "

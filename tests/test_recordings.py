@@ -87,7 +87,8 @@ def test_render_panel_frames_and_push_arrow():
     r = _still()
     f = recordings.render_panel(r["qpos"], r["push"], [0, 2, 4], size=(64, 48))
     assert f.shape == (3, 48, 64, 3) and f.dtype == np.uint8
-    red = lambda x: ((x[..., 0] > 150) & (x[..., 1] < 80) & (x[..., 2] < 80)).sum()  # noqa: E731
+    def red(x):
+        return ((x[..., 0] > 150) & (x[..., 1] < 80) & (x[..., 2] < 80)).sum()
     assert red(f[1]) > 5 and red(f[0]) == 0 and red(f[2]) == 0  # the arrow only while the force acts
     with pytest.raises(ValueError, match="outside"):
         recordings.render_panel(r["qpos"], r["push"], [6], size=(64, 48))

@@ -118,7 +118,8 @@ def test_limits_kp_part_at_the_authors_scale():
     kp = np.array([10.0, 20.0, 65.0, 40.0, -5.0, 60.0, 59.0, 19.5, 100.0, 40.0, 40.0, 40.0])
     authors = _authors_stiff_limits(kp, 40.0)
     assert authors == pytest.approx(10 + 5 + 25 + 0.5 + 40)
-    at = lambda scale: f("limits", kp_raw=kp, kp_limit_scale=scale)  # noqa: E731
+    def at(scale):
+        return f("limits", kp_raw=kp, kp_limit_scale=scale)
     assert at(1.0) == pytest.approx(authors, rel=1e-6)
     assert at(1.0 / 40.0) == pytest.approx(authors / 40.0, rel=1e-6)
     assert R.RewardParams(kp_limit_units="nm_per_rad").kp_limit_units == "nm_per_rad"

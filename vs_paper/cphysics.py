@@ -99,7 +99,8 @@ class CPhysics:
         size 1 where unbatched; commands ``[..., substeps, k]``); outputs are float32 with those of ``qpos``."""
         lead = qpos.shape[:-1]
         n = int(np.prod(lead, dtype=np.int64))
-        flat = lambda x, k=0: np.broadcast_to(x, lead + x.shape[len(lead):]).reshape((n,) + x.shape[len(lead):])  # noqa: E731
+        def flat(x, k=0):
+            return np.broadcast_to(x, lead + x.shape[len(lead):]).reshape((n,) + x.shape[len(lead):])
         b, v = self._batch(n)
         qpos, qvel, warm = flat(qpos), flat(qvel), flat(warm)
         # a NaN state stays NaN without reaching C (which would warn, and log to MUJOCO_LOG.TXT in the cwd)
@@ -118,7 +119,8 @@ class CPhysics:
             v["ctrl"][:, :12] = np.clip(tau * ms, -self._lim, self._lim)
             v["ctrl"][:, 12:] = push[:, k]
             b.step()
-        f32 = lambda x: np.asarray(x, np.float32).reshape(lead + x.shape[1:])  # noqa: E731
+        def f32(x):
+            return np.asarray(x, np.float32).reshape(lead + x.shape[1:])
         out = [np.array(v[k]) for k in ("time", "qpos", "qvel", "qacc_warmstart", "ctrl") + _DERIVED]
         out[1][bad] = np.nan
         return tuple(f32(x) for x in out)

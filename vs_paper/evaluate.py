@@ -290,10 +290,10 @@ def push_trials(mode: str, params, n_trials: int = 2000, domain_rand: bool = Tru
     steps = int(round(5.0 / env.dt))
     if domain_rand:
         run = env.run(steps, ())  # one program per (config, chunk shape), reused by every mode and policy
-        fell = lambda states: np.asarray(run(params, states)[0][3])  # noqa: E731
+        fell = lambda states: np.asarray(run(params, states)[0][3])  # noqa: E731 - one of two bodies of one name
     else:
         finish = _walk_then_push(env, params, steps)
-        fell = lambda states: np.asarray(finish(states)[3])  # noqa: E731
+        fell = lambda states: np.asarray(finish(states)[3])  # noqa: E731 - one of two bodies of one name
     force, angle, success = [], [], []
     done_trials = 0
     # chunks of ``batch`` trials with their own reset seed, as before: a trial's position in its chunk
@@ -377,13 +377,13 @@ def push_boundary(trials: dict, level: float = 0.9, n_grid: int = 100, seed: int
     folds = min(5, int(np.bincount(y).min()))
     if folds >= 2:
         clf = CalibratedClassifierCV(svm, method="sigmoid", cv=folds, ensemble=False).fit(X, y)
-        prob = lambda Z: clf.predict_proba(Z)[:, 1]  # noqa: E731
+        prob = lambda Z: clf.predict_proba(Z)[:, 1]  # noqa: E731 - one of two bodies of one name
     else:  # a single trial of one class: no cross-validation possible, Platt fit on in-sample values
         from sklearn.linear_model import LogisticRegression
 
         svm.fit(X, y)
         platt = LogisticRegression().fit(svm.decision_function(X)[:, None], y)
-        prob = lambda Z: platt.predict_proba(svm.decision_function(Z)[:, None])[:, 1]  # noqa: E731
+        prob = lambda Z: platt.predict_proba(svm.decision_function(Z)[:, None])[:, 1]  # noqa: E731 - one of two bodies
     radii = np.linspace(0, r.max(), n_grid)
     R, T = np.meshgrid(radii, theta)
     p = prob(np.stack([R.ravel(), np.sin(T.ravel()), np.cos(T.ravel())], axis=1)).reshape(R.shape)

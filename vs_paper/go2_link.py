@@ -119,7 +119,8 @@ class Go2Link:
         dp = self.dp = DomainParticipant(go2_dds.DOMAIN_ID)
         # the QoS of Unitree's SDK: readers best effort and keep the newest only, the LowCmd writer reliable
         newest = Qos(Policy.History.KeepLast(1), Policy.Reliability.BestEffort)
-        topic = lambda name, cls: Topic(dp, name, cls)  # noqa: E731
+        def topic(name, cls):
+            return Topic(dp, name, cls)
         self.state_r = DataReader(dp, topic(go2_dds.TOPIC_LOWSTATE, go2_dds.LowState_), qos=newest)
         self.remote_r = DataReader(dp, topic(go2_dds.TOPIC_WIRELESS, go2_dds.WirelessController_), qos=newest)
         self.odom_r = (DataReader(dp, topic(go2_dds.TOPIC_ODOM, go2_dds.SportModeState_), qos=newest)

@@ -212,7 +212,10 @@ def health_rows(verdicts: Mapping[tuple[str, int], Verdict]) -> list[dict]:
     rows = []
     for (name, seed), v in verdicts.items():
         r = v.run
-        num = (lambda x, f: format(x, f) if r is not None and math.isfinite(x) else "—")  # noqa: E731
+
+        def num(x, f):
+            return format(x, f) if r is not None and math.isfinite(x) else "—"
+
         rows.append({"policy": f"{name}/seed{seed}", "verdict": v.status,
                      "iterations": str(r.iterations) if r else "—",
                      "episode length": num(r.episode_length if r else math.nan, ".0f"),

@@ -82,6 +82,7 @@ def declared_parameters(notebook: str) -> dict[str, typing.Any]:
     out = {}
     for node in ast.parse(cell).body:
         if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            # S307: a type annotation of our own notebooks, evaluated with no builtins and only the type names
             out[node.target.id] = eval(compile(ast.Expression(node.annotation), str(path), "eval"),  # noqa: S307
                                        {"__builtins__": {}}, names)
         elif isinstance(node, ast.Assign):

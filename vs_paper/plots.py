@@ -73,7 +73,8 @@ def learning_curves(metrics: dict[str, pd.DataFrame], path, note: str = ""):
     groups: dict[str, list] = {}
     for name, df in metrics.items():
         groups.setdefault(name.split("/")[0], []).append((name, df))
-    sm = lambda s: s.rolling(10, min_periods=1).mean()  # noqa: E731
+    def sm(s):
+        return s.rolling(10, min_periods=1).mean()
     cols = ("episode_return", "reward_per_step", "vel_error")
     for policy, runs in groups.items():
         c = color(policy)

@@ -22,7 +22,7 @@ def git_commit() -> str:
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":!figures",
                                 ":!data/export"], cwd=root, capture_output=True, text=True, timeout=5).stdout.strip()
         return (out.stdout.strip() or "unknown") + ("+dirty" if dirty else "")
-    except Exception:  # noqa: BLE001 - not a git checkout
+    except (OSError, ValueError, subprocess.SubprocessError):  # no git here, or not a checkout
         return "unknown"
 
 

@@ -269,7 +269,8 @@ class Controller:
     def _dry_run(self, standup, n: int) -> int:
         q_des, kp, kd = standup
         s = self.state
-        r = lambda v, n=3: np.round(np.asarray(v, np.float64), n).tolist()  # noqa: E731 - float32 prints long
+        def r(v, n=3):  # float32 prints long
+            return np.round(np.asarray(v, np.float64), n).tolist()
         self.say(f"robot: dry run, nothing is sent. State: q = {r(s['q'])} rad, quat = {r(s['quat'])}")
         for k in range(min(n, len(q_des))):
             self.say(f"  stand-up command {k + 1}: q_des = {r(q_des[k])}, kp = {kp[0]:g}, "

@@ -145,7 +145,8 @@ def from_definition(d: dict, where: str = "mode definition") -> StiffnessMode:
             or not 0 <= n_rows <= k):
         raise ValueError(f"{where}: mode {name!r} has {k} group names, a {w.shape[0]}-row membership and n_rows "
                          f"{n_rows!r}; want one 0/1 row of {NUM_JOINTS} joints per group and 0 <= n_rows <= groups")
-    groups = lambda rows, names: {g: [JOINT_NAMES[j] for j in np.flatnonzero(r)] for g, r in zip(names, rows)}  # noqa: E731
+    def groups(rows, names):
+        return {g: [JOINT_NAMES[j] for j in np.flatnonzero(r)] for g, r in zip(names, rows)}
     names = tuple(d["group_names"])
     if kind == "fixed":
         if k:
@@ -270,7 +271,8 @@ def mode_params(mode: str | StiffnessMode, action_size: int | None = None) -> Mo
     fixed = m.kind == "fixed"
     p_gain = m.fixed_kp if fixed else m.p_gain
     rng = (m.fixed_kp, m.fixed_kp) if fixed else m.kp_range
-    f = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
+    def f(x):
+        return jnp.asarray(x, jnp.float32)
     return ModeParams(membership=f(w), row=f(row), act_mask=f(mask), grouped=f(m.kind == "grouped"),
                       outer=f(m.kind == "outer"), variable=f(m.variable), fixed_kp=f(m.fixed_kp),
                       fixed_kd=f(m.fixed_kd), p_gain=f(p_gain), kp_range=f(rng))

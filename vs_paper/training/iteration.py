@@ -76,7 +76,8 @@ def make_iteration(env, cfg: TrainConfig, tx):
         last_v = ppo.value(params, critic_obs(env_state, ep))
         adv, ret = ppo.compute_gae(tr["reward"], tr["value"], tr["done"], last_v, cfg.gamma, cfg.gae_lambda,
                                    truncation=tr["trunc"])
-        flat = lambda x: x.reshape((n,) + x.shape[2:])  # noqa: E731
+        def flat(x):
+            return x.reshape((n,) + x.shape[2:])
         std_old = jnp.abs(params["std"]) + 1e-6
         data = ppo.Batch(flat(tr["obs"]), flat(tr["priv"]), flat(tr["action"]), flat(tr["logp"]), flat(tr["mean"]),
                          std_old, flat(tr["value"]), ppo.normalize(flat(adv)), flat(ret))
