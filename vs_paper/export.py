@@ -178,25 +178,16 @@ def command_deadband(slow_check: dict | None, no_slow_because: str = "no slow-co
             "rule": DEADBAND_RULE}
 
 
-def deploy_config(mode: str, obs_size: int, env_config=None, meta: dict | None = None, onnx_sha256: str = "",
-                  walking_check: dict | None = None, no_check_because: str = "no walking check was given",
-                  slow_check: dict | None = None, no_slow_because: str = "no slow-command check was given") -> dict:
-    """The ``deploy.json`` dictionary for a policy of ``mode`` trained with ``env_config`` (an EnvConfig).
-
-    ``walking_check``, ``slow_check``: the passing-or-failing checks of these params (:func:`hardware_readiness`);
-    the slow check also gives the command deadband (:func:`command_deadband`)."""
-    from vs_paper.env import EnvConfig
-
-    env_config = env_config or EnvConfig()
-    blind, dr = env_config.blind, env_config.domain_rand
-    m = stiffness.get_mode(mode)
-    a = m.action_size
+def _observation_layout(mode: str, obs_size: int, env_config) -> list[dict]:
+    """deploy.json's observation blocks: each one's slice, scale, units and training noise (a blind policy's
+    zeroed block says so)."""
+    dr, a = env_config.domain_rand, stiffness.get_mode(mode).action_size
     layout, i = [], 0
     for b in observation.ACTOR:
         n = observation.block_size(b, a)
         noise = float(getattr(dr, b.noise)) if b.noise and dr.enabled else 0.0
         note = b.note
-        if blind and b.name == observation.BLIND_BLOCK:
+        if env_config.blind and b.name == observation.BLIND_BLOCK:
             noise, note = 0.0, "body frame, trunk origin; ZERO on hardware"  # the env zeroes it and its noise
         layout.append({"name": b.name, "start": i, "stop": i + n, "scale": b.scale, "units": b.units, "note": note,
                        "train_noise": noise})
@@ -204,6 +195,11 @@ def deploy_config(mode: str, obs_size: int, env_config=None, meta: dict | None =
     if i != obs_size:
         raise ValueError(f"mode {mode}: observation layout has {i} entries but the policy takes {obs_size}; "
                          "the checkpoint is from another vs_paper version (retrain or fix the layout)")
+    return layout
+
+
+def _stiffness_rule(m: stiffness.StiffnessMode) -> dict:
+    """deploy.json's action.stiffness: how the stiffness actions set Kp and Kd (or a fixed mode's gains)."""
     stiff = {"kind": m.kind, "kd_rule": f"kd = {stiffness.KD_FACTOR} * sqrt(kp)" if m.variable
              else f"kd = {m.fixed_kd}"}
     if m.variable:
@@ -215,10 +211,67 @@ def deploy_config(mode: str, obs_size: int, env_config=None, meta: dict | None =
                               "kp_j = p_gain * (0.5 + (l @ rows)_j * (c @ cols)_j), clipped to kp_range"))
     else:
         stiff.update(kp=m.fixed_kp, kd=m.fixed_kd)
-    reasons, warnings = hardware_readiness(env_config, walking_check, no_check_because, slow_check, no_slow_because)
+    return stiff
+
+
+def _start() -> dict:
+    """deploy.json's start: the simulated initial state and the stand-up procedure on the robot."""
+    return {
+        "sim_qpos": go2.DEFAULT_QPOS.tolist(),
+        "sim_qvel": [0.0] * (6 + go2.NUM_JOINTS),
+        "qpos_layout": "base position xyz [m], base quaternion (w, x, y, z), 12 joint angles in joint_order [rad]",
+        "sim_note": "training episodes and sim2sim start here: default pose at rest, identity orientation; "
+                    "the robot drops the last few mm onto its feet",
+        "standup": {
+            "duration_s": STANDUP_S, "hold_s": STANDUP_HOLD_S, "kp": STANDUP_KP, "kd": STANDUP_KD,
+            "procedure": [
+                "low-level mode (sport mode off), robot lying down or hung; read q0 = motor q in joint_order",
+                "for 0 <= t <= duration_s: q_des = q0 + (t / duration_s) * (default_joint_pos - q0), "
+                "dq_des = 0, tau_ff = 0, with the fixed kp, kd above",
+                "hold q_des = default_joint_pos for hold_s with the same gains",
+                "hand over: last_action = 0, command = 0, then the 50 Hz policy loop (q_target, kp, kd per tick)",
+                "to stop at any time: kp = 0, kd = this kd (damping), then lie down",
+            ],
+        },
+    }
+
+
+def _training_randomization(env_config) -> dict:
+    """deploy.json's training_randomization: the action delay, observation noise, model ranges and pushes."""
+    dr = env_config.domain_rand
     # as randomization.sample_delay draws it (0 when disabled)
     on = dr.enabled and dr.delay_substeps_max > 0
     delay = [int(getattr(dr, "delay_substeps_min", 0)) if on else 0, int(dr.delay_substeps_max) if on else 0]
+    return {
+        "enabled": dr.enabled,
+        "action_delay": {
+            "substeps": delay, "substep_s": go2.PHYSICS_DT,
+            "seconds": [d * go2.PHYSICS_DT for d in delay],
+            "rule": "d ~ uniform integer on {substeps}, drawn every control step; for the first d physics "
+                    "substeps of a control step the previous action still acts (joint targets and gains; "
+                    "in training also the push force)",
+        },
+        "observation_noise": "observation.layout[*].train_noise: half-width n in the block's units; "
+                             "U(-n, n) per element, times the block's scale, added after the clip",
+        "domain_rand": _jsonable(dr),
+        "pushes": _jsonable(env_config.push),
+    }
+
+
+def deploy_config(mode: str, obs_size: int, env_config=None, meta: dict | None = None, onnx_sha256: str = "",
+                  walking_check: dict | None = None, no_check_because: str = "no walking check was given",
+                  slow_check: dict | None = None, no_slow_because: str = "no slow-command check was given") -> dict:
+    """The ``deploy.json`` dictionary for a policy of ``mode`` trained with ``env_config`` (an EnvConfig).
+
+    ``walking_check``, ``slow_check``: the passing-or-failing checks of these params (:func:`hardware_readiness`);
+    the slow check also gives the command deadband (:func:`command_deadband`)."""
+    from vs_paper.env import EnvConfig
+
+    env_config = env_config or EnvConfig()
+    m = stiffness.get_mode(mode)
+    a = m.action_size
+    layout = _observation_layout(mode, obs_size, env_config)
+    reasons, warnings = hardware_readiness(env_config, walking_check, no_check_because, slow_check, no_slow_because)
     cr = env_config.command_range
     return {
         "format": FORMAT,
@@ -244,48 +297,18 @@ def deploy_config(mode: str, obs_size: int, env_config=None, meta: dict | None =
         "soft_joint_limits": go2.SOFT_LIMITS.tolist(),
         "hard_joint_limits": go2.HARD_LIMITS.tolist(),
         "torque_limits": go2.TORQUE_LIMITS.tolist(),
-        "start": {
-            "sim_qpos": go2.DEFAULT_QPOS.tolist(),
-            "sim_qvel": [0.0] * (6 + go2.NUM_JOINTS),
-            "qpos_layout": "base position xyz [m], base quaternion (w, x, y, z), 12 joint angles in joint_order [rad]",
-            "sim_note": "training episodes and sim2sim start here: default pose at rest, identity orientation; "
-                        "the robot drops the last few mm onto its feet",
-            "standup": {
-                "duration_s": STANDUP_S, "hold_s": STANDUP_HOLD_S, "kp": STANDUP_KP, "kd": STANDUP_KD,
-                "procedure": [
-                    "low-level mode (sport mode off), robot lying down or hung; read q0 = motor q in joint_order",
-                    "for 0 <= t <= duration_s: q_des = q0 + (t / duration_s) * (default_joint_pos - q0), "
-                    "dq_des = 0, tau_ff = 0, with the fixed kp, kd above",
-                    "hold q_des = default_joint_pos for hold_s with the same gains",
-                    "hand over: last_action = 0, command = 0, then the 50 Hz policy loop (q_target, kp, kd per tick)",
-                    "to stop at any time: kp = 0, kd = this kd (damping), then lie down",
-                ],
-            },
-        },
+        "start": _start(),
         "model": model_info(env_config.contacts),
-        "observation": {"size": obs_size, "clip": OBS_CLIP, "layout": layout, "blind": blind,
+        "observation": {"size": obs_size, "clip": OBS_CLIP, "layout": layout, "blind": env_config.blind,
                         "order": "build each block, multiply by its scale, concatenate; the ONNX graph clips"},
         "action": {
             "size": a, "target_slice": [0, go2.NUM_JOINTS], "stiffness_slice": [go2.NUM_JOINTS, a],
             "target_scale": control.TARGET_SCALE.tolist(),
             "target_formula": "q_target = default_joint_pos + a[target_slice] * target_scale "
                               "(sim clips to soft_joint_limits; the authors' robot loop does not)",
-            "stiffness": stiff,
+            "stiffness": _stiffness_rule(m),
         },
-        "training_randomization": {
-            "enabled": dr.enabled,
-            "action_delay": {
-                "substeps": delay, "substep_s": go2.PHYSICS_DT,
-                "seconds": [d * go2.PHYSICS_DT for d in delay],
-                "rule": "d ~ uniform integer on {substeps}, drawn every control step; for the first d physics "
-                        "substeps of a control step the previous action still acts (joint targets and gains; "
-                        "in training also the push force)",
-            },
-            "observation_noise": "observation.layout[*].train_noise: half-width n in the block's units; "
-                                 "U(-n, n) per element, times the block's scale, added after the clip",
-            "domain_rand": _jsonable(dr),
-            "pushes": _jsonable(env_config.push),
-        },
+        "training_randomization": _training_randomization(env_config),
         "command_limits": {"vx": list(cr[0]), "vy": list(cr[1]), "yaw_rate": list(cr[2])},
         "trained": meta or {},
     }
