@@ -2,11 +2,13 @@
 modes; smoke settings in one place."""
 import dataclasses
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
-from vs_paper import config, outputs, paper, pipeline, randomization, rewards, run_config, stiffness
+from vs_paper import config, notebook_params, outputs, paper, randomization, rewards, run_config, stiffness
 from vs_paper.env import EnvConfig
 from vs_paper.config import SMOKE, TrainConfig
 from vs_paper.run_config import configs_from
@@ -123,11 +125,17 @@ def test_config_fields_are_documented():
 
 
 # ---- one list of modes -------------------------------------------------------------------------------
-def test_makefile_and_gpu_script_list_the_paper_modes():
-    mk = re.search(r"^MODES \?= (.+)$", (ROOT / "Makefile").read_text(), re.M).group(1).split()
-    assert tuple(mk) == paper.MODES
-    gpu = re.search(r'POLICIES=\$\{POLICIES:-"([^"]+)"\}', (ROOT / "scripts" / "gpu.sh").read_text()).group(1).split()
-    assert tuple(gpu) == paper.POLICIES
+def test_the_modes_are_listed_in_paper_py_alone():
+    """The Makefile, the scripts, the jobs and the plots read vs_paper/paper.py's list (`make train` trains
+    its modes; gpu.sh's default policies: tests/test_scripts.py) and write none of their own."""
+    listed = re.compile(r"[\"']P20[\"'],\s*[\"']P50|P20 P50 PJS")  # a list in Python or in a shell line
+    for path in [ROOT / "Makefile", *sorted((ROOT / "scripts").glob("*.sh")), *sorted((ROOT / "vs_paper").rglob("*.py"))]:
+        if path.name != "paper.py":
+            assert not listed.search(path.read_text()), path
+    r = subprocess.run(["make", "-n", "train", f"PY={sys.executable}", "STAMP="], cwd=ROOT, capture_output=True,
+                       text=True, timeout=60)
+    assert f"for m in {' '.join(paper.MODES)}; do" in r.stdout, r.stdout + r.stderr
+    assert set(paper.COLORS) == set(paper.POLICIES) and paper.FIXED_MODES == ("P20", "P50")
     assert all(policy_spec(n)[0] in stiffness.MODES for n in paper.POLICIES)
     assert sorted(paper.STIFFNESS_TRACE_MODES) == sorted(paper.MODES)
     assert set(paper.VARIABLE_MODES) == {m for m in paper.MODES if stiffness.get_mode(m).variable}
@@ -136,25 +144,25 @@ def test_makefile_and_gpu_script_list_the_paper_modes():
 def test_notebooks_hold_no_mode_lists_or_smoke_settings():
     for nb in sorted((ROOT / "notebooks").glob("*.py")):
         text = "\n".join(line.split("#")[0] for line in nb.read_text().splitlines())  # code, not comments
-        assert "out/smoke" not in text, nb.name  # smoke paths: pipeline.NOTEBOOK_DEFAULTS
+        assert "out/smoke" not in text, nb.name  # smoke paths: notebook_params.NOTEBOOK_DEFAULTS
         assert not re.search(r'\["P20"', text), nb.name  # mode lists: vs_paper.paper
         assert "if smoke:" not in text, nb.name
-        assert re.sub(r"\W", "_", nb.stem) in pipeline.NOTEBOOK_DEFAULTS or nb.stem in pipeline.NOTEBOOK_DEFAULTS
+        assert re.sub(r"\W", "_", nb.stem) in notebook_params.NOTEBOOK_DEFAULTS or nb.stem in notebook_params.NOTEBOOK_DEFAULTS
 
 
 # ---- notebook parameters -------------------------------------------------------------------------------
 def test_smoke_keeps_injected_parameters_and_paths_are_from_the_repo_root():
-    p = pipeline.notebook_params("03_push", True, figures_dir="elsewhere/figs", n_trials=None)
+    p = notebook_params.notebook_params("03_push", True, figures_dir="elsewhere/figs", n_trials=None)
     assert p.figures_dir == outputs.ROOT / "elsewhere" / "figs"  # injected: kept, from the repo root
     assert p.policy_root == outputs.ROOT / "out" / "smoke" / "policies" and p.n_trials == 16
-    full = pipeline.notebook_params("03_push", False)
+    full = notebook_params.notebook_params("03_push", False)
     assert (full.policy_root, full.figures_dir, full.n_trials, full.modes) == (outputs.POLICY_ROOT, outputs.FIGURES,
                                                                                2000, paper.MODES)
-    assert pipeline.notebook_params("05_sim2real_export", False).modes == paper.POLICIES
-    assert pipeline.notebook_params("02_tracking", False, figures_dir="/abs/x").figures_dir == Path("/abs/x")
-    p = pipeline.notebook_params("01_train", True, out=None, policy_root=None, num_timesteps=None)
+    assert notebook_params.notebook_params("05_sim2real_export", False).modes == paper.POLICIES
+    assert notebook_params.notebook_params("02_tracking", False, figures_dir="/abs/x").figures_dir == Path("/abs/x")
+    p = notebook_params.notebook_params("01_train", True, out=None, policy_root=None, num_timesteps=None)
     assert p.out is None and p.num_timesteps is None and p.policy_root == outputs.ROOT / "out/smoke/policies"
-    full = pipeline.notebook_params("01_train", False, num_timesteps=None)  # the full run: TrainConfig's 2000 iterations
+    full = notebook_params.notebook_params("01_train", False, num_timesteps=None)  # the full run: TrainConfig's 2000 iterations
     assert full.num_timesteps is None and configs_from({"num_timesteps": full.num_timesteps}).train.num_iterations == 2000
     with pytest.raises(ValueError, match="04_cot parameter seconds: not declared in the parameters cell"):
-        pipeline.notebook_params("04_cot", False, seconds=3.0)
+        notebook_params.notebook_params("04_cot", False, seconds=3.0)

@@ -118,7 +118,8 @@ def test_limits_kp_part_at_the_authors_scale():
     kp = np.array([10.0, 20.0, 65.0, 40.0, -5.0, 60.0, 59.0, 19.5, 100.0, 40.0, 40.0, 40.0])
     authors = _authors_stiff_limits(kp, 40.0)
     assert authors == pytest.approx(10 + 5 + 25 + 0.5 + 40)
-    at = lambda scale: f("limits", kp_raw=kp, kp_limit_scale=scale)  # noqa: E731
+    def at(scale):
+        return f("limits", kp_raw=kp, kp_limit_scale=scale)
     assert at(1.0) == pytest.approx(authors, rel=1e-6)
     assert at(1.0 / 40.0) == pytest.approx(authors / 40.0, rel=1e-6)
     from vs_paper.env import make_env
@@ -145,5 +146,5 @@ def test_weights_validated_and_total_clipped():
     assert float(R.total_reward(terms)) == pytest.approx(sum(float(v) for v in terms.values()), rel=1e-5)
     bad = {"termination": jnp.float32(-0.2), "tracking_lin_vel": jnp.float32(0.03)}
     assert float(R.total_reward(bad)) == 0.0
-    assert float(R.total_reward(bad, clip=False)) == pytest.approx(-0.17)
+    assert float(R.total_reward(bad, floor=False)) == pytest.approx(-0.17)
     assert "com" not in R.weighted_terms(x, {**R.DEFAULT_WEIGHTS, "com": 0.0}, P)

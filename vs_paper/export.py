@@ -20,9 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from vs_paper import control, go2, observation, policy_settings, stiffness
-# the reader of what this module writes lives in vs_paper.deploy (numpy + onnxruntime only: a robot's
-# computer needs no JAX); re-exported here, where callers have always found it
-from vs_paper.deploy import FORMAT, DeployedPolicy, check_deploy, deadband_text  # noqa: F401
+from vs_paper.deploy import FORMAT, deadband_text
 from vs_paper.observation import CLIP as OBS_CLIP
 
 SDK_MOTOR_INDEX = {name: i for i, name in enumerate(go2.JOINT_NAMES)}  # Unitree SDK order = ours (docs/model.md §11)
@@ -181,6 +179,86 @@ def command_deadband(slow_check: dict | None, no_slow_because: str = "no slow-co
             "rule": DEADBAND_RULE}
 
 
+def _observation_layout(own, obs_size: int, env_config) -> list[dict]:
+    """deploy.json's observation blocks: each one's slice, scale, units and training noise (a blind policy's
+    zeroed block says so)."""
+    dr, a = env_config.domain_rand, stiffness.get_mode(own.mode).action_size
+    layout, i = [], 0
+    for b in observation.ACTOR:
+        n = observation.block_size(b, a)
+        noise = float(getattr(dr, b.noise)) if b.noise and dr.enabled else 0.0
+        note = b.note
+        if own.blind and b.name == observation.BLIND_BLOCK:
+            noise, note = 0.0, "body frame, trunk origin; ZERO on hardware"  # the env zeroes it and its noise
+        layout.append({"name": b.name, "start": i, "stop": i + n, "scale": b.scale, "units": b.units, "note": note,
+                       "train_noise": noise})
+        i += n
+    if i != obs_size:
+        raise ValueError(f"mode {own.mode_name}: observation layout has {i} entries but the policy takes {obs_size}; "
+                         "the checkpoint is from another vs_paper version (retrain or fix the layout)")
+    return layout
+
+
+def _stiffness_rule(m: stiffness.StiffnessMode) -> dict:
+    """deploy.json's action.stiffness: how the stiffness actions set Kp and Kd (or a fixed mode's gains)."""
+    stiff = {"kind": m.kind, "kd_rule": f"kd = {stiffness.KD_FACTOR} * sqrt(kp)" if m.variable
+             else f"kd = {m.fixed_kd}"}
+    if m.variable:
+        stiff.update(p_gain=m.p_gain, kp_range=list(m.kp_range), kd_factor=stiffness.KD_FACTOR,
+                     group_names=list(m.group_names), membership=m.membership.astype(int).tolist(), n_rows=m.n_rows,
+                     formula=("s = a[stiffness_slice]; kp_j = p_gain * (1 + 0.5 * sum_g s[g] * membership[g][j]), "
+                              "clipped to kp_range" if m.kind == "grouped" else
+                              "s = a[stiffness_slice]; l = 0.5*s[:n_rows] + 0.5, c = 0.5*s[n_rows:] + 0.5; "
+                              "kp_j = p_gain * (0.5 + (l @ rows)_j * (c @ cols)_j), clipped to kp_range"))
+    else:
+        stiff.update(kp=m.fixed_kp, kd=m.fixed_kd)
+    return stiff
+
+
+def _start() -> dict:
+    """deploy.json's start: the simulated initial state and the stand-up procedure on the robot."""
+    return {
+        "sim_qpos": go2.DEFAULT_QPOS.tolist(),
+        "sim_qvel": [0.0] * (6 + go2.NUM_JOINTS),
+        "qpos_layout": "base position xyz [m], base quaternion (w, x, y, z), 12 joint angles in joint_order [rad]",
+        "sim_note": "training episodes and sim2sim start here: default pose at rest, identity orientation; "
+                    "the robot drops the last few mm onto its feet",
+        "standup": {
+            "duration_s": STANDUP_S, "hold_s": STANDUP_HOLD_S, "kp": STANDUP_KP, "kd": STANDUP_KD,
+            "procedure": [
+                "low-level mode (sport mode off), robot lying down or hung; read q0 = motor q in joint_order",
+                "for 0 <= t <= duration_s: q_des = q0 + (t / duration_s) * (default_joint_pos - q0), "
+                "dq_des = 0, tau_ff = 0, with the fixed kp, kd above",
+                "hold q_des = default_joint_pos for hold_s with the same gains",
+                "hand over: last_action = 0, command = 0, then the 50 Hz policy loop (q_target, kp, kd per tick)",
+                "to stop at any time: kp = 0, kd = this kd (damping), then lie down",
+            ],
+        },
+    }
+
+
+def _training_randomization(env_config) -> dict:
+    """deploy.json's training_randomization: the action delay, observation noise, model ranges and pushes."""
+    dr = env_config.domain_rand
+    # as randomization.sample_delay draws it (0 when disabled)
+    on = dr.enabled and dr.delay_substeps_max > 0
+    delay = [int(getattr(dr, "delay_substeps_min", 0)) if on else 0, int(dr.delay_substeps_max) if on else 0]
+    return {
+        "enabled": dr.enabled,
+        "action_delay": {
+            "substeps": delay, "substep_s": go2.PHYSICS_DT,
+            "seconds": [d * go2.PHYSICS_DT for d in delay],
+            "rule": "d ~ uniform integer on {substeps}, drawn every control step; for the first d physics "
+                    "substeps of a control step the previous action still acts (joint targets and gains; "
+                    "in training also the push force)",
+        },
+        "observation_noise": "observation.layout[*].train_noise: half-width n in the block's units; "
+                             "U(-n, n) per element, times the block's scale, added after the clip",
+        "domain_rand": _jsonable(dr),
+        "pushes": _jsonable(env_config.push),
+    }
+
+
 def deploy_config(mode, obs_size: int, env_config=None, meta: dict | None = None, onnx_sha256: str = "",
                   walking_check: dict | None = None, no_check_because: str = "no walking check was given",
                   slow_check: dict | None = None, no_slow_because: str = "no slow-command check was given") -> dict:
@@ -193,37 +271,10 @@ def deploy_config(mode, obs_size: int, env_config=None, meta: dict | None = None
 
     env_config = env_config or EnvConfig()
     own = policy_settings.of(mode)
-    blind, dr = own.blind, env_config.domain_rand
     m = stiffness.get_mode(own.mode)
     a = m.action_size
-    layout, i = [], 0
-    for b in observation.ACTOR:
-        n = observation.block_size(b, a)
-        noise = float(getattr(dr, b.noise)) if b.noise and dr.enabled else 0.0
-        note = b.note
-        if blind and b.name == observation.BLIND_BLOCK:
-            noise, note = 0.0, "body frame, trunk origin; ZERO on hardware"  # the env zeroes it and its noise
-        layout.append({"name": b.name, "start": i, "stop": i + n, "scale": b.scale, "units": b.units, "note": note,
-                       "train_noise": noise})
-        i += n
-    if i != obs_size:
-        raise ValueError(f"mode {m.name}: observation layout has {i} entries but the policy takes {obs_size}; "
-                         "the checkpoint is from another vs_paper version (retrain or fix the layout)")
-    stiff = {"kind": m.kind, "kd_rule": f"kd = {stiffness.KD_FACTOR} * sqrt(kp)" if m.variable
-             else f"kd = {m.fixed_kd}"}
-    if m.variable:
-        stiff.update(p_gain=m.p_gain, kp_range=list(m.kp_range), kd_factor=stiffness.KD_FACTOR,
-                     group_names=list(m.group_names), membership=m.membership.astype(int).tolist(), n_rows=m.n_rows,
-                     formula=("s = a[stiffness_slice]; kp_j = p_gain * (1 + 0.5 * sum_g s[g] * membership[g][j]), "
-                              "clipped to kp_range" if m.kind == "grouped" else
-                              "s = a[stiffness_slice]; l = 0.5*s[:n_rows] + 0.5, c = 0.5*s[n_rows:] + 0.5; "
-                              "kp_j = p_gain * (0.5 + (l @ rows)_j * (c @ cols)_j), clipped to kp_range"))
-    else:
-        stiff.update(kp=m.fixed_kp, kd=m.fixed_kd)
-    reasons, warnings = hardware_readiness(env_config, blind, walking_check, no_check_because, slow_check, no_slow_because)
-    # as randomization.sample_delay draws it (0 when disabled)
-    on = dr.enabled and dr.delay_substeps_max > 0
-    delay = [int(getattr(dr, "delay_substeps_min", 0)) if on else 0, int(dr.delay_substeps_max) if on else 0]
+    layout = _observation_layout(own, obs_size, env_config)
+    reasons, warnings = hardware_readiness(env_config, own.blind, walking_check, no_check_because, slow_check, no_slow_because)
     cr = env_config.command_range
     return {
         "format": FORMAT,
@@ -249,48 +300,18 @@ def deploy_config(mode, obs_size: int, env_config=None, meta: dict | None = None
         "soft_joint_limits": go2.SOFT_LIMITS.tolist(),
         "hard_joint_limits": go2.HARD_LIMITS.tolist(),
         "torque_limits": go2.TORQUE_LIMITS.tolist(),
-        "start": {
-            "sim_qpos": go2.DEFAULT_QPOS.tolist(),
-            "sim_qvel": [0.0] * (6 + go2.NUM_JOINTS),
-            "qpos_layout": "base position xyz [m], base quaternion (w, x, y, z), 12 joint angles in joint_order [rad]",
-            "sim_note": "training episodes and sim2sim start here: default pose at rest, identity orientation; "
-                        "the robot drops the last few mm onto its feet",
-            "standup": {
-                "duration_s": STANDUP_S, "hold_s": STANDUP_HOLD_S, "kp": STANDUP_KP, "kd": STANDUP_KD,
-                "procedure": [
-                    "low-level mode (sport mode off), robot lying down or hung; read q0 = motor q in joint_order",
-                    "for 0 <= t <= duration_s: q_des = q0 + (t / duration_s) * (default_joint_pos - q0), "
-                    "dq_des = 0, tau_ff = 0, with the fixed kp, kd above",
-                    "hold q_des = default_joint_pos for hold_s with the same gains",
-                    "hand over: last_action = 0, command = 0, then the 50 Hz policy loop (q_target, kp, kd per tick)",
-                    "to stop at any time: kp = 0, kd = this kd (damping), then lie down",
-                ],
-            },
-        },
+        "start": _start(),
         "model": model_info(env_config.contacts),
-        "observation": {"size": obs_size, "clip": OBS_CLIP, "layout": layout, "blind": blind,
+        "observation": {"size": obs_size, "clip": OBS_CLIP, "layout": layout, "blind": own.blind,
                         "order": "build each block, multiply by its scale, concatenate; the ONNX graph clips"},
         "action": {
             "size": a, "target_slice": [0, go2.NUM_JOINTS], "stiffness_slice": [go2.NUM_JOINTS, a],
             "target_scale": control.TARGET_SCALE.tolist(),
             "target_formula": "q_target = default_joint_pos + a[target_slice] * target_scale "
                               "(sim clips to soft_joint_limits; the authors' robot loop does not)",
-            "stiffness": stiff,
+            "stiffness": _stiffness_rule(m),
         },
-        "training_randomization": {
-            "enabled": dr.enabled,
-            "action_delay": {
-                "substeps": delay, "substep_s": go2.PHYSICS_DT,
-                "seconds": [d * go2.PHYSICS_DT for d in delay],
-                "rule": "d ~ uniform integer on {substeps}, drawn every control step; for the first d physics "
-                        "substeps of a control step the previous action still acts (joint targets and gains; "
-                        "in training also the push force)",
-            },
-            "observation_noise": "observation.layout[*].train_noise: half-width n in the block's units; "
-                                 "U(-n, n) per element, times the block's scale, added after the clip",
-            "domain_rand": _jsonable(dr),
-            "pushes": _jsonable(env_config.push),
-        },
+        "training_randomization": _training_randomization(env_config),
         "command_limits": {"vx": list(cr[0]), "vy": list(cr[1]), "yaw_rate": list(cr[2])},
         "trained": meta or {},
     }
@@ -315,14 +336,15 @@ def export_policy(policy_dir: str | os.PathLike, out_dir: str | os.PathLike, wal
     if walking_check not in ("run", "require"):
         raise ValueError(f"walking_check={walking_check!r}; want 'run' or 'require'")
     params, env_cfg, _, meta = checkpoint.load_policy(policy_dir)
-    own = checkpoint.read_settings(policy_dir)
     chk, why = checkpoint.read_walking_check(policy_dir)
     slow, slow_why = checkpoint.read_slow_check(policy_dir)
+    own = checkpoint.read_settings(policy_dir)
     if walking_check == "run" and own.blind and env_cfg.domain_rand.enabled:
         from vs_paper import evaluate
 
         if chk is None:
-            chk = checkpoint.write_walking_check(policy_dir, evaluate.walking_check(own, params, base_config=env_cfg))
+            chk = checkpoint.write_walking_check(policy_dir, evaluate.walking_check(own, params,
+                                                                                    base_config=env_cfg))
         if slow is None:
             slow = checkpoint.write_slow_check(policy_dir, evaluate.slow_check(own, params, base_config=env_cfg))
     out = Path(out_dir)

@@ -76,7 +76,8 @@ def make_iteration(env, cfg: TrainConfig, tx):
         last_v = ppo.value(params, critic_obs(env_state, ep))
         adv, ret = ppo.compute_gae(tr["reward"], tr["value"], tr["done"], last_v, cfg.gamma, cfg.gae_lambda,
                                    truncation=tr["trunc"])
-        flat = lambda x: x.reshape((n,) + x.shape[2:])  # noqa: E731
+        def flat(x):
+            return x.reshape((n,) + x.shape[2:])
         std_old = jnp.abs(params["std"]) + 1e-6
         data = ppo.Batch(flat(tr["obs"]), flat(tr["priv"]), flat(tr["action"]), flat(tr["logp"]), flat(tr["mean"]),
                          std_old, flat(tr["value"]), ppo.normalize(flat(adv)), flat(ret))
@@ -88,7 +89,7 @@ def make_iteration(env, cfg: TrainConfig, tx):
             params, opt_state, lr = carry
             batch = data._replace(**{f: getattr(data, f)[idx] for f in data._fields if f != "std"})
             (loss, aux), grads = jax.value_and_grad(ppo.ppo_loss, has_aux=True)(
-                params, batch, cfg.clip, cfg.value_clip, cfg.vf_coef, cfg.ent_coef, mask)
+                params, batch, cfg.clip, cfg.value_trust_radius, cfg.vf_coef, cfg.ent_coef, mask)
             lr = ppo.adapt_lr(lr, aux["kl"], cfg.desired_kl, cfg.lr_min, cfg.lr_max)
             updates, opt_state = tx.update(grads, opt_state, params)
             params = jax.tree.map(lambda p, u: p - lr * u, params, updates)
@@ -101,7 +102,7 @@ def make_iteration(env, cfg: TrainConfig, tx):
         m.update(reward_per_step=jnp.mean(tr["reward"]), episodes=jnp.sum(fn),
                  episode_return=jnp.sum(fr) / jnp.maximum(jnp.sum(fn), 1.0),
                  episode_length=jnp.sum(fl) / jnp.maximum(jnp.sum(fn), 1.0),
-                 lr=lr, std=_mean_std(params["std"], mask), clipped_reward_frac=jnp.mean(tr["reward"] <= 0.0))
+                 lr=lr, std=_mean_std(params["std"], mask), floored_reward_frac=jnp.mean(tr["reward"] <= 0.0))
         return params, opt_state, lr, env_state, ep, m
 
     return iteration
