@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from vs_paper import control, go2, observation, randomization, rewards, stiffness
+from vs_paper import control, go2, observation, randomization, rewards, stiffness, warp_physics
 from vs_paper.config import check_choices, replace as replace_fields
 
 logging.getLogger("mujoco").setLevel(logging.ERROR)
@@ -73,6 +73,11 @@ class EnvConfig:
     jacobian: Literal["mjcf", "dense", "sparse"] = "mjcf"
     """Layout of the mass matrix and Jacobians MJX computes with; "mjcf" = the MJCF's ("sparse", authors'
     code). "dense" is the same physics up to float rounding (MJX's own choice on GPUs for nv < 60)."""
+    physics_impl: Literal["jax", "warp"] = "jax"
+    """MJX's implementation of the physics: "jax" (MJX in JAX, everything so far) or "warp" (MJX's MuJoCo Warp
+    kernels, :mod:`vs_paper.warp_physics`: needs warp-lang and a CUDA GPU, and the env the number of envs
+    one program steps, ``make_env(..., worlds=N)``). The same model and solver either way; evaluation
+    (:func:`eval_config`) always runs "jax"."""
 
     def __post_init__(self):
         check_choices(self)
@@ -139,16 +144,22 @@ class Go2Env:
     """Unitree Go2 velocity-tracking env with a stiffness mode. Use :func:`make_env`."""
 
     def __init__(self, mode: str | stiffness.StiffnessMode, config: EnvConfig | None = None,
-                 action_size: int | None = None, physics: str = "mjx"):
+                 action_size: int | None = None, physics: str = "mjx", worlds: int | None = None):
         """``action_size``: pad actions (and the last-action observation) to this size, so that tasks of
         several modes (:meth:`task_for`) run in one program; default the mode's own size. ``physics``: the
         engine of the physics substeps, ``"mjx"`` (training) or ``"c"`` (MuJoCo C batch-stepped from inside
         the jitted program, :mod:`vs_paper.cphysics`: the evaluation's engine on a CPU); everything else is
-        the same JAX code either way."""
+        the same JAX code either way. ``worlds``: with ``config.physics_impl="warp"`` (only), the number of
+        envs one program steps (all policies' together), which MJX's Warp contact buffer is sized for."""
         from mujoco import mjx
 
         if physics not in PHYSICS:
             raise ValueError(f"physics={physics!r}; valid choices: {PHYSICS}")
+        warp = config is not None and config.physics_impl == "warp"
+        if warp:
+            _check_warp(physics, worlds)
+        elif worlds is not None:
+            raise ValueError(f"worlds={worlds!r} sizes MJX's Warp buffers: give it only with EnvConfig.physics_impl='warp'")
 
         self.mode = stiffness.get_mode(mode)
         self._action_size = int(action_size or self.mode.action_size)
@@ -168,7 +179,8 @@ class Go2Env:
             import mujoco
 
             m.opt.jacobian = {"dense": mujoco.mjtJacobian.mjJAC_DENSE, "sparse": mujoco.mjtJacobian.mjJAC_SPARSE}[config.jacobian]
-        self.sys = mjx.put_model(m)
+        if not warp:
+            self.sys = mjx.put_model(m)
         self.physics = physics
         if physics == "c":
             from vs_paper.cphysics import CPhysics
@@ -195,7 +207,11 @@ class Go2Env:
         d = mujoco.MjData(m)
         d.qpos[:] = go2.DEFAULT_QPOS
         mujoco.mj_forward(m, d)
-        self._init_data = mjx.put_data(m, d)
+        if warp:
+            self.sys, self._init_data = warp_physics.put(m, d, worlds)
+        else:
+            self._init_data = mjx.put_data(m, d)
+        self._warp = warp
         self._mjx_step = mjx.step
         self.dt = go2.CTRL_DT
         self.obs_size = observation.actor_size(self._action_size)
@@ -323,8 +339,10 @@ class Go2Env:
         data = self._substeps(sys, data0, old_cmd, new_cmd, delay, info["dr"]["motor_strength"])
 
         nan = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
+        if self._warp:  # a full Warp buffer lost contacts: as void as a NaN
+            nan = nan | warp_physics.overflowed(data)
         bad_kp = (task.clip_kp == 0) & (jnp.any(new_cmd[1] <= 0) | jnp.any(old_cmd[1] <= 0))
-        data = jax.tree.map(lambda a, b: jnp.where(nan | bad_kp, a, b), self._init_data, data)
+        data = self._select(nan | bad_kp, self._init_data, data)
         return data, new_cmd[:3], kp_raw, nan, bad_kp
 
     def _substeps(self, sys, data, old_cmd, new_cmd, delay, motor_strength):
@@ -405,8 +423,14 @@ class Go2Env:
         for n in kept:
             new[n] = info[n]
         info = jax.tree.map(lambda a, b: jnp.where(done, a, b), new, info)
-        data = jax.tree.map(lambda a, b: jnp.where(done, a, b), self._init_data, data)
+        data = self._select(done, self._init_data, data)
         return info, data
+
+    def _select(self, cond, a, b):
+        """Physics state ``a`` where ``cond`` [] bool, else ``b`` (Warp's: :func:`vs_paper.warp_physics.select`)."""
+        if self._warp:
+            return warp_physics.select(cond, a, b)
+        return jax.tree.map(lambda x, y: jnp.where(cond, x, y), a, b)
 
     # ---- evaluation helpers (public: protocols use these instead of the private pieces below) ----
     def body_velocity(self, data) -> jax.Array:
@@ -553,11 +577,23 @@ def _quat_to_mat(q):
 
 
 def make_env(mode: str | stiffness.StiffnessMode = "PLS", config: EnvConfig | None = None,
-             action_size: int | None = None, physics: str = "mjx") -> Go2Env:
+             action_size: int | None = None, physics: str = "mjx", worlds: int | None = None) -> Go2Env:
     """Build the env for a stiffness mode (name from :data:`vs_paper.stiffness.MODES`); ``action_size``
     pads actions so that tasks of several modes run in one program (:meth:`Go2Env.task_for`); ``physics``:
-    ``"mjx"`` or ``"c"`` (:class:`Go2Env`)."""
-    return Go2Env(mode, config, action_size, physics)
+    ``"mjx"`` or ``"c"``; ``worlds``: the envs of one program, with ``physics_impl="warp"`` (:class:`Go2Env`)."""
+    return Go2Env(mode, config, action_size, physics, worlds)
+
+
+def _check_warp(physics: str, worlds) -> None:
+    """Raise unless an env may step MJX's Warp physics: the MJX engine, ``worlds`` given, Warp available, and
+    every per-env randomized model field batchable."""
+    if physics != "mjx":
+        raise ValueError(f"EnvConfig.physics_impl='warp' is an implementation of MJX: physics={physics!r} has its own")
+    if not (isinstance(worlds, int) and not isinstance(worlds, bool) and worlds >= 1):
+        raise ValueError(f"EnvConfig.physics_impl='warp' needs make_env(..., worlds=N), N >= 1 the envs one program "
+                         f"steps (MJX's Warp contact buffer is one for all of them); got worlds={worlds!r}")
+    warp_physics.check_available()
+    warp_physics.check_batchable(randomization.MODEL_FIELDS)
 
 
 def eval_config(config: EnvConfig | None = None, **changes) -> EnvConfig:
@@ -566,5 +602,5 @@ def eval_config(config: EnvConfig | None = None, **changes) -> EnvConfig:
     ``changes`` applied."""
     c = config or EnvConfig()
     c = dataclasses.replace(c, domain_rand=randomization.off(c.domain_rand), push=randomization.NO_PUSHES,
-                            command_zero_share=0.0, command_zero_below=0.0)
+                            command_zero_share=0.0, command_zero_below=0.0, physics_impl="jax")
     return dataclasses.replace(c, **changes)

@@ -54,6 +54,17 @@ def _device_count(cfg: TrainConfig) -> int:
     return n_dev
 
 
+def _warp_worlds(env_config: EnvConfig, cfg: TrainConfig, members: int, n_dev: int) -> dict:
+    """``make_env``'s ``worlds`` for a program of ``members`` policies under ``physics_impl="warp"`` (MJX's
+    Warp physics sizes one contact buffer for every env the program steps), ``{}`` otherwise."""
+    if env_config.physics_impl != "warp":
+        return {}
+    if n_dev > 1:
+        raise ValueError(f"EnvConfig.physics_impl='warp' runs on one device (devices={cfg.devices} asks for {n_dev}): "
+                         "its contact buffer is shared by all envs, not split over devices")
+    return {"worlds": members * cfg.num_envs}
+
+
 def _shard_envs(tree, n_dev: int):
     """``tree`` ([P, num_envs, ...] leaves) with its env axis split over ``n_dev`` devices."""
     if n_dev <= 1:
@@ -186,7 +197,7 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     given_env = env is not None
     if env is None:
         pad = max(stiffness.get_mode(m).action_size for m, _ in specs)
-        env = make_env(specs[0][0], shared_config(base_cfg), action_size=pad)
+        env = make_env(specs[0][0], shared_config(base_cfg), action_size=pad, **_warp_worlds(base_cfg, cfg, len(combos), n_dev))
     else:
         pad = env.action_size
     # a Go2 env given ready-made keeps its own config's per-task fields

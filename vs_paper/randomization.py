@@ -135,6 +135,9 @@ def sample_model_params(key, cfg: DomainRandConfig, nominal: dict) -> dict:
 
 #: the entries of :func:`sample_model_params` that are the physical model (the rest are gain factors)
 MODEL_PARAMS = ("friction", "gravity_z", "trunk_mass", "hip_mass")
+#: the mjx.Model fields :func:`apply_model_params` changes per env (MJX's Warp implementation must be able to
+#: batch each: :func:`vs_paper.warp_physics.check_batchable`)
+MODEL_FIELDS = ("geom_friction", "body_mass", "opt.gravity")
 
 
 def apply_model_params(sys, params: dict, cfg: DomainRandConfig, trunk_id: int, hip_ids):

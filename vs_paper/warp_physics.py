@@ -1,0 +1,104 @@
+"""MJX's Warp implementation of the physics (``EnvConfig.physics_impl="warp"``, issue 47): what differs from
+MJX's JAX implementation for the env, kept here so that the default (JAX) path of :mod:`vs_paper.env` is
+the code it always was.
+
+MJX 3.17.0 steps a model put with ``mjx.put_model(m, impl="warp")`` and data put with ``mjx.put_data(m, d,
+impl="warp", naconmax=..., njmax=...)`` through its own vendored copy of MuJoCo Warp
+(``mujoco.mjx.third_party.mujoco_warp``, not the PyPI ``mujoco-warp`` package); it needs ``warp-lang`` (its
+``warp`` extra pins 1.18.0) and, for speed, a CUDA GPU. Three things differ for the env:
+
+* the contact buffer is one for all worlds (``naconmax`` counts the contacts of every env of the program
+  together), so the env must know how many envs one program steps (``worlds``);
+* the contact and constraint-count fields of ``mjx.Data`` are not per env (``DATA_NON_VMAP``): merging two
+  batched states with ``jax.tree.map(jnp.where, ...)`` would give them a batch axis, so the env merges
+  with ``mjx.Data.where``, which keeps them;
+* a world whose contacts or constraint rows exceed the buffers is flagged in ``data._impl.overflow`` (and
+  loses contacts) where the JAX implementation never overflows: the env treats it as a physics failure
+  (as a NaN: the step is void, the episode ends), so a too-small buffer shows in the ``nan`` metric.
+
+Per-env domain randomization works by vmapping over model fields, as with JAX: MJX's Warp vmap rule
+batches a model field only where ``mujoco.mjx.warp.types._BATCH_DIM["Model"]`` says it may be batched;
+:func:`check_batchable` refuses a randomized field that may not (none of today's: geom friction, body mass
+and gravity all may).
+"""
+from __future__ import annotations
+
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+#: set to 1 to let ``physics_impl="warp"`` run on Warp's CPU device (slow: tests only)
+CPU_ENV = "VS_PAPER_WARP_CPU"
+#: the warp-lang MJX 3.17.0 pins (``mujoco-mjx[warp]``) and scripts/gpu_wheels.sh WARP=1 downloads
+WARP_LANG = "warp-lang==1.18.0"
+
+
+def check_available() -> None:
+    """Raise one RuntimeError saying why unless MJX's Warp physics can run here: a CUDA device that jax
+    sees (or ``$VS_PAPER_WARP_CPU=1``: Warp's CPU device, for tests), and warp-lang importable."""
+    from vs_paper import go2
+
+    platforms = sorted({d.platform for d in jax.devices()})
+    if "gpu" not in platforms and os.environ.get(CPU_ENV) != "1":
+        raise RuntimeError(
+            f"EnvConfig.physics_impl='warp' runs MJX's Warp physics on an NVIDIA GPU, and jax sees no CUDA "
+            f"device here (platforms {platforms}): use physics_impl='jax' (the default) on this machine "
+            f"(tests may run Warp's slow CPU device with {CPU_ENV}=1)")
+    go2.import_mjx()
+    import mujoco.mjx.warp as mjxw
+
+    if not mjxw.WARP_INSTALLED:
+        raise RuntimeError(f"EnvConfig.physics_impl='warp' needs {WARP_LANG} (MJX 3.17.0's pin), which is not "
+                           "importable here: install it (GPU machine: scripts/warp.sh, docs/gpu.md)")
+
+
+def check_batchable(fields) -> None:
+    """Raise a ValueError naming each of ``fields`` (mjx.Model field names, dotted for options:
+    ``opt.gravity``) that MJX's Warp vmap rule does not batch: randomizing it per env would fail or be
+    lost."""
+    import mujoco.mjx.warp.types as wtypes
+
+    batch = wtypes._BATCH_DIM["Model"]  # MJX's own table of per-world model fields
+    bad = [f for f in fields if not batch.get(f.replace(".", "__"), False)]
+    if bad:
+        raise ValueError(f"EnvConfig.physics_impl='warp': domain randomization changes model fields {bad} per "
+                         "env, which MJX's Warp implementation cannot batch; switch domain_rand off or use "
+                         "physics_impl='jax'")
+
+
+def buffer_sizes(m, worlds: int) -> tuple[int, int]:
+    """``(naconmax, njmax)`` for ``worlds`` envs of model ``m``: every colliding robot geom is a sphere whose
+    only possible contact is the floor plane (the robot's own pairs are excluded), so one contact per such
+    geom per world, each with the rows of its friction cone (pyramidal: 2 (condim − 1), elliptic: condim).
+    Exact bounds rather than MuJoCo Warp's heuristic defaults: its solver's work grows with njmax."""
+    import mujoco
+
+    if not (isinstance(worlds, int) and worlds >= 1):
+        raise ValueError(f"worlds={worlds!r}: want the number of envs one program steps (an int >= 1)")
+    robot = [g for g in range(m.ngeom) if m.geom_bodyid[g] != 0 and (m.geom_contype[g] or m.geom_conaffinity[g])]
+    if any(m.geom_type[g] != mujoco.mjtGeom.mjGEOM_SPHERE for g in robot):
+        raise ValueError("physics_impl='warp' sizes its contact buffer for a robot of colliding spheres only")
+    condim = m.geom_condim[robot] if robot else np.zeros(0, int)
+    rows = condim if m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC else np.where(condim > 1, 2 * (condim - 1), 1)
+    return worlds * len(robot), max(int(rows.sum()), 1)
+
+
+def put(m, d, worlds: int):
+    """``(mjx.Model, mjx.Data)`` of ``m`` and ``d`` on MJX's Warp implementation for ``worlds`` envs."""
+    from mujoco import mjx
+
+    naconmax, njmax = buffer_sizes(m, worlds)
+    return mjx.put_model(m, impl="warp"), mjx.put_data(m, d, impl="warp", naconmax=naconmax, njmax=njmax)
+
+
+def select(cond, a, b):
+    """``a`` where ``cond`` else ``b``, for two states of one env (``mjx.Data.where``: the fields shared by
+    all worlds keep ``b``'s)."""
+    return b.where(cond, a)
+
+
+def overflowed(data) -> jax.Array:
+    """[] bool: this world lost contacts or constraint rows to a full buffer in the last substeps."""
+    return jnp.asarray(data._impl.overflow) != 0  # MJX Warp's per-world overflow flags
