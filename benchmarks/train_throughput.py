@@ -1,10 +1,13 @@
 """PPO training throughput for 1 and for 7 policies in one program, and wall time to a walking policy.
 
     python benchmarks/train_throughput.py --iterations 20 --walk-iterations 300 --check-every 25
+    python benchmarks/train_throughput.py --walk-iterations 0 --program "P20 P50 PJS PLS" --impl jax --impl warp
 
 Prints two markdown tables from one process on one device:
 1. env steps/s of ``train_many`` with 1 policy (PLS) and with the 7 paper policies side by side (median
-   over iterations after the first, which compiles), per policy and all together;
+   over iterations after the first, which compiles), per policy and all together; ``--program`` names the
+   programs instead, ``--impl`` runs each once per MJX implementation of the physics (``jax``, ``warp``:
+   ``EnvConfig.physics_impl``) and adds the implementation and each row's speed-up over jax;
 2. for PLS alone, trained from scratch in one run: the env steps and training wall time (compile
    included, the checks' own time apart) at which the walking check first passes (8 s at 0.5 m/s
    forward, DR off: |mean v_x − 0.5| ≤ 0.05 m/s and no fall), checked every ``--check-every``
@@ -43,13 +46,19 @@ def main(argv=None):
     p.add_argument("--walk-variant", dest="walk_variants", action="append", default=[], metavar="'F=V [F=V ...]'",
                    help="one more walking-check row with these config overrides on top of --set (repeatable), "
                         "e.g. --walk-variant 'unroll_length=24': a sample-efficiency lever beside its baseline")
+    p.add_argument("--program", dest="programs", action="append", default=[], metavar="'P20 P50 ...'",
+                   help="the policies of one throughput row's program (repeatable; default: PLS alone, then the "
+                        "seven paper policies)")
+    p.add_argument("--impl", dest="impls", action="append", default=[], choices=["jax", "warp"],
+                   help="MJX implementation of the physics (EnvConfig.physics_impl; repeatable: every program "
+                        "once per impl, in this order; default jax)")
     p.add_argument("--peer-menagerie", default=None, help="run the Playground peer too (menagerie folder)")
     p.add_argument("--peer-timesteps", type=int, default=30_000_000)
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD=VALUE",
                    help="TrainConfig / EnvConfig field for every row and the walking-check run (as in "
                         "python -m vs_paper.train), e.g. --set unroll_length=24 to try a sample-efficiency lever")
     a = p.parse_args(argv)
-    env_cfg, cfg = configs(a.num_envs, a.iterations, a.overrides)
+    configs(a.num_envs, a.iterations, a.overrides)  # fail now on a bad --set, not after a row
     for v in a.walk_variants:  # fail now, not after the throughput rows
         configs(a.num_envs, a.walk_iterations, [*a.overrides, *v.split()])
     if a.peer_menagerie:  # fail now, not after the throughput rows
@@ -60,22 +69,12 @@ def main(argv=None):
             check_menagerie(a.peer_menagerie)
         except ValueError as e:
             raise SystemExit(str(e)) from None
-    rows = []
-    for names in (("PLS",), PAPER_POLICIES):
-        with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.time()
-            res = train_many(names, env_cfg, cfg, tmp, progress=False)
-            m = next(iter(res.values())).metrics
-            sps = float(np.median([r["steps_per_s"] for r in m[1:]])) if len(m) > 1 else float("nan")
-            rows.append((len(names), a.num_envs * len(names), sps, sps * len(names), m[0]["wall_s"], time.time() - t0))
+    programs = [tuple(p.split()) for p in a.programs] or [("PLS",), PAPER_POLICIES]
+    rows = throughput_rows(train_many, programs, a.impls or [None], a.num_envs, a.iterations, a.overrides)
     dev = jax.devices()[0]
     print(f"\ndevice: {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}; {a.iterations} iterations a row"
           + (f"; overrides: {' '.join(a.overrides)}" if a.overrides else "; default TrainConfig and EnvConfig"))
-    print("| policies in the program | envs | env steps/s per policy | env steps/s, all "
-          "| first iteration (compile) [s] | row wall [s] |")
-    print("|---|---|---|---|---|---|")
-    for n, envs, sps, tot, first, wall in rows:
-        print(f"| {n} | {envs} | {sps:,.0f} | {tot:,.0f} | {first:.0f} | {wall:.0f} |")
+    print_throughput(rows, bool(a.impls))
     if a.peer_menagerie:
         print(_peer_row(a.peer_menagerie, a.peer_timesteps))
     if a.walk_iterations <= 0:
@@ -94,6 +93,42 @@ def main(argv=None):
                      + " ".join(f"{e:.3f}" for e in r["errors"]) + " |")
         print(f"{label}: {steps} M env steps, {r['train_s']:.0f} s training, {r['check_s']:.0f} s checks", flush=True)
     print("\n".join(table))
+
+
+def throughput_rows(train_many, programs, impls, num_envs: int, iterations: int, overrides=()) -> list[dict]:
+    """One row per program (a tuple of policy names) and MJX implementation (``physics_impl``; None: as
+    ``overrides`` leave it), in that order: ``train_many``'s median env steps/s over the iterations after
+    the first (which compiles), per policy and all together, the first iteration's wall and the row's.
+    ``train_many`` is ``vs_paper.train.train_many`` (passed in so a test can count the calls)."""
+    rows = []
+    for names in programs:
+        for impl in impls:
+            env_cfg, cfg = configs(num_envs, iterations, [*overrides, *([f"physics_impl={impl}"] if impl else [])])
+            with tempfile.TemporaryDirectory() as tmp:
+                t0 = time.time()
+                res = train_many(names, env_cfg, cfg, tmp, progress=False)
+                m = next(iter(res.values())).metrics
+                sps = float(np.median([r["steps_per_s"] for r in m[1:]])) if len(m) > 1 else float("nan")
+                rows.append({"program": names, "impl": env_cfg.physics_impl, "envs": num_envs * len(names), "sps": sps,
+                             "total": sps * len(names), "first_s": m[0]["wall_s"], "wall_s": time.time() - t0})
+    return rows
+
+
+def print_throughput(rows: list[dict], by_impl: bool) -> None:
+    """The throughput table (``by_impl``: with the implementation's column, and each warp row's speed-up
+    over the jax row of the same program)."""
+    print("| policies in the program | envs | env steps/s per policy | env steps/s, all "
+          "| first iteration (compile) [s] | row wall [s] |" + (" MJX impl | against jax |" if by_impl else ""))
+    print("|---|---|---|---|---|---|" + ("---|---|" if by_impl else ""))
+    jax_total = {r["program"]: r["total"] for r in rows if r["impl"] == "jax"}
+    for r in rows:
+        n = len(r["program"])
+        label = f"{n} ({' '.join(r['program'])})" if by_impl else f"{n}"
+        line = f"| {label} | {r['envs']} | {r['sps']:,.0f} | {r['total']:,.0f} | {r['first_s']:.0f} | {r['wall_s']:.0f} |"
+        if by_impl:
+            ref = jax_total.get(r["program"])
+            line += f" {r['impl']} | {r['total'] / ref:.2f}x |" if ref else f" {r['impl']} | — |"
+        print(line)
 
 
 def walk_row(train, walking_check, env_cfg, cfg, check_every: int) -> dict:

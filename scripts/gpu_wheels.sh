@@ -22,10 +22,17 @@
 # also copies menagerie's Go2 scene_mjx.xml and go2_mjx.xml (BSD-3-Clause, ≈ 13 kB; the meshes are not
 # needed: benchmarks/menagerie_go2.py deletes them before compiling) into .whl_go2/unitree_go2/, for
 # `gpu.sh profile`'s menagerie rows: carry ".whl", ".whl_go2".
+#
+#   WARP=1 bash scripts/gpu_wheels.sh
+# also downloads what MJX's Warp physics (EnvConfig.physics_impl="warp") needs beyond .whl/: warp-lang 1.18.0
+# (MJX 3.17.0's `warp` extra pins it; MJX runs its own vendored copy of MuJoCo Warp, so the PyPI mujoco-warp
+# wheel is not used; warp-lang needs only numpy), ≈ 149 MB, into .whl_warp/full/, and cuts it with
+# `scripts/warp.sh split` into .whl_warp/p1/ ... (≤ PIECE = 36M = 36 MiB each, a sha256 MANIFEST in each):
+# carry ".whl", ".whl_warp/pK" in one call per piece (docs/gpu.md, "MuJoCo Warp").
 set -euo pipefail
 cd "$(dirname "$0")/.."
 exclude=$(git rev-parse --git-path info/exclude 2>/dev/null || echo .git/info/exclude)  # a worktree's too
-for d in .whl .whl_peer .whl_go2 .whl_paper; do
+for d in .whl .whl_peer .whl_go2 .whl_paper .whl_warp; do
   grep -qx "/$d/" "$exclude" 2>/dev/null || echo "/$d/" >> "$exclude"
 done
 if [ -n "${MENAGERIE_GO2:-}" ]; then
@@ -71,9 +78,14 @@ if [ "${PAPER:-0}" = 1 ]; then
   mkdir -p .whl_paper
   download .whl_paper $paper
 fi
+if [ "${WARP:-0}" = 1 ]; then
+  rm -rf .whl_warp/full && mkdir -p .whl_warp/full
+  download .whl_warp/full ${WARP_WHEELS:-"warp-lang==1.18.0"}
+  bash scripts/warp.sh split
+fi
 if [ -n "$peer" ]; then
   mkdir -p .whl_peer
   tar -cJf .whl_peer/menagerie_go1.tar.xz -C "$MENAGERIE" unitree_go1
   download .whl_peer $peer
 fi
-du -sh .whl .whl_peer .whl_go2 .whl_paper 2>/dev/null || true
+du -sh .whl .whl_peer .whl_go2 .whl_paper .whl_warp/p* 2>/dev/null || true
