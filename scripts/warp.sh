@@ -116,12 +116,15 @@ run() {  # the whole Warp job: the same-physics check, then the throughput table
   echo "commit $COMMIT" | tee $OUT/warp_check.txt
   timeout ${T_CHECK:-220} python3 benchmarks/warp_check.py --envs ${CHECK_ENVS:-4096} --steps ${CHECK_STEPS:-500} \
     ${pol:+--policy $pol} --json $OUT/warp_check.json >> $OUT/warp_check.txt 2>&1
-  echo "warp_check exit $?"; grep -v -i "^warp\|module " $OUT/warp_check.txt | tail -30
+  local rc_check=$?
+  echo "warp_check exit $rc_check"; grep -v -i "^warp\|module " $OUT/warp_check.txt | tail -30
   echo "commit $COMMIT" > $OUT/warp_throughput.txt
   timeout ${T_BENCH:-330} python3 benchmarks/train_throughput.py --iterations ${BENCH_IT:-10} --walk-iterations 0 \
     --program "P20 P50 PJS PLS" --program "P20 P50 PJS PLS IJS HJLS PLS_blind" --impl jax --impl warp \
     >> $OUT/warp_throughput.txt 2>&1
-  echo "train_throughput exit $?"; grep '^|\|^device' $OUT/warp_throughput.txt
+  local rc_bench=$?
+  echo "train_throughput exit $rc_bench"; grep '^|\|^device' $OUT/warp_throughput.txt
+  [ $rc_check = 0 ] && [ $rc_bench = 0 ]
 }
 
 case $cmd in
