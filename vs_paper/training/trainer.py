@@ -56,6 +56,17 @@ def _device_count(cfg: TrainConfig) -> int:
     return n_dev
 
 
+def _warp_worlds(env_config: EnvConfig, cfg: TrainConfig, members: int, n_dev: int) -> dict:
+    """``make_env``'s ``worlds`` for a program of ``members`` policies under ``physics_impl="warp"`` (MJX's
+    Warp physics sizes one contact buffer for every env the program steps), ``{}`` otherwise."""
+    if env_config.physics_impl != "warp":
+        return {}
+    if n_dev > 1:
+        raise ValueError(f"EnvConfig.physics_impl='warp' runs on one device (devices={cfg.devices} asks for {n_dev}): "
+                         "its contact buffer is shared by all envs, not split over devices")
+    return {"worlds": members * cfg.num_envs}
+
+
 def _shard_envs(tree, n_dev: int):
     """``tree`` ([P, num_envs, ...] leaves) with its env axis split over ``n_dev`` devices."""
     if n_dev <= 1:
@@ -315,7 +326,8 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
                                                     arm_policies, out_dir is not None or given_env, given_env)
     if env is None:
         pad = max(stiffness.get_mode(spec_of[n][1]).action_size for _, _, n in combos)
-        env = make_env(spec_of[combos[0][2]][1], base_cfg, action_size=pad)
+        env = make_env(spec_of[combos[0][2]][1], base_cfg, action_size=pad,
+                       **_warp_worlds(base_cfg, cfg, len(combos), n_dev))
     else:
         pad = env.action_size
     if not hasattr(env, "task_for"):  # a toy env: no tasks, no settings
