@@ -185,7 +185,9 @@ def main(argv=None) -> dict:
     for name in ("traj_envs", "traj_steps", "envs", "steps"):
         if getattr(a, name) < 1:
             raise SystemExit(f"--{name.replace('_', '-')}={getattr(a, name)}: want >= 1")
-    act = lambda env: make_actor(a.policy, env)  # noqa: E731 (each env: a policy is checked against its sizes)
+    def act(env):  # each env: a policy is checked against its sizes
+        return make_actor(a.policy, env)
+
     dev = jax.devices()[0]
     res = {"device": getattr(dev, "device_kind", dev.platform), "jax": jax.__version__, "against": a.against,
            "policy": a.policy}

@@ -12,7 +12,7 @@ PKG = ROOT / "vs_paper"
 PYTHON_DIRS = ("vs_paper", "tests", "scripts", "benchmarks", "examples", "notebooks")
 MAX_LINES = 80
 #: functions of the lead's files (issue 49 item 2) over MAX_LINES for now; the lead empties this list
-OVER_LONG_FOR_NOW = {"vs_paper.training.trainer.train_many"}
+OVER_LONG_FOR_NOW: set[str] = set()
 
 
 def module_name(path: Path, pkg: Path = PKG) -> str:

@@ -99,7 +99,9 @@ def test_randomized_model_fields_are_the_ones_warp_must_batch():
     env = make_env("PLS", EnvConfig())
     params = randomization.sample_model_params(jax.random.PRNGKey(1), env.config.domain_rand, env._nominal)
     sys2 = randomization.apply_model_params(env.sys, params, env.config.domain_rand, env._trunk, env._hips)
-    flat = lambda m: {jax.tree_util.keystr(k): v for k, v in jax.tree_util.tree_flatten_with_path(m)[0]}  # noqa: E731
+    def flat(m):
+        return {jax.tree_util.keystr(k): v for k, v in jax.tree_util.tree_flatten_with_path(m)[0]}
+
     a, b = flat(env.sys), flat(sys2)
     changed = sorted(k for k in a if not np.array_equal(np.asarray(a[k]), np.asarray(b[k])))
     assert changed == sorted(f".{f}" for f in randomization.MODEL_FIELDS)

@@ -199,6 +199,47 @@ def _start_member(env, tx, cfg: TrainConfig, combo, settings, arm_cfg, pad: int,
     return member, start
 
 
+def _program_env(env, combos, spec_of, arm_cfgs, base_cfg: EnvConfig, cfg: TrainConfig, n_dev: int):
+    """``(env, padded action size, each member's PolicySettings, their stacked Tasks)``: the one env of the
+    program (built here unless given), padded to its largest mode. A toy env has no tasks and no settings; a
+    Go2 env given ready-made trains its own policy's settings."""
+    from vs_paper import stiffness
+
+    given = env is not None
+    if env is None:
+        pad = max(stiffness.get_mode(spec_of[n][1]).action_size for _, _, n in combos)
+        env = make_env(spec_of[combos[0][2]][1], base_cfg, action_size=pad,
+                       **_warp_worlds(base_cfg, cfg, len(combos), n_dev))
+    else:
+        pad = env.action_size
+    if not hasattr(env, "task_for"):
+        return env, pad, [None] * len(combos), None
+    settings = ([env.policy] if given else
+                [_member_settings(spec_of[n][0], spec_of[n][1], spec_of[n][2], arm_cfgs[arm][2], arm_cfgs[arm][3])
+                 for _, arm, n in combos])
+    return env, pad, settings, _stack([env.task_for(x) for x in settings])
+
+
+def _start_members(env, tx, cfg: TrainConfig, combos, settings, arm_cfgs, pad: int, has_tasks: bool, out_dir,
+                   out_root, resume: bool, override):
+    """Every member's :class:`_Member` and padded start (:func:`_start_member`), each in its folder
+    ``out_root/[arm/]name/seed<N>`` (or ``out_dir``; None: none); resumed members must be at one iteration."""
+    members, starts = [], []
+    for combo, own in zip(combos, settings):
+        seed, arm, name = combo
+        out = (Path(out_dir) if out_dir is not None else None if out_root is None
+               else Path(out_root) / (arm or "") / name / f"seed{seed}")
+        member, start = _start_member(env, tx, cfg, combo, own, arm_cfgs[arm], pad, out, resume, override, has_tasks)
+        members.append(member)
+        starts.append(start)
+    if len({m.start_it for m in members}) > 1:
+        # one program advances all members together; mixed starts would overrun num_iterations
+        raise ValueError("resumed policies are at different iterations ("
+                         + ", ".join(f"{m.out}: {m.start_it}" for m in members)
+                         + "); resume them in separate train_many calls")
+    return members, starts
+
+
 class _Program:
     """The members of one jitted program and what :func:`vs_paper.training.loop.drive` calls on their
     stacked state: a full reset, one iteration, record its metrics, save a checkpoint."""
@@ -316,7 +357,6 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     stops every policy there, with a checkpoint as for the time budget. Its own wall time counts in the
     metrics' ``wall_s``, not in the next ``steps_per_s``.
     """
-    from vs_paper import stiffness
 
     cfg = (train_config or TrainConfig()).check()
     base_cfg = env_config or EnvConfig()
@@ -324,35 +364,10 @@ def train_many(policies=paper.POLICIES, env_config: EnvConfig | None = None,
     given_env = env is not None
     combos, spec_of, names, seeds, arm_cfgs = _plan(policies, cfg, base_cfg, policy or PolicySettings(), seeds, arms,
                                                     arm_policies, out_dir is not None or given_env, given_env)
-    if env is None:
-        pad = max(stiffness.get_mode(spec_of[n][1]).action_size for _, _, n in combos)
-        env = make_env(spec_of[combos[0][2]][1], base_cfg, action_size=pad,
-                       **_warp_worlds(base_cfg, cfg, len(combos), n_dev))
-    else:
-        pad = env.action_size
-    if not hasattr(env, "task_for"):  # a toy env: no tasks, no settings
-        settings = [None] * len(combos)
-    elif given_env:  # a Go2 env given ready-made: its own policy's settings
-        settings = [env.policy]
-    else:
-        settings = [_member_settings(spec_of[n][0], spec_of[n][1], spec_of[n][2], arm_cfgs[arm][2], arm_cfgs[arm][3])
-                    for _, arm, n in combos]
-    tasks = _stack([env.task_for(x) for x in settings]) if settings[0] is not None else None
+    env, pad, settings, tasks = _program_env(env, combos, spec_of, arm_cfgs, base_cfg, cfg, n_dev)
     tx = make_optimizer(cfg)
-    members, starts = [], []
-    for combo, own in zip(combos, settings):
-        seed, arm, name = combo
-        out = (Path(out_dir) if out_dir is not None else None if out_root is None
-               else Path(out_root) / (arm or "") / name / f"seed{seed}")
-        member, start = _start_member(env, tx, cfg, combo, own, arm_cfgs[arm], pad, out, resume, override,
-                                      tasks is not None)
-        members.append(member)
-        starts.append(start)
-    if len({m.start_it for m in members}) > 1:
-        # one program advances all members together; mixed starts would overrun num_iterations
-        raise ValueError("resumed policies are at different iterations ("
-                         + ", ".join(f"{m.out}: {m.start_it}" for m in members)
-                         + "); resume them in separate train_many calls")
+    members, starts = _start_members(env, tx, cfg, combos, settings, arm_cfgs, pad, tasks is not None, out_dir, out_root,
+                                     resume, override)
     result_keys = [(m.arm, m.name, m.cfg.seed) if arms else m.name if len(seeds) == 1 else (m.name, m.cfg.seed)
                    for m in members]
     prog = _Program(env, tasks, members, cfg, tx, n_dev, {"program": names, "program_seeds": list(seeds)},
