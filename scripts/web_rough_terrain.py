@@ -16,14 +16,19 @@ from vs_paper import sim2sim
 
 ROOT = Path(__file__).resolve().parent.parent
 ANCHOR = '<geom name="floor"'
+# [m] the box centres' ranges in sim2sim.rough_terrain_xml (x in [-1, extent), y in [-extent/2, extent/2) with
+# its extent 6): the page repeats the patch with these periods around the walking robot, so the rough floor
+# never ends (web/src/sim.js Sim.follow)
+TILE = {"x": [-1.0, 6.0], "y": [-3.0, 3.0]}
 
 
 def terrain(seed: int = 0) -> dict:
-    """{seed, anchor, lines}: the step geoms' MJCF lines, in sim2sim's order, and where they go."""
+    """{seed, anchor, tile, lines}: the step geoms' MJCF lines, in sim2sim's order, where they go, and the
+    patch they fill (TILE)."""
     xml = sim2sim.rough_terrain_xml(seed)
     lines = [line.strip() for line in xml.splitlines() if line.strip().startswith('<geom name="step')]
     return {"about": "vs_paper.sim2sim.rough_terrain_xml(seed) step geoms; made by scripts/web_rough_terrain.py",
-            "seed": seed, "anchor": ANCHOR, "lines": lines}
+            "seed": seed, "anchor": ANCHOR, "tile": TILE, "lines": lines}
 
 
 def main(argv=None) -> int:

@@ -255,8 +255,15 @@ def test_pls_recovers_from_a_150_newton_push(page):
 def test_rough_terrain_is_sim2sims():
     """web/rough_terrain.json holds sim2sim's rough-terrain step geoms (scripts/web_rough_terrain.py made it)."""
     mod = load_module(ROOT / "scripts" / "web_rough_terrain.py")
-    assert json.loads((WEB / "rough_terrain.json").read_text()) == mod.terrain(0), \
-        "web/rough_terrain.json is stale: rerun .venv/bin/python scripts/web_rough_terrain.py"
+    t = json.loads((WEB / "rough_terrain.json").read_text())
+    assert t == mod.terrain(0), "web/rough_terrain.json is stale: rerun .venv/bin/python scripts/web_rough_terrain.py"
+    # the patch the page repeats (its tile) holds every step's centre: each step has one place in each repeat
+    import re
+
+    centres = [list(map(float, re.search(r'pos="([^"]+)"', line).group(1).split()))[:2] for line in t["lines"]]
+    (x0, x1), (y0, y1) = t["tile"]["x"], t["tile"]["y"]
+    assert all(x0 <= x < x1 and y0 <= y < y1 for x, y in centres)
+    assert min(x for x, _ in centres) < x0 + 0.05 and max(x for x, _ in centres) > x1 - 0.05  # and is no larger
 
 
 def test_page_scenarios_are_sim2sims_models(page):

@@ -4,6 +4,7 @@ act on the robot whatever has the focus, the push form refusing bad values, the 
 desktop sizes (element boxes), the Kp bars and plot on the Kp range, the camera above the floor, the quality
 levels, and a clear message for every malformed input. The physics checks are in tests/test_web.py."""
 import json
+import math
 
 import pytest
 
@@ -91,14 +92,16 @@ def test_a_command_below_the_band_stands_and_the_page_says_why(page):
     assert band["speed_mps"] > 0.1  # PJS seed 0 fell at 0.1 m/s in its slow-command check
     h = d["held"]
     assert h["command"] == [0.1, 0, 0] and h["command_sent"] == [0, 0, 0]
-    assert h["command_note"].startswith("Walking at 0.10 m/s is slower than the PJS policy")
-    assert h["command_note"].endswith("it stands still instead.")
-    assert f"walking from {band['speed_mps']:g} m/s" in h["command_note"] and "command_deadband" in h["command_note"]
+    note = h["drive_note"]  # W is a key: the reason shows under the view's drive buttons, not under the sliders
+    assert h["command_note"] is None and note.startswith("Walking at 0.10 m/s is slower than the PJS policy")
+    assert note.endswith("it stands still instead.")
+    assert f"walking from {band['speed_mps']:g} m/s" in note and "command_deadband" in note
     assert not d["note"]["hidden"] and d["note"]["height"] > 0 and "→ standing" in d["clock"]
+    assert h["status"] == "standing" and "below the safe band" in h["status_text"]
     assert abs(d["moved_m"]) < 0.05  # 2 s standing, not creeping forward at 0.1 m/s
     w = d["walking"]  # 0.2 m/s: held only where the band starts above it
     assert w["command"] == [0.2, 0, 0] and (w["command_sent"] == [0, 0, 0]) == (0.2 < band["speed_mps"])
-    assert (w["command_note"] is None) == (0.2 >= band["speed_mps"])
+    assert (w["drive_note"] is None) == (0.2 >= band["speed_mps"])
     chk = _deploy("PJS")["slow_check"]
     assert f"Slow-command check: {chk['falls']} of its {chk['runs']} runs" in d["mode_note"]
 
@@ -108,8 +111,9 @@ def test_a_command_below_the_band_stands_and_the_page_says_why(page):
                                         ("empty_angle", "direction [°]"), ("huge_force", "force [N]")])
 def test_push_form_refuses_bad_values(page, case, field):
     r = page["ui"]["push_form"][case]
-    assert not r["pushing"] and r["status"] == "walking", r["status_box"] if "status_box" in r else r["status"]
+    assert not r["pushing"] and r["status"] in ("standing", "walking"), r["status_text"]
     assert r["message"] and r["message"].startswith("Push refused: ") and field in r["message"], r["message"]
+    assert r["push_msg"] == r["message"]  # said beside the Push button as well as under the form
     assert r["invalid"] == "true"
     good = page["ui"]["push_form"]["good"]
     assert good["pushing"] and good["message"] is None
@@ -176,7 +180,7 @@ def test_layout_holds_at_each_size(page, size):
     assert all(_inside(t, results) for t in L["tables"]), f"{size}: a results table sticks out of its box"
     assert len(L["tracks"]) == 12 and min(t["w"] for t in L["tracks"]) >= 60, f"{size}: Kp bars too short to read"
     assert L["plot"][0]["w"] >= 300 and L["plot"][0]["h"] >= 120
-    assert len(L["touch"]) == 7  # push, the paper's push, five drive buttons: touch-sized
+    assert len(L["touch"]) == 8  # push, the paper's push, 10 pushes, five drive buttons: touch-sized
     assert all(b["w"] >= 44 and b["h"] >= 40 for b in L["touch"]), L["touch"]
     push = next(b for b in L["touch"] if b["id"] == "push-btn")
     assert push["y"] + push["h"] <= vh and push["y"] - (view["y"] + view["h"]) <= 30  # right under the view, on screen
@@ -250,10 +254,219 @@ def test_go2_meshes_are_drawn_on_the_bodies(page, web_dist):
     lic = (web_dist / man["license"]).read_text()
     assert "Unitree Robotics" in lic and "Redistribution and use" in lic  # BSD-3-Clause, its notice kept
     first, spheres, meshes = page["looks"]["first"], page["looks"]["spheres"], page["looks"]["meshes"]
-    assert first["look"] == "meshes" and first["body_meshes"] == 33 and first["drawn_geoms"] == 1  # meshes + the floor
+    assert first["look"] == "meshes" and first["body_meshes"] == 33 and first["drawn_geoms"] == 0  # meshes; the view's floor
     assert spheres["look"] == "spheres" and spheres["body_meshes"] == 0 and spheres["drawn_geoms"] > 20
-    assert meshes == {**first, "camera_z": meshes["camera_z"], "distance": meshes["distance"]}
+    assert meshes == {**first, **{k: meshes[k] for k in ("camera_z", "distance", "camera", "target")}}
     assert "Menagerie" in page["looks"]["footer"] and "BSD-3-Clause" in page["looks"]["footer"]
     bad = page["fallbacks"]["bad_meshes"]  # a mesh file that does not parse: the spheres and a notice, still running
     assert bad["ready"] and bad["error"] is None and bad["view"]["look"] == "spheres" and bad["page_errors"] == []
     assert "assets/go2_meshes.bin" in bad["notice_box"] and "spheres" in bad["notice_box"]
+
+
+# ---- issue 48 -------------------------------------------------------------------------------------------
+ALL_MODES = ["P20", "P50", "PJS", "PLS", "IJS", "HJLS", "PLS_blind"]
+
+
+@pytest.mark.parametrize("mode", ALL_MODES)
+def test_a_tap_of_up_from_standstill_does_not_topple_it(page, mode):
+    """One ▲ from standstill (0.1 m/s), 5 s; then ▲ until the robot is sent a walk, 4 s more: no fall by itself."""
+    r, band = page["ui"]["slow_taps"][mode], _deploy(mode)["command_deadband"]["speed_mps"]
+    first = r["first"]
+    assert first["command"] == [0.1, 0, 0]
+    held = band is not None and 0.1 < band
+    assert (first["command_sent"] == [0, 0, 0]) == held and first["status"] == ("standing" if held else "walking")
+    assert (first["drive_note"] is not None) == held  # said under the drive buttons, beside the ▲ that caused it
+    assert not r["after_first"]["fell"], r["after_first"]["status_text"]
+    w = r["walking"]
+    assert w["command_sent"][0] > 0 and (band is None or w["command_sent"][0] >= band) and w["drive_note"] is None
+    assert not r["after_walk"]["fell"] and r["after_walk"]["status"] == "walking", r["after_walk"]["status_text"]
+
+
+def test_the_status_says_standing_walking_pushed_recovered_or_fell(page):
+    assert page["first_state"]["status"] == "standing" and page["first_state"]["status_box"] == "standing"  # command 0
+    assert page["walks"]["PLS"]["page"]["status"] == "walking"
+    ui = page["ui_push"]
+    assert [ui["during"]["status"], ui["after"]["status"], ui["fell"]["status"]] == ["pushed", "recovered", "fell"]
+
+
+def test_the_floor_does_not_end(page, web_dist):
+    """30 s at 1 m/s: ≈ 27 m out, where the old 40 m floor had ended; the floor is under the camera, and the
+    picture's lower part is floor, not the sky colour."""
+    import matplotlib.image as mpimg
+    import numpy as np
+
+    r = page["ui"]["far_walk"]
+    assert r["x"] > 22 and not r["fell"], (r["x"], r["status_text"])
+    fl, target = r["view"]["floor"], r["view"]["target"]
+    assert all(abs(fl["center"][i] - target[i]) <= 0.5 + 1e-9 for i in (0, 1))  # whole tiles under the camera target
+    assert fl["size"] / 2 >= fl["fog_far"] + 6  # past the fog from as far out as the camera may go
+    img = mpimg.imread(OUT / "far_walk.png")[..., :3]
+    sky = np.array([0xc9, 0xd3, 0xdc]) / 255
+    lower = img[int(0.75 * img.shape[0]):]
+    assert np.abs(lower - sky).sum(axis=-1).mean() > 0.3, "the lower quarter of the view is the background: no floor"
+
+
+def test_the_rough_ground_does_not_end(page):
+    """Rough ground, walking on past the 7 m patch sim2sim lays: steps all around and ahead, as at the start."""
+    samples = page["ui"]["rough_walk"]
+    assert samples[0]["moved"] >= 0 and samples[-1]["moved"] > 0
+    assert min(s["near"] for s in samples) >= 20  # steps within 1.5 m of the trunk all along
+    far = [s for s in samples if s["x"] > 5.5]
+    assert far, f"the walk never got past 5.5 m: {[round(s['x'], 1) for s in samples]}"
+    assert all(s["ahead"] >= 20 for s in far)  # past sim2sim's patch (x < 6.3 m): more steps 1-4 m ahead
+    assert sum(s["contacts"] for s in samples if s["moved"] > 0) > 0  # the feet meet steps after steps have moved
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_messages_show_beside_the_control_that_caused_them(page, size):
+    L = page["layouts"][size]
+    vh = L["viewport"][1]
+    m = L["visitor"]["messages"]
+    shown = (("refused", m["refused"]["msg"], m["refused"]["button"]), ("held", m["held"]["note"], m["held"]["button"]))
+    for what, box, button in shown:
+        assert box["visible"], f"{size}: no {what} message"
+        gap = box["y"] - (button["y"] + button["h"])
+        assert 0 <= gap <= 120, f"{size}: the {what} message is not under its button ({box}, {button})"
+        assert box["y"] + box["h"] <= vh, f"{size}: the {what} message is off screen"
+    assert m["refused"]["msg"]["text"].startswith("Push refused: force [N]")
+    assert m["held"]["note"]["text"].startswith("Walking at 0.10 m/s is slower than the PLS policy")
+    assert not m["refused"]["state"]["pushing"] and m["held"]["state"]["status"] == "standing"
+    _no_overlaps(L["touch"] + L["notes"], f"{size} touch strip and its messages")
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_drag_the_robot_to_push_it(page, size):
+    """Press on the trunk and pull: a force proportional to the pull, shown as the arrow; no orbit; let go: over."""
+    d = page["layouts"][size]["visitor"]["drag"]
+    f = [p["push_force"] for p in d["pulled"]]
+    assert all(p["pushing"] and p["status"] == "pushed" for p in d["pulled"]), [p["status_text"] for p in d["pulled"]]
+    n = [math.hypot(*v[:2]) for v in f]
+    assert n[0] > 5 and n[1] / n[0] == pytest.approx(2, rel=0.25), n  # twice the pull, twice the force
+    assert f[1][0] > 0  # pulled toward +screen x, the camera behind-right: +world x comes out positive
+    for p, v in zip(d["pulled"], n):
+        a = p["view"]["arrows"][0]
+        assert a["visible"] and a["head"] and a["force_n"] == pytest.approx(v) and a["length"] == pytest.approx(v / 250 + 0.16)
+    b, a = d["before"], d["pulled"][1]["view"]  # the camera kept its angle and distance: it did not orbit
+    off = lambda v: [c - t for c, t in zip(v["camera"], v["target"])]  # noqa: E731
+    assert off(a) == pytest.approx(off(b), abs=1e-6)
+    assert not d["released"]["pushing"] and d["released"]["drag"] is None
+    text = d["after"]["status_text"]  # 3.2 s after letting go: recovered from the drag, its peak named
+    assert d["after"]["status"] == "recovered" and text.startswith(f"recovered from the {round(max(n))} N drag"), text
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_two_modes_side_by_side_take_the_same_push(page, size):
+    s = page["layouts"][size]["visitor"]["side_by_side"]
+    p = s["pushed"]
+    assert p["twin"]["mode"] == "P20" and p["pushing"] and p["twin"]["pushing"]
+    assert [math.hypot(*f[:2]) for f in (p["push_force"], p["twin"]["push_force"])] == pytest.approx([120, 120])
+    assert [t["text"].split(":")[0] for t in p["tags"]] == ["PLS", "P20"] and all("pushed" in t["text"] for t in p["tags"])
+    v = p["view"]
+    for t in p["tags"]:  # each name over its robot, inside the view
+        assert v["x"] <= t["x"] and t["x"] + t["w"] <= v["x"] + v["w"], (t, v)
+        assert v["y"] <= t["y"] and t["y"] + t["h"] <= v["y"] + v["h"], (t, v)
+    assert p["tags"][0]["x"] < p["tags"][1]["x"]  # the second one drawn to the first one's left, seen from behind-right
+    a = s["after"]
+    assert a["status"] in ("recovered", "fell") and a["twin"]["status"] in ("recovered", "fell")
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_ten_pushes_button_at_each_size(page, size):
+    t = page["layouts"][size]["visitor"]["ten_pushes"]
+    s = t["started"]
+    assert s["protocol_running"] and s["command"] == [0.3, 0, 0] and s["ticks"] == 0
+    one = t["one"]
+    assert len(one["protocol"]["results"]) == 1 and one["protocol"]["trial"] == 1
+    assert one["protocol_line"].startswith("10 pushes: push 2/10") and "recovered so far: PLS " in one["protocol_line"]
+    line, button, vh = one["line"], one["button"], page["layouts"][size]["viewport"][1]
+    assert line["visible"] and 0 <= line["y"] - (button["y"] + button["h"]) <= 160 and line["y"] + line["h"] <= vh
+    assert not t["stopped"]["protocol_running"] and "Stopped" in t["stopped"]["protocol_line"]
+
+
+def test_ten_pushes_runs_the_papers_protocol():
+    """The page's protocol constants are vs_paper's push test's (evaluate.push_trials, randomization.PUSH_TEST)."""
+    from vs_paper import randomization
+
+    pt = randomization.PUSH_TEST
+    src = (WEB / "src" / "protocol.js").read_text()
+    want = (f"force_n: [{pt.force[0]:g}, {pt.force[1]:g}]", f"push_step: [{pt.first_step[0]}, {pt.first_step[1]}]",
+            f"duration_s: {pt.duration_steps * 0.02:g}", "speed_mps: 0.3", "episode_s: 5", "angle_deg: [0, 360]")
+    for w in want:
+        assert w in src, w
+    assert pt.angle is None and pt.interval == 0  # a random direction, one push per episode
+
+
+def test_ten_pushes_to_the_end_side_by_side(page):
+    r = page["ui"]["ten_pushes"]
+    pr, end = page["info"]["protocol"], r["end"]
+    p = end["protocol"]
+    assert p["done"] and not end["protocol_running"] and len(p["results"]) == 10 and p["seed"] == 7
+    for x in p["results"]:
+        assert pr["force_n"][0] <= x["force_n"] <= pr["force_n"][1] and 0 <= x["angle_deg"] < 360
+        assert pr["push_step"][0] <= x["step"] <= pr["push_step"][1] and x["duration_s"] == 0.1 and x["frame"] == "world"
+        assert len(x["recovered"]) == 2  # both robots took the same push
+    score = [sum(x["recovered"][i] for x in p["results"]) for i in (0, 1)]
+    assert p["score"] == score
+    assert end["protocol_line"] == f"10 pushes done: recovered PLS {score[0]}/10, P20 {score[1]}/10."
+    assert score[0] >= score[1]  # the paper's claim on this draw: PLS recovers at least as often as P20
+
+
+def test_quality_adapts_or_says_it_cannot(page):
+    q = page["ui"]["quality"]
+    m = q["manual_high"]  # chosen by hand and too slow on software WebGL: said beside the clock
+    assert m["view"]["quality"] == "high" and m["rate_warning"] and "high quality is too slow here" in m["rate_warning"]
+    assert "fps" in m["rate_text"] and m["rate_warning"] in m["rate_text"]
+    a = q["auto_from_high"]  # auto, started at high, stepped down
+    assert a["quality"] == "auto" and a["view"]["quality"] in ("low", "medium")
+    assert a["option"] == f"auto ({a['view']['quality']})"
+    assert a["rate_text"] and "fps" in a["rate_text"]
+    if a["rate_warning"]:  # even low too slow on this machine: it says so instead of a silent number
+        assert a["view"]["quality"] == "low" and a["rate_warning"].startswith("Too slow here even at low quality")
+
+
+def test_push_arrow_scales_with_the_force_and_has_a_head(page):
+    import matplotlib.image as mpimg
+
+    a = page["ui"]["arrow"]
+    one, two = a["120"]["arrows"][0], a["240"]["arrows"][0]
+    assert one["visible"] and one["head"] and two["visible"] and two["head"]
+    assert one["length"] == pytest.approx(120 / 250 + 0.16) and two["length"] == pytest.approx(240 / 250 + 0.16)
+    img = mpimg.imread(OUT / "arrow_120.png")[..., :3]  # at the page's own (low) quality: a thick red shape
+    red = (img[..., 0] > 0.6) & (img[..., 1] < 0.3) & (img[..., 2] < 0.3)
+    assert a["120"]["quality"] == "low" and red.sum() > 400, red.sum()
+
+
+def test_ijs_kp_one_joint_type_at_a_time(page):
+    r = page["ui"]["kp"]["IJS"]
+    assert r["filter"] == [["hip", "true"], ["thigh", "false"], ["calf", "false"]]
+    assert r["plot"]["shown"] == ["FR_hip", "FL_hip", "RR_hip", "RL_hip"] and len(r["plot"]["groups"]) == 12
+    assert r["thigh"]["plot"] == ["FR_thigh", "FL_thigh", "RR_thigh", "RL_thigh"]
+    assert r["thigh"]["legend"] == "FR_thighFL_thighRR_thighRL_thighpush"  # four lines in four colours, and the push
+    assert page["ui"]["kp"]["PLS"]["filter_hidden"]  # four groups: all at once, no buttons
+
+
+def test_links_to_the_paper_the_repository_and_the_licence(page, web_dist):
+    import tomllib
+
+    html = (web_dist / "index.html").read_text()
+    assert 'href="https://arxiv.org/abs/2502.09436"' in html  # the paper, as docs/model.md cites it
+    assert 'href="README.md"' in html and (web_dist / "README.md").read_text() == (ROOT / "README.md").read_text()
+    lic = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["license"]
+    assert f'href="https://spdx.org/licenses/{lic}.html">{lic}</a>' in html
+    for f in ("vendor/LICENSES.txt", "assets/go2_meshes.LICENSE.txt"):
+        assert f'href="{f}"' in html and (web_dist / f).is_file()
+    for size in SIZES:  # shown at every size
+        links = page["layouts"][size]["links"]
+        assert len(links) == 5 and all(a["visible"] for a in links), (size, links)
+
+
+def test_assets_are_sent_compressed_and_the_first_load_counts_bytes(page, web_dist):
+    t = page["transfer"]
+    assert t["wasm"]["encoding"] == "gzip" and t["wasm"]["vary"] == "accept-encoding"
+    assert t["wasm"]["bytes"] == (web_dist / "vendor/ort/ort-wasm-simd-threaded.wasm").stat().st_size
+    sent, read = sum(e["sent"] for e in t["entries"]), sum(e["read"] for e in t["entries"])
+    assert read > 20 * 2**20 and sent < 0.5 * read, (sent, read)  # measured: 8.1 of 27.8 MiB
+    for f in ("vendor/mujoco/mujoco_wasm.js", "vendor/ort/ort-wasm-simd-threaded.wasm", "assets/go2_meshes.bin"):
+        assert (web_dist / f"{f}.gz").stat().st_size < (web_dist / f).stat().st_size
+    log = t["load_log"]  # the progress bar: bytes read of the bytes expected, rising to the whole
+    assert len(log) > 10 and all(b[0] >= a[0] for a, b in zip(log, log[1:])) and log[-1][0] == log[-1][1] > 20 * 2**20

@@ -8,11 +8,14 @@ import { execFileSync } from "node:child_process";
 import fs from "node:fs";
 import path from "node:path";
 import { fileURLToPath } from "node:url";
+import zlib from "node:zlib";
 
 const WEB = path.dirname(fileURLToPath(import.meta.url));
 const ROOT = path.dirname(WEB);
 const TABLES = ["tracking", "push_success", "cot", "sim2sim"];
 const DEFAULT_MODE = "PLS";
+// written a second time gzipped (FILE.gz) for a server that sends it so (web/serve.mjs does)
+const COMPRESS = new Set([".html", ".js", ".mjs", ".css", ".json", ".wasm", ".csv", ".xml", ".onnx", ".bin", ".txt", ".md"]);
 
 let tmp = null;  // the folder being written; removed on failure
 
@@ -61,27 +64,12 @@ function main() {
   // write next to the target and rename at the end: a failed build never leaves a half-written folder
   tmp = `${out}.tmp-${process.pid}`;
   fs.rmSync(tmp, { recursive: true, force: true });
-  const nm = (...p) => path.join(WEB, "node_modules", ...p);
   const to = (...p) => path.join(tmp, ...p);
 
   for (const f of ["index.html", "style.css"]) copy(path.join(WEB, f), to(f));
   for (const f of fs.readdirSync(path.join(WEB, "src"))) copy(path.join(WEB, "src", f), to("src", f));
 
-  const versions = {};
-  for (const name of ["mujoco-js", "onnxruntime-web", "three"]) versions[name] = pkg(name).version;
-  copy(nm("mujoco-js", "dist", "mujoco_wasm.js"), to("vendor", "mujoco", "mujoco_wasm.js"));
-  for (const f of ["ort.wasm.min.mjs", "ort-wasm-simd-threaded.mjs", "ort-wasm-simd-threaded.wasm"]) {
-    copy(nm("onnxruntime-web", "dist", f), to("vendor", "ort", f));
-  }
-  copy(nm("three", "build", "three.module.js"), to("vendor", "three", "three.module.js"));
-  copy(nm("three", "build", "three.core.js"), to("vendor", "three", "three.core.js"));
-  copy(nm("three", "examples", "jsm", "controls", "OrbitControls.js"), to("vendor", "three", "addons", "controls", "OrbitControls.js"));
-  const licenses = ["mujoco-js", "onnxruntime-web", "three"].map((n) => {
-    const p = pkg(n);
-    return `${n} ${p.version}: ${p.license} (${p.repository?.url ?? p.homepage ?? ""})`;
-  });
-  fs.writeFileSync(to("vendor", "LICENSES.txt"), `Third-party code in this folder, unmodified from npm:\n${licenses.join("\n")}\n`);
-
+  const versions = copyLibraries(to);
   copy(path.join(ROOT, "assets", "go2.xml"), to("assets", "go2.xml"));
 
   const exportDir = path.join(ROOT, "data", "export");
@@ -129,22 +117,68 @@ function main() {
     console.log("web/build.mjs: no web/.go2_meshes/go2_meshes.bin (make web-meshes): the page draws the simulated spheres");
   }
 
+  copy(path.join(ROOT, "README.md"), to("README.md"));  // the page links it: the repository's own description
+
   const manifest = {
     modes, default_mode: modes.includes(DEFAULT_MODE) ? DEFAULT_MODE : modes[0], kp_axis_min: kpMin, kp_axis_max: kpMax, pushes, meshes,
-    tables: TABLES, tables_provenance: provenance, versions, commit: gitCommit(),
+    tables: TABLES, tables_provenance: provenance, versions, commit: gitCommit(), sizes: files(tmp),
   };
   fs.writeFileSync(to("manifest.json"), `${JSON.stringify(manifest, null, 2)}\n`);
+  const { bytes, gz } = compress(tmp);
   fs.rmSync(out, { recursive: true, force: true });
   fs.renameSync(tmp, out);
   tmp = null;
-  let bytes = 0;
+  console.log(`web/build.mjs: ${path.relative(process.cwd(), out) || "."} (${modes.length} modes: ${modes.join(" ")}; ` +
+    `${(bytes / 2 ** 20).toFixed(1)} MiB, ${(gz / 2 ** 20).toFixed(1)} MiB gzipped)`);
+}
+
+/** The three libraries from node_modules into `to`'s vendor/, with their licences; returns their versions. */
+function copyLibraries(to) {
+  const nm = (...p) => path.join(WEB, "node_modules", ...p);
+  const versions = {};
+  for (const name of ["mujoco-js", "onnxruntime-web", "three"]) versions[name] = pkg(name).version;
+  copy(nm("mujoco-js", "dist", "mujoco_wasm.js"), to("vendor", "mujoco", "mujoco_wasm.js"));
+  for (const f of ["ort.wasm.min.mjs", "ort-wasm-simd-threaded.mjs", "ort-wasm-simd-threaded.wasm"]) {
+    copy(nm("onnxruntime-web", "dist", f), to("vendor", "ort", f));
+  }
+  copy(nm("three", "build", "three.module.js"), to("vendor", "three", "three.module.js"));
+  copy(nm("three", "build", "three.core.js"), to("vendor", "three", "three.core.js"));
+  copy(nm("three", "examples", "jsm", "controls", "OrbitControls.js"), to("vendor", "three", "addons", "controls", "OrbitControls.js"));
+  const licenses = ["mujoco-js", "onnxruntime-web", "three"].map((n) => {
+    const p = pkg(n);
+    return `${n} ${p.version}: ${p.license} (${p.repository?.url ?? p.homepage ?? ""})`;
+  });
+  fs.writeFileSync(to("vendor", "LICENSES.txt"), `Third-party code in this folder, unmodified from npm:\n${licenses.join("\n")}\n`);
+  return versions;
+}
+
+/** {path relative to `dir`: bytes} of every file under it (the page's progress bar expects these). */
+function files(dir) {
+  const out = {};
   const walk = (d) => fs.readdirSync(d, { withFileTypes: true }).forEach((e) => {
     const p = path.join(d, e.name);
-    if (e.isDirectory()) walk(p); else bytes += fs.statSync(p).size;
+    if (e.isDirectory()) walk(p);
+    else out[path.relative(dir, p).split(path.sep).join("/")] = fs.statSync(p).size;
   });
-  walk(out);
-  console.log(`web/build.mjs: ${path.relative(process.cwd(), out) || "."} (${modes.length} modes: ${modes.join(" ")}; ` +
-    `${(bytes / 2 ** 20).toFixed(1)} MiB)`);
+  walk(dir);
+  return out;
+}
+
+/** FILE.gz beside each compressible file it makes smaller; returns the bytes as they are and as sent gzipped. */
+function compress(dir) {
+  let bytes = 0, gz = 0;
+  for (const [rel, size] of Object.entries(files(dir))) {
+    bytes += size;
+    const p = path.join(dir, rel);
+    if (!COMPRESS.has(path.extname(rel))) {
+      gz += size;
+      continue;
+    }
+    const z = zlib.gzipSync(fs.readFileSync(p), { level: 9 });
+    if (z.length < 0.9 * size) fs.writeFileSync(`${p}.gz`, z);
+    gz += Math.min(z.length, size);
+  }
+  return { bytes, gz };
 }
 
 main();

@@ -1,4 +1,5 @@
 // A small static file server for the built page (make demo; the browser test starts its own on a free port).
+// Where the build left FILE.gz beside FILE and the browser takes gzip, it sends that, compressed.
 //
 //   node web/serve.mjs [--dir web/dist] [--port 8000] [--host 127.0.0.1]
 
@@ -11,6 +12,7 @@ const TYPES = {
   ".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8", ".mjs": "text/javascript; charset=utf-8",
   ".css": "text/css; charset=utf-8", ".json": "application/json", ".wasm": "application/wasm", ".csv": "text/csv; charset=utf-8",
   ".xml": "application/xml", ".onnx": "application/octet-stream", ".txt": "text/plain; charset=utf-8", ".png": "image/png",
+  ".md": "text/markdown; charset=utf-8",
 };
 
 /** Serve `dir`; resolves to the listening http.Server. Port 0 picks a free port. */
@@ -27,12 +29,14 @@ export function serve(dir, port = 8000, host = "127.0.0.1") {
       return;
     }
     if (fs.existsSync(p) && fs.statSync(p).isDirectory()) p = path.join(p, "index.html");
-    fs.readFile(p, (err, body) => {
+    const gzip = /\bgzip\b/.test(req.headers["accept-encoding"] ?? "") && fs.existsSync(`${p}.gz`) && fs.existsSync(p);
+    fs.readFile(gzip ? `${p}.gz` : p, (err, body) => {
       if (err) {
         res.writeHead(404, { "content-type": "text/plain" }).end(`not found: ${url.pathname}`);
         return;
       }
-      res.writeHead(200, { "content-type": TYPES[path.extname(p)] ?? "application/octet-stream", "cache-control": "no-cache" });
+      res.writeHead(200, { "content-type": TYPES[path.extname(p)] ?? "application/octet-stream", "cache-control": "no-cache",
+        vary: "accept-encoding", ...(gzip ? { "content-encoding": "gzip" } : {}) });
       res.end(body);
     });
   });

@@ -53,6 +53,7 @@ export function bindPad(act) {
   on("stop-cmd", () => act.stop());
   on("push-btn", () => act.push());
   on("push-paper", () => act.pushPaper());
+  on("ten-push", () => act.tenPushes());
   on("reset", () => act.reset());
   on("pause", () => act.pause());
   on("cam-reset", () => act.camera());

@@ -58,13 +58,44 @@ export function updateKpBars(kp, [lo, hi]) {
   });
 }
 
+/**
+ * The joint types to show one at a time, where the mode sets each joint on its own (IJS: "FR_hip", ...):
+ * twelve lines in four leg colours cannot be told apart, four of one type can. Null: every line at once.
+ */
+export function jointTypes(groups) {
+  const types = [...new Set(groups.map((g) => g.name.split("_")[1]))];
+  return groups.length > 4 && groups.every((g) => g.name.includes("_")) ? types : null;
+}
+
 /** The scrolling plot: call push(t, kp, pushing) each control tick, draw() each frame. */
 export class KpPlot {
   constructor(canvas, groups, [lo, hi], dt) {
     Object.assign(this, { canvas, groups, lo, hi, dt, rows: [] });
     this.max = Math.round(PLOT_SECONDS / dt);
-    $("kp-legend").innerHTML = groups.map((g) => `<span><i style="background:${g.color}"></i>${g.name}</span>`).join("") +
+    this.types = jointTypes(groups);
+    const box = $("kp-filter");
+    box.innerHTML = "";
+    box.hidden = !this.types;
+    if (this.types) {
+      box.append("Show: ");
+      for (const t of this.types) {
+        const b = box.appendChild(document.createElement("button"));
+        Object.assign(b, { type: "button", textContent: t, title: `Kp of each leg's ${t} joint` });
+        b.dataset.type = t;
+        b.addEventListener("click", () => this.show(t));
+      }
+    }
+    this.show(this.types?.[0] ?? null);
+  }
+
+  /** Show the lines of joint type `type` only (null: all); the legend lists what is drawn. */
+  show(type) {
+    this.type = type;
+    this.shown = this.groups.map((g) => !type || g.name.endsWith(`_${type}`));
+    for (const b of $("kp-filter").querySelectorAll("button")) b.setAttribute("aria-pressed", String(b.dataset.type === type));
+    $("kp-legend").innerHTML = this.groups.filter((_, i) => this.shown[i]).map((g) => `<span><i style="background:${g.color}"></i>${g.name}</span>`).join("") +
       `<span><i style="background:rgba(230,119,0,0.35);height:10px"></i>push</span>`;
+    this.draw();
   }
 
   clear() {
@@ -87,13 +118,14 @@ export class KpPlot {
       if (last && Math.abs(r.t - this.dt - last[1]) < 1e-9) last[1] = r.t;
       else windows.push([r.t, r.t]);
     }
-    return { groups: this.groups.map((g) => g.name), n: this.rows.length, t0: this.rows[0]?.t ?? null,
+    return { groups: this.groups.map((g) => g.name), shown: this.groups.filter((_, i) => this.shown[i]).map((g) => g.name),
+      types: this.types, n: this.rows.length, t0: this.rows[0]?.t ?? null,
       t1: this.rows.at(-1)?.t ?? null, last: this.rows.at(-1)?.vals ?? null, push_windows: windows };
   }
 
   draw() {
     const c = this.canvas, w = c.clientWidth, h = c.clientHeight;
-    if (!w || !h) return;
+    if (!w || !h || !this.shown) return;
     const dpr = Math.min(globalThis.devicePixelRatio || 1, 2);
     if (c.width !== Math.round(w * dpr)) [c.width, c.height] = [Math.round(w * dpr), Math.round(h * dpr)];
     const g = c.getContext("2d");
@@ -123,8 +155,9 @@ export class KpPlot {
     g.lineTo(L + pw, Y(this.lo));
     g.stroke();
     this.groups.forEach((grp, i) => {
+      if (!this.shown[i]) return;
       g.strokeStyle = grp.color;
-      g.setLineDash(grp.dash);
+      g.setLineDash(this.type ? [] : grp.dash);
       g.lineWidth = 1.6;
       g.beginPath();
       let pen = false;

@@ -1,24 +1,9 @@
-// What the side panels and the overlay show, written into index.html's elements: the fell / recovered
-// indicator, the mode's stiffness rule, the paper's numbers and ours, the error message and the notice.
+// What the side panels and the overlay show, written into index.html's elements: the status box (its
+// text comes from robot.js), the mode's stiffness rule, the paper's numbers and ours, the error message and the notice.
 
 import { modeRows } from "./tables.js";
 
 const $ = (id) => document.getElementById(id);
-
-/**
- * The indicator, [kind, text]: "fell" once fallen; "pushed" while a push acts and for `recoverS` after it;
- * then "recovered"; "walking" before any push. `k` control ticks so far, `dt` [s] per tick, `push`
- * {info, sched} while one acts, `lastPush` {force_n, t, endTick} after it.
- */
-export function indicator({ k, dt, fell, fallTime, push, lastPush }, recoverS) {
-  if (fell) return ["fell", `fell at t = ${fallTime.toFixed(2)} s — press Reset (R)`];
-  const p = push?.info ?? lastPush;
-  if (!p) return ["walking", "walking"];
-  const what = `${p.force_n} N push${p.label ? ` (${p.label})` : ""} at t = ${p.t.toFixed(2)} s`;
-  if (push) return ["pushed", `pushing: ${what}`];
-  if (lastPush.endTick + Math.round(recoverS / dt) > k) return ["pushed", `recovering from the ${what}…`];
-  return ["recovered", `recovered from the ${what}`];
-}
 
 export function setStatus(kind, text) {
   const el = $("status");
@@ -47,6 +32,7 @@ export function modeNote(mode, cfg) {
     $("mode-note").textContent = `${mode}: no export loaded.`;
     $("kp").innerHTML = "";
     $("kp-legend").innerHTML = "";
+    $("kp-filter").hidden = true;
     return;
   }
   const st = cfg.action.stiffness;

@@ -19,7 +19,13 @@ export function scenarioXml(xml, scenario, terrain) {
   if (scenario !== "rough") return xml;
   const where = "rough_terrain.json";
   if (!terrain || typeof terrain.anchor !== "string" || !Array.isArray(terrain.lines) || !terrain.lines.length) {
-    throw new ExportError(`${where}: want {anchor, lines: [MJCF geom lines]} (made by scripts/web_rough_terrain.py)`);
+    throw new ExportError(`${where}: want {anchor, tile, lines: [MJCF geom lines]} (made by scripts/web_rough_terrain.py)`);
+  }
+  for (const k of ["x", "y"]) {
+    const r = terrain.tile?.[k];
+    if (!Array.isArray(r) || r.length !== 2 || !(r[0] < r[1])) {
+      throw new ExportError(`${where}: tile.${k} is ${JSON.stringify(r)}; want [low, high] [m] (rerun scripts/web_rough_terrain.py)`);
+    }
   }
   if (!xml.includes(terrain.anchor)) throw new ExportError(`assets/go2.xml has no ${terrain.anchor} (${where} anchor) to put the terrain before`);
   return xml.replace(terrain.anchor, `${terrain.lines.join("\n    ")}\n    ${terrain.anchor}`);

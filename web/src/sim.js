@@ -18,7 +18,7 @@ export class Sim {
    * deploy.json; `payloadKg` [kg] added to the trunk's mass, as vs_paper.sim2sim's payload scenario does.
    * Throws ExportError if the model is not the one deploy.json was trained on.
    */
-  constructor(mujoco, xml, cfg, xmlName = "go2.xml", payloadKg = 0) {
+  constructor(mujoco, xml, cfg, xmlName = "go2.xml", payloadKg = 0, tile = null) {
     this.mj = mujoco;
     this.cfg = cfg;
     const dir = "/vs_paper";
@@ -43,12 +43,55 @@ export class Sim {
     m.body_mass[this.trunk] += payloadKg;
     this.act = cfg.model.joint_motors.map((j) => j.index);
     this.simOnly = cfg.model.sim_only_actuators.map((a) => a.index);
+    this.terrain = tile ? this.terrainOf(tile) : null;
     this.reset();
+  }
+
+  /**
+   * The world's fixed geoms but the floor (the rough terrain's steps) and the patch `tile` {x: [lo, hi],
+   * y: [lo, hi]} [m] their centres fill, for follow().
+   */
+  terrainOf(tile) {
+    const m = this.m, geoms = [];
+    for (let g = 0; g < m.ngeom; g++) if (m.geom_bodyid[g] === 0 && m.geom_type[g] !== 0) geoms.push(g);  // 0: mjGEOM_PLANE
+    const base = geoms.map((g) => [m.geom_pos[3 * g], m.geom_pos[3 * g + 1]]);
+    return { tile, geoms, base, flags: m.opt.disableflags, moved: 0 };
+  }
+
+  /**
+   * Endless terrain: each step whose centre has left the patch placed at the robot (x, y) [m] (tile.x, tile.y
+   * around it, the patch as it lies around the start) moves by whole patch periods back into it, so the
+   * robot always walks on the same pattern, repeated. A step moves only where it is at least the patch's
+   * near edge (1 m) away, never under a foot. MuJoCo's midphase keeps a tree of the world's geoms built at
+   * compile time, which a moved geom would leave stale (contacts with it are then missed): it is switched
+   * off once a step moves (the same contacts, found without the tree). Returns how many steps moved.
+   */
+  follow(x, y) {
+    const t = this.terrain;
+    if (!t) return 0;
+    const m = this.m, [x0, x1] = t.tile.x, [y0, y1] = t.tile.y, px = x1 - x0, py = y1 - y0;
+    let n = 0;
+    for (const g of t.geoms) {
+      const cx = m.geom_pos[3 * g], cy = m.geom_pos[3 * g + 1];
+      const nx = cx - px * Math.floor((cx - x - x0) / px), ny = cy - py * Math.floor((cy - y - y0) / py);
+      if (nx === cx && ny === cy) continue;
+      if (!n && !t.moved) m.opt.disableflags = t.flags | this.mj.mjtDisableBit.mjDSBL_MIDPHASE.value;
+      m.geom_pos[3 * g] = nx;
+      m.geom_pos[3 * g + 1] = ny;
+      n++;
+    }
+    t.moved += n;
+    return n;
   }
 
   /** Back to deploy.json start.sim_qpos / sim_qvel at rest (fresh solver warm start, no applied force). */
   reset() {
     const { mj, m, d, cfg } = this;
+    if (this.terrain?.moved) {  // the terrain as it lies around the start, as sim2sim has it
+      this.terrain.geoms.forEach((g, i) => { [m.geom_pos[3 * g], m.geom_pos[3 * g + 1]] = this.terrain.base[i]; });
+      m.opt.disableflags = this.terrain.flags;
+      this.terrain.moved = 0;
+    }
     mj.mj_resetData(m, d);
     d.qpos.set(cfg.start.sim_qpos);
     d.qvel.set(cfg.start.sim_qvel);

@@ -14,6 +14,7 @@ import path from "node:path";
 import { chromium } from "playwright-core";
 import { serve } from "../serve.mjs";
 import { fallbacks, runBad } from "./drive_bad.mjs";
+import { arrow, farWalk, roughWalk, slowTaps, tenPushesFull } from "./drive_push.mjs";
 import { camera, deadband, kpReadout, keysAfterMouse, layouts, pushForm, quality } from "./drive_ui.mjs";
 
 const FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -82,6 +83,73 @@ async function defaultPush(page, modes, manifest) {
   return { trials: out, same_as_fresh: { trial: trial.qpos_end, fresh: fresh.qpos.at(-1), ticks: [trial.ticks, fresh.ticks] } };
 }
 
+/**
+ * What the first load sends: the server's answer to a browser that takes gzip (ONNX Runtime's binary), and
+ * every resource a fresh page loads, as sent and as read (the Resource Timing sizes).
+ */
+async function transfer(base, ctx) {
+  const r = await fetch(`${base}/vendor/ort/ort-wasm-simd-threaded.wasm`, { headers: { "accept-encoding": "gzip" } });
+  const wasm = { encoding: r.headers.get("content-encoding"), vary: r.headers.get("vary"), bytes: (await r.arrayBuffer()).byteLength };
+  const page = await ctx.newPage();
+  await page.goto(`${base}/index.html?paused=1`);
+  await page.waitForFunction(() => window.vsDemo?.ready);
+  await page.evaluate(() => window.vsDemo.ready);
+  const entries = await page.evaluate(() => performance.getEntriesByType("resource").map((e) => ({ name: e.name,
+    sent: e.encodedBodySize, read: e.decodedBodySize })));
+  const log = await page.evaluate(() => window.vsDemo.getState().load_log);
+  await page.close();
+  return { wasm, entries, load_log: log };
+}
+
+/** The visitor's side (drive_ui.mjs, drive_push.mjs) on the page, each part timed into `timing`. */
+async function driveUi(page, modes, out, timing) {
+  const ui = {};
+  for (const [name, fn] of Object.entries({ keys: keysAfterMouse, deadband, push_form: pushForm, kp: kpReadout, camera,
+    quality })) {
+    const [r, t] = await timed(() => fn(page));
+    ui[name] = r;
+    timing[`ui_${name}_s`] = t;
+  }
+  const shot = (f) => path.join(out, f);
+  for (const [name, fn] of Object.entries({ slow_taps: (p) => slowTaps(p, modes), far_walk: (p) => farWalk(p, shot),
+    rough_walk: (p) => roughWalk(p, shot), arrow: (p) => arrow(p, shot), ten_pushes: tenPushesFull })) {
+    const [r, t] = await timed(() => fn(page));
+    ui[name] = r;
+    timing[`ui_${name}_s`] = t;
+  }
+  return ui;
+}
+
+/** PLS and sim2sim's push through the hook, then the same robot through the page's own keys, form and button. */
+async function plsPush(page, o) {
+  await page.evaluate(() => window.vsDemo.load("PLS"));
+  const [r, t] = await timed(() => page.evaluate(([s, c, p]) => window.vsDemo.run({ seconds: s, command: c, push: p }),
+    [o.seconds, COMMAND, SIM2SIM_PUSH]));
+  const pushSim2sim = { ...r, run_s: t, push: SIM2SIM_PUSH };
+
+  // the same robot through the page's own controls: keys for the command, the push form and button
+  await page.evaluate(() => window.vsDemo.reset());
+  await page.keyboard.press("x");  // stop, then W five times: 0.5 m/s forward
+  for (let i = 0; i < 5; i++) await page.keyboard.press("w");
+  const walk = await page.evaluate(() => window.vsDemo.step(100));
+  await page.fill("#push-force", "150");
+  await page.fill("#push-angle", "90");
+  await page.fill("#push-duration", "0.1");
+  await page.click("#push-btn");
+  const during = await page.evaluate(() => window.vsDemo.step(3)).then(() => pageState(page));
+  await page.screenshot({ path: path.join(o.out, "push_PLS.png") });
+  const after = await page.evaluate(() => window.vsDemo.step(2 + 50 + 60)).then(() => pageState(page));
+  await page.screenshot({ path: path.join(o.out, "recovered_PLS.png") });
+  // a push no policy takes: the indicator must say "fell", and the robot lies damped (kp = 0)
+  await page.fill("#push-force", "500");
+  await page.fill("#push-duration", "0.3");
+  await page.click("#view");  // focus off the form: keys typed into it are not commands
+  await page.keyboard.press(" ");
+  const fell = await page.evaluate(() => window.vsDemo.step(100)).then(() => pageState(page));
+  await page.screenshot({ path: path.join(o.out, "fell_PLS.png") });
+  return { push_sim2sim: pushSim2sim, ui_push: { before: walk, during, after, fell } };
+}
+
 async function main() {
   const t0 = performance.now();
   const o = opts();
@@ -123,34 +191,7 @@ async function main() {
       await page.screenshot({ path: path.join(o.out, `walk_${mode}.png`) });
     }
     res.timing.walks_s = (performance.now() - tWalks) / 1000;
-    if (modes.includes("PLS")) {
-      await page.evaluate(() => window.vsDemo.load("PLS"));
-      const [r, t] = await timed(() => page.evaluate(([s, c, p]) => window.vsDemo.run({ seconds: s, command: c, push: p }),
-        [o.seconds, COMMAND, SIM2SIM_PUSH]));
-      res.push_sim2sim = { ...r, run_s: t, push: SIM2SIM_PUSH };
-
-      // the same robot through the page's own controls: keys for the command, the push form and button
-      await page.evaluate(() => window.vsDemo.reset());
-      await page.keyboard.press("x");  // stop, then W five times: 0.5 m/s forward
-      for (let i = 0; i < 5; i++) await page.keyboard.press("w");
-      const walk = await page.evaluate(() => window.vsDemo.step(100));
-      await page.fill("#push-force", "150");
-      await page.fill("#push-angle", "90");
-      await page.fill("#push-duration", "0.1");
-      await page.click("#push-btn");
-      const during = await page.evaluate(() => window.vsDemo.step(3)).then(() => pageState(page));
-      await page.screenshot({ path: path.join(o.out, "push_PLS.png") });
-      const after = await page.evaluate(() => window.vsDemo.step(2 + 50 + 60)).then(() => pageState(page));
-      await page.screenshot({ path: path.join(o.out, "recovered_PLS.png") });
-      // a push no policy takes: the indicator must say "fell", and the robot lies damped (kp = 0)
-      await page.fill("#push-force", "500");
-      await page.fill("#push-duration", "0.3");
-      await page.click("#view");  // focus off the form: keys typed into it are not commands
-      await page.keyboard.press(" ");
-      const fell = await page.evaluate(() => window.vsDemo.step(100)).then(() => pageState(page));
-      await page.screenshot({ path: path.join(o.out, "fell_PLS.png") });
-      res.ui_push = { before: walk, during, after, fell };
-    }
+    if (modes.includes("PLS")) Object.assign(res, await plsPush(page, o));
 
     res.console_good = [...log];  // before the bad exports below make their own 404s on this page
     const [dp, tPush] = await timed(() => defaultPush(page, modes.filter((m) => VS_MODES.includes(m)), res.info.manifest));
@@ -169,14 +210,8 @@ async function main() {
       await page.screenshot({ path: path.join(o.out, `scenario_${sc}.png`) });
     }
     await page.evaluate(() => window.vsDemo.scenario("flat"));
-    const ui = {};
-    for (const [name, fn] of Object.entries({ keys: keysAfterMouse, deadband, push_form: pushForm, kp: kpReadout, camera,
-      quality })) {
-      const [r, t] = await timed(() => fn(page));
-      ui[name] = r;
-      res.timing[`ui_${name}_s`] = t;
-    }
-    res.ui = ui;
+    res.ui = await driveUi(page, modes, o.out, res.timing);
+    res.transfer = await transfer(base, ctx);
     const [lay, tLay] = await timed(() => layouts(ctx, base, o.out, log));
     res.layouts = lay;
     res.timing.layouts_s = tLay;

@@ -3,6 +3,7 @@
 // camera limits and reset, the quality levels. Each function returns what it saw; tests/test_web.py judges.
 
 import path from "node:path";
+import { visitorPushes } from "./drive_push.mjs";
 
 export const SIZES = [[390, 844], [1000, 700], [1400, 980]];
 
@@ -52,7 +53,7 @@ export async function deadband(page) {
   const held = await state(page);
   const x0 = await page.evaluate(() => window.vsDemo.getState().qpos[0]);
   const x1 = (await page.evaluate(() => window.vsDemo.step(100))).qpos[0];  // 2 s of the held command
-  const note = await page.$eval("#cmd-note", (e) => ({ hidden: e.hidden, text: e.textContent, height: e.getBoundingClientRect().height }));
+  const note = await page.$eval("#drive-note", (e) => ({ hidden: e.hidden, text: e.textContent, height: e.getBoundingClientRect().height }));
   const clock = await page.$eval("#clock", (e) => e.textContent);
   await page.keyboard.press("w");
   const walking = await state(page);
@@ -95,7 +96,7 @@ const boxes = (page) => page.evaluate(() => {
     viewport: [innerWidth, innerHeight], scroll_width: document.documentElement.scrollWidth,
     blocks: all("header, #viewbox, #touch, #kp-section, #results, #panel, footer"),
     overlays: all("#clock, #camera-box, #status"), panel: all("#panel > section"), tables: all("#numbers table"),
-    touch: all("#touch button"), tracks: all(".kp-bar .track"), plot: all("#kp-plot"),
+    touch: all("#touch button"), notes: all("#touch > p"), tracks: all(".kp-bar .track"), plot: all("#kp-plot"), links: all("#links a"),
   };
 });
 
@@ -120,6 +121,7 @@ export async function layouts(ctx, base, out, log) {
     await page.screenshot({ path: path.join(out, `layout_${name}.png`), fullPage: true });
     await page.screenshot({ path: path.join(out, `screen_${name}.png`) });  // what shows without scrolling
     res[name] = await boxes(page);
+    res[name].visitor = await visitorPushes(page);
     await page.close();
   }
   return res;
@@ -134,7 +136,7 @@ export async function kpReadout(page) {
     axis: document.getElementById("kp-axis").textContent, legend: document.getElementById("kp-legend").textContent,
   }));
   const out = {};
-  for (const mode of ["PLS", "HJLS", "P20"]) {
+  for (const mode of ["PLS", "HJLS", "P20", "IJS"]) {
     await page.evaluate((m) => window.vsDemo.load(m), mode);
     await page.evaluate(async () => {
       window.vsDemo.setCommand([0.5, 0, 0]);
@@ -144,6 +146,13 @@ export async function kpReadout(page) {
     });
     out[mode] = await read();
   }
+  // IJS sets each joint on its own: one joint type at a time, picked with the buttons over the plot
+  out.IJS.filter = await page.$$eval("#kp-filter button", (bs) => bs.map((b) => [b.textContent, b.getAttribute("aria-pressed")]));
+  await page.click("#kp-filter button[data-type=thigh]");
+  out.IJS.thigh = { plot: (await page.evaluate(() => window.vsDemo.getState().plot)).shown,
+    legend: await page.$eval("#kp-legend", (e) => e.textContent) };
+  await page.evaluate(() => window.vsDemo.load("PLS"));
+  out.PLS.filter_hidden = await page.$eval("#kp-filter", (e) => e.hidden);
   return out;
 }
 
@@ -183,6 +192,17 @@ export async function quality(page) {
   await page.waitForTimeout(2500);
   out.clock = await page.$eval("#clock", (e) => e.textContent);
   out.running = await state(page);
+  // chosen by hand, a level too slow for this machine is said so beside the clock
+  await page.evaluate(() => window.vsDemo.quality("high"));
+  // the rate is measured over about 1 s of frames, and a frame at high can take seconds here
+  await page.waitForFunction(() => window.vsDemo.getState().rate_warning, null, { timeout: 15_000 }).catch(() => null);
+  out.manual_high = await state(page);
+  // "auto" started at high steps down until it keeps up (or says it cannot)
+  await page.evaluate(() => window.vsDemo.quality("auto", "high"));
+  await page.waitForFunction(() => window.vsDemo.getState().view.quality === "low", null, { timeout: 20_000 }).catch(() => null);
+  await page.waitForTimeout(2500);  // a rate measured at low
+  out.auto_from_high = { ...(await state(page)), option: await page.$eval("#quality", (e) => e.options[0].textContent) };
   await page.evaluate(() => window.vsDemo.pause());
+  await page.evaluate(() => window.vsDemo.quality("auto"));
   return out;
 }
