@@ -117,6 +117,7 @@ async function loadMode(mode) {
   } catch (e) {
     app.robot?.dispose();
     app.robot = null;
+    app.progress.finish();
     fail(e instanceof ExportError ? e.message : `export/${mode}: ${e?.message ?? e}`);
     $("clock-text").textContent = "not running";
     showMode(mode, null);
@@ -487,6 +488,7 @@ function bindControls() {
   bindKeys(actions);
   bindPad(actions);
   bindPushForm();
+  $("push-form").addEventListener("input", () => say(null));  // the form's own message says what is left
 }
 
 // ---- the test hook (window.vsDemo) ----------------------------------------------------------------------
