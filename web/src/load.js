@@ -84,8 +84,8 @@ export async function fetchJson(url, what, progress = null) {
  * imported from memory: returns its loader (`await loader()` gives the module).
  */
 export async function importCounted(url, progress) {
-  const text = await (await fetchOk(url, "MuJoCo (WebAssembly)", progress)).text();
-  const blob = URL.createObjectURL(new Blob([text], { type: "text/javascript" }));
+  const bytes = await (await fetchOk(url, "MuJoCo (WebAssembly)", progress)).arrayBuffer();  // no 11 MB string copy
+  const blob = URL.createObjectURL(new Blob([bytes], { type: "text/javascript" }));
   try {
     return (await import(blob)).default;
   } finally {
