@@ -307,12 +307,12 @@ def test_the_floor_does_not_end(page, web_dist):
 
 
 def test_the_rough_ground_does_not_end(page):
-    """Rough ground, walking on past the 7 m patch sim2sim lays: steps all around and ahead, as at the start."""
+    """Rough ground, HJLS walking on past the 7 m patch sim2sim lays: steps all around and ahead, as at the start."""
     samples = page["ui"]["rough_walk"]
     assert samples[0]["moved"] >= 0 and samples[-1]["moved"] > 0
     assert min(s["near"] for s in samples) >= 20  # steps within 1.5 m of the trunk all along
+    assert samples[-1]["x"] > 9 and not samples[-1]["fell"], samples[-1]  # HJLS walks on, 3 m past the patch's end
     far = [s for s in samples if s["x"] > 5.5]
-    assert far, f"the walk never got past 5.5 m: {[round(s['x'], 1) for s in samples]}"
     assert all(s["ahead"] >= 20 for s in far)  # past sim2sim's patch (x < 6.3 m): more steps 1-4 m ahead
     assert sum(s["contacts"] for s in samples if s["moved"] > 0) > 0  # the feet meet steps after steps have moved
 

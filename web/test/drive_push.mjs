@@ -53,9 +53,12 @@ export async function farWalk(page, shot) {
   return s;
 }
 
-/** Rough ground, 24 s at 0.5 m/s (past the 7 m patch sim2sim lays): steps around the robot, and feet on them. */
+/**
+ * Rough ground, 24 s at 0.5 m/s, HJLS (PLS falls on it at 6.4 m after 17 s; P50, HJLS, IJS and PJS walked
+ * the 24 s, in the page's physics): past the 7 m patch sim2sim lays, steps around the robot and feet on them.
+ */
 export async function roughWalk(page, shot) {
-  await page.evaluate(() => window.vsDemo.load("PLS"));
+  await page.evaluate(() => window.vsDemo.load("HJLS"));
   await page.evaluate(() => window.vsDemo.scenario("rough"));
   await page.evaluate(() => window.vsDemo.setCommand([0.5, 0, 0]));
   const samples = [];
