@@ -433,7 +433,7 @@ def test_push_arrow_scales_with_the_force_and_has_a_head(page):
     assert one["length"] == pytest.approx(120 / 250 + 0.16) and two["length"] == pytest.approx(240 / 250 + 0.16)
     img = mpimg.imread(OUT / "arrow_120.png")[..., :3]  # at the page's own (low) quality: a thick red shape
     red = (img[..., 0] > 0.6) & (img[..., 1] < 0.3) & (img[..., 2] < 0.3)
-    assert a["120"]["quality"] == "low" and red.sum() > 400, red.sum()
+    assert a["120"]["quality"] == "low" and red.sum() > 2000, red.sum()  # measured: 7,231 px of the 521 × 952 view
 
 
 def test_ijs_kp_one_joint_type_at_a_time(page):

@@ -121,6 +121,8 @@ export async function layouts(ctx, base, out, log) {
     await page.screenshot({ path: path.join(out, `layout_${name}.png`), fullPage: true });
     await page.screenshot({ path: path.join(out, `screen_${name}.png`) });  // what shows without scrolling
     res[name] = await boxes(page);
+    // what a visitor tries, drawn at low quality: software WebGL takes up to a second a frame at high
+    await page.evaluate(() => window.vsDemo.quality("low"));
     res[name].visitor = await visitorPushes(page);
     await page.close();
   }
