@@ -347,7 +347,9 @@ def test_drag_the_robot_to_push_it(page, size):
         a = p["view"]["arrows"][0]
         assert a["visible"] and a["head"] and a["force_n"] == pytest.approx(v) and a["length"] == pytest.approx(v / 250 + 0.16)
     b, a = d["before"], d["pulled"][1]["view"]  # the camera kept its angle and distance: it did not orbit
-    off = lambda v: [c - t for c, t in zip(v["camera"], v["target"])]  # noqa: E731
+    def off(v):
+        return [c - t for c, t in zip(v["camera"], v["target"])]
+
     assert off(a) == pytest.approx(off(b), abs=1e-6)
     assert not d["released"]["pushing"] and d["released"]["drag"] is None
     text = d["after"]["status_text"]  # 3.2 s after letting go: recovered from the drag, its peak named
