@@ -81,8 +81,19 @@ $(GPU_STAMP): environment.gpu.lock $(LOCKED)
 	touch $@
 
 # ---- the paper --------------------------------------------------------------------------------------
-paper: $(STAMP) $(if $(filter-out 0,$(GPU)),$(GPU_STAMP)) $(if $(TRAIN),train) check-policies figures/learning_curves.png figures/tracking_error.png figures/cot.png \
-       figures/push_boundary_polar.png figures/payload_stiffness.png figures/vs_paper.md
+# `make paper` runs the notebooks that do not read each other's outputs side by side, PAPER_JOBS at a time
+# (default: the CPU's cores; 1 with GPU=1, one GPU): the push notebook (03, most of the time) first, the others
+# (01, 02 then 04, 05) beside it, the report (06) last. On the 2-core VM a notebook alone leaves a core idle
+# while it imports, plots, fits the push boundary, renders its GIF or runs sim2sim on one core; side by side
+# the cores stay busy. Each notebook runs the same programs in its own processes as before, so its outputs are
+# the same bits (threads and process placement change none, docs/model.md §10.7); the notebooks' progress
+# lines then interleave on the console. PAPER_JOBS=1 runs them one after another as before.
+PAPER_JOBS ?= $(if $(USE_GPU),1,$(shell nproc 2>/dev/null || echo 1))
+ifneq ($(filter paper,$(MAKECMDGOALS)),)
+MAKEFLAGS += -j$(PAPER_JOBS)
+endif
+paper: $(STAMP) $(if $(filter-out 0,$(GPU)),$(GPU_STAMP)) $(if $(TRAIN),train) check-policies figures/push_boundary_polar.png \
+       figures/tracking_error.png figures/learning_curves.png figures/payload_stiffness.png figures/cot.png figures/vs_paper.md
 	@echo "paper regenerated: figures/vs_paper.md"
 	@# each file against its committed version: bitwise, or statistically equal (docs/model.md §10.7)
 	@$(PY) scripts/engine_check.py --verdict
