@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from vs_paper import cphysics, evaluate, hostpins, randomization
+from vs_paper import cphysics, evaluate, go2, hostpins, randomization
 from vs_paper.checkpoint import load_policy
 from vs_paper.env import EnvConfig, make_env
 
@@ -174,3 +174,28 @@ def test_c_engine_subtree_masses_do_not_follow_openblas_core_type():
         out[core] = json.loads(res.stdout.splitlines()[-1])
     assert out["Haswell"][1] != out["Sandybridge"][1]
     assert out["Haswell"][0] == out["Sandybridge"][0]
+
+
+def test_c_engine_without_its_idle_geoms_hands_back_the_full_models_bits():
+    """The batches step the model without the geoms that never collide (idle_geoms_removed): over 60 control
+    steps of walking-like commands, with randomized masses, friction and gravity, every field a control step
+    hands back (geom_xpos of every geom of the full model included) has the bits of the full model's."""
+    fast, full = cphysics.CPhysics(go2.load_model()), cphysics.CPhysics(go2.load_model(), drop_idle_geoms=False)
+    m = full.model
+    assert fast._keep is not None and fast._run.ngeom == 5 < m.ngeom == 37 and full._run is m
+    assert cphysics.idle_geoms_removed(cphysics.c_model(go2.load_model(contacts="all")))[0].ngeom == 24
+    rng = np.random.default_rng(0)
+    n = 8
+    f32 = lambda x: np.asarray(x, np.float32)  # noqa: E731 - the env hands float32 to the callback
+    state = [f32(np.zeros(n)), f32(np.tile(m.key_qpos[0], (n, 1))), f32(np.zeros((n, m.nv))), f32(np.zeros((n, m.nv)))]
+    dr = [f32(m.body_mass * rng.uniform(0.9, 1.1, (n, m.nbody))), f32(rng.uniform(0.4, 1.0, (n, m.ngeom))),
+          f32(np.tile(m.opt.gravity, (n, 1)) + rng.normal(0, 0.1, (n, 3)))]
+    for step in range(60):
+        q_t = f32(m.key_qpos[0][7:] + rng.normal(0, 0.3, (n, 4, 12)))
+        cmd = [q_t, f32(np.full((n, 4, 12), 30.0)), f32(np.full((n, 4, 12), 0.8)),
+               f32((step == 20) * rng.normal(0, 100, (n, 4, 2))), f32(rng.uniform(0.9, 1.1, n))]
+        a, b = fast._host(*state, *cmd, *dr), full._host(*state, *cmd, *dr)
+        for name, x, y in zip(("time", "qpos", "qvel", "qacc_warmstart", "ctrl") + cphysics._DERIVED, a, b):
+            assert x.shape == y.shape and np.array_equal(x.view(np.uint32), y.view(np.uint32)), (step, name)
+        state = list(a[:4])
+    assert np.ptp(np.asarray(state[1])[:, 2]) > 0  # the envs went different ways (their DR draws)

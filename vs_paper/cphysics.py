@@ -17,6 +17,14 @@ statistics (``tests/test_cphysics.py``; ``scripts/engine_check.py`` for the comm
 CPU a C substep costs a fraction of an MJX one, which is why the push test uses it
 (``evaluate.push_trials(engine="c")``); on a GPU MJX's batch is the faster one.
 
+The batch steps a copy of the model without the geoms that can never collide (visual geoms, and with
+feet-only contacts every sphere but the feet; :func:`idle_geoms_removed`): MuJoCo C spends about an eighth
+of a step on those geoms' kinematics and its broadphase, and they change nothing in the dynamics (the model's
+bodies, joints, inertias, actuators and options are those of the full model; the remaining geoms are the
+full model's). Their positions, which the env reads (``geom_xpos``: floor distances for terminations and
+rewards), are computed from their bodies' frames after each control step in MuJoCo's own order of
+operations, so every field handed back has the bits of the full model's (``tests/test_cphysics.py``).
+
 What a control step hands back: the state (``time``, ``qpos``, ``qvel``, ``qacc_warmstart``), ``ctrl``
 (the last substep's torques and push force), and the position and velocity quantities the env reads
 (``xpos``, ``geom_xpos``, ``site_xpos``, ``subtree_com``, ``cvel``), which, as after ``mjx.step``, are
@@ -51,12 +59,96 @@ def c_model(mj_model):
     return m
 
 
+#: MjModel arrays that follow from which geoms a model has (counts, addresses, bounding volumes, names, the
+#: per-body union of the geoms' collision bits): they differ between the full model and the one without its
+#: idle geoms, and the dynamics reads none of them beyond the broadphase's choice of body pairs to look at
+_GEOM_STRUCTURE = ("body_bvhadr", "body_bvhnum", "body_conaffinity", "body_contype", "body_geomadr", "body_geomnum",
+                   "bvh_aabb", "bvh_child", "bvh_depth", "bvh_nodeid", "names", "names_map", "paths")
+
+
+def _arrays(m) -> dict:
+    import numpy as np
+
+    out = {}
+    for k in dir(m):
+        if k.startswith("_"):
+            continue
+        try:
+            v = getattr(m, k)
+        except Exception:  # noqa: BLE001 - a property the bindings do not expose for this model
+            continue
+        if isinstance(v, np.ndarray):
+            out[k] = v
+    return out
+
+
+def _copy_options(src, dst) -> None:
+    for k in dir(src.opt):
+        v = getattr(src.opt, k)
+        if not k.startswith("_") and not callable(v):
+            setattr(dst.opt, k, v)
+
+
+def idle_geoms_removed(model):
+    """``(reduced model, kept geom ids)``: ``model`` (a compiled Go2 model as :func:`c_model` makes it)
+    without the geoms that can never collide (contype = conaffinity = 0, not on the world body), or ``None``
+    where such a copy cannot be shown to be the same model in everything else (then the full model runs).
+
+    The copy is compiled from ``go2.MODEL_XML`` (a compiled model cannot lose geoms), checked to be
+    ``model``'s source, and given ``model``'s options, geom properties and ``dof_length`` (the compiler
+    derives it from the geoms' extent; the dynamics do not read it). Every other array must then be equal,
+    ``_GEOM_STRUCTURE`` aside."""
+    import mujoco
+    import numpy as np
+
+    idle = (model.geom_contype == 0) & (model.geom_conaffinity == 0) & (model.geom_bodyid != 0)
+    if not idle.any():
+        return None
+    spec = mujoco.MjSpec.from_file(str(go2.MODEL_XML))
+    source = spec.compile()
+    same = ("geom_type", "geom_bodyid", "geom_size", "geom_pos", "geom_quat", "body_mass", "body_inertia",
+            "jnt_type", "dof_armature", "actuator_gear")
+    if source.ngeom != model.ngeom or any(not np.array_equal(getattr(source, k), getattr(model, k)) for k in same):
+        return None  # another MJCF: no source to rebuild it from
+    for g in [g for g, i in zip(list(spec.geoms), idle) if i]:
+        spec.delete(g)
+    reduced = spec.compile()
+    keep = np.flatnonzero(~idle)
+    _copy_options(model, reduced)
+    full, red = _arrays(model), _arrays(reduced)
+    for k, v in full.items():
+        if k.startswith("geom_") and k in red and v.shape[:1] == (model.ngeom,):
+            red[k][...] = v[keep]
+    reduced.dof_length[:] = model.dof_length
+    red = _arrays(reduced)
+    for k, v in full.items():
+        if k in _GEOM_STRUCTURE or k.startswith("name_"):
+            continue
+        w = v[keep] if k.startswith("geom_") and v.shape[:1] == (model.ngeom,) else v
+        if k not in red or red[k].shape != w.shape or not np.array_equal(red[k], w, equal_nan=True):
+            return None
+    if any(np.any(getattr(model.opt, k) != getattr(reduced.opt, k)) for k in dir(model.opt)
+           if not k.startswith("_") and not callable(getattr(model.opt, k))):
+        return None
+    return reduced, keep
+
+
 class CPhysics:
     """``substeps(sys, data, old_cmd, new_cmd, delay, motor_strength) -> data``: the MJX substeps' drop-in
     (vmapped over envs), simulated by MuJoCo C, one ``Batch`` per batch size."""
 
-    def __init__(self, mj_model):
+    def __init__(self, mj_model, drop_idle_geoms: bool = True):
+        #: the full model (its fields and sizes are what the env sees); the batches step ``_run`` (the
+        #: same without its idle geoms, :func:`idle_geoms_removed`) where ``drop_idle_geoms``
         self.model = c_model(mj_model)
+        reduced = idle_geoms_removed(self.model) if drop_idle_geoms else None
+        self._run, self._keep = reduced if reduced is not None else (self.model, None)
+        if self._keep is not None:
+            m = self.model
+            self._idle = np.setdiff1d(np.arange(m.ngeom), self._keep)
+            # the idle geoms' frames: body position + body rotation · geom offset (mj_local2Global's order)
+            self._idle_body = m.geom_bodyid[self._idle]
+            self._idle_pos = np.array(m.geom_pos[self._idle])
         self.nq, self.nv, self.nu = self.model.nq, self.model.nv, self.model.nu
         self._batches: dict = {}
         self._lim = np.asarray(go2.TORQUE_LIMITS, np.float64)
@@ -76,8 +168,9 @@ class CPhysics:
         if b is None:
             if len(self._batches) >= 8:
                 self._batches.clear()
-            b = batch.Batch(self.model, n, nthread=1)  # the calling thread: one core per evaluation process
-            views = {k: b.bind(k) for k in ("time", "qpos", "qvel", "qacc_warmstart", "ctrl") + _DERIVED}
+            b = batch.Batch(self._run, n, nthread=1)  # the calling thread: one core per evaluation process
+            views = {k: b.bind(k) for k in ("time", "qpos", "qvel", "qacc_warmstart", "ctrl") + _DERIVED
+                     + (("xmat",) if self._keep is not None else ())}
             views.update({k: b.expand(k) for k in DR_FIELDS + ("body_subtreemass",)})
             b = self._batches[n] = (b, views)
         return b
@@ -110,7 +203,8 @@ class CPhysics:
         v["qacc_warmstart"][:] = np.where(bad[:, None], 0.0, warm)
         v["body_mass"][:] = flat(mass)
         v["body_subtreemass"][:] = self.subtree_mass(v["body_mass"])
-        v["geom_friction"][..., 0] = flat(friction)
+        friction = flat(friction)
+        v["geom_friction"][..., 0] = friction if self._keep is None else friction[:, self._keep]
         v["opt.gravity"][:] = flat(gravity)
         q_t, kp, kd, push, ms = flat(q_t), flat(kp), flat(kd), flat(push), flat(ms)[:, None]
         for k in range(q_t.shape[1]):
@@ -120,8 +214,25 @@ class CPhysics:
             b.step()
         f32 = lambda x: np.asarray(x, np.float32).reshape(lead + x.shape[1:])  # noqa: E731
         out = [np.array(v[k]) for k in ("time", "qpos", "qvel", "qacc_warmstart", "ctrl") + _DERIVED]
+        if self._keep is not None:
+            g = 5 + _DERIVED.index("geom_xpos")
+            out[g] = self._geom_xpos(v["xpos"], v["xmat"], out[g])
         out[1][bad] = np.nan
         return tuple(f32(x) for x in out)
+
+    def _geom_xpos(self, xpos, xmat, kept):
+        """``[n, ngeom, 3]`` geom positions of the full model: the kept geoms' from C (``kept``), the idle
+        ones' from their bodies' frames (``xpos`` ``[n, nbody, 3]``, ``xmat`` ``[n, nbody, 9]``) as
+        mj_local2Global computes them: ((R[i,0]·p0 + R[i,1]·p1) + R[i,2]·p2) + xpos[i], each operation
+        rounded in float64 (no FMA: MuJoCo C's wheel is compiled without it), so the bits are C's."""
+        n = xpos.shape[0]
+        out = np.empty((n, self.model.ngeom, 3), np.float64)
+        out[:, self._keep] = kept
+        b, p = self._idle_body, self._idle_pos
+        R = xmat[:, b].reshape(n, len(b), 3, 3)
+        for i in range(3):
+            out[:, self._idle, i] = R[..., i, 0] * p[:, 0] + R[..., i, 1] * p[:, 1] + R[..., i, 2] * p[:, 2] + xpos[:, b, i]
+        return out
 
     def substeps(self, sys, data, old_cmd, new_cmd, delay, motor_strength):
         """``Go2Env._substeps`` for one env in MuJoCo C (vmap it: the batch reaches C in one call)."""
