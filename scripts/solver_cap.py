@@ -22,7 +22,9 @@ is not a proof of equality: the intervals say how large a change the trials coul
 
 Each run's time is measured in this process: the protocol's wall time (one compilation of the programs per
 cap included, the same programs for every cap) and the CPU seconds spent in MuJoCo C itself (the work the cap
-changes). Exit status 0, or 2 on bad arguments.
+changes); both follow the machine's load while that run ran. Last, MuJoCo C alone for every cap side by side
+on the same inputs (:func:`interleaved_timing`), which a shared machine's load slows alike. Exit status 0, or
+2 on bad arguments.
 """
 from __future__ import annotations
 
@@ -161,6 +163,45 @@ def _fmt_push(p: dict) -> str:
             f"p = {p['p']:.3g}: {p['verdict']}")
 
 
+def interleaved_timing(caps, n: int = 1000, steps: int = 40, seed: int = 0) -> dict:
+    """CPU seconds of MuJoCo C per control step of ``n`` envs for the model's solver and each cap, measured
+    side by side: every control step runs each engine (``CPhysics`` of the Go2 model with ``opt.iterations``
+    = the cap; None: the model's own) on the same inputs, in an order that rotates, so that a busy CPU slows
+    them alike (the protocols' own times above follow the load of the moment). The envs start standing at
+    the default pose 2 cm up and follow random joint targets around it (PD gains of the paper's range) with
+    randomized masses and friction: contact and solver work, not a trained gait. The first 5 steps are left
+    out (the batch's first calls). Returns ``{cap: ms per control step}``."""
+    from vs_paper import cphysics, go2
+
+    engines = {}
+    for cap in (None, *caps):
+        m = go2.load_model()
+        if cap is not None:
+            m.opt.iterations = int(cap)
+        engines[cap] = cphysics.CPhysics(m)
+    m = engines[None].model
+    rng = np.random.default_rng(seed)
+    f32 = lambda x: np.asarray(x, np.float32)  # noqa: E731 - what the env hands the callback
+    q0 = np.tile(m.key_qpos[0], (n, 1))
+    q0[:, 2] += 0.02
+    start = [f32(np.zeros(n)), f32(q0), f32(np.zeros((n, m.nv))), f32(np.zeros((n, m.nv)))]
+    states = {cap: list(start) for cap in engines}
+    dr = [f32(m.body_mass * rng.uniform(0.9, 1.1, (n, m.nbody))), f32(rng.uniform(0.4, 1.0, (n, m.ngeom))),
+          f32(np.tile(m.opt.gravity, (n, 1)))]
+    spent = dict.fromkeys(engines, 0.0)
+    order = list(engines)
+    for step in range(steps):
+        cmd = [f32(m.key_qpos[0][7:] + rng.normal(0, 0.2, (n, 4, 12))), f32(rng.uniform(20, 60, (n, 4, 12))),
+               f32(np.full((n, 4, 12), 1.0)), f32(np.zeros((n, 4, 2))), f32(np.ones(n))]
+        for cap in order[step % len(order):] + order[:step % len(order)]:
+            t0 = time.thread_time()
+            out = engines[cap]._host(*states[cap], *cmd, *dr)
+            if step >= 5:
+                spent[cap] += time.thread_time() - t0
+            states[cap] = list(out[:4])
+    return {cap: 1000 * t / (steps - 5) for cap, t in spent.items()}
+
+
 def markdown(runs: list[dict], verdicts: list[dict]) -> str:
     """The verdict table and the timing table."""
     lines = ["| policy | cap | push, narrow DR: success < 300 N [%] base → cap (diff [95 % CI]); same outcome; "
@@ -218,14 +259,20 @@ def main(argv=None) -> int:
                 print(f"{runs[-1]['policy']} cap {cap}: {json.dumps(runs[-1]['timing'])}", file=sys.stderr, flush=True)
     finally:
         CTimer.uninstall(host)
+    timing = interleaved_timing(a.caps, n=a.batch)
     text = markdown(runs, verdicts)
+    text += ("\n| MuJoCo C, side by side (" + f"{a.batch} envs, 35 control steps each) | "
+             + " | ".join("model (6)" if c is None else f"cap {c}" for c in timing) + " |\n|---|"
+             + "---|" * len(timing) + "\n| CPU ms per control step (ratio to the model's) | "
+             + " | ".join(f"{t:.1f} ({t / timing[None]:.2f}×)" for t in timing.values()) + " |\n")
     print(text, end="")
     if a.markdown:
         a.markdown.parent.mkdir(parents=True, exist_ok=True)
         a.markdown.write_text(text)
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)
-        a.json.write_text(json.dumps({"runs": runs, "verdicts": verdicts, "alpha": ALPHA}, indent=1))
+        a.json.write_text(json.dumps({"runs": runs, "verdicts": verdicts, "alpha": ALPHA,
+                                      "interleaved_c_ms": {str(k): v for k, v in timing.items()}}, indent=1))
     return 0
 
 

@@ -77,3 +77,10 @@ def test_main_path_caps_the_solver_and_pairs_the_trials(sc, tmp_path, capsys):
     text = md.read_text()
     assert text == capsys.readouterr().out
     assert "| PLS/seed0 | 1 |" in text and "| PLS/seed0 | model (6) |" in text
+    assert set(res["interleaved_c_ms"]) == {"None", "1"} and all(t > 0 for t in res["interleaved_c_ms"].values())
+    assert "| CPU ms per control step (ratio to the model's) | " in text
+
+
+def test_interleaved_timing_runs_every_cap_on_the_same_inputs(sc):
+    t = sc.interleaved_timing([1, 2], n=4, steps=7)
+    assert list(t) == [None, 1, 2] and all(v > 0 for v in t.values())
