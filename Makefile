@@ -40,6 +40,7 @@ MODES ?= P20 P50 PJS PLS IJS HJLS
 help:  # the targets, and how to see a notebook's parameters
 	@echo "make paper     regenerate every figure and table from the committed policies (CPU; README: its times)"
 	@echo "TRAIN=1 make paper   train every mode and the blind PLS first (GPU), then the above"
+	@echo "PAPER_JOBS=1 make paper   the notebooks one after another (default: side by side, as many as cores)"
 	@echo "make test      lint, then the unit tests and the notebook pipeline on smoke sizes (out/smoke/) in one pytest-xdist session"
 	@echo "make unit      only the unit tests (SLOW=1: also the slow ones)"
 	@echo "make lint      ruff (pyproject.toml's rules); make test runs it first"
