@@ -186,7 +186,9 @@ def test_c_engine_without_its_idle_geoms_hands_back_the_full_models_bits():
     assert cphysics.idle_geoms_removed(cphysics.c_model(go2.load_model(contacts="all")))[0].ngeom == 24
     rng = np.random.default_rng(0)
     n = 8
-    f32 = lambda x: np.asarray(x, np.float32)  # noqa: E731 - the env hands float32 to the callback
+    def f32(x):  # the env hands float32 to the callback
+        return np.asarray(x, np.float32)
+
     state = [f32(np.zeros(n)), f32(np.tile(m.key_qpos[0], (n, 1))), f32(np.zeros((n, m.nv))), f32(np.zeros((n, m.nv)))]
     dr = [f32(m.body_mass * rng.uniform(0.9, 1.1, (n, m.nbody))), f32(rng.uniform(0.4, 1.0, (n, m.ngeom))),
           f32(np.tile(m.opt.gravity, (n, 1)) + rng.normal(0, 0.1, (n, 3)))]

@@ -75,7 +75,7 @@ def _arrays(m) -> dict:
             continue
         try:
             v = getattr(m, k)
-        except Exception:  # noqa: BLE001 - a property the bindings do not expose for this model
+        except (AttributeError, RuntimeError, TypeError, ValueError):  # a property not exposed for this model
             continue
         if isinstance(v, np.ndarray):
             out[k] = v
