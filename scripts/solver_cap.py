@@ -181,7 +181,9 @@ def interleaved_timing(caps, n: int = 1000, steps: int = 40, seed: int = 0) -> d
         engines[cap] = cphysics.CPhysics(m)
     m = engines[None].model
     rng = np.random.default_rng(seed)
-    f32 = lambda x: np.asarray(x, np.float32)  # noqa: E731 - what the env hands the callback
+    def f32(x):  # what the env hands the callback
+        return np.asarray(x, np.float32)
+
     q0 = np.tile(m.key_qpos[0], (n, 1))
     q0[:, 2] += 0.02
     start = [f32(np.zeros(n)), f32(q0), f32(np.zeros((n, m.nv))), f32(np.zeros((n, m.nv)))]
