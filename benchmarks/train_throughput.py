@@ -47,7 +47,8 @@ def main(argv=None):
                    help="one more walking-check row with these config overrides on top of --set (repeatable), "
                         "e.g. --walk-variant 'unroll_length=24': a sample-efficiency lever beside its baseline")
     p.add_argument("--program", dest="programs", action="append", default=[], metavar="'P20 P50 ...'",
-                   help="the policies of one throughput row's program (repeatable; default: PLS alone, then the "
+                   help="the policies of one throughput row's program, or N: the first N of the paper's "
+                        "(repeatable; default: PLS alone, then the "
                         "seven paper policies)")
     p.add_argument("--impl", dest="impls", action="append", default=[], choices=["jax", "warp"],
                    help="MJX implementation of the physics (EnvConfig.physics_impl; repeatable: every program "
@@ -69,7 +70,9 @@ def main(argv=None):
             check_menagerie(a.peer_menagerie)
         except ValueError as e:
             raise SystemExit(str(e)) from None
-    programs = [tuple(p.split()) for p in a.programs] or [("PLS",), PAPER_POLICIES]
+    # a number N: the first N policies of vs_paper/paper.py's list (a script need not write the list again)
+    programs = [PAPER_POLICIES[:int(p)] if p.strip().isdigit() else tuple(p.split()) for p in a.programs] \
+        or [("PLS",), PAPER_POLICIES]
     rows = throughput_rows(train_many, programs, a.impls or [None], a.num_envs, a.iterations, a.overrides)
     dev = jax.devices()[0]
     print(f"\ndevice: {getattr(dev, 'device_kind', dev.platform)}; jax {jax.__version__}; {a.iterations} iterations a row"

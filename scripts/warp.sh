@@ -120,7 +120,7 @@ run() {  # the whole Warp job: the same-physics check, then the throughput table
   echo "warp_check exit $rc_check"; grep -v -i "^warp\|module " $OUT/warp_check.txt | tail -30
   echo "commit $COMMIT" > $OUT/warp_throughput.txt
   timeout ${T_BENCH:-330} python3 benchmarks/train_throughput.py --iterations ${BENCH_IT:-10} --walk-iterations 0 \
-    --program "P20 P50 PJS PLS" --program "P20 P50 PJS PLS IJS HJLS PLS_blind" --impl jax --impl warp \
+    --program 4 --program 7 --impl jax --impl warp \
     >> $OUT/warp_throughput.txt 2>&1
   local rc_bench=$?
   echo "train_throughput exit $rc_bench"; grep '^|\|^device' $OUT/warp_throughput.txt

@@ -19,7 +19,7 @@ def test_every_committed_policy_loads():
     for d in COMMITTED:
         params, env_cfg, tcfg, meta = checkpoint.load_policy(d)
         assert isinstance(env_cfg, EnvConfig) and isinstance(tcfg, TrainConfig)
-        assert env_cfg.blind == (d.parent.name == "PLS_blind")
+        assert checkpoint.read_settings(d).blind == (d.parent.name == "PLS_blind")
         assert params["actor"]["inp"]["w"].shape == (meta["obs_size"], tcfg.hidden)
         assert params["std"].shape == (meta["action_size"],)
 
@@ -28,11 +28,13 @@ def test_every_committed_policy_loads():
 def test_rewritten_folder_is_byte_identical(tmp_path, name):
     """Configs written by this code are the committed files byte for byte, but for the fields added since
     (checkpoint.LEGACY_ENV_FIELDS), which are written at the values the policy ran with, and the fields
-    renamed since (checkpoint.RENAMED_TRAIN_FIELDS), written under today's names; params.npz has the same
-    keys/arrays."""
+    renamed since (checkpoint.RENAMED_TRAIN_FIELDS), written under today's names, and the policy's own settings
+    (checkpoint.LEGACY_SETTINGS), which policy.json holds now; params.npz has the same keys/arrays."""
     d = POLICIES / name / "seed0"
     params, env_cfg, tcfg, meta = checkpoint.load_policy(d)
     checkpoint.write_configs(tmp_path, env_cfg, tcfg)
+    checkpoint.write_settings(tmp_path, checkpoint.read_settings(d))
+    assert checkpoint.read_settings(tmp_path) == checkpoint.read_settings(d)
     for file, legacy, renamed in (("env_config.json", checkpoint.LEGACY_ENV_FIELDS, {}),
                                   ("train_config.json", checkpoint.LEGACY_TRAIN_FIELDS, checkpoint.RENAMED_TRAIN_FIELDS)):
         written = json.loads((tmp_path / file).read_text())
@@ -40,6 +42,8 @@ def test_rewritten_folder_is_byte_identical(tmp_path, name):
         assert (json.dumps(committed, indent=2, sort_keys=True) + "\n").encode() == (d / file).read_bytes()
         assert set(renamed) <= set(committed) or not renamed  # the committed files have the old names
         committed = {renamed.get(k, k): v for k, v in committed.items()}
+        if file == "env_config.json":
+            checkpoint._pop_legacy_settings(committed)
         for path, value in legacy.items():
             *parents, key = path.split(".")
             w, c = written, committed

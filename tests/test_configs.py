@@ -58,7 +58,7 @@ def test_unknown_fields_and_bad_types_are_clear_errors():
         configs_from({"num_envs": "many"})
     with pytest.raises(TypeError, match="PolicySettings.blind"):
         configs_from({"blind": 1})
-    with pytest.raises(ValueError, match="PolicySettings.kp_limit_units='N/m'; valid choices"):
+    with pytest.raises(TypeError, match="PolicySettings.kp_limit_units: 'N/m' is not one of"):
         configs_from({"reward_params.kp_limit_units": "N/m"})
     with pytest.raises(TypeError, match="EnvConfig.contacts: 'some' is not one of"):
         configs_from({"contacts": "some"})

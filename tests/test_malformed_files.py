@@ -67,7 +67,7 @@ def test_fuzz_malformed_policy_files_give_errors_naming_the_file(tmp_path):
     ({"mode": "PLS", "kp_limit_units": "N/m"}, "kp_limit_units='N/m'; valid choices"),
     ({"mode": "PLS", "clip": True}, "unknown policy settings ['clip']"),
     ({"blind": True}, "mode is None, not a mode's name"),
-    ([1], "want an object of policy settings"),
+    ([1], "expected a JSON object"),
 ])
 def test_a_malformed_policy_json_is_an_error_naming_it(tmp_path, settings, message):
     d = copy_policy(tmp_path, "PLS_blind", 1)

@@ -216,8 +216,8 @@ def test_warp_sh_run_checks_then_benchmarks_into_out(tmp_path):
     calls = (tmp_path / "calls").read_text().splitlines()
     assert calls[0] == "python3 -" and "benchmarks/warp_check.py --envs 4096 --steps 500" in calls[1]
     assert "--policy data/policies/PLS/seed0" in calls[1] and f"--json {out}/warp_check.json" in calls[1]
-    assert calls[2].endswith("benchmarks/train_throughput.py --iterations 10 --walk-iterations 0 --program P20 P50 PJS "
-                             "PLS --program P20 P50 PJS PLS IJS HJLS PLS_blind --impl jax --impl warp")
+    assert calls[2].endswith("benchmarks/train_throughput.py --iterations 10 --walk-iterations 0 --program 4 "
+                             "--program 7 --impl jax --impl warp")  # the first 4 and all 7 of paper.POLICIES
     assert (out / "warp_check.txt").read_text().startswith("commit abc")
     assert (out / "warp_throughput.txt").read_text().startswith("commit abc")
 

@@ -134,7 +134,7 @@ def write_configs(out: Path, env_config, train_config) -> None:
 #: what it meant when it was written.
 LEGACY_ENV_FIELDS = {"reward_params.move_gate_rule": "norm", "reward_params.com_squared": True,
                      "domain_rand.draw": "episode", "domain_rand.shared_draw": False,
-                     "command_zero_share": 0.0, "command_zero_below": 0.0}
+                     "command_zero_share": 0.0, "command_zero_below": 0.0, "physics_impl": "jax"}
 #: the same for TrainConfig (train_config.json)
 LEGACY_TRAIN_FIELDS = {"critic_input": "current"}
 
