@@ -85,15 +85,9 @@ def matching(env_config, train_config, settings) -> list[str]:
     """The presets whose every override holds in these configs and policy settings and whose every field
     that another preset sets and it does not is at our default (so ``ours`` only where no other preset's
     field differs from it), e.g. to label a policy from its saved configs and settings."""
-    from vs_paper.checkpoint import config_to_dict
-    from vs_paper.policy_settings import as_overrides
-    from vs_paper.run_config import flat_fields
+    from vs_paper.run_config import override_values
 
-    def flat(cfgs):
-        env, train, own = cfgs
-        return {**flat_fields(config_to_dict(env)), **flat_fields(config_to_dict(train)), **as_overrides(own)}
-
-    given = flat((env_config, train_config, settings))
+    given = override_values(env_config, train_config, settings)
     fields = {k for p in PRESETS.values() for k in p}  # what some preset sets: elsewhere a run is its own
-    want = {name: flat(configs(name)) for name in PRESETS}
+    want = {name: override_values(*configs(name)) for name in PRESETS}
     return [name for name in PRESETS if all(given[k] == want[name][k] for k in fields)]

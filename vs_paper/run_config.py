@@ -134,6 +134,17 @@ def flat_fields(d: dict, prefix: str = "") -> dict:
     return out
 
 
+def override_values(*cfgs) -> dict:
+    """``{override name: value}`` of configs and policy settings, as :func:`configs_from` names them: a
+    config's fields dotted (:func:`flat_fields`), a :class:`PolicySettings`' under
+    :data:`vs_paper.policy_settings.OVERRIDE_NAMES` (its mode left out)."""
+    out = {}
+    for c in cfgs:
+        out.update(policy_settings.as_overrides(c) if isinstance(c, PolicySettings)
+                   else flat_fields(checkpoint.config_to_dict(c)))
+    return out
+
+
 def run_folders(out: str | Path | None = None, out_root: str | Path | None = None, policies: Sequence[str] = (),
                 seeds: Sequence[int] = (0,), arms: Mapping[str, Any] | None = None) -> dict[str | None, list[Path]]:
     """The policy folders of a run, per arm: ``{None: [out]}`` for one policy, else
@@ -167,10 +178,8 @@ def saved_base(folders: Mapping[str | None, Sequence[Path]], arms: Mapping[str, 
     for field in over[first]:
         donor = next((arm for arm in saved if field not in over[arm]), None)
         if donor is not None:
-            e, t, own = saved[donor]
-            values = {**flat_fields(checkpoint.config_to_dict(e)), **flat_fields(checkpoint.config_to_dict(t)),
-                      **policy_settings.as_overrides(own)}
-            env_saved, train_saved, own_saved = configs_from({field: values[field]}, env_config=env_saved,
+            value = override_values(*saved[donor])[field]
+            env_saved, train_saved, own_saved = configs_from({field: value}, env_config=env_saved,
                                                              train_config=train_saved, policy=own_saved)
     return {"env_config": env_saved, "train_config": train_saved,
             "policy": dataclasses.replace(own_saved, blind=False) if members else own_saved}

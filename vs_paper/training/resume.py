@@ -12,8 +12,8 @@ import jax.numpy as jnp
 
 from vs_paper import checkpoint, metrics
 from vs_paper.config import TrainConfig
-from vs_paper.policy_settings import OVERRIDE_NAMES, PolicySettings, as_overrides
-from vs_paper.run_config import flat_fields, override_names
+from vs_paper.policy_settings import OVERRIDE_NAMES
+from vs_paper.run_config import override_names, override_values
 
 
 #: TrainConfig fields a resume may change without naming them: how long and how the run is driven, not
@@ -25,16 +25,7 @@ def config_changes(saved, given) -> dict[str, tuple]:
     """``{dotted field: (saved value, given value)}`` where two configs (or tuples of configs, e.g.
     ``(EnvConfig, TrainConfig)``) differ, in the names of ``--set`` (``domain_rand.enabled``,
     ``reward_weights.power``)."""
-    def flat(cs):
-        out = {}
-        for c in cs if isinstance(cs, tuple) else (cs,):
-            if isinstance(c, PolicySettings):  # under its override names, as --set names its fields
-                out.update(as_overrides(c))
-            else:
-                out.update(flat_fields(checkpoint.config_to_dict(c)))
-        return out
-
-    a, b = flat(saved), flat(given)
+    a, b = (override_values(*(cs if isinstance(cs, tuple) else (cs,))) for cs in (saved, given))
     return {k: (a.get(k), b.get(k)) for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)}
 
 
