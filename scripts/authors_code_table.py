@@ -153,6 +153,11 @@ def main(argv=None) -> int:
         p.error(str(e))
     preset = {m: stiffness_table.measure(f, a.trials) for m, f in preset_dirs.items()}
     ours = {m: [stiffness_table.measure(f, a.trials) for f in fs] for m, fs in ours_dirs.items()}
+    # the stiffness table and its tolerance counts group rows by arm: here the arm is the preset
+    for r in preset.values():
+        r["arm"] = "authors_code"
+    for r in (r for rs in ours.values() for r in rs):
+        r["arm"] = "ours"
     d = decide(preset, ours)
     from vs_paper import evaluate
     from vs_paper.checkpoint import write_json

@@ -256,6 +256,10 @@ def test_the_experiment_table_applies_its_rule_and_writes_table_figure_and_doc(t
     assert (root / "authors_code" / "curves.png").is_file() and len(measured) == 7  # P20: ours over seeds 1, 2
     text = doc.read_text()
     assert text.count(mod.MARKERS[0]) == 1 and "**Decision: authors_code.**" in text
+    # the tolerance counts are per preset, not one count over both presets' policies
+    lines = text.splitlines()
+    assert any(x.startswith("| authors_code | IJS P20 PLS |") for x in lines), text
+    assert any(x.startswith("| ours | ") for x in lines) and not any(x.startswith("| control |") for x in lines)
     # a preset policy that does not walk loses, however close its cells; ties go to neither
     preset = {m: dict(near[m]) for m in mod.MODES}
     preset["IJS"] = {**near["IJS"], "walking_check": {"passes": False, "vx_mean": 0.1, "fell": True}}
