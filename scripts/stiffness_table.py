@@ -76,7 +76,7 @@ def measure(folder: Path, trials: int) -> dict:
         "arm": meta.get("arm", "control"), "commit": short_commit(meta["commit"]),
         "env_steps": int(meta["env_steps"]), "iterations": int(meta["iterations"]), **policy_fingerprint(folder),
         "engine": evaluate.default_engine(),  # of the Kp, tracking, CoT and push columns (the walking check: MJX)
-        "clip_kp": own.clip_kp, "kp_limit_units": own.kp_limit_units,
+        "saturate_kp": own.saturate_kp, "kp_limit_units": own.kp_limit_units,
         "stiffness_std": [float(x) for x in std[12:]], "target_std_mean": float(std[:12].mean()),
         "kp_groups": {str(v): group_kp(own, params, v, env_cfg) for v in SPEEDS_KP},
     }

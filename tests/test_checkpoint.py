@@ -27,15 +27,15 @@ def test_every_committed_policy_loads():
 @pytest.mark.parametrize("name", ["PLS", "P20", "PLS_blind"])
 def test_rewritten_folder_is_byte_identical(tmp_path, name):
     """Configs written by this code are the committed files byte for byte, but for the fields added since
-    (checkpoint.LEGACY_ENV_FIELDS), which are written at the values the policy ran with, and the fields
-    renamed since (checkpoint.RENAMED_TRAIN_FIELDS), written under today's names, and the policy's own settings
-    (checkpoint.LEGACY_SETTINGS), which policy.json holds now; params.npz has the same keys/arrays."""
+    (checkpoint.LEGACY_ENV_FIELDS), which are written at the values the policy ran with, the fields renamed
+    since (checkpoint.RENAMED_TRAIN_FIELDS, RENAMED_ENV_FIELDS), written under today's names, and the policy's
+    own settings (checkpoint.LEGACY_SETTINGS), which policy.json holds now; params.npz has the same keys/arrays."""
     d = POLICIES / name / "seed0"
     params, env_cfg, tcfg, meta = checkpoint.load_policy(d)
     checkpoint.write_configs(tmp_path, env_cfg, tcfg)
     checkpoint.write_settings(tmp_path, checkpoint.read_settings(d))
     assert checkpoint.read_settings(tmp_path) == checkpoint.read_settings(d)
-    for file, legacy, renamed in (("env_config.json", checkpoint.LEGACY_ENV_FIELDS, {}),
+    for file, legacy, renamed in (("env_config.json", checkpoint.LEGACY_ENV_FIELDS, checkpoint.RENAMED_ENV_FIELDS),
                                   ("train_config.json", checkpoint.LEGACY_TRAIN_FIELDS, checkpoint.RENAMED_TRAIN_FIELDS)):
         written = json.loads((tmp_path / file).read_text())
         committed = json.loads((d / file).read_text())
@@ -96,12 +96,12 @@ def test_policy_saved_before_the_kp_options_loads_as_it_was_trained(tmp_path, mo
     _edit_env_config(d, lambda c: (c.pop("clip_kp", None), c["reward_params"].pop("kp_limit_units", None)))
     # today's defaults moved to the authors' arm: the old file must not follow them
     monkeypatch.setattr(policy_settings, "PolicySettings", dataclasses.make_dataclass(
-        "PolicySettings", [("clip_kp", bool, dataclasses.field(default=False)),
+        "PolicySettings", [("saturate_kp", bool, dataclasses.field(default=False)),
                            ("kp_limit_units", str, dataclasses.field(default="nm_per_rad"))],
         bases=(policy_settings.PolicySettings,), frozen=True))
     own = checkpoint.read_settings(d)
-    assert (own.mode, own.blind, own.clip_kp, own.kp_limit_units) == ("PLS", False, True, "p_gain")
-    assert policy_settings.PolicySettings().clip_kp is False  # the stand-in defaults were in force
+    assert (own.mode, own.blind, own.saturate_kp, own.kp_limit_units) == ("PLS", False, True, "p_gain")
+    assert policy_settings.PolicySettings().saturate_kp is False  # the stand-in defaults were in force
     _, env_cfg, _, _ = checkpoint.load_policy(d)
     assert env_cfg == EnvConfig()  # nothing of the policy's own left in the shared config
     # an unclipped arm's folder of before (data/training/cont/B): its own settings, from the same files
@@ -231,6 +231,30 @@ def test_a_renamed_train_field_is_read_under_its_old_name_and_written_under_its_
     (d / "train_config.json").write_text(json.dumps(cfg))
     with pytest.raises(ValueError, match="unknown TrainConfig fields \\['value_clip'\\]"):
         checkpoint.read_configs(d)
+
+
+def test_kp_saturation_and_the_reward_floor_saved_under_their_clip_names_load_and_a_clip_override_is_refused(tmp_path):
+    """Files of earlier code say clip_kp (policy.json, or env_config.json before policy.json) and clip_reward
+    (env_config.json): they read as saturate_kp and floor_reward; an override under an old name is an error
+    that names the new one, not a silent no-op."""
+    from vs_paper import run_config
+    from vs_paper.policy_settings import PolicySettings
+
+    d = _copy(tmp_path)
+    env = json.loads((d / "env_config.json").read_text())
+    assert env["clip_reward"] is True and "floor_reward" not in env  # as committed (before clip_kp existed)
+    env["clip_reward"], env["clip_kp"] = False, False
+    (d / "env_config.json").write_text(json.dumps(env))
+    assert checkpoint.read_configs(d)[0].floor_reward is False
+    assert checkpoint.read_settings(d).saturate_kp is False
+    (d / checkpoint.SETTINGS_FILE).write_text(json.dumps({"mode": "PLS", "blind": False, "clip_kp": False,
+                                                           "kp_limit_units": "nm_per_rad"}))
+    assert checkpoint.read_settings(d) == PolicySettings("PLS", saturate_kp=False, kp_limit_units="nm_per_rad")
+    for old, new in (("clip_kp", "saturate_kp"), ("clip_reward", "floor_reward")):
+        with pytest.raises(ValueError, match=f"{old} is now {new}"):
+            run_config.configs_from({old: False})
+    assert run_config.configs_from({"saturate_kp": False}).policy.saturate_kp is False
+    assert run_config.configs_from({"floor_reward": False}).env.floor_reward is False
 
 
 def test_a_renamed_metric_is_read_under_its_new_name(tmp_path):

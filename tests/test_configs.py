@@ -69,7 +69,7 @@ def test_unknown_fields_and_bad_types_are_clear_errors():
 def test_every_field_is_reachable():
     names = run_config.override_names()
     assert {f.name for f in dataclasses.fields(TrainConfig)} <= set(names)
-    assert {"blind", "clip_kp", "reward_params.kp_limit_units", "contacts", "domain_rand.noise_lin_vel",
+    assert {"blind", "saturate_kp", "reward_params.kp_limit_units", "contacts", "domain_rand.noise_lin_vel",
             "push.kick_vel", "reward_params.hip_gate"} <= set(names)
     for n in names:  # each one can be set to its own current value
         if n == "num_timesteps":
@@ -91,8 +91,8 @@ def test_cli_set_reaches_the_configs(monkeypatch, tmp_path):
                         TrainResult({}, [], None, 0, 0, 0.0))
     cli.main(["--mode", "PLS", "--out", str(tmp_path), "--iterations", "7", "--no-dr", "--blind",
               "--set", "learning_rate=3e-4", "--set", "push.enabled=false", "--set", "command=(0.5, 0, 0)",
-              "--set", "clip_kp=false"])
-    assert seen["mode"] == PolicySettings("PLS", blind=True, clip_kp=False)  # the policy's own, in one record
+              "--set", "saturate_kp=false"])
+    assert seen["mode"] == PolicySettings("PLS", blind=True, saturate_kp=False)  # the policy's own, in one record
     assert seen["tc"] == dataclasses.replace(TrainConfig(), num_iterations=7, learning_rate=3e-4)
     assert seen["env"] == dataclasses.replace(EnvConfig(), domain_rand=randomization.off(),
                                               push=dataclasses.replace(EnvConfig().push, enabled=False),

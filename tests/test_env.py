@@ -87,13 +87,13 @@ def _stiffness_action(env, value):
 
 
 def test_unclipped_kp_reaches_the_pd_law_and_kp_at_or_below_zero_terminates(get_env):
-    """clip_kp=False (the authors' code): Kp below 20 N·m/rad drives the physics and costs the limit
+    """saturate_kp=False (the authors' code): Kp below 20 N·m/rad drives the physics and costs the limit
     penalty in N·m/rad; a Kp <= 0 ends the episode with reward 0, the start state and no NaN. The env that
     a program shares (the default policy settings) gives the same steps, bitwise, from the policy's Task
     alone, and a clipping task never reports ``kp_nonpositive``."""
     from vs_paper.env import eval_config
 
-    own = PolicySettings("PLS", clip_kp=False, kp_limit_units="nm_per_rad")
+    own = PolicySettings("PLS", saturate_kp=False, kp_limit_units="nm_per_rad")
     env = make_env(own, eval_config())
     s, step = _one(env)
     shared = get_env("PLS", "eval")
@@ -129,7 +129,7 @@ def test_kp_clip_and_limit_units_are_per_task(get_env):
     np.testing.assert_allclose(out.info["kp"][:3], 20.0, rtol=1e-6)
     assert float(out.done) == 0.0
     assert float(out.metrics["reward/limits"]) == pytest.approx(-0.02 * 0.02 * 3 * 30.0 / 40.0, rel=1e-4)
-    task = env.task_for(PolicySettings("PLS", clip_kp=False, kp_limit_units="nm_per_rad"))
+    task = env.task_for(PolicySettings("PLS", saturate_kp=False, kp_limit_units="nm_per_rad"))
     out = step(s, _stiffness_action(env, -1.6), task)
     np.testing.assert_allclose(out.info["kp"][:3], 8.0, rtol=1e-6)
     assert float(out.metrics["reward/limits"]) == pytest.approx(-0.02 * 0.02 * 36.0, rel=1e-4)

@@ -16,9 +16,9 @@ TINY = ["--set", "num_envs=4", "--set", "unroll_length=4", "--set", "num_minibat
 
 
 def test_arms_are_data_and_their_flags():
-    assert arms.flags("B", "arm") == ["--arm", "B", "reward_params.kp_limit_units=nm_per_rad", "clip_kp=false"]
+    assert arms.flags("B", "arm") == ["--arm", "B", "reward_params.kp_limit_units=nm_per_rad", "saturate_kp=false"]
     assert arms.flags("B", "set", from_scratch=True) == ["--set", "reward_params.kp_limit_units=nm_per_rad",
-                                                         "--set", "clip_kp=false", "--set", "init_std=1.0"]
+                                                         "--set", "saturate_kp=false", "--set", "init_std=1.0"]
     assert arms.flags("control", "set") == [] and arms.flags("control", "arm") == ["--arm", "control"]
     with pytest.raises(ValueError, match="valid arms are control, A, B"):
         arms.overrides("C")
@@ -31,7 +31,8 @@ def test_the_continuation_jobs_copy_their_policies_and_name_their_arms(tmp_path)
     assert args[:10] == ["--policies", *paper.POLICIES, "--seeds", "0"]
     line = " ".join(args)
     assert "--resume --iterations 1284" in line and "--arm-policies A PLS IJS" in line
-    assert "--arm A reward_params.kp_limit_units=nm_per_rad --arm B reward_params.kp_limit_units=nm_per_rad clip_kp=false" in line
+    assert ("--arm A reward_params.kp_limit_units=nm_per_rad --arm B reward_params.kp_limit_units=nm_per_rad "
+            "saturate_kp=false") in line
     copied = sorted(p.parent.relative_to(tmp_path / "run" / "policies").as_posix()
                     for p in (tmp_path / "run" / "policies").glob("*/*/seed*/params.npz"))
     assert copied == sorted([f"B/{n}/seed0" for n in paper.POLICIES] + ["A/PLS/seed0", "A/IJS/seed0"])

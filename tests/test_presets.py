@@ -35,14 +35,14 @@ def test_the_authors_code_preset_sets_each_of_their_values():
     assert others == {k: v for k, v in d.reward_weights.items() if k not in AUTHORS}
     rp = e.reward_params
     assert (rp.move_gate, rp.move_gate_rule, rp.com_squared) == (0.05, "any", False)
-    assert own == PolicySettings(clip_kp=False, kp_limit_units="nm_per_rad")  # each policy's own, unclipped
+    assert own == PolicySettings(saturate_kp=False, kp_limit_units="nm_per_rad")  # each policy's own, unclipped
     assert e.command_interval == 500 and e.episode_length > 50 * 48  # no time-out
     dr = e.domain_rand
     assert (dr.delay_substeps_min, dr.delay_substeps_max, dr.gain_factors_fixed_only, dr.draw, dr.shared_draw) == \
         (1, 2, True, "run", True)
     assert (t.init_std, t.num_minibatches, t.actor_out_scale, t.critic_input) == (1.0, 4, 1.0, "stale")
     # everything else is ours
-    assert e.push == d.push and e.command_range == d.command_range and e.clip_reward == d.clip_reward
+    assert e.push == d.push and e.command_range == d.command_range and e.floor_reward == d.floor_reward
     assert (t.num_envs, t.unroll_length, t.learning_rate, t.num_epochs) == (dt.num_envs, dt.unroll_length,
                                                                              dt.learning_rate, dt.num_epochs)
     assert presets.configs("ours") == (d, dt, dp)
@@ -160,7 +160,7 @@ def test_the_cli_preset_is_the_bottom_layer(monkeypatch):
     e, t = seen["env"], seen["train"]
     assert (t.num_minibatches, t.init_std, t.critic_input) == (8, 1.0, "stale")  # the flag wins over the preset
     assert e.reward_weights["action_rate"] == -0.005 and e.reward_weights["feet_air_time"] == 0.5
-    assert not seen["policy"].clip_kp and e.domain_rand.draw == "run"
+    assert not seen["policy"].saturate_kp and e.domain_rand.draw == "run"
     cli.main(["--policies", "PLS"])
     assert presets.matching(seen["env"], seen["train"], seen["policy"]) == ["ours"]
     with pytest.raises(SystemExit):
@@ -207,7 +207,7 @@ def _row(mode: str, tracking, cot, push, walks=True) -> dict:
 
     bins = {f"<{b}": (push[(200, 250, 300).index(b)] if b in (200, 250, 300) else 100.0) for b in paper.FORCE_BINS}
     return {"folder": mode, "policy": mode, "mode": mode, "seed": 0, "arm": "x", "commit": "abc",
-            "env_steps": 100_270_080, "iterations": 510, "engine": "c", "clip_kp": True, "kp_limit_units": "p_gain",
+            "env_steps": 100_270_080, "iterations": 510, "engine": "c", "saturate_kp": True, "kp_limit_units": "p_gain",
             "stiffness_std": [0.5], "target_std_mean": 0.3, "kp_groups": {"0.5": [30.0], "1.0": [31.0]},
             "tracking": [{"speed_mps": v, "tracking_error": e, "cot": c, "n_runs": 8, "falls": 0}
                          for v, e, c in zip((0.5, 0.8, 1.0), tracking, cot)],

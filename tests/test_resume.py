@@ -92,7 +92,7 @@ def test_a_resume_that_contradicts_the_policys_own_settings_names_the_setting(tm
     d = _copy(tmp_path)
     before = {p.name: p.read_bytes() for p in d.iterdir() if p.is_file()}
     for own, msg in ((PolicySettings("PLS"), "blind is True in env_config.json, False now"),
-                     (PolicySettings("PLS", blind=True, clip_kp=False), "clip_kp is True in env_config.json, False now")):
+                     (PolicySettings("PLS", blind=True, saturate_kp=False), "saturate_kp is True in env_config.json, False now")):
         with pytest.raises(ConfigMismatchError, match=msg):
             trainer.train(own, EnvConfig(), TrainConfig(num_iterations=1031), out_dir=d, resume=True, progress=False)
     assert {p.name: p.read_bytes() for p in d.iterdir() if p.is_file()} == before
@@ -114,7 +114,7 @@ def test_a_resume_that_contradicts_the_policys_own_settings_names_the_setting(tm
 def test_an_arm_resuming_a_committed_policy_may_change_its_arm_fields(tmp_path, monkeypatch):
     """The continuation's job 1 (vs_paper.jobs continue) resumes copies of committed policies under arms A and
     B: the arm's overrides are named on purpose, so they are allowed (and recorded), nothing else is."""
-    arm = {"reward_params.kp_limit_units": "nm_per_rad", "clip_kp": False}
+    arm = {"reward_params.kp_limit_units": "nm_per_rad", "saturate_kp": False}
     shutil.copytree(POLICIES / "PLS" / "seed0", tmp_path / "B" / "PLS" / "seed0")
     seen = []
     real = trainer.start_state
@@ -158,8 +158,8 @@ def test_cli_resume_base_takes_each_arms_fields_from_an_arm_that_does_not_overri
     assert base["policy"].kp_limit_units == "nm_per_rad"
     assert run_config.saved_base(run_config.run_folders(out_root=tmp_path / "none", policies=["PLS"], arms=arms),
                                  arms, members=True) == {}
-    with pytest.raises(ValueError, match="--arm A 'clip_kp': write FIELD=VALUE"):
-        run_config.assignments(["clip_kp"], "--arm A")
+    with pytest.raises(ValueError, match="--arm A 'saturate_kp': write FIELD=VALUE"):
+        run_config.assignments(["saturate_kp"], "--arm A")
 
 
 def test_the_report_does_not_show_a_check_of_other_params_as_this_policys(tmp_path):

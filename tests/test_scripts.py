@@ -116,7 +116,7 @@ _ARMS_REAL = f'#!/bin/sh\ncase "$*" in *vs_paper.arms*|-c*) exec {sys.executable
 @pytest.mark.parametrize("arm, flags", [
     ("control", ""),
     ("A", "--set reward_params.kp_limit_units=nm_per_rad"),
-    ("B", "--set reward_params.kp_limit_units=nm_per_rad --set clip_kp=false --set init_std=1.0"),
+    ("B", "--set reward_params.kp_limit_units=nm_per_rad --set saturate_kp=false --set init_std=1.0"),
 ])
 def test_gpu_retrain_starts_the_five_variable_modes_at_the_chosen_arm(tmp_path, arm, flags):
     """``ARM=<arm> gpu.sh retrain`` is one ``vs_paper.jobs start``: the five variable-stiffness policies,
@@ -384,7 +384,7 @@ def test_stiffness_table_measures_committed_policies(tmp_path, capsys):
     pls = rows[0]
     # the committed PLS policy at the Kp floor, as the 2000-push table measured it (Kp 21.6, CoT 0.502 / 0.543 /
     # 0.571) and the sample-efficiency table's tracking errors (0.0307 / 0.0394 / 0.0443 m/s)
-    assert 21.0 < sum(pls["kp_groups"]["0.5"]) / 4 < 22.2 and pls["clip_kp"] is True
+    assert 21.0 < sum(pls["kp_groups"]["0.5"]) / 4 < 22.2 and pls["saturate_kp"] is True
     assert [pls["cot"][k] for k in ("0.5", "0.8", "1")] == pytest.approx([0.502, 0.543, 0.571], abs=0.005)
     assert [x["tracking_error"] for x in pls["tracking"]] == pytest.approx([0.0307, 0.0394, 0.0443], abs=0.002)
     assert pls["push"]["<300"]["paper"] == 85.65 and rows[1]["push"]["<300"]["paper"] is None

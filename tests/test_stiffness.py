@@ -119,7 +119,7 @@ def test_fixed_modes_pay_no_kp_limit_at_either_scale(mode):
 def test_unclipped_gains_keep_kd_finite():
     """clip=False: Kp follows the action below 20 and above 60; Kp <= 0 gets Kd 0 instead of NaN."""
     a = act("PLS", [-1.6, -2.5, 1.5, 3.0])
-    kp, kd = (np.asarray(x) for x in S.stiffness_from_action("PLS", a, clip=False))
+    kp, kd = (np.asarray(x) for x in S.stiffness_from_action("PLS", a, saturate=False))
     np.testing.assert_allclose(kp[::3], [8.0, -10.0, 70.0, 100.0], rtol=1e-6)
     np.testing.assert_allclose(kd[::3], [0.2 * np.sqrt(8.0), 0.0, 0.2 * np.sqrt(70.0), 2.0], rtol=1e-6)
     kp_c, _ = S.stiffness_from_action("PLS", a)

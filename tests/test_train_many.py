@@ -127,7 +127,7 @@ def test_train_many_seeds_are_the_single_seed_runs(tmp_path):
         train_many(["P20"], EnvConfig(), cfg, tmp_path / "x", progress=False, seeds=(1, 1))
 
 
-_ARM_B = {"reward_params.kp_limit_units": "nm_per_rad", "clip_kp": False, "init_std": 1.0}
+_ARM_B = {"reward_params.kp_limit_units": "nm_per_rad", "saturate_kp": False, "init_std": 1.0}
 
 
 def _tiny(**kw):
@@ -144,7 +144,7 @@ def test_train_many_arms_write_each_arms_configs(tmp_path):
     assert set(res) == {("control", "PLS", 0), ("B", "PLS", 0)}
     _, e, t, meta = load_policy(tmp_path / "arms" / "B" / "PLS" / "seed0")
     own = read_settings(tmp_path / "arms" / "B" / "PLS" / "seed0")  # the policy's own settings: policy.json
-    assert own == PolicySettings("PLS", clip_kp=False, kp_limit_units="nm_per_rad") and t.init_std == 1.0
+    assert own == PolicySettings("PLS", saturate_kp=False, kp_limit_units="nm_per_rad") and t.init_std == 1.0
     assert meta["arm"] == "B" and meta["arm_overrides"] == _ARM_B and meta["program_arms"] == ["control", "B"]
     _, e_control, t, meta = load_policy(tmp_path / "arms" / "control" / "PLS" / "seed0")
     assert read_settings(tmp_path / "arms" / "control" / "PLS" / "seed0") == PolicySettings("PLS")
@@ -167,9 +167,9 @@ def test_train_many_arm_policies_restrict_an_arm_to_some_policies(tmp_path):
     every mode under B, two of them under A too); each member is the one the full cross product trains
     (same keys); an unknown arm or policy is refused before any folder is made."""
     full = train_many(["P20", "PLS"], EnvConfig(), _tiny(), tmp_path / "full", progress=False,
-                      arms={"A": {"clip_kp": False}, "B": _ARM_B})
+                      arms={"A": {"saturate_kp": False}, "B": _ARM_B})
     part = train_many(["P20", "PLS"], EnvConfig(), _tiny(), tmp_path / "part", progress=False,
-                      arms={"A": {"clip_kp": False}, "B": _ARM_B}, arm_policies={"A": ["PLS"]})
+                      arms={"A": {"saturate_kp": False}, "B": _ARM_B}, arm_policies={"A": ["PLS"]})
     assert set(part) == {("A", "PLS", 0), ("B", "P20", 0), ("B", "PLS", 0)}
     assert not (tmp_path / "part" / "A" / "P20").exists()
     for k in part:
@@ -190,7 +190,7 @@ def test_train_many_arm_is_the_run_of_its_configs_alone(tmp_path):
     both = train_many(["PLS"], EnvConfig(), _tiny(), tmp_path / "both", progress=False,
                       arms={"control": {}, "B": _ARM_B})
     alone = train_many(["PLS"], EnvConfig(), _tiny(init_std=1.0), tmp_path / "alone", progress=False,
-                       policy=PolicySettings(clip_kp=False, kp_limit_units="nm_per_rad"))
+                       policy=PolicySettings(saturate_kp=False, kp_limit_units="nm_per_rad"))
     jax.tree.map(lambda u, v: np.testing.assert_allclose(u, v, rtol=1e-4, atol=1e-6),
                  both[("B", "PLS", 0)].params, alone["PLS"].params)
 

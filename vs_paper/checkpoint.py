@@ -154,7 +154,7 @@ def _with_legacy(d: dict, legacy: dict) -> dict:
 
 #: a policy's own settings as a folder saved before policy.json held them: where each was, and the value the
 #: code before it ran with where the file has none
-LEGACY_SETTINGS = {"blind": ("blind", False), "clip_kp": ("clip_kp", True),
+LEGACY_SETTINGS = {"blind": ("blind", False), "saturate_kp": ("clip_kp", True),
                    "kp_limit_units": ("reward_params.kp_limit_units", "p_gain")}
 
 
@@ -180,7 +180,7 @@ def _env_config_from_dict(d: dict, where: str):
     from vs_paper.env import EnvConfig
 
     if isinstance(d, dict):
-        d = _with_legacy(d, LEGACY_ENV_FIELDS)
+        d = _with_legacy(_renamed(d, RENAMED_ENV_FIELDS), LEGACY_ENV_FIELDS)
         _pop_legacy_settings(d)
     if "reward_weights" in d:
         if not isinstance(d["reward_weights"], dict):
@@ -400,6 +400,8 @@ def read_settings(out: Path, mode=None):
 
 #: TrainConfig fields saved under another name by earlier code: old name -> today's (same meaning, same value)
 RENAMED_TRAIN_FIELDS = {"value_clip": "value_trust_radius"}
+#: the same for EnvConfig (env_config.json)
+RENAMED_ENV_FIELDS = {"clip_reward": "floor_reward"}
 
 
 def _renamed(d, renamed: dict):

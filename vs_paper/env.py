@@ -36,8 +36,8 @@ class EnvConfig:
     """Reward term name -> weight, one per term of :data:`vs_paper.rewards.REGISTRY` (0 switches a term off)."""
     reward_params: rewards.RewardParams = rewards.RewardParams()
     """Constants inside the reward terms."""
-    clip_reward: bool = True
-    """Clip the per-step total at 0 (authors' code; docs/model.md §6)."""
+    floor_reward: bool = True
+    """Floor the per-step total reward at 0 (authors' code; docs/model.md §6)."""
     domain_rand: randomization.DomainRandConfig = randomization.DomainRandConfig()
     """Model ranges, gain factors, action delay and observation noise."""
     push: randomization.PushConfig = randomization.PushConfig()
@@ -91,7 +91,7 @@ class Task(NamedTuple):
 
     mode: stiffness.ModeParams  # the stiffness mode as arrays, padded to the env's action size
     blind: jax.Array  # [] 1.0: the base linear velocity observation is zeroed
-    clip_kp: jax.Array  # [] 1.0: Kp clipped to the mode's range; 0.0: unclipped, Kp <= 0 terminates
+    saturate_kp: jax.Array  # [] 1.0: Kp saturated at the mode's range; 0.0: unbounded, Kp <= 0 terminates
     kp_limit_scale: jax.Array  # [] factor on the Kp excess [N·m/rad] in the limits term
 
 
@@ -209,7 +209,7 @@ class Go2Env:
         p = policy_settings.of(policy)
         mp = stiffness.mode_params(p.mode, self._action_size)
         scale = 1.0 if p.kp_limit_units == "nm_per_rad" else 1.0 / float(mp.p_gain)
-        return Task(mode=mp, blind=jnp.float32(bool(p.blind)), clip_kp=jnp.float32(bool(p.clip_kp)),
+        return Task(mode=mp, blind=jnp.float32(bool(p.blind)), saturate_kp=jnp.float32(bool(p.saturate_kp)),
                     kp_limit_scale=jnp.float32(scale))
 
     # ---- brax Env interface -------------------------------------------------------------------
@@ -292,7 +292,7 @@ class Go2Env:
         metrics.update(
             terminated=terminated.astype(jnp.float32), truncated=truncated.astype(jnp.float32),
             nan=(nan & ~bad_kp).astype(jnp.float32), vel_error=vel_error,
-            kp_nonpositive=bad_kp.astype(jnp.float32),  # always 0 where the task clips Kp
+            kp_nonpositive=bad_kp.astype(jnp.float32),  # always 0 where the task saturates Kp
         )
         if cfg.auto_reset:
             info, data = self._auto_reset(info, data, done, k_reset)
@@ -305,7 +305,7 @@ class Go2Env:
         """The physics substeps of one control step under the action delay, with this episode's DR model.
 
         Returns ``(data, (target [12] [rad], Kp [12], Kd [12]) of ``action``, raw Kp [12] of ``action``
-        [N·m/rad], nan [] bool, bad_kp [] bool)``. A physics NaN, or (an unclipped task) a Kp ≤ 0 in the
+        [N·m/rad], nan [] bool, bad_kp [] bool)``. A physics NaN, or (a task with Kp unbounded) a Kp ≤ 0 in the
         substeps' gains, puts the robot back at the start state (the step then terminates)."""
         cfg = self.config
         sys = randomization.apply_model_params(self.sys, info["dr"], cfg.domain_rand, self._trunk, self._hips)
@@ -319,7 +319,7 @@ class Go2Env:
         nan = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
         if self._warp:  # a full Warp buffer lost contacts: as void as a NaN
             nan = nan | warp_physics.overflowed(data)
-        bad_kp = (task.clip_kp == 0) & (jnp.any(new_cmd[1] <= 0) | jnp.any(old_cmd[1] <= 0))
+        bad_kp = (task.saturate_kp == 0) & (jnp.any(new_cmd[1] <= 0) | jnp.any(old_cmd[1] <= 0))
         data = self._select(nan | bad_kp, self._init_data, data)
         return data, new_cmd[:3], kp_raw, nan, bad_kp
 
@@ -370,7 +370,7 @@ class Go2Env:
     def _reward_inputs(self, k: dict, data, info, action, last_action, cmd, kp_raw, task: Task, filt, first, air,
                        terminated) -> rewards.RewardInputs:
         """The :class:`~vs_paper.rewards.RewardInputs` of this step (state t+1; ``cmd`` = the action's
-        (target, Kp, Kd), ``kp_raw`` its Kp before clipping [N·m/rad])."""
+        (target, Kp, Kd), ``kp_raw`` its Kp before saturating [N·m/rad])."""
         return rewards.RewardInputs(
             command=info["command"], lin_vel_body=k["v_body"], ang_vel_body=k["w_body"],
             lin_vel_world=k["v_world"], ang_vel_world=k["w_world"], gravity_body=k["g_body"],
@@ -390,7 +390,7 @@ class Go2Env:
         """``(weighted terms by name, total)``; all zero on a physics NaN."""
         terms = rewards.weighted_terms(x, self._weights, self.config.reward_params)
         terms = {n: jnp.where(nan, 0.0, v) for n, v in terms.items()}
-        return terms, jnp.where(nan, 0.0, rewards.total_reward(terms, self.config.clip_reward))
+        return terms, jnp.where(nan, 0.0, rewards.total_reward(terms, self.config.floor_reward))
 
     def _auto_reset(self, info, data, done, key):
         """Where ``done``: a new episode's info and start state. Diagnostics of the step that just ended and
@@ -484,7 +484,7 @@ class Go2Env:
         mp = task.mode
         q_t = control.joint_targets(action)
         raw = stiffness.raw_kp_params(mp, action)
-        kp, kd = stiffness.gains_from_raw(mp, raw, task.clip_kp)
+        kp, kd = stiffness.gains_from_raw(mp, raw, task.saturate_kp)
         dcfg = self.config.domain_rand
         if dcfg.enabled:
             apply = (mp.variable == 0) | (not dcfg.gain_factors_fixed_only)

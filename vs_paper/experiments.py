@@ -17,7 +17,7 @@ from vs_paper.paper import POLICIES
 ARMS: dict[str, dict[str, Any]] = {
     "control": {},
     "A": {"reward_params.kp_limit_units": "nm_per_rad"},
-    "B": {"reward_params.kp_limit_units": "nm_per_rad", "clip_kp": False},
+    "B": {"reward_params.kp_limit_units": "nm_per_rad", "saturate_kp": False},
 }
 #: what an arm adds when it trains from scratch (a resumed policy keeps its own std)
 FROM_SCRATCH: dict[str, dict[str, Any]] = {"B": {"init_std": 1.0}}

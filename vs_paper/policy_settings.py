@@ -27,9 +27,9 @@ class PolicySettings:
     blind: bool = False
     """Zero the base linear velocity observation (hardware policies; docs/model.md §11). A blind policy is
     named ``<MODE>_blind`` (:func:`vs_paper.policies.policy_name`)."""
-    clip_kp: bool = True
-    """Clip a variable mode's Kp to its range ([20, 60] N·m/rad) before the PD law (ours, docs/model.md §12
-    #35). False = the authors' code: Kp unclipped, so a Gaussian action sample can take it outside the
+    saturate_kp: bool = True
+    """Saturate a variable mode's Kp at its range ([20, 60] N·m/rad) before the PD law (ours, docs/model.md
+    §12 #35). False = the authors' code: Kp unbounded, so a Gaussian action sample can take it outside the
     range, and a Kp ≤ 0 ends the episode as a termination with that step's reward 0 and the robot back at
     the start state (their NaN path, made explicit: no NaN enters the state; metric ``kp_nonpositive``)."""
     kp_limit_units: Literal["nm_per_rad", "p_gain"] = "p_gain"
@@ -39,7 +39,7 @@ class PolicySettings:
 
     def __post_init__(self):
         config.check_choices(self)
-        for name in ("blind", "clip_kp"):
+        for name in ("blind", "saturate_kp"):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"PolicySettings.{name}={getattr(self, name)!r}: want true or false")
 
@@ -62,7 +62,7 @@ class PolicySettings:
 
 
 #: the run's override names of the fields (``--set``, arms, presets, meta.json's ``arm_overrides``) -> field
-OVERRIDE_NAMES = {"blind": "blind", "clip_kp": "clip_kp", "reward_params.kp_limit_units": "kp_limit_units"}
+OVERRIDE_NAMES = {"blind": "blind", "saturate_kp": "saturate_kp", "reward_params.kp_limit_units": "kp_limit_units"}
 
 
 def split_overrides(overrides: Mapping[str, Any]) -> tuple[dict, dict]:
@@ -82,10 +82,15 @@ def as_overrides(settings: PolicySettings) -> dict:
     return {k: getattr(settings, f) for k, f in OVERRIDE_NAMES.items()}
 
 
+#: fields a policy.json of earlier code holds under another name -> today's (same meaning, same value)
+RENAMED = {"clip_kp": "saturate_kp"}
+
+
 def from_dict(d: Any, where: str) -> PolicySettings:
     """A saved ``policy.json``'s settings, or an error naming ``where`` and the field."""
     if not isinstance(d, dict):
         raise ValueError(f"{where}: want an object of policy settings, got {type(d).__name__}")
+    d = {RENAMED.get(k, k) if RENAMED.get(k) not in d else k: v for k, v in d.items()}
     unknown = sorted(set(d) - {f.name for f in dataclasses.fields(PolicySettings)})
     if unknown:
         raise ValueError(f"{where}: unknown policy settings {unknown}; valid: "

@@ -42,7 +42,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "domain_rand.draw": "run",  # model once per env (TW:120-189), gains per full reset (UE:216-221)
         "domain_rand.shared_draw": True,  # friction, gravity, payload from one key (TW:143-158)
         # Kp unclipped, its excess charged in N·m/rad (§12 #35, #39: UE:922-933, 667; NaN path TW:224-266)
-        "clip_kp": False,
+        "saturate_kp": False,
         "reward_params.kp_limit_units": "nm_per_rad",
         # PPO (§12 #23, #33)
         "init_std": 1.0,  # PY:6

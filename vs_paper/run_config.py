@@ -43,6 +43,10 @@ class Configs(NamedTuple):
     policy: PolicySettings
 
 
+#: override names that earlier code took -> today's (saved files with them still load: vs_paper.checkpoint)
+RENAMED = {"clip_kp": "saturate_kp", "clip_reward": "floor_reward", "value_clip": "value_trust_radius"}
+
+
 def configs_from(*overrides: Mapping[str, Any] | None, env_config: EnvConfig | None = None,
                  train_config: TrainConfig | None = None, policy: PolicySettings | None = None) -> Configs:
     """:class:`Configs` with override dicts applied in order (a later one wins; None values are skipped,
@@ -50,7 +54,7 @@ def configs_from(*overrides: Mapping[str, Any] | None, env_config: EnvConfig | N
     ``policy`` (default: the defaults).
 
     Keys: any TrainConfig field (``num_envs``), any EnvConfig field (``contacts``), nested fields dotted
-    (``domain_rand.enabled``, ``push.enabled``), a policy's own setting (``blind``, ``clip_kp``,
+    (``domain_rand.enabled``, ``push.enabled``), a policy's own setting (``blind``, ``saturate_kp``,
     ``reward_params.kp_limit_units``), or ``num_timesteps`` [env steps], which sets
     ``num_iterations = max(1, num_timesteps // (num_envs · unroll_length))`` with the final sizes.
     E.g. ``configs_from(SMOKE if smoke else None, {"seed": 1})``. Unknown names raise ValueError,
@@ -71,6 +75,9 @@ def configs_from(*overrides: Mapping[str, Any] | None, env_config: EnvConfig | N
     env_over = {k: v for k, v in merged.items() if k.split(".")[0] in env_names}
     train_over = {k: v for k, v in merged.items() if k not in env_over}
     unknown = [k for k in train_over if k.split(".")[0] not in {f.name for f in dataclasses.fields(TrainConfig)}]
+    renamed = {k: RENAMED[k] for k in unknown if k in RENAMED}
+    if renamed:
+        raise ValueError("renamed config fields: " + ", ".join(f"{k} is now {v}" for k, v in renamed.items()))
     if unknown:
         raise ValueError(f"unknown config fields {unknown}; valid: {override_names()}")
     tcfg = config.replace(train_config or TrainConfig(), train_over)

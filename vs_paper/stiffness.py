@@ -10,8 +10,8 @@ An action is ``a ∈ R^(12 + k)``: 12 joint-target components (see :mod:`vs_pape
   row and one column; l, c = 0.5·a + 0.5 ∈ [0, 1] and Kp_j = p_gain · (0.5 + l_row(j)·c_col(j)).
 
 Variable modes use p_gain = 40 so Kp spans [20, 60] for actions in [−1, 1] (paper; docs/model.md §3.3).
-A Gaussian training sample can leave that range: by default Kp is clipped to it for the physics; the
-authors' code does not clip (``PolicySettings.clip_kp``, docs/model.md §12 #35, §13.3). Kd = 0.2·√Kp (paper Eq. 4).
+A Gaussian training sample can leave that range: by default Kp saturates at it for the physics; the
+authors' code leaves it unbounded (``PolicySettings.saturate_kp``, docs/model.md §12 #35, §13.3). Kd = 0.2·√Kp (paper Eq. 4).
 :func:`raw_kp_params` is the one Kp law; everything else (:func:`raw_kp`, :func:`stiffness_from_action`,
 the env) goes through it.
 
@@ -60,8 +60,8 @@ class StiffnessMode:
     p_gain: float = P_GAIN_VIC
     """[N·m/rad] centre of a variable mode's Kp range."""
     kp_range: tuple[float, float] = KP_RANGE
-    """[N·m/rad] Kp range of a variable mode: the limit penalty charges Kp outside it, and the physics clips
-    Kp to it unless ``PolicySettings.clip_kp`` is False."""
+    """[N·m/rad] Kp range of a variable mode: the limit penalty charges Kp outside it, and the physics saturates
+    Kp to it unless ``PolicySettings.saturate_kp`` is False."""
 
     def __post_init__(self):
         check_choices(self)
@@ -211,7 +211,7 @@ def get_mode(mode: str | StiffnessMode) -> StiffnessMode:
 
 
 def raw_kp(mode: str | StiffnessMode, action):
-    """Kp before clipping to the mode's range, ``[..., 12]`` [N·m/rad]; used by the limit penalty."""
+    """Kp before saturating at the mode's range, ``[..., 12]`` [N·m/rad]; used by the limit penalty."""
     m = get_mode(mode)
     action = jnp.asarray(action, jnp.float32)
     if action.shape[-1] != m.action_size:
@@ -220,19 +220,19 @@ def raw_kp(mode: str | StiffnessMode, action):
     return raw_kp_params(mode_params(m), action)
 
 
-def stiffness_from_action(mode: str | StiffnessMode, action, clip: bool = True):
+def stiffness_from_action(mode: str | StiffnessMode, action, saturate: bool = True):
     """Joint gains from a raw policy action.
 
     Args:
       mode: mode name (see :data:`MODES`) or a :class:`StiffnessMode`.
       action: ``[..., 12 + k]`` raw action (targets first, stiffness last).
-      clip: clip a variable mode's Kp to its ``kp_range`` (ours); False = the authors' unclipped Kp
+      saturate: saturate a variable mode's Kp at its ``kp_range`` (ours); False = the authors' unbounded Kp
         (see :func:`gains_from_raw`).
     Returns:
       ``(kp, kd)``, each ``[..., 12]`` in joint order: Kp [N·m/rad], Kd [N·m·s/rad].
     """
     m = get_mode(mode)
-    return gains_from_raw(mode_params(m), raw_kp(m, action), clip)
+    return gains_from_raw(mode_params(m), raw_kp(m, action), saturate)
 
 
 # ---- a mode as arrays: one program can step several modes side by side (vmap over modes) ----------
@@ -279,7 +279,7 @@ def mode_params(mode: str | StiffnessMode, action_size: int | None = None) -> Mo
 
 
 def raw_kp_params(mp: ModeParams, action):
-    """Kp of ``action`` ``[..., 12 + S]`` before any clipping, ``[..., 12]`` [N·m/rad]: the one Kp law
+    """Kp of ``action`` ``[..., 12 + S]`` before any saturation, ``[..., 12]`` [N·m/rad]: the one Kp law
     (grouped, outer product or fixed), for a mode given as :class:`ModeParams`."""
     s = action[..., NUM_JOINTS:] * mp.act_mask[NUM_JOINTS:]
     grouped = mp.p_gain * (1.0 + 0.5 * (s @ mp.membership))
@@ -291,19 +291,19 @@ def raw_kp_params(mp: ModeParams, action):
     return jnp.where(mp.grouped > 0, grouped, jnp.where(mp.outer > 0, outer_kp, fixed))
 
 
-def gains_from_raw(mp: ModeParams, raw, clip: bool | jax.Array = True):
+def gains_from_raw(mp: ModeParams, raw, saturate: bool | jax.Array = True):
     """``(kp, kd)``, each ``[..., 12]``, from the raw Kp ``[..., 12]`` [N·m/rad] of :func:`raw_kp_params`.
 
-    Variable modes: Kp clipped to ``kp_range`` when ``clip`` (ours, docs/model.md §12 #35), and
-    Kd = 0.2·√max(Kp, 0). Unclipped (the authors' code), a Kp ≤ 0 gets Kd 0 here instead of their NaN;
-    the env ends such an episode (``PolicySettings.clip_kp``). Fixed modes: the mode's Kp and Kd. ``clip``: a
-    bool, or a ``[]`` array (1 clips; the env's per-policy ``Task.clip_kp``)."""
+    Variable modes: Kp saturated at ``kp_range`` when ``saturate`` (ours, docs/model.md §12 #35), and
+    Kd = 0.2·√max(Kp, 0). Unbounded (the authors' code), a Kp ≤ 0 gets Kd 0 here instead of their NaN;
+    the env ends such an episode (``PolicySettings.saturate_kp``). Fixed modes: the mode's Kp and Kd. ``saturate``: a
+    bool, or a ``[]`` array (1 saturates; the env's per-policy ``Task.saturate_kp``)."""
     variable = mp.variable > 0
-    kp = jnp.where(variable & (jnp.asarray(clip) > 0), jnp.clip(raw, mp.kp_range[0], mp.kp_range[1]), raw)
+    kp = jnp.where(variable & (jnp.asarray(saturate) > 0), jnp.clip(raw, mp.kp_range[0], mp.kp_range[1]), raw)
     kd = jnp.where(variable, KD_FACTOR * jnp.sqrt(jnp.maximum(kp, 0.0)), mp.fixed_kd)
     return kp, kd
 
 
-def stiffness_from_params(mp: ModeParams, action, clip: bool = True):
+def stiffness_from_params(mp: ModeParams, action, saturate: bool = True):
     """:func:`stiffness_from_action` for a mode given as :class:`ModeParams`: ``(kp, kd)``, each ``[..., 12]``."""
-    return gains_from_raw(mp, raw_kp_params(mp, action), clip)
+    return gains_from_raw(mp, raw_kp_params(mp, action), saturate)

@@ -249,7 +249,7 @@ class _Program:
         self.env, self.tasks, self.members, self.cfg, self.n_dev = env, tasks, members, cfg, n_dev
         self.meta, self.arms, self.result_keys = meta, arms, result_keys
         # a member that clips Kp has no Kp <= 0 path: its metrics.csv leaves the env's always-0 kp_nonpositive out
-        self.clips = np.asarray(tasks.clip_kp) > 0 if tasks is not None else [True] * len(members)
+        self.clips = np.asarray(tasks.saturate_kp) > 0 if tasks is not None else [True] * len(members)
         self.steps_at = [env_steps_counter(cfg, m.start_it, m.rows) for m in members]  # each member's own history
         self._iteration = jax.jit(jax.vmap(make_iteration(env, cfg, tx)), donate_argnums=(3,))
         self._reset = jax.jit(jax.vmap(lambda ks, t: jax.vmap(lambda k: env.reset(k) if t is None else env.reset(k, t))(ks)))
