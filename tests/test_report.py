@@ -484,3 +484,21 @@ def test_converged_tables_keep_the_written_rows_of_healthy_modes_and_need_the_pe
     lines = report._seed_section("tracking", tmp_path, failed, report.SPEED)
     assert "need figures/tables/tracking_raw.csv, which is missing" in lines[0]
     assert all(ln.endswith("| — |") for ln in lines[-1].splitlines() if ln.startswith("| P20 |"))
+
+
+def test_the_committed_executed_notebooks_run_the_notebook_sources_of_this_commit():
+    """make paper keeps an executed notebook only if nothing but its timings changed: a committed one whose
+    cells are not the source's any more makes a fresh clone's make paper end in "6 different" (exit 2).
+    Every cell but papermill's injected parameters is the jupytext cell of notebooks/<name>.py."""
+    import jupytext
+
+    root = Path(__file__).resolve().parents[1]
+    sources = sorted((root / "notebooks").glob("[0-9][0-9]_*.py"))
+    assert len(sources) >= 6
+    for py in sources:
+        executed = json.loads((root / "figures" / "notebooks" / f"{py.stem}.ipynb").read_text())
+        got = [(c["cell_type"], "".join(c["source"])) for c in executed["cells"]
+               if "injected-parameters" not in c.get("metadata", {}).get("tags", [])]
+        assert got == [(c.cell_type, c.source) for c in jupytext.read(py).cells], (
+            f"figures/notebooks/{py.stem}.ipynb was executed from another version of {py.relative_to(root)}: "
+            "run make paper and commit it")
