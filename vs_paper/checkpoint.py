@@ -386,7 +386,8 @@ def read_settings(out: Path, mode=None):
 
     out = Path(out)
     if (out / SETTINGS_FILE).is_file():
-        return policy_settings.from_dict(read_json(out / SETTINGS_FILE), str(out / SETTINGS_FILE))
+        return policy_settings.from_dict(_renamed(read_json(out / SETTINGS_FILE), RENAMED_SETTINGS),
+                                         str(out / SETTINGS_FILE))
     env = read_json(out / "env_config.json")
     meta = read_json(out / "meta.json") if (out / "meta.json").is_file() else {}
     found = _pop_legacy_settings(json.loads(json.dumps(env))) if isinstance(env, dict) else {}
@@ -400,8 +401,9 @@ def read_settings(out: Path, mode=None):
 
 #: TrainConfig fields saved under another name by earlier code: old name -> today's (same meaning, same value)
 RENAMED_TRAIN_FIELDS = {"value_clip": "value_trust_radius"}
-#: the same for EnvConfig (env_config.json)
+#: the same for EnvConfig (env_config.json) and for a policy's own settings (policy.json)
 RENAMED_ENV_FIELDS = {"clip_reward": "floor_reward"}
+RENAMED_SETTINGS = {"clip_kp": "saturate_kp"}
 
 
 def _renamed(d, renamed: dict):

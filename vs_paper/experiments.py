@@ -11,8 +11,8 @@ from vs_paper.paper import POLICIES
 
 # ---- the stiffness experiment's arms (docs/stiffness_experiment.md) ------------------------------------
 #: each arm's config overrides (as vs_paper.run_config.configs_from takes them):
-#: control: today's defaults (the Kp excess charged divided by p_gain; Kp clipped to its range);
-#: A: the Kp excess charged in N·m/rad (the authors' scale); B: A plus the authors' unclipped Kp (Kp <= 0
+#: control: today's defaults (the Kp excess charged divided by p_gain; Kp saturated at its range);
+#: A: the Kp excess charged in N·m/rad (the authors' scale); B: A plus the authors' unbounded Kp (Kp <= 0
 #: terminates), from scratch also their initial action std 1.0
 ARMS: dict[str, dict[str, Any]] = {
     "control": {},

@@ -82,15 +82,10 @@ def as_overrides(settings: PolicySettings) -> dict:
     return {k: getattr(settings, f) for k, f in OVERRIDE_NAMES.items()}
 
 
-#: fields a policy.json of earlier code holds under another name -> today's (same meaning, same value)
-RENAMED = {"clip_kp": "saturate_kp"}
-
-
 def from_dict(d: Any, where: str) -> PolicySettings:
     """A saved ``policy.json``'s settings, or an error naming ``where`` and the field."""
     if not isinstance(d, dict):
         raise ValueError(f"{where}: want an object of policy settings, got {type(d).__name__}")
-    d = {RENAMED.get(k, k) if RENAMED.get(k) not in d else k: v for k, v in d.items()}
     unknown = sorted(set(d) - {f.name for f in dataclasses.fields(PolicySettings)})
     if unknown:
         raise ValueError(f"{where}: unknown policy settings {unknown}; valid: "

@@ -43,8 +43,8 @@ class Configs(NamedTuple):
     policy: PolicySettings
 
 
-#: override names that earlier code took -> today's (saved files with them still load: vs_paper.checkpoint)
-RENAMED = {"clip_kp": "saturate_kp", "clip_reward": "floor_reward", "value_clip": "value_trust_radius"}
+#: override names that earlier code took -> today's: the fields vs_paper.checkpoint reads under their old names
+RENAMED = {**checkpoint.RENAMED_TRAIN_FIELDS, **checkpoint.RENAMED_ENV_FIELDS, **checkpoint.RENAMED_SETTINGS}
 
 
 def configs_from(*overrides: Mapping[str, Any] | None, env_config: EnvConfig | None = None,
