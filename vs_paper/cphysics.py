@@ -82,11 +82,9 @@ def _arrays(m) -> dict:
     return out
 
 
-def _copy_options(src, dst) -> None:
-    for k in dir(src.opt):
-        v = getattr(src.opt, k)
-        if not k.startswith("_") and not callable(v):
-            setattr(dst.opt, k, v)
+def _options(m) -> dict:
+    """``{name: value}`` of a model's ``opt`` (its public fields, no methods)."""
+    return {k: getattr(m.opt, k) for k in dir(m.opt) if not k.startswith("_") and not callable(getattr(m.opt, k))}
 
 
 def idle_geoms_removed(model):
@@ -114,7 +112,8 @@ def idle_geoms_removed(model):
         spec.delete(g)
     reduced = spec.compile()
     keep = np.flatnonzero(~idle)
-    _copy_options(model, reduced)
+    for k, v in _options(model).items():
+        setattr(reduced.opt, k, v)
     full, red = _arrays(model), _arrays(reduced)
     for k, v in full.items():
         if k.startswith("geom_") and k in red and v.shape[:1] == (model.ngeom,):
@@ -127,8 +126,7 @@ def idle_geoms_removed(model):
         w = v[keep] if k.startswith("geom_") and v.shape[:1] == (model.ngeom,) else v
         if k not in red or red[k].shape != w.shape or not np.array_equal(red[k], w, equal_nan=True):
             return None
-    if any(np.any(getattr(model.opt, k) != getattr(reduced.opt, k)) for k in dir(model.opt)
-           if not k.startswith("_") and not callable(getattr(model.opt, k))):
+    if any(np.any(v != getattr(reduced.opt, k)) for k, v in _options(model).items()):
         return None
     return reduced, keep
 
