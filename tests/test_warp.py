@@ -269,3 +269,27 @@ def test_train_throughput_runs_each_program_under_each_impl(capsys):
     assert tt.throughput_rows(fake, [("PLS",)], [None], 8, 3, ["physics_impl=warp"])[0]["impl"] == "warp"
     tt.print_throughput(rows[:1], False)  # without --impl: the table as it was
     assert capsys.readouterr().out.splitlines()[2] == "| 2 | 16 | 1,000 | 2,000 | 5 | 0 |"
+
+
+def _overflow_bits() -> dict[str, int]:
+    """MJX's vendored MuJoCo Warp ``OverflowType`` bits, read from its source (importing it needs warp)."""
+    import re
+
+    import mujoco.mjx
+
+    src = (Path(mujoco.mjx.__file__).parent / "third_party/mujoco_warp/_src/types.py").read_text()
+    body = src.split("class OverflowType", 1)[1].split("ALL =", 1)[0]
+    return {k: 1 << int(v) for k, v in re.findall(r"^\s+([A-Z_]+) = 1 << (\d+)$", body, re.M)}
+
+
+def test_overflowed_means_a_full_buffer_not_a_solver_at_its_cap():
+    bits = _overflow_bits()
+    lost = ("NEFC", "NJMAX_NNZ", "BROADPHASE", "NARROWPHASE", "CCD", "HFIELD", "NVMAX", "EPA_HORIZON")
+    assert warp_physics.LOST == sum(bits[k] for k in lost)
+    fake = lambda flag: type("D", (), {"_impl": type("I", (), {"overflow": jnp.asarray(flag)})})()  # noqa: E731
+    for name in lost:
+        assert bool(warp_physics.overflowed(fake(bits[name]))), name
+    # the Newton solver at its 6/6 caps, as MJX's JAX solver is without a flag: not a physics failure
+    for name in ("ITERATIONS", "LS_ITERATIONS"):
+        assert not bool(warp_physics.overflowed(fake(bits[name]))), name
+    assert bool(warp_physics.overflowed(fake(bits["LS_ITERATIONS"] | bits["NARROWPHASE"])))

@@ -14,7 +14,8 @@ impl="warp", naconmax=..., njmax=...)`` through its own vendored copy of MuJoCo 
   with ``mjx.Data.where``, which keeps them;
 * a world whose contacts or constraint rows exceed the buffers is flagged in ``data._impl.overflow`` (and
   loses contacts) where the JAX implementation never overflows: the env treats it as a physics failure
-  (as a NaN: the step is void, the episode ends), so a too-small buffer shows in the ``nan`` metric.
+  (as a NaN: the step is void, the episode ends), so a too-small buffer shows in the ``nan`` metric. The
+  same field also flags a solver that stopped at its iteration caps, which is no failure (:data:`LOST`).
 
 Per-env domain randomization works by vmapping over model fields, as with JAX: MJX's Warp vmap rule
 batches a model field only where ``mujoco.mjx.warp.types._BATCH_DIM["Model"]`` says it may be batched;
@@ -99,6 +100,14 @@ def select(cond, a, b):
     return b.where(cond, a)
 
 
+#: the bits of MuJoCo Warp's ``OverflowType`` that mean a full buffer (lost contacts or constraint rows):
+#: NEFC, NJMAX_NNZ, BROADPHASE, NARROWPHASE, CCD, HFIELD, NVMAX, EPA_HORIZON. The others are not lost
+#: physics: ITERATIONS (1 << 9) and LS_ITERATIONS (1 << 10) say the solver stopped at its iteration caps,
+#: as MJX's JAX solver does without a word (the model's Newton 6/6), and the sensor bits have no sensor here.
+LOST = (1 << 0) | (1 << 1) | (1 << 2) | (1 << 3) | (1 << 4) | (1 << 5) | (1 << 7) | (1 << 8)
+
+
 def overflowed(data) -> jax.Array:
-    """[] bool: this world lost contacts or constraint rows to a full buffer in the last substeps."""
-    return jnp.asarray(data._impl.overflow) != 0  # MJX Warp's per-world overflow flags
+    """[] bool: this world lost contacts or constraint rows to a full buffer in the last substeps (the
+    :data:`LOST` bits of MJX Warp's per-world overflow flags; a solver that hit its iteration cap is not)."""
+    return (jnp.asarray(data._impl.overflow) & LOST) != 0
