@@ -11,12 +11,14 @@
 #   bash scripts/warp.sh check                  # there: warp on the card, one env step under physics_impl=warp
 #   COMMIT=<sha> bash scripts/warp.sh run       # there: check, benchmarks/warp_check.py, then the 4- and
 #                                               # 7-policy training throughput under jax and warp, into $OUT
+#   COMMIT=<sha> bash scripts/warp.sh physics   # there: check and warp_check alone (NOTE= what shares the card)
+#   COMMIT=<sha> bash scripts/warp.sh throughput  # there: check and the throughput table alone (a card of its own)
 #
 # Env: PIECE (split: a size as split -b takes it, default 36M), PARTS (default /root/vs_warp_parts), SITE
 # (gpu.sh's, /root/vs_site), RUN (/root/vs_run: the compilation cache). run: T_CHECK, T_BENCH [s], BENCH_IT (iterations a throughput row), CHECK_ENVS, CHECK_STEPS, POLICY (the
 # closed-loop policy of warp_check, default data/policies/PLS/seed0 where shipped).
 set -uo pipefail
-cmd=${1:?split, piece, install, check or run}
+cmd=${1:?split, piece, install, check, physics, throughput or run}
 PARTS=${PARTS:-/root/vs_warp_parts}
 S=${SITE:-/root/vs_site}
 RUN=${RUN:-/root/vs_run}
@@ -106,25 +108,32 @@ print(f"one env step under physics_impl=warp (64 envs, compile included): {time.
 EOF
 }
 
-run() {  # the whole Warp job: the same-physics check, then the throughput table, each into $OUT
+setup_run() {  # what physics and throughput need: warp installed and working, the env of their python
   : "${COMMIT:?set COMMIT to the commit this tree was made from}"
   : "${OUT:?set OUT (the device call sets it)}"
   check || return 1
   export PYTHONPATH="$S:$PWD" PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false JAX_COMPILATION_CACHE_DIR=$RUN/jax_cache
+}
+
+physics() {  # the same-physics check into $OUT/warp_check.{txt,json}; NOTE= a line on what shares the card
   local pol=${POLICY:-data/policies/PLS/seed0}
   [ -f $pol/params.npz ] || { echo "no $pol/params.npz shipped: warp_check's statistics run random actions"; pol=""; }
-  echo "commit $COMMIT" | tee $OUT/warp_check.txt
+  echo "commit $COMMIT${NOTE:+ ($NOTE)}" | tee $OUT/warp_check.txt
   timeout ${T_CHECK:-220} python3 benchmarks/warp_check.py --envs ${CHECK_ENVS:-4096} --steps ${CHECK_STEPS:-500} \
     ${pol:+--policy $pol} --json $OUT/warp_check.json >> $OUT/warp_check.txt 2>&1
-  local rc_check=$?
-  echo "warp_check exit $rc_check"; grep -v -i "^warp\|module " $OUT/warp_check.txt | tail -30
+  local rc=$?
+  echo "warp_check exit $rc"; grep -v -i "^warp\|module \|linesearch\|to disable the print" $OUT/warp_check.txt | tail -30
+  return $rc
+}
+
+throughput() {  # the 4- and 7-policy training throughput under jax and warp into $OUT/warp_throughput.txt
   echo "commit $COMMIT" > $OUT/warp_throughput.txt
   timeout ${T_BENCH:-330} python3 benchmarks/train_throughput.py --iterations ${BENCH_IT:-10} --walk-iterations 0 \
     --program 4 --program 7 --impl jax --impl warp \
     >> $OUT/warp_throughput.txt 2>&1
-  local rc_bench=$?
-  echo "train_throughput exit $rc_bench"; grep '^|\|^device' $OUT/warp_throughput.txt
-  [ $rc_check = 0 ] && [ $rc_bench = 0 ]
+  local rc=$?
+  echo "train_throughput exit $rc"; grep '^|\|^device' $OUT/warp_throughput.txt
+  return $rc
 }
 
 case $cmd in
@@ -132,6 +141,8 @@ split) split_wheels ;;
 piece) piece ;;
 install) install_wheels ;;
 check) check ;;
-run) run ;;
+physics) setup_run && physics ;;
+throughput) setup_run && throughput ;;
+run) setup_run || exit 1; physics; rc=$?; throughput && [ $rc = 0 ] ;;
 *) echo "warp.sh: unknown command $cmd" >&2; exit 2 ;;
 esac

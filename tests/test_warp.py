@@ -220,6 +220,20 @@ def test_warp_sh_run_checks_then_benchmarks_into_out(tmp_path):
                              "--program 7 --impl jax --impl warp")  # the first 4 and all 7 of paper.POLICIES
     assert (out / "warp_check.txt").read_text().startswith("commit abc")
     assert (out / "warp_throughput.txt").read_text().startswith("commit abc")
+    # the two halves alone: physics (with a note on what shares the card), throughput
+    (tmp_path / "calls").unlink()
+    r = subprocess.run(["bash", "scripts/warp.sh", "physics"], cwd=ROOT, env={**env, "COMMIT": "abc", "NOTE": "beside x"},
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    calls = (tmp_path / "calls").read_text().splitlines()
+    assert len(calls) == 2 and "benchmarks/warp_check.py" in calls[1]
+    assert (out / "warp_check.txt").read_text().startswith("commit abc (beside x)")
+    (tmp_path / "calls").unlink()
+    r = subprocess.run(["bash", "scripts/warp.sh", "throughput"], cwd=ROOT, env={**env, "COMMIT": "abc"},
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    calls = (tmp_path / "calls").read_text().splitlines()
+    assert len(calls) == 2 and "benchmarks/train_throughput.py" in calls[1]
 
 
 @pytest.mark.slow  # 4 programs compiled at tiny size: minutes on a 2-core CPU (make test SLOW=1)
