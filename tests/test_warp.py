@@ -300,7 +300,10 @@ def test_overflowed_means_a_full_buffer_not_a_solver_at_its_cap():
     bits = _overflow_bits()
     lost = ("NEFC", "NJMAX_NNZ", "BROADPHASE", "NARROWPHASE", "CCD", "HFIELD", "NVMAX", "EPA_HORIZON")
     assert warp_physics.LOST == sum(bits[k] for k in lost)
-    fake = lambda flag: type("D", (), {"_impl": type("I", (), {"overflow": jnp.asarray(flag)})})()  # noqa: E731
+
+    def fake(flag):  # a stand-in for mjx.Data: only its _impl.overflow is read
+        return type("D", (), {"_impl": type("I", (), {"overflow": jnp.asarray(flag)})})()
+
     for name in lost:
         assert bool(warp_physics.overflowed(fake(bits[name]))), name
     # the Newton solver at its 6/6 caps, as MJX's JAX solver is without a flag: not a physics failure
