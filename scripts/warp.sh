@@ -15,7 +15,7 @@
 #   COMMIT=<sha> bash scripts/warp.sh throughput  # there: check and the throughput table alone (a card of its own)
 #
 # Env: PIECE (split: a size as split -b takes it, default 36M), PARTS (default /root/vs_warp_parts), SITE
-# (gpu.sh's, /root/vs_site), RUN (/root/vs_run: the compilation cache). run: T_CHECK, T_BENCH [s], BENCH_IT (iterations a throughput row), CHECK_ENVS, CHECK_STEPS, POLICY (the
+# (gpu.sh's, /root/vs_site), RUN (/root/vs_run: the compilation cache). run: T_CHECK, T_BENCH [s], BENCH_IT (iterations a throughput row), PROGRAMS (policies a program, default "4 7"), CHECK_ENVS, CHECK_STEPS, POLICY (the
 # closed-loop policy of warp_check, default data/policies/PLS/seed0 where shipped).
 set -uo pipefail
 cmd=${1:?split, piece, install, check, physics, throughput or run}
@@ -129,7 +129,7 @@ physics() {  # the same-physics check into $OUT/warp_check.{txt,json}; NOTE= a l
 throughput() {  # the 4- and 7-policy training throughput under jax and warp into $OUT/warp_throughput.txt
   echo "commit $COMMIT" > $OUT/warp_throughput.txt
   timeout ${T_BENCH:-330} python3 benchmarks/train_throughput.py --iterations ${BENCH_IT:-10} --walk-iterations 0 \
-    --program 4 --program 7 --impl jax --impl warp \
+    $(for n in ${PROGRAMS:-4 7}; do echo --program $n; done) --impl jax --impl warp \
     >> $OUT/warp_throughput.txt 2>&1
   local rc=$?
   echo "train_throughput exit $rc"; grep '^|\|^device' $OUT/warp_throughput.txt

@@ -229,11 +229,11 @@ def test_warp_sh_run_checks_then_benchmarks_into_out(tmp_path):
     assert len(calls) == 2 and "benchmarks/warp_check.py" in calls[1]
     assert (out / "warp_check.txt").read_text().startswith("commit abc (beside x)")
     (tmp_path / "calls").unlink()
-    r = subprocess.run(["bash", "scripts/warp.sh", "throughput"], cwd=ROOT, env={**env, "COMMIT": "abc"},
+    r = subprocess.run(["bash", "scripts/warp.sh", "throughput"], cwd=ROOT, env={**env, "COMMIT": "abc", "PROGRAMS": "7"},
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     calls = (tmp_path / "calls").read_text().splitlines()
-    assert len(calls) == 2 and "benchmarks/train_throughput.py" in calls[1]
+    assert len(calls) == 2 and calls[1].endswith("--walk-iterations 0 --program 7 --impl jax --impl warp")
 
 
 @pytest.mark.slow  # 4 programs compiled at tiny size: minutes on a 2-core CPU (make test SLOW=1)
