@@ -89,3 +89,18 @@ def test_the_cli_says_what_is_wrong(tmp_path):
     r = subprocess.run([sys.executable, "-m", "vs_paper.jobs", "continue", str(tmp_path / "r"), "--job", "2"],
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 1 and "superseded" in r.stderr
+
+
+def test_the_collected_log_keeps_its_start_and_end_without_the_progress_updates():
+    bar = b"".join(b"\rtrain 2 policies: %d/765 [sps=440k]" % i for i in range(765))
+    log = b"== 2026-12-24 the command\ncompiling\n" + bar + b"\nSIGTERM: checkpointing\n"
+    out = jobs.condensed_log(log)
+    assert out == b"== 2026-12-24 the command\ncompiling\ntrain 2 policies: 764/765 [sps=440k]\nSIGTERM: checkpointing\n"
+    # over the limit: the first program's start and the last lines survive, the gap says its size
+    big = b"== first program\n" + b"".join(b"line %06d\n" % i for i in range(50_000)) + b"== the end\n"
+    out = jobs.condensed_log(big, limit=20_000)
+    assert len(out) <= 20_000 and out.startswith(b"== first program\nline 000000\n") and out.endswith(b"== the end\n")
+    left = int(out.split(b"[... ")[1].split(b" bytes")[0])
+    kept = out.replace(out[out.index(b"\n[... "):out.index(b"here ...]\n") + 10], b"\n")
+    assert len(kept) + left == len(big)  # the gap is exactly what is missing
+    assert b"line 049999\n" in out and b"\nline 02" not in out

@@ -244,10 +244,33 @@ def resume(run: str | os.PathLike, commit: str | None = None) -> dict:
     return start(run, args, commit)
 
 
+#: the most of the log :func:`collect` brings back [bytes] (a device call returns files of limited size)
+LOG_BYTES = 200_000
+
+
+def condensed_log(log: bytes, limit: int = LOG_BYTES) -> bytes:
+    """``log`` as a terminal shows it: of a line's carriage-return updates (the progress bars, hundreds a
+    line) only the last. Over ``limit`` bytes even so: its first quarter and its end, cut at line breaks,
+    with a line between them saying how many bytes were left out. The per-iteration numbers the bars
+    showed are in each policy's metrics.csv."""
+    lines = []
+    for line in log.split(b"\n"):
+        parts = [p for p in line.split(b"\r") if p.strip()]
+        lines.append(parts[-1] if parts else b"")
+    out = b"\n".join(lines)
+    if len(out) <= limit:
+        return out
+    head = out[:limit // 4].rsplit(b"\n", 1)[0]
+    tail = out[len(out) - (limit - len(head) - 80):].split(b"\n", 1)[-1]
+    gap = len(out) - len(head) - 1 - len(tail)  # the bytes between the head's line break and the tail
+    return head + f"\n[... {gap} bytes of the log left out here ...]\n".encode() + tail
+
+
 def collect(run: str | os.PathLike, dest: str | os.PathLike, per_file: int = 4) -> list[Path]:
     """Pack every policy folder of ``run`` into ``dest/<top>_<k>.tgz`` (``top``: the first folder below
     ``run/policies``, the arm or the policy name), at most ``per_file`` policies each, without optimizer
-    checkpoints or temporary files; also ``dest/train.log`` (the log's last 200 kB). Returns the files."""
+    checkpoints or temporary files; also ``dest/train.log`` (the log condensed: :func:`condensed_log`).
+    Returns the files."""
     if per_file < 1:
         raise ValueError(f"per_file={per_file}: at least 1")
     run, dest = Path(run), Path(dest)
@@ -269,7 +292,7 @@ def collect(run: str | os.PathLike, dest: str | os.PathLike, per_file: int = 4) 
             tmp.replace(path)
             out.append(path)
     if (run / LOG).is_file():
-        (dest / LOG).write_bytes((run / LOG).read_bytes()[-200_000:])
+        (dest / LOG).write_bytes(condensed_log((run / LOG).read_bytes()))
         out.append(dest / LOG)
     return out
 
