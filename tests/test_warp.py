@@ -136,11 +136,40 @@ def test_warp_steps_the_jax_physics_with_auto_resets(monkeypatch):
         out[name] = []
         for a in acts:
             s = step(s, a)
-            out[name].append((np.asarray(s.pipeline_state.qpos), np.asarray(s.done), np.asarray(s.metrics["nan"])))
-    for (qj, dj, _), (qw, dw, nw) in zip(out["jax"], out["warp"]):
+            out[name].append((np.asarray(s.pipeline_state.qpos), np.asarray(s.done), np.asarray(s.metrics["nan"]),
+                              np.asarray(s.reward)))
+    for (qj, dj, _, rj), (qw, dw, nw, rw) in zip(out["jax"], out["warp"]):
         np.testing.assert_allclose(qw, qj, atol=1e-5)
+        # the reward too: the com term reads subtree_com, which Warp divides by body_subtreemass
+        np.testing.assert_allclose(rw, rj, atol=1e-6)
         assert np.array_equal(dw, dj) and not nw.any()
     assert out["warp"][1][1].all()  # every env timed out at step 2 and was reset
+
+
+def test_warp_gets_the_subtree_masses_of_the_randomized_masses():
+    """MuJoCo Warp (like C MuJoCo) divides the subtree CoM by the model's body_subtreemass, which MJX's JAX
+    com_pos does not read: the warp env sets it from each env's masses, equal to what C MuJoCo's
+    mj_setConst computes from the same masses."""
+    import mujoco
+    from mujoco import mjx
+
+    m = go2.load_model()
+    s = warp_physics.subtree_matrix(m)
+    np.testing.assert_allclose(s @ m.body_mass, m.body_subtreemass, rtol=1e-6)
+    mass = m.body_mass.copy()
+    mass[1] *= 1.2  # the trunk: every robot body is below it
+    mass[2] += 0.5
+    m2 = go2.load_model()
+    m2.body_mass[:] = mass
+    d2 = mujoco.MjData(m2)
+    mujoco.mj_setConst(m2, d2)
+    sys = mjx.put_model(m).tree_replace({"body_mass": jnp.asarray(mass, jnp.float32)})
+    np.testing.assert_allclose(np.asarray(warp_physics.with_subtree_mass(sys, s).body_subtreemass), m2.body_subtreemass,
+                               rtol=1e-6)
+    assert not np.allclose(m2.body_subtreemass, m.body_subtreemass)  # the masses moved it: the test can fail
+    import mujoco.mjx.warp.types as wtypes
+
+    assert wtypes._BATCH_DIM["Model"][warp_physics.SUBTREE_MASS]  # MJX's Warp vmap batches it per env
 
 
 def _wheel(path: Path, module: str) -> Path:

@@ -189,6 +189,7 @@ class Go2Env:
         mujoco.mj_forward(m, d)
         if warp:
             self.sys, self._init_data = warp_physics.put(m, d, worlds)
+            self._subtree = warp_physics.subtree_matrix(m)
         else:
             self._init_data = mjx.put_data(m, d)
         self._warp = warp
@@ -309,6 +310,8 @@ class Go2Env:
         substeps' gains, puts the robot back at the start state (the step then terminates)."""
         cfg = self.config
         sys = randomization.apply_model_params(self.sys, info["dr"], cfg.domain_rand, self._trunk, self._hips)
+        if self._warp and cfg.domain_rand.enabled:
+            sys = warp_physics.with_subtree_mass(sys, self._subtree)
         # the delay holds the whole previous action for the first substeps: targets, gains and push force
         delay = randomization.sample_delay(key, cfg.domain_rand)
         *new_gains, kp_raw = self._control_terms(action, info["dr"], task)
@@ -572,7 +575,7 @@ def _check_warp(physics: str, worlds) -> None:
         raise ValueError(f"EnvConfig.physics_impl='warp' needs make_env(..., worlds=N), N >= 1 the envs one program "
                          f"steps (MJX's Warp contact buffer is one for all of them); got worlds={worlds!r}")
     warp_physics.check_available()
-    warp_physics.check_batchable(randomization.MODEL_FIELDS)
+    warp_physics.check_batchable(randomization.MODEL_FIELDS + (warp_physics.SUBTREE_MASS,))
 
 
 def eval_config(config: EnvConfig | None = None, **changes) -> EnvConfig:

@@ -86,6 +86,35 @@ def buffer_sizes(m, worlds: int) -> tuple[int, int]:
     return worlds * len(robot), max(int(rows.sum()), 1)
 
 
+#: the model field MuJoCo Warp reads with ``body_mass`` for the subtree centres of mass (and C MuJoCo does):
+#: :func:`with_subtree_mass` keeps it equal to the randomized masses' subtree sums
+SUBTREE_MASS = "body_subtreemass"
+
+
+def subtree_matrix(m) -> np.ndarray:
+    """``[nbody, nbody]`` float32 0/1: row ``b`` marks the bodies of ``b``'s subtree (``b`` and every
+    descendant), so ``subtree_matrix(m) @ body_mass`` is ``body_subtreemass``."""
+    s = np.zeros((m.nbody, m.nbody), np.float32)
+    for c in range(m.nbody):
+        b = c
+        while True:
+            s[b, c] = 1.0
+            if b == 0:
+                break
+            b = int(m.body_parentid[b])
+    return s
+
+
+def with_subtree_mass(sys, subtree):
+    """``sys`` with ``body_subtreemass`` = ``subtree @ body_mass`` (``subtree``: :func:`subtree_matrix`).
+
+    MuJoCo Warp divides each subtree's mass-weighted position by ``body_subtreemass``, a model field set
+    once by ``put_model``, where MJX's JAX ``com_pos`` sums ``body_mass`` itself. With randomized masses and
+    the field left alone, Warp's ``subtree_com`` (the env's CoM) is off while the dynamics are not: the
+    ``com`` reward term was the one term apart in a JAX/Warp comparison (3.3e-4 per step at most)."""
+    return sys.tree_replace({SUBTREE_MASS: jnp.asarray(subtree) @ sys.body_mass})
+
+
 def put(m, d, worlds: int):
     """``(mjx.Model, mjx.Data)`` of ``m`` and ``d`` on MJX's Warp implementation for ``worlds`` envs."""
     from mujoco import mjx
