@@ -29,10 +29,12 @@ echo "pytest on $jobs worker(s): $sel"
 # the 20 slowest steps (setup, call, teardown) at the end, so that a test that got slow shows in every log
 "$PY" -m pytest -q -o console_output_style=count --durations=20 --durations-min=10 "${par[@]}" -m "$sel" tests
 rc=$?
-# 2. the timing-bound ones (two real-time processes on one core) with the machine to themselves
+# 2. the timing-bound ones (two real-time processes on one core) with the machine to themselves; only
+# their modules are collected (tests/conftest.py's ALONE_MODULES; all of tests/ took 12 s more)
 sel="$(join "${marks[@]}" "alone")"
-echo "pytest, one worker, nothing beside it: $sel"
-"$PY" -m pytest -q -o console_output_style=count -m "$sel" tests
+alone=$(cd tests && "$PY" -c 'import conftest; print(" ".join(conftest.ALONE_MODULES))') || exit 1
+echo "pytest, one worker, nothing beside it: $sel ($alone)"
+"$PY" -m pytest -q -o console_output_style=count -m "$sel" $(printf 'tests/%s ' $alone)
 ra=$?
 echo "pytest: exit $rc, then $ra, after $(( $(date +%s) - t0 )) s"
 for r in $rc $ra; do [ $r -eq 5 ] && echo "make unit: pytest collected no tests" >&2; done

@@ -31,13 +31,21 @@ def _read_durations() -> dict[str, float]:
 _DURATIONS = _read_durations()
 
 
+#: the modules whose tests are marked ``alone`` (two real-time processes on one core): scripts/unit.sh runs
+#: them after the others, collecting only these files (collecting all of tests/ again took 12 s, serially)
+ALONE_MODULES = ("test_robot_dds.py",)
+
+
 def pytest_collection_modifyitems(items):
     for item in items:
         if item.name in _SLOW_CASES:
             item.add_marker(pytest.mark.slow)
-        if item.module.__name__ == "test_robot_dds":
-            # two real-time processes on one core: scripts/unit.sh runs these alone, after the others
+        alone = Path(str(item.fspath)).name in ALONE_MODULES
+        if alone:
             item.add_marker(pytest.mark.alone)
+        elif item.get_closest_marker("alone") is not None:
+            # scripts/unit.sh's second run collects only ALONE_MODULES: such a test would run in neither
+            raise pytest.UsageError(f"{item.nodeid} is marked alone outside tests/conftest.py's ALONE_MODULES")
         # one module, one xdist worker (scripts/unit.sh: --dist loadgroup): its module-scoped fixtures (a
         # trained policy, a built env) are made once, not on every worker that ran one of its tests
         item.add_marker(pytest.mark.xdist_group(_group(item)))
