@@ -32,7 +32,7 @@ rc=$?
 # 2. the timing-bound ones (two real-time processes on one core) with the machine to themselves; only
 # their modules are collected (tests/conftest.py's ALONE_MODULES; all of tests/ took 12 s more)
 sel="$(join "${marks[@]}" "alone")"
-alone=$(cd tests && "$PY" -c 'import conftest; print(" ".join(conftest.ALONE_MODULES))') || exit 1
+alone=$("$PY" -c 'import sys; sys.path.insert(0, "tests"); import conftest; print(*conftest.ALONE_MODULES)') || exit 1
 echo "pytest, one worker, nothing beside it: $sel ($alone)"
 "$PY" -m pytest -q -o console_output_style=count -m "$sel" $(printf 'tests/%s ' $alone)
 ra=$?
