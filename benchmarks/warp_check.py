@@ -84,7 +84,11 @@ def trajectory(env, keys, actions):
 
 
 def rollout_stats(env, keys, act, steps: int, key) -> dict:
-    """Per-env statistics (:data:`STATS`, each ``[n]``) of ``steps`` closed-loop control steps."""
+    """Per-env statistics (:data:`STATS`, and the per-step mean of each weighted reward term as
+    ``reward/<term>``, each ``[n]``) of ``steps`` closed-loop control steps."""
+    terms = tuple(k for k in jax.eval_shape(jax.vmap(env.reset), keys).metrics if k.startswith("reward/"))
+    names = STATS + terms
+
     def one(carry, k):
         s, acc = carry
         s = jax.vmap(env.step)(s, act(s.obs["state"], k))
@@ -92,10 +96,11 @@ def rollout_stats(env, keys, act, steps: int, key) -> dict:
         add = {"base_height": s.pipeline_state.qpos[:, 2], "forward_velocity": v_body[:, 0],
                "vel_error": s.metrics["vel_error"], "foot_contact": jnp.mean(s.info["contact"], axis=-1),
                "reward": s.reward, "falls": s.metrics["terminated"]}  # summed: an env's fall count
-        return (s, {n: acc[n] + add[n] for n in STATS}), None
+        add.update({t: s.metrics[t] for t in terms})
+        return (s, {n: acc[n] + add[n] for n in names}), None
 
     n = keys.shape[0]
-    zero = {name: jnp.zeros(n) for name in STATS}
+    zero = {name: jnp.zeros(n) for name in names}
     run = jax.jit(lambda ks: jax.lax.scan(one, (jax.vmap(env.reset)(ks), zero), jax.random.split(key, steps))[0][1])
     acc = {k: np.asarray(v, np.float64) for k, v in run(keys).items()}
     return {k: (v if k == "falls" else v / steps) for k, v in acc.items()}
@@ -143,7 +148,9 @@ def stats_check(against: str, a, act) -> dict:
         per[impl] = rollout_stats(env, keys, act(env), a.steps, akey)
         wall[impl] = time.perf_counter() - t
     rows = {s: equivalence(per["jax"][s], per[against][s], a.margin) for s in STATS}
-    return {"envs": a.envs, "steps": a.steps, "margin_sd": a.margin, "rows": rows, "wall_s": wall,
+    # each reward term the same way: where the reward differs, which term (not part of the verdict)
+    terms = {t: equivalence(per["jax"][t], per[against][t], a.margin) for t in per["jax"] if t.startswith("reward/")}
+    return {"envs": a.envs, "steps": a.steps, "margin_sd": a.margin, "rows": rows, "term_rows": terms, "wall_s": wall,
             "passed": all(r["same"] for r in rows.values())}
 
 
@@ -165,6 +172,12 @@ def print_tables(res: dict) -> None:
               f"[{r['ci_low']:+.4f}, {r['ci_high']:+.4f}] | {r['bound']:.4f} | {'yes' if r['same'] else 'NO'} |")
     print(f"statistics {'PASS' if s['passed'] else 'FAIL'}; rollout wall [s, compile included]: "
           + ", ".join(f"{k} {v:.1f}" for k, v in s["wall_s"].items()))
+    apart = {t: r for t, r in s["term_rows"].items() if not r["same"]}
+    print(f"reward terms (per-step means, the same test; not part of the verdict): {len(s['term_rows']) - len(apart)} "
+          f"of {len(s['term_rows'])} the same" + (", apart:" if apart else ""))
+    for t, r in apart.items():
+        print(f"  {t}: JAX {r['mean_jax']:+.6f}, {other} {r['mean_other']:+.6f}, difference {r['diff']:+.6f} "
+              f"[{r['ci_low']:+.6f}, {r['ci_high']:+.6f}], bound {r['bound']:.6f}")
     print(f"\nsame physics ({other} against jax): {'YES' if res['same'] else 'NO'}")
 
 

@@ -279,6 +279,9 @@ def test_warp_check_compares_jax_with_another_implementation(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "trajectories FAIL" in text and "statistics PASS" in text and "same physics (dense against jax): NO" in text
     assert set(res["statistics"]["rows"]) == set(wc.STATS)
+    terms = res["statistics"]["term_rows"]  # each weighted reward term, as a diagnostic beside the verdict
+    assert {"reward/tracking_lin_vel", "reward/com"} <= set(terms) and all(t.startswith("reward/") for t in terms)
+    assert "reward terms (per-step means, the same test; not part of the verdict): " in text
 
 
 def test_equivalence_is_within_a_tenth_of_an_sd_or_not():
