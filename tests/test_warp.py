@@ -151,10 +151,11 @@ def test_warp_gets_the_subtree_masses_of_the_randomized_masses():
     com_pos does not read: the warp env sets it from each env's masses, equal to what C MuJoCo's
     mj_setConst computes from the same masses."""
     import mujoco
+    import mujoco.mjx.warp.types as wtypes
     from mujoco import mjx
 
     m = go2.load_model()
-    s = warp_physics.subtree_matrix(m)
+    s = go2.subtree_matrix(m)
     np.testing.assert_allclose(s @ m.body_mass, m.body_subtreemass, rtol=1e-6)
     mass = m.body_mass.copy()
     mass[1] *= 1.2  # the trunk: every robot body is below it
@@ -167,8 +168,6 @@ def test_warp_gets_the_subtree_masses_of_the_randomized_masses():
     np.testing.assert_allclose(np.asarray(warp_physics.with_subtree_mass(sys, s).body_subtreemass), m2.body_subtreemass,
                                rtol=1e-6)
     assert not np.allclose(m2.body_subtreemass, m.body_subtreemass)  # the masses moved it: the test can fail
-    import mujoco.mjx.warp.types as wtypes
-
     assert wtypes._BATCH_DIM["Model"][warp_physics.SUBTREE_MASS]  # MJX's Warp vmap batches it per env
 
 

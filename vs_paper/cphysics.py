@@ -152,12 +152,9 @@ class CPhysics:
         self._lim = np.asarray(go2.TORQUE_LIMITS, np.float64)
         # [nbody, nbody] 1 where body c is in body b's subtree: C divides by the subtree masses that
         # mj_setConst derived from the nominal masses, MJX sums the randomized ones
-        m = self.model
-        self._subtree = np.eye(m.nbody)
-        for c in range(m.nbody - 1, 0, -1):
-            self._subtree[m.body_parentid[c]] += self._subtree[c]
+        self._subtree = go2.subtree_matrix(self.model).astype(np.float64)
         #: per body c, the bodies whose subtree holds it (itself and its ancestors)
-        self._holders = [np.flatnonzero(self._subtree[:, c]) for c in range(m.nbody)]
+        self._holders = [np.flatnonzero(col) for col in self._subtree.T]
 
     def _batch(self, n: int):
         from mujoco import batch

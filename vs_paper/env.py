@@ -189,7 +189,7 @@ class Go2Env:
         mujoco.mj_forward(m, d)
         if warp:
             self.sys, self._init_data = warp_physics.put(m, d, worlds)
-            self._subtree = warp_physics.subtree_matrix(m)
+            self._subtree = go2.subtree_matrix(m)
         else:
             self._init_data = mjx.put_data(m, d)
         self._warp = warp

@@ -136,6 +136,17 @@ def ids(model, kind: str, names) -> np.ndarray:
     return np.array(out, dtype=np.int32)
 
 
+def subtree_matrix(model) -> np.ndarray:
+    """``[nbody, nbody]`` float32 0/1: row ``b`` marks the bodies of ``b``'s subtree (``b`` and its
+    descendants), so ``subtree_matrix(m) @ body_mass`` is ``body_subtreemass``. C MuJoCo and MuJoCo Warp
+    divide the subtree CoM by that model field, which MJX's JAX physics does not read: an engine that
+    randomizes ``body_mass`` keeps it in step from this (:mod:`vs_paper.cphysics`, :mod:`vs_paper.warp_physics`)."""
+    s = np.eye(model.nbody, dtype=np.float32)
+    for c in range(model.nbody - 1, 0, -1):  # a parent's id is below its children's
+        s[model.body_parentid[c]] += s[c]
+    return s
+
+
 #: lines mujoco.mjx prints (with print, not logging or warnings) when the optional warp-lang GPU backend
 #: is absent; vs_paper uses the JAX backend only, so they are noise in every log and executed notebook
 _WARP_NOISE = ("Failed to import warp:", "Failed to import mujoco_warp:")

@@ -91,22 +91,8 @@ def buffer_sizes(m, worlds: int) -> tuple[int, int]:
 SUBTREE_MASS = "body_subtreemass"
 
 
-def subtree_matrix(m) -> np.ndarray:
-    """``[nbody, nbody]`` float32 0/1: row ``b`` marks the bodies of ``b``'s subtree (``b`` and every
-    descendant), so ``subtree_matrix(m) @ body_mass`` is ``body_subtreemass``."""
-    s = np.zeros((m.nbody, m.nbody), np.float32)
-    for c in range(m.nbody):
-        b = c
-        while True:
-            s[b, c] = 1.0
-            if b == 0:
-                break
-            b = int(m.body_parentid[b])
-    return s
-
-
 def with_subtree_mass(sys, subtree):
-    """``sys`` with ``body_subtreemass`` = ``subtree @ body_mass`` (``subtree``: :func:`subtree_matrix`).
+    """``sys`` with ``body_subtreemass`` = ``subtree @ body_mass`` (``subtree``: :func:`vs_paper.go2.subtree_matrix`).
 
     MuJoCo Warp divides each subtree's mass-weighted position by ``body_subtreemass``, a model field set
     once by ``put_model``, where MJX's JAX ``com_pos`` sums ``body_mass`` itself. With randomized masses and

@@ -248,8 +248,8 @@ class _Program:
                  arms: list, result_keys: list):
         self.env, self.tasks, self.members, self.cfg, self.n_dev = env, tasks, members, cfg, n_dev
         self.meta, self.arms, self.result_keys = meta, arms, result_keys
-        # a member that clips Kp has no Kp <= 0 path: its metrics.csv leaves the env's always-0 kp_nonpositive out
-        self.clips = np.asarray(tasks.saturate_kp) > 0 if tasks is not None else [True] * len(members)
+        # a member that saturates Kp has no Kp <= 0 path: its metrics.csv leaves the env's always-0 kp_nonpositive out
+        self.saturates = np.asarray(tasks.saturate_kp) > 0 if tasks is not None else [True] * len(members)
         self.steps_at = [env_steps_counter(cfg, m.start_it, m.rows) for m in members]  # each member's own history
         self._iteration = jax.jit(jax.vmap(make_iteration(env, cfg, tx)), donate_argnums=(3,))
         self._reset = jax.jit(jax.vmap(lambda ks, t: jax.vmap(lambda k: env.reset(k) if t is None else env.reset(k, t))(ks)))
@@ -281,7 +281,7 @@ class _Program:
         """Append iteration ``it``'s row to every member's metrics (and metrics.csv); the progress postfix."""
         m = {k: np.asarray(v, np.float64) for k, v in m.items()}
         for i, mem in enumerate(self.members):
-            row = metrics_row({k: float(v[i]) for k, v in m.items() if not (self.clips[i] and k == "kp_nonpositive")},
+            row = metrics_row({k: float(v[i]) for k, v in m.items() if not (self.saturates[i] and k == "kp_nonpositive")},
                               it, self.cfg, wall_s, dt, mem.name, self.steps_at[i](it))
             mem.rows.append(row)
             if mem.out is not None:
