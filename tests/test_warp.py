@@ -146,6 +146,42 @@ def test_warp_steps_the_jax_physics_with_auto_resets(monkeypatch):
     assert out["warp"][1][1].all()  # every env timed out at step 2 and was reset
 
 
+@pytest.mark.slow
+@needs_warp
+def test_warp_warns_of_lost_contacts_only_not_of_a_solver_at_its_cap(monkeypatch, capfd):
+    """With the solver capped at 1 iteration and the feet pressed into the floor, the solver stops at its
+    caps (flagged in ``overflow``): MuJoCo Warp's own default prints a line for it (the control), the model
+    :func:`warp_physics.put` gives prints none."""
+    import ctypes
+
+    import mujoco
+    from mujoco import mjx
+
+    monkeypatch.setenv(warp_physics.CPU_ENV, "1")
+    m = go2.load_model()
+    m.opt.iterations, m.opt.ls_iterations = 1, 1
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    d.qpos[2] -= 0.02
+    step = jax.jit(mjx.step)
+    printed = {}
+    for name, warn in (("default", int(mjx.put_model(m, impl="warp").opt._impl.warn_overflow)), ("put", None)):
+        mx, dx = warp_physics.put(m, d, worlds=1)
+        if warn is None:
+            assert mx.opt._impl.warn_overflow == warp_physics.LOST
+        else:
+            mx = mx.replace(opt=mx.opt.replace(_impl=mx.opt._impl.replace(warn_overflow=warn)))
+        capfd.readouterr()
+        for _ in range(5):
+            dx = step(mx, dx)
+        jax.block_until_ready(dx.qpos)
+        ctypes.CDLL(None).fflush(None)  # Warp's CPU kernels printf into C's buffered stdout
+        out = capfd.readouterr()
+        printed[name] = [ln for ln in (out.out + out.err).splitlines() if "limit reached" in ln]
+        assert int(np.asarray(dx._impl.overflow).max()) & ~warp_physics.LOST, name  # the caps were hit
+    assert printed["default"] and not printed["put"]
+
+
 def test_warp_gets_the_subtree_masses_of_the_randomized_masses():
     """MuJoCo Warp (like C MuJoCo) divides the subtree CoM by the model's body_subtreemass, which MJX's JAX
     com_pos does not read: the warp env sets it from each env's masses, equal to what C MuJoCo's
@@ -341,3 +377,43 @@ def test_overflowed_means_a_full_buffer_not_a_solver_at_its_cap():
     for name in ("ITERATIONS", "LS_ITERATIONS"):
         assert not bool(warp_physics.overflowed(fake(bits[name]))), name
     assert bool(warp_physics.overflowed(fake(bits["LS_ITERATIONS"] | bits["NARROWPHASE"])))
+
+
+def test_gpu_default_is_warp_only_on_one_gpu_with_warp_there(monkeypatch):
+    if jax.default_backend() != "gpu":
+        assert warp_physics.gpu_default() == ("jax", f"jax's backend is {jax.default_backend()}")
+    monkeypatch.setattr(warp_physics.jax, "default_backend", lambda: "gpu")
+    impl, why = warp_physics.gpu_default(devices=2)
+    assert impl == "jax" and "one device" in why
+    monkeypatch.setattr(warp_physics, "check_available", lambda: (_ for _ in ()).throw(RuntimeError("no warp-lang")))
+    assert warp_physics.gpu_default() == ("jax", "no warp-lang")
+    monkeypatch.setattr(warp_physics, "check_available", lambda: None)
+    fake_wp = type(sys)("warp")
+    for cuda, want in ((False, "jax"), (True, "warp")):
+        fake_wp.is_cuda_available = lambda cuda=cuda: cuda
+        monkeypatch.setitem(sys.modules, "warp", fake_wp)
+        impl, why = warp_physics.gpu_default(devices=1)
+        assert impl == want, why
+    assert "2.3x" in why
+
+
+def test_a_new_gpu_run_gets_the_gpu_default_unless_it_names_its_physics(monkeypatch, capsys):
+    from vs_paper.training import cli
+
+    seen = {}
+    monkeypatch.setattr(cli, "train_many", lambda policies, env_cfg, cfg, *a, **k: seen.update(env=env_cfg) or {})
+    cli.main(["--policies", "PLS"])  # a CPU: the program it always was, and no word of it
+    assert seen["env"].physics_impl == "jax" and "physics_impl" not in capsys.readouterr().out
+    monkeypatch.setattr(cli.jax, "default_backend", lambda: "gpu")
+    asked = []
+    monkeypatch.setattr(warp_physics, "gpu_default", lambda devices: asked.append(devices) or ("warp", "the reason"))
+    cli.main(["--policies", "PLS", "P20", "--devices", "1"])
+    assert seen["env"].physics_impl == "warp" and asked == [1]
+    assert "physics_impl=warp: the reason" in capsys.readouterr().out
+    cli.main(["--policies", "PLS", "--set", "physics_impl=jax"])  # named: kept, and gpu_default not asked
+    assert seen["env"].physics_impl == "jax" and asked == [1]
+    a = cli.parser().parse_args(["--policies", "PLS", "--resume"])
+    assert cli._physics_layer(a, {}, {}) == {}  # a resume keeps its saved physics
+    monkeypatch.setattr(warp_physics, "gpu_default", lambda devices: ("jax", "no warp here"))
+    cli.main(["--policies", "PLS"])
+    assert seen["env"].physics_impl == "jax" and "physics_impl=jax: no warp here" in capsys.readouterr().out

@@ -55,6 +55,29 @@ def check_available() -> None:
                            "importable here: install it (GPU machine: scripts/warp.sh, docs/gpu.md)")
 
 
+def gpu_default(devices: int | None = None) -> tuple[str, str]:
+    """``(physics_impl, why)`` for a new training run that names none: ``"warp"`` where jax's backend is a
+    CUDA GPU, the run uses one device (``devices``: TrainConfig.devices, None = its default 1) and
+    warp-lang imports and sees a CUDA device; ``"jax"`` elsewhere (a CPU run is the program it always was).
+
+    Why Warp: on an H200 the 7-policy program trained at 2.32x the env steps/s of MJX's JAX physics (the
+    4-policy one at 2.13x), and benchmarks/warp_check.py found the same physics (benchmarks/RESULTS.md),
+    the decision rule issue 47 set before the run."""
+    if jax.default_backend() != "gpu":
+        return "jax", f"jax's backend is {jax.default_backend()}"
+    if (devices if devices is not None else 1) != 1:
+        return "jax", f"devices={devices}: MJX's Warp physics runs on one device"
+    try:
+        check_available()
+    except RuntimeError as e:  # its one message: no warp-lang here
+        return "jax", str(e)
+    import warp as wp
+
+    if not wp.is_cuda_available():
+        return "jax", f"{WARP_LANG} sees no CUDA device (it may need a newer NVIDIA driver than this one)"
+    return "warp", "MJX's Warp physics, the GPU default: 2.3x the env steps/s of jax on an H200"
+
+
 def check_batchable(fields) -> None:
     """Raise a ValueError naming each of ``fields`` (mjx.Model field names, dotted for options:
     ``opt.gravity``) that MJX's Warp vmap rule does not batch: randomizing it per env would fail or be
@@ -102,11 +125,18 @@ def with_subtree_mass(sys, subtree):
 
 
 def put(m, d, worlds: int):
-    """``(mjx.Model, mjx.Data)`` of ``m`` and ``d`` on MJX's Warp implementation for ``worlds`` envs."""
+    """``(mjx.Model, mjx.Data)`` of ``m`` and ``d`` on MJX's Warp implementation for ``worlds`` envs.
+
+    The model warns (a line printed from the GPU) only of the :data:`LOST` overflows: MuJoCo Warp's default
+    also prints a line for every world whose solver stopped at its iteration caps, which the model's
+    Newton 6/6 reaches in most steps (27,000 lines in one 4,096-env warp_check on an H200, more than 16 MiB
+    from one throughput run), burying a training log."""
     from mujoco import mjx
 
     naconmax, njmax = buffer_sizes(m, worlds)
-    return mjx.put_model(m, impl="warp"), mjx.put_data(m, d, impl="warp", naconmax=naconmax, njmax=njmax)
+    mx = mjx.put_model(m, impl="warp")
+    mx = mx.replace(opt=mx.opt.replace(_impl=mx.opt._impl.replace(warn_overflow=LOST)))
+    return mx, mjx.put_data(m, d, impl="warp", naconmax=naconmax, njmax=njmax)
 
 
 def select(cond, a, b):

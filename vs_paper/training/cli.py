@@ -9,7 +9,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
-from vs_paper import paper, presets, run_config
+import jax
+
+from vs_paper import paper, presets, run_config, warp_physics
 from vs_paper.config import TrainConfig
 from vs_paper.policies import policy_spec
 from vs_paper.training.resume import ConfigMismatchError
@@ -94,11 +96,24 @@ def _configs(p: argparse.ArgumentParser, a: argparse.Namespace, arms):
                                       a.seeds or [a.seed or 0], arms) if a.resume else None)
     try:
         set_over = run_config.assignments(a.overrides)
-        env_cfg, cfg, policy, _ = run_config.run_configs(presets.overrides(a.preset or presets.DEFAULT), over, set_over,
+        preset = presets.overrides(a.preset or presets.DEFAULT)
+        env_cfg, cfg, policy, _ = run_config.run_configs(_physics_layer(a, preset, set_over), preset, over, set_over,
                                                          arms=arms, resume_from=folders, members=bool(a.policies))
     except (TypeError, ValueError) as e:
         p.error(str(e))
     return env_cfg, cfg, policy, list(set_over)
+
+
+def _physics_layer(a: argparse.Namespace, *layers) -> dict:
+    """The lowest override layer: ``physics_impl="warp"`` for a new run on a GPU that can run it
+    (:func:`vs_paper.warp_physics.gpu_default`), with a line saying which physics and why; ``{}`` for a
+    resume (it keeps its saved physics), where a preset or ``--set`` names the physics, and on a CPU."""
+    if a.resume or any("physics_impl" in layer for layer in layers) or jax.default_backend() != "gpu":
+        return {}
+    impl, why = warp_physics.gpu_default(a.devices)
+    print(f"physics_impl={impl}: {why}" + (" (--set physics_impl=jax: MJX's JAX physics)" if impl == "warp" else ""),
+          flush=True)
+    return {"physics_impl": impl} if impl == "warp" else {}
 
 
 def _done_line(name, r, extra: str = "") -> str:
