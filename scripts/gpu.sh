@@ -5,11 +5,12 @@
 # minutes (start returns once the job runs; collect waits a bounded time), results to the call's $OUT.
 #   start | retrain (ARM=) | continue (JOB=, ARM=) | experiment | driven: a vs_paper.jobs job, COMMIT= needed
 #     (docs/gpu.md, docs/stiffness_experiment.md, docs/authors_code.md); RESUME=1 [ROOT=]: from shipped copies
-#   collect (WAIT=) | stop: jobs wait + collect into $OUT, SIGTERM; bench | profile | paper: scripts/gpu_card.py
+#   collect (WAIT=) | stop: jobs wait + collect into $OUT, SIGTERM; bench | profile | paper (DETACH=1: then
+#   paper-collect, WAIT=): scripts/gpu_card.py
 # Env: COMMIT, POLICIES, SEEDS, ITERATIONS, BUDGET [s], CKPT, RESUME, ROOT, EXTRA (more train flags), WAIT [s],
 # BENCH_S (start: time the env for at most BENCH_S s while the job compiles; 0: not); the card's: gpu_card.py.
 set -uo pipefail
-cmd=${1:?start, retrain, continue, experiment, driven, collect, stop, bench, profile or paper}
+cmd=${1:?start, retrain, continue, experiment, driven, collect, stop, bench, profile, paper or paper-collect}
 export RUN=${RUN:-/root/vs_run} SITE=${SITE:-/root/vs_site}
 [ -d $SITE ] || python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target $SITE .whl/*.whl || exit 1
 export PYTHONPATH="$SITE:$PWD" PYTHONUNBUFFERED=1 JAX_COMPILATION_CACHE_DIR=$RUN/jax_cache
@@ -27,6 +28,7 @@ started() {
 already() { running "$(jobs status $RUN 2>/dev/null)" && echo "a job is running already"; }
 # a detached bench (bench DETACH=1) is no vs_paper.jobs job: its pid file, alive?
 bench_alive() { [ -f $RUN/bench.pid ] && kill -0 "$(cat $RUN/bench.pid)" 2>/dev/null; }
+paper_alive() { [ -f $RUN/paper.pid ] && kill -0 "$(cat $RUN/paper.pid)" 2>/dev/null; }
 case $cmd in
 start|continue|experiment|driven)
   : "${COMMIT:?set COMMIT to the commit this tree was made from}"; card; already && exit 0 ;;
@@ -74,7 +76,9 @@ collect|continue-collect|experiment-collect)
   ls -la "$OUT" ;;
 stop)
   bench_alive && kill -TERM "$(cat $RUN/bench.pid)" && echo "bench stopped"
+  paper_alive && kill -TERM -- -"$(cat $RUN/paper.pid)" && echo "make paper stopped"
   [ ! -f $RUN/job.json ] || jobs stop $RUN ;;
 bench|profile|paper) card; exec python3 scripts/gpu_card.py $cmd ;;
+paper-collect) exec python3 scripts/gpu_card.py paper_collect ;;
 *) echo "gpu.sh: unknown command $cmd" >&2; exit 2 ;;
 esac

@@ -4,7 +4,8 @@ the benchmarks and ``make paper``, each table to the call's ``$OUT`` (docs/gpu.m
 * bench: BENCH_IT, WALK_IT, WALK_VARIANTS ("unroll_length=24; num_minibatches=8": one walking row per lever,
   beside the baseline), BENCH_SET (overrides for every row), PEER_STEPS, T_BENCH [s], DETACH=1 (run it
   detached, longer than a call: ``gpu.sh collect`` brings back its table);
-* profile: ENVS, T_PROFILE, T_ENV [s], PROFILE_POLICY; paper: T_PAPER [s]; env_timing: BENCH_S [s].
+* profile: ENVS, T_PROFILE, T_ENV [s], PROFILE_POLICY; paper: T_PAPER [s], DETACH=1 (then ``paper_collect``,
+  WAIT [s]); env_timing: BENCH_S [s].
 
 RUN (the run folder), SITE (where the carried wheels go) and OUT come from gpu.sh and the device call.
 """
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import os
 import shlex
+import shutil
 import subprocess
 import sys
 import tarfile
@@ -45,9 +47,9 @@ def _timed(seconds: str, cmd: list[str], log: Path, **env) -> int:
                               env={**ENV, **env}).returncode
 
 
-def _bench_alive() -> bool:
+def _alive(pid_file: Path) -> bool:
     try:
-        os.kill(int((RUN / "bench.pid").read_text()), 0)
+        os.kill(int(pid_file.read_text()), 0)
     except (OSError, ValueError):
         return False
     return True
@@ -76,7 +78,7 @@ def bench(out: Path) -> int:
         return 0
     from vs_paper import jobs
 
-    if jobs.running(RUN) or _bench_alive():
+    if jobs.running(RUN) or _alive(RUN / "bench.pid"):
         print("a job or bench is running already: stop it first")
         return 1
     RUN.mkdir(parents=True, exist_ok=True)
@@ -108,31 +110,91 @@ def profile(out: Path) -> int:
     return 0
 
 
-def paper(out: Path) -> int:
-    """``make paper`` with the machine's python and jax (no .venv); GPU=1: the protocols run on MJX."""
+def _paper_ready() -> bool:
+    """The notebook stack installed (from a carried .whl_paper) and the policies shipped; says what is missing."""
     if Path(".whl_paper").is_dir():
         _install(".whl_paper", ".paper_installed")
     if not (SITE / ".paper_installed").is_file():
         print("no notebook stack here: carry .whl_paper (PAPER=1 scripts/gpu_wheels.sh), in this call or an "
               "earlier one", file=sys.stderr)
-        return 1
+        return False
     if not list(Path("data/policies").glob("*/seed*/params.npz")):
         print("no data/policies in this tree: ship it (device_slim.sh on data/policies)", file=sys.stderr)
-        return 1
-    t0 = time.time()
-    make = ["make", "paper", f"PY={PY}", "STAMP=", "GPU_STAMP=", "GPU=1", f"PYTHONPATH={SITE}:{Path.cwd()}"]
-    rc = _timed(ENV.get("T_PAPER", "560"), make, out / "paper.log")
-    card = subprocess.run(["nvidia-smi", "--query-gpu=name", "--format=csv,noheader"], capture_output=True,
-                          text=True).stdout.splitlines()[:1]
-    line = f"make paper: exit {rc} after {time.time() - t0:.0f} s on {' '.join(card)}"
+        return False
+    return True
+
+
+def _make_paper(tree: Path) -> list[str]:
+    return ["make", "paper", f"PY={PY}", "STAMP=", "GPU_STAMP=", "GPU=1", f"PYTHONPATH={SITE}:{tree}"]
+
+
+def _card() -> str:
+    return " ".join(subprocess.run(["nvidia-smi", "--query-gpu=name", "--format=csv,noheader"], capture_output=True,
+                                   text=True).stdout.splitlines()[:1])
+
+
+def _pack_paper(tree: Path, log: Path, out: Path, line: str) -> None:
+    """``line`` into OUT/paper_time.txt, the log and the tables ``make paper`` wrote in ``tree`` into OUT."""
     print(line)
     (out / "paper_time.txt").write_text(line + "\n")
-    log = (out / "paper.log").read_bytes()[-3000:].decode(errors="replace").replace("\r", "\n")
-    print("\n".join([x for x in log.splitlines() if x][-15:]))
+    if log.resolve() != (out / "paper.log").resolve():
+        (out / "paper.log").write_bytes(log.read_bytes())
+    text = log.read_bytes()[-3000:].decode(errors="replace").replace("\r", "\n")
+    print("\n".join([x for x in text.splitlines() if x][-15:]))
     with tarfile.open(out / "paper_tables.tgz", "w:gz") as tar:
         for p in ("figures/tables", "figures/vs_paper.md"):
-            if Path(p).exists():
-                tar.add(p)
+            if (tree / p).exists():
+                tar.add(tree / p, arcname=p)
+
+
+def paper(out: Path) -> int:
+    """``make paper`` with the machine's python and jax (no .venv); GPU=1: the protocols run on MJX. DETACH=1:
+    in a copy of the tree under RUN (the next call copies the working tree over this one), detached, bounded
+    by T_PAPER (default 1500 s) instead of the call; ``gpu.sh paper-collect`` waits for it and packs it."""
+    if not _paper_ready():
+        return 1
+    if ENV.get("DETACH", "0") == "1":
+        return _paper_detached()
+    t0 = time.time()
+    rc = _timed(ENV.get("T_PAPER", "560"), _make_paper(Path.cwd()), out / "paper.log")
+    _pack_paper(Path.cwd(), out / "paper.log", out, f"make paper: exit {rc} after {time.time() - t0:.0f} s on {_card()}")
+    return 0
+
+
+PAPER_TREE, PAPER_PID, PAPER_RC = RUN / "paper_tree", RUN / "paper.pid", RUN / "paper.rc"
+
+
+def _paper_detached() -> int:
+    if _alive(PAPER_PID):
+        print(f"make paper is running already (pid {PAPER_PID.read_text().strip()}): paper-collect, or stop it")
+        return 1
+    shutil.rmtree(PAPER_TREE, ignore_errors=True)
+    shutil.copytree(Path.cwd(), PAPER_TREE, ignore=shutil.ignore_patterns(".whl*"), symlinks=True)
+    PAPER_RC.unlink(missing_ok=True)
+    make = shlex.join(["timeout", ENV.get("T_PAPER", "1500"), *_make_paper(PAPER_TREE)])
+    wrapper = f't0=$(date +%s); {make}; rc=$?; echo "$rc $(( $(date +%s) - t0 ))" > {shlex.quote(str(PAPER_RC))}'
+    with open(RUN / "paper.log", "wb") as log:
+        p = subprocess.Popen(["sh", "-c", wrapper], cwd=PAPER_TREE, stdout=log, stderr=subprocess.STDOUT,
+                             stdin=subprocess.DEVNULL, start_new_session=True)
+    PAPER_PID.write_text(f"{p.pid}\n")
+    print(f"make paper pid {p.pid} detached in {PAPER_TREE}: bring it back with paper-collect")
+    return 0
+
+
+def paper_collect(out: Path) -> int:
+    """Wait up to WAIT s (default 240) for the detached ``make paper``, then pack what it has written so far."""
+    if not PAPER_PID.is_file():
+        print("no detached make paper here (DETACH=1 gpu.sh paper starts one)", file=sys.stderr)
+        return 1
+    end = time.time() + float(ENV.get("WAIT", "240"))
+    while time.time() < end and _alive(PAPER_PID):
+        time.sleep(5)
+    if PAPER_RC.is_file():
+        rc, secs = PAPER_RC.read_text().split()
+        line = f"make paper: exit {rc} after {secs} s on {_card()}"
+    else:
+        line = f"make paper: still running after {time.time() - PAPER_PID.stat().st_mtime:.0f} s on {_card()}"
+    _pack_paper(PAPER_TREE, RUN / "paper.log", out, line)
     return 0
 
 
@@ -146,7 +208,8 @@ def env_timing(out: Path | None) -> int:
     return 0
 
 
-COMMANDS = {"bench": bench, "profile": profile, "paper": paper, "env_timing": env_timing}
+COMMANDS = {"bench": bench, "profile": profile, "paper": paper, "paper_collect": paper_collect,
+            "env_timing": env_timing}
 
 
 def main(argv=None) -> int:

@@ -4,6 +4,7 @@ before it downloads anything."""
 import json
 import shutil
 import subprocess
+import tarfile
 import sys
 import time
 from pathlib import Path
@@ -198,12 +199,43 @@ def test_gpu_card_names_its_commands_and_needs_out(tmp_path):
     card = str(Path(__file__).parents[1] / "scripts" / "gpu_card.py")
     env = {"PATH": "/usr/bin:/bin", "RUN": str(tmp_path / "run"), "SITE": str(tmp_path / "site")}
     r = subprocess.run([sys.executable, card, "nonsense"], capture_output=True, text=True, env=env, timeout=60)
-    assert r.returncode == 2 and "bench,profile,paper,env_timing" in r.stderr
+    assert r.returncode == 2 and "bench,profile,paper,paper_collect,env_timing" in r.stderr
     r = subprocess.run([sys.executable, card, "bench"], capture_output=True, text=True, env=env, timeout=60)
     assert r.returncode == 2 and "set OUT" in r.stderr
     r = subprocess.run([sys.executable, card, "paper"], capture_output=True, text=True, env={**env, "OUT": str(tmp_path)},
                        cwd=tmp_path, timeout=60)
     assert r.returncode == 1 and "no notebook stack here" in r.stderr and not (tmp_path / "paper.log").exists()
+
+
+def test_gpu_card_runs_make_paper_detached_in_a_copy_and_collects_it(tmp_path):
+    """``DETACH=1 gpu.sh paper`` runs make paper (a stand-in here) in a copy of the tree under RUN, past the
+    call; a second start while it runs is refused; ``paper_collect`` waits for it, then packs its exit
+    status, time, log and tables into OUT. The shipped tree itself is not written."""
+    card = str(Path(__file__).parents[1] / "scripts" / "gpu_card.py")
+    tree, site, run, out, bin_ = (tmp_path / n for n in ("tree", "site", "run", "out", "bin"))
+    for d in (tree / "data" / "policies" / "PLS" / "seed0", site, run, out, bin_):
+        d.mkdir(parents=True)
+    (tree / "data" / "policies" / "PLS" / "seed0" / "params.npz").write_text("p")
+    (site / ".paper_installed").touch()
+    (bin_ / "make").write_text('#!/bin/sh\nmkdir -p figures/tables\necho "$*" > figures/tables/args.csv\n'
+                               'echo "out/notebooks/03_push.ipynb: ran in 1 s"\nsleep 2\nexit 3\n')
+    (bin_ / "nvidia-smi").write_text("#!/bin/sh\necho stand-in GPU\n")
+    for f in bin_.iterdir():
+        f.chmod(0o755)
+    env = {"PATH": f"{bin_}:/usr/bin:/bin", "RUN": str(run), "SITE": str(site), "OUT": str(out), "DETACH": "1"}
+    r = subprocess.run([sys.executable, card, "paper"], capture_output=True, text=True, env=env, cwd=tree, timeout=60)
+    assert r.returncode == 0 and "detached" in r.stdout, r.stderr
+    r = subprocess.run([sys.executable, card, "paper"], capture_output=True, text=True, env=env, cwd=tree, timeout=60)
+    assert r.returncode == 1 and "running already" in r.stdout
+    r = subprocess.run([sys.executable, card, "paper_collect"], capture_output=True, text=True,
+                       env={**env, "WAIT": "30"}, cwd=tree, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert (out / "paper_time.txt").read_text().startswith("make paper: exit 3 after ")
+    assert "stand-in GPU" in (out / "paper_time.txt").read_text() and "ran in 1 s" in (out / "paper.log").read_text()
+    with tarfile.open(out / "paper_tables.tgz") as tar:
+        args = tar.extractfile("figures/tables/args.csv").read().decode()
+    assert "GPU=1" in args and f"PYTHONPATH={site}:{run / 'paper_tree'}" in args
+    assert not (tree / "figures").exists()  # make ran in the copy
 
 
 def test_gpu_continue_hands_the_job_to_vs_paper_jobs(tmp_path):
