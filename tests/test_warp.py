@@ -417,3 +417,15 @@ def test_a_new_gpu_run_gets_the_gpu_default_unless_it_names_its_physics(monkeypa
     monkeypatch.setattr(warp_physics, "gpu_default", lambda devices: ("jax", "no warp here"))
     cli.main(["--policies", "PLS"])
     assert seen["env"].physics_impl == "jax" and "physics_impl=jax: no warp here" in capsys.readouterr().out
+
+
+def test_make_venv_warp_installs_the_pinned_warp_lang_over_the_gpu_venv():
+    lock = (ROOT / "environment.warp.lock").read_text()
+    assert f"{warp_physics.WARP_LANG} \\\n    --hash=sha256:" in lock  # the version MJX pins, with its hash
+    r = subprocess.run(["make", "-n", "venv", "GPU=1", "WARP=1", "STAMP="], cwd=ROOT, capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0, r.stderr
+    gpu, warp = (r.stdout.index(f"-r environment.{x}.lock") for x in ("gpu", "warp"))
+    assert gpu < warp and "touch .venv/.warp-installed" in r.stdout
+    r = subprocess.run(["make", "-n", "venv", "GPU=1", "STAMP="], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert "environment.warp.lock" not in r.stdout
