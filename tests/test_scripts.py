@@ -268,7 +268,8 @@ def test_gpu_continue_hands_the_job_to_vs_paper_jobs(tmp_path):
 
 def test_gpu_collect_and_stop_know_a_detached_bench(tmp_path):
     """A detached bench (``DETACH=1 gpu.sh bench``) is no vs_paper.jobs job: collect waits for its pid (not
-    ``jobs wait``) before it packs, and stop sends it SIGTERM."""
+    ``jobs wait``) before it packs, and stop sends it SIGTERM, as it does a detached make paper, which
+    paper-collect brings back."""
     run, env = _stand_in_gpu(tmp_path)
     root = Path(__file__).parents[1]
     out = tmp_path / "out"
@@ -288,6 +289,19 @@ def test_gpu_collect_and_stop_know_a_detached_bench(tmp_path):
                        timeout=60)
     assert r.returncode == 0 and "bench stopped" in r.stdout, r.stdout + r.stderr
     assert "vs_paper.jobs stop" not in (run / "calls").read_text()  # no training job here
+    # a detached make paper (DETACH=1 gpu.sh paper: its own session) is stopped as a whole process group
+    paper = subprocess.run(["bash", "-c", "setsid sleep 60 >/dev/null 2>&1 & echo $!"], capture_output=True, text=True)
+    (run / "paper.pid").write_text(paper.stdout.strip())
+    r = subprocess.run(["bash", "scripts/gpu.sh", "stop"], cwd=root, env=env, capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0 and "make paper stopped" in r.stdout, r.stdout + r.stderr
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and Path(f"/proc/{paper.stdout.strip()}").exists():
+        time.sleep(0.1)
+    assert not Path(f"/proc/{paper.stdout.strip()}").exists()
+    subprocess.run(["bash", "scripts/gpu.sh", "paper-collect"], cwd=root, env={**env, "OUT": str(out)},
+                   capture_output=True, text=True, timeout=60)
+    assert "scripts/gpu_card.py paper_collect" in (run / "calls").read_text()
 
 
 def test_unpack_replaces_each_arm_policy_folder_and_keeps_its_siblings(tmp_path):

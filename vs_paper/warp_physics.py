@@ -61,8 +61,8 @@ def gpu_default(devices: int | None = None) -> tuple[str, str]:
     warp-lang imports and sees a CUDA device; ``"jax"`` elsewhere (a CPU run is the program it always was).
 
     Why Warp: on an H200 the 7-policy program trained at 2.32x the env steps/s of MJX's JAX physics (the
-    4-policy one at 2.13x), and benchmarks/warp_check.py found the same physics (benchmarks/RESULTS.md),
-    the decision rule issue 47 set before the run."""
+    4-policy one at 2.13x), and benchmarks/warp_check.py found the same physics: both conditions of the
+    decision rule in benchmarks/RESULTS.md."""
     if jax.default_backend() != "gpu":
         return "jax", f"jax's backend is {jax.default_backend()}"
     if (devices if devices is not None else 1) != 1:
