@@ -12,6 +12,11 @@ arguments.
 
     python scripts/walking_check.py data/policies/*/seed0
     python scripts/walking_check.py --only slow data/policies/*/seed*
+
+``--sweep 0.1,0.2,0.3,0.4,0.5`` runs neither check and writes nothing: the walking check's run at each of
+those forward speeds, printed as mean v_x per speed, and "tracks from", the slowest swept speed from which
+every faster one is tracked as the walking check asks (within 0.05 m/s, no fall). The slow check counts
+falls only: a policy that stands still under a slow command passes it.
 """
 import argparse
 import sys
@@ -44,26 +49,66 @@ def _slow_table(rows) -> list[str]:
     return out
 
 
+def _speeds(text: str) -> list[float]:
+    try:
+        speeds = sorted({float(x) for x in text.split(",") if x.strip()})
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: want forward speeds in m/s, comma-separated, e.g. 0.1,0.3,0.5") from None
+    if not speeds or speeds[0] <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: want forward speeds > 0 m/s, comma-separated")
+    return speeds
+
+
+def _sweep(dirs, speeds, load) -> None:
+    """Print, per policy folder, the walking check's mean v_x at each of ``speeds`` [m/s] and where it tracks
+    from (``load(d)``: ``(own settings, params, env_config)``)."""
+    from vs_paper import evaluate
+
+    print("Forward-speed sweep (8 s each, DR off; mean v_x [m/s], fell; tracks from: the slowest speed from which "
+          "every faster one is within 0.05 m/s without a fall)\n")
+    print("| policy | " + " | ".join(f"{v:g}" for v in speeds) + " | tracks from [m/s] |")
+    print("|---|" + "---|" * (len(speeds) + 1))
+    for d in dirs:
+        own, params, env_cfg = load(d)
+        runs = [evaluate.walking_check(own, params, speed=v, base_config=env_cfg) for v in speeds]
+        tracks = [r["vel_error"] <= evaluate.WALK_TOLERANCE and not r["fell"] for r in runs]
+        first = next((i for i in range(len(speeds)) if all(tracks[i:])), None)
+        cells = ["fell" if r["fell"] else f"{r['vx_mean']:.2f}" for r in runs]
+        print(f"| {d} | " + " | ".join(cells) + f" | {'—' if first is None else f'{speeds[first]:g}'} |", flush=True)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 epilog="Exit status: 0 all pass, 1 at least one fails, 2 bad arguments.")
     p.add_argument("policy_dirs", nargs="+", type=Path, metavar="POLICY_DIR",
                    help="policy folders (params.npz, env_config.json, train_config.json, meta.json)")
     p.add_argument("--only", choices=CHECKS, default=None, help="run only this check (default: both)")
+    p.add_argument("--sweep", type=_speeds, default=None, metavar="V1,V2,...",
+                   help="instead of the checks: mean v_x at each forward speed [m/s], and where it tracks from "
+                        "(writes nothing)")
     a = p.parse_args(argv)
+    if a.sweep is not None and a.only is not None:
+        p.error("--sweep runs neither check: give it without --only")
     checks = CHECKS if a.only is None else (a.only,)
     from vs_paper import checkpoint, evaluate
 
     not_policies = [str(d) for d in a.policy_dirs if not all((d / n).is_file() for n in checkpoint.POLICY_FILES)]
     if not_policies:
         p.error(f"not policy folders (each needs {', '.join(checkpoint.POLICY_FILES)}): {', '.join(not_policies)}")
-    rows = {c: [] for c in checks}
-    for d in a.policy_dirs:
+
+    def load(d):
         try:
             params, env_cfg, _, meta = checkpoint.load_policy(d)
-            own = checkpoint.read_settings(d)
+            return checkpoint.read_settings(d), params, env_cfg, meta
         except ValueError as e:
             p.error(str(e))
+
+    if a.sweep is not None:
+        _sweep(a.policy_dirs, a.sweep, lambda d: load(d)[:3])
+        return 0
+    rows = {c: [] for c in checks}
+    for d in a.policy_dirs:
+        own, params, env_cfg, meta = load(d)
         if "walking" in rows:
             chk = checkpoint.write_walking_check(d, evaluate.walking_check(own, params, base_config=env_cfg))
             rows["walking"].append((d, meta, chk))

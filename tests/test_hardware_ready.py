@@ -94,3 +94,31 @@ def test_walking_check_script_exits_non_zero_on_a_fail_and_has_help(tmp_path, mo
         assert ("(walking)" in err) == (not walks) and ("(slow)" in err) == (not stands)
     monkeypatch.setattr(evaluate, "walking_check", lambda *a, **k: pytest.fail("--only slow ran the walking check"))
     assert script["main"]([str(d), "--only", "slow"]) == 1  # slow_check still the failing stand-in
+
+
+def test_walking_check_sweep_says_where_a_policy_tracks_from_and_writes_nothing(tmp_path, monkeypatch, capsys):
+    import runpy
+
+    from vs_paper import evaluate
+
+    script = runpy.run_path(str(ROOT / "scripts" / "walking_check.py"))
+    d = copy_policy(tmp_path)
+    before = {f.name: f.read_bytes() for f in d.iterdir()}
+    # stands below 0.4, lags at 0.4, tracks from 0.5; the sweep's order does not matter
+    vx = {0.2: 0.0, 0.3: 0.31, 0.4: 0.2, 0.5: 0.48, 0.7: 0.69}
+    monkeypatch.setattr(evaluate, "walking_check", lambda own, params, speed, base_config: {
+        "vx_mean": vx[speed], "vel_error": abs(vx[speed] - speed), "fell": False})
+    assert script["main"]([str(d), "--sweep", "0.7,0.2,0.5,0.3,0.4"]) == 0
+    out = capsys.readouterr().out
+    row = next(x for x in out.splitlines() if x.startswith(f"| {d} |"))  # the folder as given: two seed0s differ
+    assert row.split("|")[2:-1] == [" 0.00 ", " 0.31 ", " 0.20 ", " 0.48 ", " 0.69 ", " 0.5 "]  # 0.3 tracks, 0.4 not
+    assert {f.name: f.read_bytes() for f in d.iterdir()} == before
+    vx[0.7] = 0.5  # the fastest lags too: it tracks from nowhere in the sweep
+    script["main"]([str(d), "--sweep", "0.5,0.7"])
+    assert capsys.readouterr().out.splitlines()[-1].endswith("| — |")
+    for bad in ("0,0.5", "fast", ""):
+        with pytest.raises(SystemExit) as e:
+            script["main"]([str(d), "--sweep", bad])
+        assert e.value.code == 2 and "--sweep" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        script["main"]([str(d), "--sweep", "0.5", "--only", "slow"])
