@@ -129,22 +129,32 @@ def _make_paper(tree: Path) -> list[str]:
 
 
 def _card() -> str:
-    return " ".join(subprocess.run(["nvidia-smi", "--query-gpu=name", "--format=csv,noheader"], capture_output=True,
-                                   text=True).stdout.splitlines()[:1])
+    try:
+        return " ".join(subprocess.run(["nvidia-smi", "--query-gpu=name", "--format=csv,noheader"], capture_output=True,
+                                       text=True).stdout.splitlines()[:1])
+    except FileNotFoundError:
+        return "a machine without nvidia-smi"
 
 
-def _pack_paper(tree: Path, log: Path, out: Path, line: str) -> None:
-    """``line`` into OUT/paper_time.txt, the log and the tables ``make paper`` wrote in ``tree`` into OUT."""
+def _pack_paper(tree: Path, log: Path, out: Path, line: str, since: float) -> None:
+    """``line`` into OUT/paper_time.txt, the log, and the tree's tables and report into OUT, with
+    ``paper_tables.txt`` naming each file changed since ``since`` (a time.time()) or not. Unchanged files
+    are the shipped (CPU) ones: a notebook the run did not reach, or one whose numbers came out the same
+    (write_table keeps those as they were). The log's "ran in" lines tell which is which."""
     print(line)
     (out / "paper_time.txt").write_text(line + "\n")
     if log.resolve() != (out / "paper.log").resolve():
         (out / "paper.log").write_bytes(log.read_bytes())
     text = log.read_bytes()[-3000:].decode(errors="replace").replace("\r", "\n")
     print("\n".join([x for x in text.splitlines() if x][-15:]))
+    files = [f for f in [*sorted((tree / "figures" / "tables").glob("*")), tree / "figures" / "vs_paper.md"] if f.is_file()]
+    changed = [f.stat().st_mtime >= since for f in files]
     with tarfile.open(out / "paper_tables.tgz", "w:gz") as tar:
-        for p in ("figures/tables", "figures/vs_paper.md"):
-            if (tree / p).exists():
-                tar.add(tree / p, arcname=p)
+        for f in files:
+            tar.add(f, arcname=str(f.relative_to(tree)))
+    (out / "paper_tables.txt").write_text("".join(f"{'changed by this run' if c else 'as shipped'}  {f.relative_to(tree)}\n"
+                                                  for f, c in zip(files, changed)))
+    print(f"paper_tables.tgz: {len(files)} files, {sum(changed)} changed by this run (paper_tables.txt)")
 
 
 def paper(out: Path) -> int:
@@ -157,11 +167,11 @@ def paper(out: Path) -> int:
         return _paper_detached()
     t0 = time.time()
     rc = _timed(ENV.get("T_PAPER", "560"), _make_paper(Path.cwd()), out / "paper.log")
-    _pack_paper(Path.cwd(), out / "paper.log", out, f"make paper: exit {rc} after {time.time() - t0:.0f} s on {_card()}")
+    _pack_paper(Path.cwd(), out / "paper.log", out, f"make paper: exit {rc} after {time.time() - t0:.0f} s on {_card()}", t0)
     return 0
 
 
-PAPER_TREE, PAPER_PID, PAPER_RC = RUN / "paper_tree", RUN / "paper.pid", RUN / "paper.rc"
+PAPER_TREE, PAPER_PID, PAPER_RC, PAPER_START = (RUN / n for n in ("paper_tree", "paper.pid", "paper.rc", "paper.start"))
 
 
 def _paper_detached() -> int:
@@ -169,8 +179,9 @@ def _paper_detached() -> int:
         print(f"make paper is running already (pid {PAPER_PID.read_text().strip()}): paper-collect, or stop it")
         return 1
     shutil.rmtree(PAPER_TREE, ignore_errors=True)
-    shutil.copytree(Path.cwd(), PAPER_TREE, ignore=shutil.ignore_patterns(".whl*"), symlinks=True)
+    shutil.copytree(Path.cwd(), PAPER_TREE, ignore=shutil.ignore_patterns(".whl*", ".venv", ".git", "out"), symlinks=True)
     PAPER_RC.unlink(missing_ok=True)
+    PAPER_START.write_text(f"{time.time()}\n")
     make = shlex.join(["timeout", ENV.get("T_PAPER", "1500"), *_make_paper(PAPER_TREE)])
     wrapper = f't0=$(date +%s); {make}; rc=$?; echo "$rc $(( $(date +%s) - t0 ))" > {shlex.quote(str(PAPER_RC))}'
     with open(RUN / "paper.log", "wb") as log:
@@ -189,12 +200,13 @@ def paper_collect(out: Path) -> int:
     end = time.time() + float(ENV.get("WAIT", "240"))
     while time.time() < end and _alive(PAPER_PID):
         time.sleep(5)
+    started = float(PAPER_START.read_text())
     if PAPER_RC.is_file():
         rc, secs = PAPER_RC.read_text().split()
         line = f"make paper: exit {rc} after {secs} s on {_card()}"
     else:
-        line = f"make paper: still running after {time.time() - PAPER_PID.stat().st_mtime:.0f} s on {_card()}"
-    _pack_paper(PAPER_TREE, RUN / "paper.log", out, line)
+        line = f"make paper: still running after {time.time() - started:.0f} s on {_card()}"
+    _pack_paper(PAPER_TREE, RUN / "paper.log", out, line, started)
     return 0
 
 

@@ -210,14 +210,18 @@ def test_gpu_card_names_its_commands_and_needs_out(tmp_path):
 def test_gpu_card_runs_make_paper_detached_in_a_copy_and_collects_it(tmp_path):
     """``DETACH=1 gpu.sh paper`` runs make paper (a stand-in here) in a copy of the tree under RUN, past the
     call; a second start while it runs is refused; ``paper_collect`` waits for it, then packs its exit
-    status, time, log and tables into OUT. The shipped tree itself is not written."""
+    status, time, log and tables into OUT, saying which tables the run changed. The shipped tree itself is
+    not written."""
     card = str(Path(__file__).parents[1] / "scripts" / "gpu_card.py")
     tree, site, run, out, bin_ = (tmp_path / n for n in ("tree", "site", "run", "out", "bin"))
     for d in (tree / "data" / "policies" / "PLS" / "seed0", site, run, out, bin_):
         d.mkdir(parents=True)
     (tree / "data" / "policies" / "PLS" / "seed0" / "params.npz").write_text("p")
+    (tree / "figures" / "tables").mkdir(parents=True)
+    (tree / "figures" / "tables" / "shipped.csv").write_text("cpu")  # a table the run does not rewrite
     (site / ".paper_installed").touch()
-    (bin_ / "make").write_text('#!/bin/sh\nmkdir -p figures/tables\necho "$*" > figures/tables/args.csv\n'
+    # the sleep: file times are coarser than time.time() (a kernel tick); a real table comes seconds after the start
+    (bin_ / "make").write_text('#!/bin/sh\nsleep 0.2\nmkdir -p figures/tables\necho "$*" > figures/tables/args.csv\n'
                                'echo "out/notebooks/03_push.ipynb: ran in 1 s"\nsleep 2\nexit 3\n')
     (bin_ / "nvidia-smi").write_text("#!/bin/sh\necho stand-in GPU\n")
     for f in bin_.iterdir():
@@ -235,7 +239,9 @@ def test_gpu_card_runs_make_paper_detached_in_a_copy_and_collects_it(tmp_path):
     with tarfile.open(out / "paper_tables.tgz") as tar:
         args = tar.extractfile("figures/tables/args.csv").read().decode()
     assert "GPU=1" in args and f"PYTHONPATH={site}:{run / 'paper_tree'}" in args
-    assert not (tree / "figures").exists()  # make ran in the copy
+    assert (out / "paper_tables.txt").read_text().splitlines() == [
+        "changed by this run  figures/tables/args.csv", "as shipped  figures/tables/shipped.csv"]
+    assert not (tree / "figures" / "tables" / "args.csv").exists()  # make ran in the copy
 
 
 def test_gpu_continue_hands_the_job_to_vs_paper_jobs(tmp_path):
