@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import load_module
 
 from vs_paper import cphysics, evaluate, go2, hostpins, randomization
 from vs_paper.checkpoint import load_policy
@@ -201,3 +202,13 @@ def test_c_engine_without_its_idle_geoms_hands_back_the_full_models_bits():
             assert x.shape == y.shape and np.array_equal(x.view(np.uint32), y.view(np.uint32)), (step, name)
         state = list(a[:4])
     assert np.ptp(np.asarray(state[1])[:, 2]) > 0  # the envs went different ways (their DR draws)
+
+
+def test_c_midphase_benchmark_prints_both_models_and_checks_the_bits(capsys):
+    bench = load_module(ROOT / "benchmarks" / "c_midphase.py")
+    assert bench.main(["--steps", "20", "--reps", "2"]) == 0
+    rows = [r for r in capsys.readouterr().out.splitlines() if r.startswith("| engine") or r.startswith("| full")]
+    assert [r.split("|")[2].strip() for r in rows] == ["5", "37"]
+    assert all(r.rstrip(" |").endswith("yes") for r in rows)  # the midphase picks pairs; it changes no bit
+    with pytest.raises(SystemExit):
+        bench.main(["--steps", "0"])
