@@ -61,7 +61,8 @@ def _speeds(text: str) -> list[float]:
 
 def _sweep(dirs, speeds, load) -> None:
     """Print, per policy folder, the walking check's mean v_x at each of ``speeds`` [m/s] and where it tracks
-    from (``load(d)``: ``(own settings, params, env_config)``)."""
+    from (``load(d)``: ``(own settings, params, env_config, meta)``): the slowest speed from which every faster
+    run passes as the walking check does."""
     from vs_paper import evaluate
 
     print("Forward-speed sweep (8 s each, DR off; mean v_x [m/s], fell; tracks from: the slowest speed from which "
@@ -69,9 +70,9 @@ def _sweep(dirs, speeds, load) -> None:
     print("| policy | " + " | ".join(f"{v:g}" for v in speeds) + " | tracks from [m/s] |")
     print("|---|" + "---|" * (len(speeds) + 1))
     for d in dirs:
-        own, params, env_cfg = load(d)
+        own, params, env_cfg, _ = load(d)
         runs = [evaluate.walking_check(own, params, speed=v, base_config=env_cfg) for v in speeds]
-        tracks = [r["vel_error"] <= evaluate.WALK_TOLERANCE and not r["fell"] for r in runs]
+        tracks = [r["passes"] for r in runs]
         first = next((i for i in range(len(speeds)) if all(tracks[i:])), None)
         cells = ["fell" if r["fell"] else f"{r['vx_mean']:.2f}" for r in runs]
         print(f"| {d} | " + " | ".join(cells) + f" | {'—' if first is None else f'{speeds[first]:g}'} |", flush=True)
@@ -104,7 +105,7 @@ def main(argv=None) -> int:
             p.error(str(e))
 
     if a.sweep is not None:
-        _sweep(a.policy_dirs, a.sweep, lambda d: load(d)[:3])
+        _sweep(a.policy_dirs, a.sweep, load)
         return 0
     rows = {c: [] for c in checks}
     for d in a.policy_dirs:

@@ -106,8 +106,8 @@ def test_walking_check_sweep_says_where_a_policy_tracks_from_and_writes_nothing(
     before = {f.name: f.read_bytes() for f in d.iterdir()}
     # stands below 0.4, lags at 0.4, tracks from 0.5; the sweep's order does not matter
     vx = {0.2: 0.0, 0.3: 0.31, 0.4: 0.2, 0.5: 0.48, 0.7: 0.69}
-    monkeypatch.setattr(evaluate, "walking_check", lambda own, params, speed, base_config: {
-        "vx_mean": vx[speed], "vel_error": abs(vx[speed] - speed), "fell": False})
+    monkeypatch.setattr(evaluate, "walking_check", lambda own, params, speed, base_config: {  # its criterion
+        "vx_mean": vx[speed], "fell": False, "passes": abs(vx[speed] - speed) <= evaluate.WALK_TOLERANCE})
     assert script["main"]([str(d), "--sweep", "0.7,0.2,0.5,0.3,0.4"]) == 0
     out = capsys.readouterr().out
     row = next(x for x in out.splitlines() if x.startswith(f"| {d} |"))  # the folder as given: two seed0s differ
