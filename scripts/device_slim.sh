@@ -3,7 +3,9 @@
 # git does not ignore, plus the carried .whl/) and refuses more than 64 MiB. The committed results are
 # larger than that, and a training job reads only the policies it resumes. So, around a GPU session:
 #
-#   bash scripts/device_slim.sh on [KEEP ...]  # take figures/, data/export/, data/policies/, data/training/
+#   bash scripts/device_slim.sh on [KEEP ...]  # take figures/, data/export/, data/policies/, data/training/,
+#                                              # benchmarks/raw/ (what the benchmarks printed; nothing
+#                                              # there reads it back)
 #                                              # (minus each KEEP path: what the job resumes, e.g.
 #                                              # data/training for seeds 1-2, data/policies for seed 0, or
 #                                              # a folder below them, e.g. data/policies/PLS/seed0) out
@@ -20,7 +22,7 @@ cd "$(dirname "$0")/.."
 EX=$(git rev-parse --git-path info/exclude)  # in a worktree too, where .git is a file
 BEGIN="# device_slim begin"
 END="# device_slim end"
-DEFAULT="figures data/export data/policies data/training"
+DEFAULT="figures data/export data/policies data/training benchmarks/raw"
 
 travel_bytes() {
   { git ls-files -z; git ls-files -z --others --exclude-standard; } | xargs -0 -r du -cb 2>/dev/null | tail -1 | cut -f1
@@ -29,6 +31,7 @@ travel_bytes() {
 folder_bytes() { du -sb "$1" 2>/dev/null | cut -f1 || echo 0; }
 report_size() {  # a training call carries .whl; gpu.sh bench carries .whl and .whl_peer
   local t; t=$(travel_bytes)
+  echo "would travel: $t bytes carrying nothing (limit 67108864)"
   echo "would travel: $(( t + $(folder_bytes .whl) )) bytes carrying .whl (limit 67108864)"
   [ -d .whl_peer ] && echo "would travel: $(( t + $(folder_bytes .whl) + $(folder_bytes .whl_peer) )) bytes carrying .whl and .whl_peer"
   return 0

@@ -192,6 +192,8 @@ def main(argv=None) -> int:
             print(f"engine_check: no verdict, data/policies differs from {rev} ({len(retrained)} files)")
             return 0
         return print_verdict(v)
+    if a.rev is not None and a.new is None:  # `--rev REV NEW`: argparse fills the first positional
+        a.old, a.new = None, a.old
     if a.new is None:
         _fail("give the new tables' folder")
     if (a.old is None) == (a.rev is None):

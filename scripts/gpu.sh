@@ -5,8 +5,8 @@
 # minutes (start returns once the job runs; collect waits a bounded time), results to the call's $OUT.
 #   start | retrain (ARM=) | continue (JOB=, ARM=) | experiment | driven: a vs_paper.jobs job, COMMIT= needed
 #     (docs/gpu.md, docs/stiffness_experiment.md, docs/authors_code.md); RESUME=1 [ROOT=]: from shipped copies
-#   collect (WAIT=) | stop: jobs wait + collect into $OUT, SIGTERM; bench | profile | paper (DETACH=1: then
-#   paper-collect, WAIT=): scripts/gpu_card.py
+#   collect (WAIT=) | stop: jobs wait + collect into $OUT, SIGTERM; bench | profile | paper (COMMIT= needed;
+#   DETACH=1: then paper-collect, WAIT=): scripts/gpu_card.py
 # Env: COMMIT, POLICIES, SEEDS, ITERATIONS, BUDGET [s], CKPT, RESUME, ROOT, EXTRA (more train flags), WAIT [s],
 # BENCH_S (start: time the env for at most BENCH_S s while the job compiles; 0: not); the card's: gpu_card.py.
 set -uo pipefail

@@ -4,14 +4,15 @@ the benchmarks and ``make paper``, each table to the call's ``$OUT`` (docs/gpu.m
 * bench: BENCH_IT, WALK_IT, WALK_VARIANTS ("unroll_length=24; num_minibatches=8": one walking row per lever,
   beside the baseline), BENCH_SET (overrides for every row), PEER_STEPS, T_BENCH [s], DETACH=1 (run it
   detached, longer than a call: ``gpu.sh collect`` brings back its table);
-* profile: ENVS, T_PROFILE, T_ENV [s], PROFILE_POLICY; paper: T_PAPER [s], DETACH=1 (then ``paper_collect``,
-  WAIT [s]); env_timing: BENCH_S [s].
+* profile: ENVS, T_PROFILE, T_ENV [s], PROFILE_POLICY; paper: COMMIT (needed), T_PAPER [s], DETACH=1 (then
+  ``paper_collect``, WAIT [s]); env_timing: BENCH_S [s].
 
 RUN (the run folder), SITE (where the carried wheels go) and OUT come from gpu.sh and the device call.
 """
 from __future__ import annotations
 
 import os
+import re
 import shlex
 import shutil
 import subprocess
@@ -21,6 +22,7 @@ import time
 from pathlib import Path
 
 ENV = os.environ
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # vs_paper, run as a script from any folder
 RUN, SITE = Path(ENV.get("RUN", "/root/vs_run")), Path(ENV.get("SITE", "/root/vs_site"))
 PY = sys.executable
 ENV_BENCH = ["benchmarks/env_throughput.py", "--num-envs", "4096", "--modes", "PLS", "--tasks", "7", "--steps", "40"]
@@ -124,6 +126,13 @@ def _paper_ready() -> bool:
     return True
 
 
+def _commit_env() -> dict[str, str]:
+    """What provenance.git_commit reads in a tree without .git: COMMIT, shortened as tables show it."""
+    from vs_paper import provenance
+
+    return {"VS_PAPER_COMMIT": provenance.short_commit(ENV["COMMIT"])}
+
+
 def _make_paper(tree: Path) -> list[str]:
     return ["make", "paper", f"PY={PY}", "STAMP=", "GPU_STAMP=", "GPU=1", f"PYTHONPATH={SITE}:{tree}"]
 
@@ -161,12 +170,17 @@ def paper(out: Path) -> int:
     """``make paper`` with the machine's python and jax (no .venv); GPU=1: the protocols run on MJX. DETACH=1:
     in a copy of the tree under RUN (the next call copies the working tree over this one), detached, bounded
     by T_PAPER (default 1500 s) instead of the call; ``gpu.sh paper-collect`` waits for it and packs it."""
+    if not re.fullmatch(r"[0-9a-f]{7,40}", ENV.get("COMMIT", "")):
+        # the copy has no .git: without it every table and figure would say "vs_paper unknown"
+        print(f"gpu_card.py paper: set COMMIT to the commit this tree was made from (got {ENV.get('COMMIT', '')!r})",
+              file=sys.stderr)
+        return 2
     if not _paper_ready():
         return 1
     if ENV.get("DETACH", "0") == "1":
         return _paper_detached()
     t0 = time.time()
-    rc = _timed(ENV.get("T_PAPER", "560"), _make_paper(Path.cwd()), out / "paper.log")
+    rc = _timed(ENV.get("T_PAPER", "560"), _make_paper(Path.cwd()), out / "paper.log", **_commit_env())
     _pack_paper(Path.cwd(), out / "paper.log", out, f"make paper: exit {rc} after {time.time() - t0:.0f} s on {_card()}", t0)
     return 0
 
@@ -186,7 +200,7 @@ def _paper_detached() -> int:
     wrapper = f't0=$(date +%s); {make}; rc=$?; echo "$rc $(( $(date +%s) - t0 ))" > {shlex.quote(str(PAPER_RC))}'
     with open(RUN / "paper.log", "wb") as log:
         p = subprocess.Popen(["sh", "-c", wrapper], cwd=PAPER_TREE, stdout=log, stderr=subprocess.STDOUT,
-                             stdin=subprocess.DEVNULL, start_new_session=True)
+                             stdin=subprocess.DEVNULL, env={**ENV, **_commit_env()}, start_new_session=True)
     PAPER_PID.write_text(f"{p.pid}\n")
     print(f"make paper pid {p.pid} detached in {PAPER_TREE}: bring it back with paper-collect")
     return 0

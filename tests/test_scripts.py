@@ -73,7 +73,7 @@ def test_device_slim_keeps_a_folder_below_a_results_folder(tmp_path):
     shutil.copy(Path(__file__).parents[1] / "scripts" / "device_slim.sh", repo / "scripts")
     files = ["data/policies/PLS/seed0/params.npz", "data/policies/PLS/seed1/params.npz",
              "data/policies/P20/seed0/params.npz", "data/policies/README.md", "data/training/PLS/seed1/params.npz",
-             "figures/a.png", "vs_paper/x.py"]
+             "figures/a.png", "benchmarks/raw/a.txt", "vs_paper/x.py"]
     for f in files:
         (repo / f).parent.mkdir(parents=True, exist_ok=True)
         (repo / f).write_text(f)
@@ -202,8 +202,12 @@ def test_gpu_card_names_its_commands_and_needs_out(tmp_path):
     assert r.returncode == 2 and "bench,profile,paper,paper_collect,env_timing" in r.stderr
     r = subprocess.run([sys.executable, card, "bench"], capture_output=True, text=True, env=env, timeout=60)
     assert r.returncode == 2 and "set OUT" in r.stderr
-    r = subprocess.run([sys.executable, card, "paper"], capture_output=True, text=True, env={**env, "OUT": str(tmp_path)},
-                       cwd=tmp_path, timeout=60)
+    for commit in (None, "", "HEAD"):  # the copy has no .git: its tables would say "vs_paper unknown"
+        r = subprocess.run([sys.executable, card, "paper"], capture_output=True, text=True, cwd=tmp_path, timeout=60,
+                           env={**env, "OUT": str(tmp_path), **({} if commit is None else {"COMMIT": commit})})
+        assert r.returncode == 2 and "set COMMIT" in r.stderr and not (tmp_path / "paper.log").exists()
+    r = subprocess.run([sys.executable, card, "paper"], capture_output=True, text=True, cwd=tmp_path, timeout=60,
+                       env={**env, "OUT": str(tmp_path), "COMMIT": "bb3a2ef"})
     assert r.returncode == 1 and "no notebook stack here" in r.stderr and not (tmp_path / "paper.log").exists()
 
 
@@ -221,12 +225,14 @@ def test_gpu_card_runs_make_paper_detached_in_a_copy_and_collects_it(tmp_path):
     (tree / "figures" / "tables" / "shipped.csv").write_text("cpu")  # a table the run does not rewrite
     (site / ".paper_installed").touch()
     # the sleep: file times are coarser than time.time() (a kernel tick); a real table comes seconds after the start
-    (bin_ / "make").write_text('#!/bin/sh\nsleep 0.2\nmkdir -p figures/tables\necho "$*" > figures/tables/args.csv\n'
+    (bin_ / "make").write_text('#!/bin/sh\nsleep 0.2\nmkdir -p figures/tables\n'
+                               'echo "$* commit=$VS_PAPER_COMMIT" > figures/tables/args.csv\n'
                                'echo "out/notebooks/03_push.ipynb: ran in 1 s"\nsleep 2\nexit 3\n')
     (bin_ / "nvidia-smi").write_text("#!/bin/sh\necho stand-in GPU\n")
     for f in bin_.iterdir():
         f.chmod(0o755)
-    env = {"PATH": f"{bin_}:/usr/bin:/bin", "RUN": str(run), "SITE": str(site), "OUT": str(out), "DETACH": "1"}
+    env = {"PATH": f"{bin_}:/usr/bin:/bin", "RUN": str(run), "SITE": str(site), "OUT": str(out), "DETACH": "1",
+           "COMMIT": "bb3a2ef2713d7305b818f4843281eb605fc8488e"}
     r = subprocess.run([sys.executable, card, "paper"], capture_output=True, text=True, env=env, cwd=tree, timeout=60)
     assert r.returncode == 0 and "detached" in r.stdout, r.stderr
     r = subprocess.run([sys.executable, card, "paper"], capture_output=True, text=True, env=env, cwd=tree, timeout=60)
@@ -239,6 +245,7 @@ def test_gpu_card_runs_make_paper_detached_in_a_copy_and_collects_it(tmp_path):
     with tarfile.open(out / "paper_tables.tgz") as tar:
         args = tar.extractfile("figures/tables/args.csv").read().decode()
     assert "GPU=1" in args and f"PYTHONPATH={site}:{run / 'paper_tree'}" in args
+    assert args.strip().endswith("commit=bb3a2ef")  # what the tables' provenance reads, shortened as they show it
     assert (out / "paper_tables.txt").read_text().splitlines() == [
         "changed by this run  figures/tables/args.csv", "as shipped  figures/tables/shipped.csv"]
     assert not (tree / "figures" / "tables" / "args.csv").exists()  # make ran in the copy
@@ -541,5 +548,7 @@ def test_verdict_counts_bitwise_statistically_equal_and_different_files(tmp_path
     out = run(rc=1)
     assert "engine_check: push_success.csv outside the old 95 % intervals" in out
     assert out[-1] == f"{n - 5} files bitwise, 0 statistically equal (engine_check), 5 different"
+    assert ec.main(["--rev", "HEAD", "figures/tables"]) == 1  # the same tables against HEAD's, as the docs use it
+    assert "outside: push_success PLS <300, push_success_nodr PLS <300" in capsys.readouterr().out
     (repo / "data" / "policies" / "SHA256SUMS").write_text("y\n")
     assert run(rc=0) == ["engine_check: no verdict, data/policies differs from HEAD (1 files)"]
