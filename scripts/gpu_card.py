@@ -120,10 +120,21 @@ def _paper_ready() -> bool:
         print("no notebook stack here: carry .whl_paper (PAPER=1 scripts/gpu_wheels.sh), in this call or an "
               "earlier one", file=sys.stderr)
         return False
+    packed = Path(".whl_policies/policies.tar.gz")
+    if not list(Path("data/policies").glob("*/seed*/params.npz")) and packed.is_file():
+        with tarfile.open(packed) as tar:
+            tar.extractall(".", members=[m for m in tar if m.name.startswith("data/policies/")], filter="data")
+        print(f"data/policies unpacked from {packed} (committed at {_packed_commit()})")
     if not list(Path("data/policies").glob("*/seed*/params.npz")):
-        print("no data/policies in this tree: ship it (device_slim.sh on data/policies)", file=sys.stderr)
+        print("no data/policies in this tree: carry .whl_policies (PAPER=1 scripts/gpu_wheels.sh) or ship it "
+              "(device_slim.sh on data/policies)", file=sys.stderr)
         return False
     return True
+
+
+def _packed_commit() -> str:
+    f = Path(".whl_policies/COMMIT")
+    return f.read_text().strip()[:7] if f.is_file() else "an unknown commit"
 
 
 def _commit_env() -> dict[str, str]:

@@ -16,7 +16,9 @@
 # also fills .whl_paper/ with the notebook stack `make paper` needs beyond the GPU image's packages
 # (papermill, jupytext, ipykernel and their dependencies at the lock's versions, ≈ 16 MB), for
 # `gpu.sh paper`: carry ".whl", ".whl_paper" in one call (with data/policies slimmed out), then the
-# policies in the next (README, "make paper on a GPU").
+# policies in the next. It also packs data/policies as committed at HEAD into .whl_policies/policies.tar.gz
+# (≈ 51 MB against 64 MB unpacked, which left the tree only just under a call's 64 MiB): the next call
+# carries ".whl_policies" instead of shipping data/policies (docs/gpu.md, "make paper on a GPU").
 #
 #   MENAGERIE_GO2=/path/to/mujoco_menagerie/unitree_go2 bash scripts/gpu_wheels.sh
 # also copies menagerie's Go2 scene_mjx.xml and go2_mjx.xml (BSD-3-Clause, ≈ 13 kB; the meshes are not
@@ -75,8 +77,12 @@ if [ "${PAPER:-0}" = 1 ]; then
     prompt-toolkit==3.0.53 ptyprocess==0.7.0 pure-eval==0.2.4 pyzmq==27.3.0 referencing==0.37.0
     rpds-py==2026.9.1 stack-data==0.6.3 tenacity==9.2.1 tornado==6.6.2 traitlets==5.16.1 tzdata==2026.6
     wcwidth==0.9.6"}
-  mkdir -p .whl_paper
+  mkdir -p .whl_paper .whl_policies
   download .whl_paper $paper
+  # what the tree's commit holds, not what the working tree has: the tables will name that commit
+  git archive --format=tar HEAD data/policies | gzip -6 > .whl_policies/policies.tar.gz.tmp
+  mv .whl_policies/policies.tar.gz.tmp .whl_policies/policies.tar.gz
+  git rev-parse HEAD > .whl_policies/COMMIT
 fi
 if [ "${WARP:-0}" = 1 ]; then
   rm -rf .whl_warp/full && mkdir -p .whl_warp/full
@@ -88,4 +94,4 @@ if [ -n "$peer" ]; then
   tar -cJf .whl_peer/menagerie_go1.tar.xz -C "$MENAGERIE" unitree_go1
   download .whl_peer $peer
 fi
-du -sh .whl .whl_peer .whl_go2 .whl_paper .whl_warp/p* 2>/dev/null || true
+du -sh .whl .whl_peer .whl_go2 .whl_paper .whl_policies .whl_warp/p* 2>/dev/null || true

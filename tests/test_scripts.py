@@ -209,18 +209,26 @@ def test_gpu_card_names_its_commands_and_needs_out(tmp_path):
     r = subprocess.run([sys.executable, card, "paper"], capture_output=True, text=True, cwd=tmp_path, timeout=60,
                        env={**env, "OUT": str(tmp_path), "COMMIT": "bb3a2ef"})
     assert r.returncode == 1 and "no notebook stack here" in r.stderr and not (tmp_path / "paper.log").exists()
+    (tmp_path / "site").mkdir()
+    (tmp_path / "site" / ".paper_installed").touch()
+    r = subprocess.run([sys.executable, card, "paper"], capture_output=True, text=True, cwd=tmp_path, timeout=60,
+                       env={**env, "OUT": str(tmp_path), "COMMIT": "bb3a2ef"})
+    assert r.returncode == 1 and "no data/policies in this tree: carry .whl_policies" in r.stderr
 
 
 def test_gpu_card_runs_make_paper_detached_in_a_copy_and_collects_it(tmp_path):
     """``DETACH=1 gpu.sh paper`` runs make paper (a stand-in here) in a copy of the tree under RUN, past the
-    call; a second start while it runs is refused; ``paper_collect`` waits for it, then packs its exit
-    status, time, log and tables into OUT, saying which tables the run changed. The shipped tree itself is
-    not written."""
+    call, with the policies unpacked from a carried .whl_policies; a second start while it runs is refused;
+    ``paper_collect`` waits for it, then packs its exit status, time, log and tables into OUT, saying which
+    tables the run changed. The shipped tree's tables are not written."""
     card = str(Path(__file__).parents[1] / "scripts" / "gpu_card.py")
     tree, site, run, out, bin_ = (tmp_path / n for n in ("tree", "site", "run", "out", "bin"))
-    for d in (tree / "data" / "policies" / "PLS" / "seed0", site, run, out, bin_):
+    for d in (tmp_path / "src" / "data" / "policies" / "PLS" / "seed0", tree / ".whl_policies", site, run, out, bin_):
         d.mkdir(parents=True)
-    (tree / "data" / "policies" / "PLS" / "seed0" / "params.npz").write_text("p")
+    (tmp_path / "src" / "data" / "policies" / "PLS" / "seed0" / "params.npz").write_text("p")
+    with tarfile.open(tree / ".whl_policies" / "policies.tar.gz", "w:gz") as tar:  # as gpu_wheels.sh packs it
+        tar.add(tmp_path / "src" / "data", arcname="data")
+    (tree / ".whl_policies" / "COMMIT").write_text("bb3a2ef2713d7305b818f4843281eb605fc8488e\n")
     (tree / "figures" / "tables").mkdir(parents=True)
     (tree / "figures" / "tables" / "shipped.csv").write_text("cpu")  # a table the run does not rewrite
     (site / ".paper_installed").touch()
@@ -235,6 +243,9 @@ def test_gpu_card_runs_make_paper_detached_in_a_copy_and_collects_it(tmp_path):
            "COMMIT": "bb3a2ef2713d7305b818f4843281eb605fc8488e"}
     r = subprocess.run([sys.executable, card, "paper"], capture_output=True, text=True, env=env, cwd=tree, timeout=60)
     assert r.returncode == 0 and "detached" in r.stdout, r.stderr
+    assert "data/policies unpacked from .whl_policies/policies.tar.gz (committed at bb3a2ef)" in r.stdout
+    assert (run / "paper_tree" / "data" / "policies" / "PLS" / "seed0" / "params.npz").read_text() == "p"
+    assert not (run / "paper_tree" / ".whl_policies").exists()  # the copy leaves the carried folders behind
     r = subprocess.run([sys.executable, card, "paper"], capture_output=True, text=True, env=env, cwd=tree, timeout=60)
     assert r.returncode == 1 and "running already" in r.stdout
     r = subprocess.run([sys.executable, card, "paper_collect"], capture_output=True, text=True,
