@@ -113,6 +113,29 @@ def test_push_trials_on_both_engines_agree(trained):
         assert np.sum(got["c"]["success"] != got["mjx"]["success"]) <= 3, dr
 
 
+def test_c_engine_skips_the_steps_after_a_fall_and_keeps_every_outcome(trained):
+    """Within ``restarted_frozen`` (what push_trials runs in) a trial that fell is not simulated after the
+    env restarted it: the same trials fall, every trial that stood ends with the same bits, and the fallen
+    ones stop where they restarted. Outside it, a restarted env is simulated again (the flag is reset)."""
+    mode, params, env_cfg = trained
+    _, c_env = _push_envs(mode, env_cfg)
+    states = c_env.reset(20, 2 * 100_003)  # the first chunk of push_trials(seed=2) above
+    run = c_env.run(250, ())
+    c = c_env.env.c_physics
+    plain = run(params, states)[0]
+    with c.restarted_frozen():
+        frozen = run(params, states)[0]
+    again = run(params, states)[0]
+    fell = np.asarray(plain[3])
+    assert 0 < fell.sum() < 20
+    np.testing.assert_array_equal(np.asarray(frozen[3]), fell)
+    for f in ("time", "qpos", "qvel", "qacc_warmstart"):
+        np.testing.assert_array_equal(np.asarray(getattr(frozen[0], f))[~fell], np.asarray(getattr(plain[0], f))[~fell])
+        np.testing.assert_array_equal(np.asarray(getattr(again[0], f)), np.asarray(getattr(plain[0], f)))
+    t_plain, t_frozen = np.asarray(plain[0].time)[fell], np.asarray(frozen[0].time)[fell]
+    assert (t_frozen <= t_plain).all() and (t_frozen < t_plain).any()
+
+
 def test_engine_choice_is_checked(monkeypatch):
     monkeypatch.setenv("VS_PAPER_ENGINE", "C")
     with pytest.raises(ValueError, match="VS_PAPER_ENGINE"):
@@ -129,8 +152,8 @@ def test_the_engine_is_a_constructor_argument():
     """make_env(physics="c") is the C engine's env (no patched copy of an MJX env); an unknown engine is
     refused naming the choices."""
     env = make_env("PLS", physics="c")
-    assert env.physics == "c" and isinstance(env._c_physics, cphysics.CPhysics)
-    assert make_env("PLS").physics == "mjx" and not hasattr(make_env("PLS"), "_c_physics")
+    assert env.physics == "c" and isinstance(env.c_physics, cphysics.CPhysics)
+    assert make_env("PLS").physics == "mjx" and make_env("PLS").c_physics is None
     assert evaluate._env_for("PLS", None, "c").env.physics == "c"
     with pytest.raises(ValueError, match=r"physics='warp'; valid choices: \('mjx', 'c'\)"):
         make_env("PLS", physics="warp")
@@ -212,3 +235,16 @@ def test_c_midphase_benchmark_prints_both_models_and_checks_the_bits(capsys):
     assert all(r.rstrip(" |").endswith("yes") for r in rows)  # the midphase picks pairs; it changes no bit
     with pytest.raises(SystemExit):
         bench.main(["--steps", "0"])
+
+
+def test_c_skip_fallen_benchmark_times_both_arms_and_checks_the_outcomes(capsys):
+    bench = load_module(ROOT / "benchmarks" / "c_skip_fallen.py")
+    assert bench.main([POLICY, "--trials", "20", "--batch", "20", "--reps", "1"]) == 0
+    rows = [r.split("|") for r in capsys.readouterr().out.splitlines() if r.startswith(f"| {POLICY}")]
+    assert [r[2].strip() for r in rows] == ["narrow", "off"]
+    assert all(r[11].strip() == "yes" and r[12].strip() == "not its trials" for r in rows)  # batch 20: not committed
+    assert all(0 < int(r[4]) < 20 and float(r[8]) > 0 for r in rows)  # some fell (steps to skip); C was timed
+    with pytest.raises(SystemExit):
+        bench.main([POLICY, "--reps", "0"])
+    with pytest.raises(SystemExit):
+        bench.main(["data/policies/PLS"])

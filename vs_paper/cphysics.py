@@ -30,10 +30,12 @@ What a control step hands back: the state (``time``, ``qpos``, ``qvel``, ``qacc_
 (``xpos``, ``geom_xpos``, ``site_xpos``, ``subtree_com``, ``cvel``), which, as after ``mjx.step``, are
 those of the state before the last substep's integration. Other ``Data`` fields keep their input
 values. Per-env model fields are those that ``randomization.apply_model_params`` changes
-(:data:`DR_FIELDS`; the test suite checks that it changes no others).
+(:data:`DR_FIELDS`; the test suite checks that it changes no others). Inside
+:meth:`CPhysics.restarted_frozen` (the push trials) an env the env restarted after a fall is not simulated.
 """
 from __future__ import annotations
 
+import contextlib
 import copy
 
 import jax
@@ -155,6 +157,24 @@ class CPhysics:
         self._subtree = go2.subtree_matrix(self.model).astype(np.float64)
         #: per body c, the bodies whose subtree holds it (itself and its ancestors)
         self._holders = [np.flatnonzero(col) for col in self._subtree.T]
+        self._freeze_restarted = False  # see restarted_frozen
+
+    @contextlib.contextmanager
+    def restarted_frozen(self):
+        """Within it, a control step does not simulate an env whose ``time`` is behind the batch's latest: it
+        hands that env's state back as it came (``time``, ``qpos``, ``qvel``, warm start), with the derived
+        fields of its last simulated step.
+
+        In a rollout whose envs start together at one time (the push trials' chunks), an env falls behind
+        only when the env auto-reset it after a termination. A protocol that asks only whether each env
+        ever terminated (``fell`` of :func:`vs_paper.evaluate.push_trials`) never reads what such an env
+        does next, and each env is its own simulation in C, so every other env keeps its bits: the saving
+        is the steps after a fall. Not for a protocol that measures after a reset."""
+        self._freeze_restarted = True
+        try:
+            yield self
+        finally:
+            self._freeze_restarted = False
 
     def _batch(self, n: int):
         from mujoco import batch
@@ -203,11 +223,16 @@ class CPhysics:
         v["geom_friction"][..., 0] = friction if self._keep is None else friction[:, self._keep]
         v["opt.gravity"][:] = flat(gravity)
         q_t, kp, kd, push, ms = flat(q_t), flat(kp), flat(kd), flat(push), flat(ms)[:, None]
+        ids = None
+        if self._freeze_restarted:
+            t = v["time"]
+            if (t < t.max()).any():
+                ids = np.flatnonzero(t >= t.max())
         for k in range(q_t.shape[1]):
             tau = kp[:, k] * (q_t[:, k] - v["qpos"][:, 7:]) - kd[:, k] * v["qvel"][:, 6:]
             v["ctrl"][:, :12] = np.clip(tau * ms, -self._lim, self._lim)
             v["ctrl"][:, 12:] = push[:, k]
-            b.step()
+            b.step(ids)
         def f32(x):
             return np.asarray(x, np.float32).reshape(lead + x.shape[1:])
         out = [np.array(v[k]) for k in ("time", "qpos", "qvel", "qacc_warmstart", "ctrl") + _DERIVED]

@@ -162,10 +162,12 @@ class Go2Env:
         if not warp:
             self.sys = mjx.put_model(m)
         self.physics = physics
+        #: the MuJoCo C engine (:class:`~vs_paper.cphysics.CPhysics`) where ``physics="c"``, else None
+        self.c_physics = None
         if physics == "c":
             from vs_paper.cphysics import CPhysics
 
-            self._c_physics = CPhysics(m)
+            self.c_physics = CPhysics(m)
         self._trunk = int(go2.ids(m, "body", [go2.TRUNK_BODY])[0])
         self._hips = jnp.asarray(go2.ids(m, "body", go2.HIP_BODIES))
         self._foot_bodies = jnp.asarray(go2.ids(m, "body", go2.FOOT_BODIES))
@@ -331,7 +333,7 @@ class Go2Env:
         ``delay`` with ``old_cmd``, the rest with ``new_cmd`` (each (target [12] [rad], Kp [12], Kd [12],
         push force [2] [N])). MJX, or MuJoCo C where the env was made with ``physics="c"``."""
         if self.physics == "c":
-            return self._c_physics.substeps(sys, data, old_cmd, new_cmd, delay, motor_strength)
+            return self.c_physics.substeps(sys, data, old_cmd, new_cmd, delay, motor_strength)
 
         def substep(k, data):
             use_old = k < delay

@@ -23,6 +23,7 @@ padded with zeros, so the padded dims act on nothing and a process compiles each
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import math
@@ -285,6 +286,9 @@ def push_trials(mode: str, params, n_trials: int = 2000, domain_rand: bool = Tru
     outcome can therefore differ from simulating each trial from its reset (as before 2026-12-15) at
     float-rounding level (XLA:CPU rounding depends on the batch layout; the shared walk is a batch of
     one), not systematically; the trials' forces and directions are the same draws as before.
+
+    On MuJoCo C a trial is not simulated after its fall (:meth:`~vs_paper.cphysics.CPhysics.restarted_frozen`):
+    its outcome is decided, and every other trial keeps its bits.
     """
     dr = randomization.PUSH_TEST_DR if domain_rand else randomization.off()
     push = dataclasses.replace(randomization.PUSH_TEST, force=tuple(force_range))
@@ -298,15 +302,18 @@ def push_trials(mode: str, params, n_trials: int = 2000, domain_rand: bool = Tru
         fell = lambda states: np.asarray(finish(states)[3])  # noqa: E731 - one of two bodies of one name
     force, angle, success = [], [], []
     done_trials = 0
-    # chunks of ``batch`` trials with their own reset seed, as before: a trial's position in its chunk
-    # is part of its (bitwise) result on XLA:CPU, so the chunking is kept exactly
-    while done_trials < n_trials:
-        n = min(batch, n_trials - done_trials)
-        states = _reset(env, n, seed * 100_003 + done_trials)
-        force.append(np.asarray(states.info["push_mag"]))
-        angle.append(np.asarray(states.info["push_angle"]))
-        success.append(~fell(states))
-        done_trials += n
+    # MuJoCo C skips a trial's steps after its fall (the outcome is latched, cphysics.restarted_frozen)
+    c = env.env.c_physics
+    with c.restarted_frozen() if c is not None else contextlib.nullcontext():
+        # chunks of ``batch`` trials with their own reset seed, as before: a trial's position in its chunk
+        # is part of its (bitwise) result on XLA:CPU, so the chunking is kept exactly
+        while done_trials < n_trials:
+            n = min(batch, n_trials - done_trials)
+            states = _reset(env, n, seed * 100_003 + done_trials)
+            force.append(np.asarray(states.info["push_mag"]))
+            angle.append(np.asarray(states.info["push_angle"]))
+            success.append(~fell(states))
+            done_trials += n
     return {"force": np.concatenate(force), "angle": np.concatenate(angle), "success": np.concatenate(success)}
 
 
