@@ -121,15 +121,19 @@ def _paper_ready() -> bool:
               "earlier one", file=sys.stderr)
         return False
     packed = Path(".whl_policies/policies.tar.gz")
-    if not list(Path("data/policies").glob("*/seed*/params.npz")) and packed.is_file():
+    if not _has_policies() and packed.is_file():
         with tarfile.open(packed) as tar:
             tar.extractall(".", members=[m for m in tar if m.name.startswith("data/policies/")], filter="data")
         print(f"data/policies unpacked from {packed} (committed at {_packed_commit()})")
-    if not list(Path("data/policies").glob("*/seed*/params.npz")):
+    if not _has_policies():
         print("no data/policies in this tree: carry .whl_policies (PAPER=1 scripts/gpu_wheels.sh) or ship it "
               "(device_slim.sh on data/policies)", file=sys.stderr)
         return False
     return True
+
+
+def _has_policies() -> bool:
+    return any(Path("data/policies").glob("*/seed*/params.npz"))
 
 
 def _packed_commit() -> str:

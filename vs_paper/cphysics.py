@@ -225,9 +225,9 @@ class CPhysics:
         q_t, kp, kd, push, ms = flat(q_t), flat(kp), flat(kd), flat(push), flat(ms)[:, None]
         ids = None
         if self._freeze_restarted:
-            t = v["time"]
-            if (t < t.max()).any():
-                ids = np.flatnonzero(t >= t.max())
+            behind = v["time"] < v["time"].max()
+            if behind.any():
+                ids = np.flatnonzero(~behind)
         for k in range(q_t.shape[1]):
             tau = kp[:, k] * (q_t[:, k] - v["qpos"][:, 7:]) - kd[:, k] * v["qvel"][:, 6:]
             v["ctrl"][:, :12] = np.clip(tau * ms, -self._lim, self._lim)
