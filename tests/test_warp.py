@@ -394,7 +394,7 @@ def test_gpu_default_is_warp_only_on_one_gpu_with_warp_there(monkeypatch):
         monkeypatch.setitem(sys.modules, "warp", fake_wp)
         impl, why = warp_physics.gpu_default(devices=1)
         assert impl == want, why
-    assert "2.3x" in why
+    assert "2.3x (H200) to 2.5x (H100)" in why
 
 
 def test_a_new_gpu_run_gets_the_gpu_default_unless_it_names_its_physics(monkeypatch, capsys):

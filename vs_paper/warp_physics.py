@@ -60,9 +60,9 @@ def gpu_default(devices: int | None = None) -> tuple[str, str]:
     CUDA GPU, the run uses one device (``devices``: TrainConfig.devices, None = its default 1) and
     warp-lang imports and sees a CUDA device; ``"jax"`` elsewhere (a CPU run is the program it always was).
 
-    Why Warp: on an H200 the 7-policy program trained at 2.32x the env steps/s of MJX's JAX physics (the
-    4-policy one at 2.13x), and benchmarks/warp_check.py found the same physics: both conditions of the
-    decision rule in benchmarks/RESULTS.md."""
+    Why Warp: the 7-policy program trained at 2.32x the env steps/s of MJX's JAX physics on an H200 and at
+    2.55x on an H100 (the 4-policy one at 2.13x and 2.34x), and benchmarks/warp_check.py found the same
+    physics on both cards: both conditions of the decision rule in benchmarks/RESULTS.md."""
     if jax.default_backend() != "gpu":
         return "jax", f"jax's backend is {jax.default_backend()}"
     if (devices if devices is not None else 1) != 1:
@@ -75,7 +75,7 @@ def gpu_default(devices: int | None = None) -> tuple[str, str]:
 
     if not wp.is_cuda_available():
         return "jax", f"{WARP_LANG} sees no CUDA device (it may need a newer NVIDIA driver than this one)"
-    return "warp", "MJX's Warp physics, the GPU default: 2.3x the env steps/s of jax on an H200"
+    return "warp", "MJX's Warp physics, the GPU default: 2.3x (H200) to 2.5x (H100) the env steps/s of jax"
 
 
 def check_batchable(fields) -> None:
