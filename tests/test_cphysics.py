@@ -136,6 +136,47 @@ def test_c_engine_skips_the_steps_after_a_fall_and_keeps_every_outcome(trained):
     assert (t_frozen <= t_plain).all() and (t_frozen < t_plain).any()
 
 
+def test_first_of_identical_groups_rows_by_their_bytes():
+    a = np.array([[1.0, 2.0], [1.0, 2.0], [3.0, 4.0], [1.0, 2.0], [-0.0, 2.0]])  # -0.0 is not 0.0's bytes
+    b = np.array([0, 0, 0, 0, 1])
+    first, (again, their_first) = cphysics._first_of_identical(np.arange(5), [a, b])
+    np.testing.assert_array_equal(first, [0, 2, 4])
+    np.testing.assert_array_equal(again, [1, 3])
+    np.testing.assert_array_equal(their_first, [0, 0])
+    ids, none = cphysics._first_of_identical(np.array([2, 4]), [a, b])  # only the envs asked about
+    np.testing.assert_array_equal(ids, [2, 4])
+    assert none is None
+
+
+def test_c_engine_simulates_identical_envs_once_and_keeps_every_bit(trained, monkeypatch):
+    """Within ``identical_shared`` (push_trials with DR off) envs that walk the same nominal trajectory until
+    their pushes are simulated once: every output keeps its bits, and fewer envs reach MuJoCo C. Outside
+    it every env is simulated again (the flag is reset)."""
+    from mujoco import batch
+
+    mode, params, env_cfg = trained
+    push = dataclasses.replace(randomization.PUSH_TEST, force=(50.0, 300.0))
+    c_env = evaluate._env_for(mode, env_cfg, "c", domain_rand=randomization.off(), push=push, command=(0.3, 0.0, 0.0))
+    finish = evaluate._walk_then_push(c_env, params, 250)
+    states = c_env.reset(24, 5)
+    c = c_env.env.c_physics
+    stepped = []
+    step = batch.Batch.step
+    monkeypatch.setattr(batch.Batch, "step", lambda b, ids=None: (stepped.append(b.nsim if ids is None else len(ids)),
+                                                                 step(b, ids))[1])
+    run = lambda: jax.block_until_ready(finish(states))  # noqa: E731 - the callbacks have run when it returns
+    plain = run()
+    n_plain, stepped[:] = sum(stepped), []
+    with c.identical_shared():
+        shared = run()
+    n_shared, stepped[:] = sum(stepped), []
+    again = run()
+    assert n_shared < 0.95 * n_plain and sum(stepped) == n_plain
+    for got in (shared, again):
+        for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(plain)):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
 def test_engine_choice_is_checked(monkeypatch):
     monkeypatch.setenv("VS_PAPER_ENGINE", "C")
     with pytest.raises(ValueError, match="VS_PAPER_ENGINE"):
@@ -244,7 +285,15 @@ def test_c_skip_fallen_benchmark_times_both_arms_and_checks_the_outcomes(capsys)
     assert [r[2].strip() for r in rows] == ["narrow", "off"]
     assert all(r[11].strip() == "yes" and r[12].strip() == "not its trials" for r in rows)  # batch 20: not committed
     assert all(0 < int(r[4]) < 20 and float(r[8]) > 0 for r in rows)  # some fell (steps to skip); C was timed
+    assert bench.main([POLICY, "--trials", "20", "--batch", "20", "--reps", "1", "--lever", "share"]) == 0
+    out = capsys.readouterr().out
+    rows = [r.split("|") for r in out.splitlines() if r.startswith(f"| {POLICY}")]
+    assert "CPU-s share" in out and [r[2].strip() for r in rows] == ["off"]  # DR off only: where it is used
+    # the saving itself is counted in test_c_engine_simulates_identical_envs_once_and_keeps_every_bit
+    assert rows[0][11].strip() == "yes" and float(rows[0][10]) > 0 and float(rows[0][8]) > 0
     with pytest.raises(SystemExit):
         bench.main([POLICY, "--reps", "0"])
     with pytest.raises(SystemExit):
         bench.main(["data/policies/PLS"])
+    with pytest.raises(SystemExit):
+        bench.main([POLICY, "--lever", "cap"])

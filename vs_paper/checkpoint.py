@@ -208,7 +208,8 @@ def tree_to_arrays(tree) -> dict[str, np.ndarray]:
 
 
 def arrays_to_tree(template, arrays: dict[str, np.ndarray], what: str = "checkpoint"):
-    """Fill ``template``'s structure with saved arrays; raises on missing names or shape mismatch."""
+    """Fill ``template``'s structure (arrays, or ``jax.ShapeDtypeStruct`` leaves as ``jax.eval_shape`` gives
+    them) with saved arrays of its dtypes; raises on missing names or shape mismatch."""
     paths, treedef = jax.tree_util.tree_flatten_with_path(template)
     out = []
     for p, leaf in paths:
@@ -219,7 +220,7 @@ def arrays_to_tree(template, arrays: dict[str, np.ndarray], what: str = "checkpo
         if tuple(a.shape) != tuple(np.shape(leaf)):
             raise ValueError(f"{what}: {name} has shape {a.shape}, the env/network expects {np.shape(leaf)}. "
                              "The checkpoint belongs to another mode or architecture.")
-        out.append(jnp.asarray(a, dtype=jnp.asarray(leaf).dtype))
+        out.append(jnp.asarray(a, dtype=leaf.dtype))  # leaf: an array or a jax.ShapeDtypeStruct
     return jax.tree_util.tree_unflatten(treedef, out)
 
 
@@ -368,8 +369,10 @@ def load_policy(policy_dir: str | os.PathLike, env=None):
         if want != have:
             raise ValueError(f"policy {d} is for (mode, obs, action) = {have} but the env is {want}; "
                              "build the env with the policy's mode (make_env(meta['mode']))")
-    template = ppo.init_params(jax.random.PRNGKey(0), meta["obs_size"], meta["privileged_size"],
-                               meta["action_size"], tcfg.hidden, tcfg.n_blocks)
+    # shapes and dtypes only: an initialized network would compile and run a dozen random draws in every
+    # process that loads a policy (≈ 6 s of XLA compilation each), for values nobody reads
+    template = jax.eval_shape(lambda: ppo.init_params(jax.random.PRNGKey(0), meta["obs_size"], meta["privileged_size"],
+                                                      meta["action_size"], tcfg.hidden, tcfg.n_blocks))
     return load_params(d, template), env_cfg, tcfg, meta
 
 

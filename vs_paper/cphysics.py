@@ -133,6 +133,20 @@ def idle_geoms_removed(model):
     return reduced, keep
 
 
+def _first_of_identical(ids, arrays):
+    """``(first, (repeats, their_first))``: of the envs ``ids`` (int ``[k]``), those whose row is the first
+    with its bytes across ``arrays`` (each ``[n, ...]``), and every other one with the env it repeats
+    (``None`` for the second item when no row repeats another)."""
+    rows = np.concatenate([np.ascontiguousarray(a[ids]).reshape(len(ids), -1).view(np.uint8) for a in arrays], 1)
+    _, first, inverse = np.unique(rows.view(np.dtype((np.void, rows.shape[1]))).ravel(), return_index=True,
+                                  return_inverse=True)
+    if len(first) == len(ids):
+        return ids, None
+    rep = first[inverse.ravel()]  # per row of ``ids``, the position of the first row with its bytes
+    again = np.flatnonzero(rep != np.arange(len(ids)))
+    return np.sort(ids[first]), (ids[again], ids[rep[again]])
+
+
 class CPhysics:
     """``substeps(sys, data, old_cmd, new_cmd, delay, motor_strength) -> data``: the MJX substeps' drop-in
     (vmapped over envs), simulated by MuJoCo C, one ``Batch`` per batch size."""
@@ -158,6 +172,7 @@ class CPhysics:
         #: per body c, the bodies whose subtree holds it (itself and its ancestors)
         self._holders = [np.flatnonzero(col) for col in self._subtree.T]
         self._freeze_restarted = False  # see restarted_frozen
+        self._share_identical = False  # see identical_shared
 
     @contextlib.contextmanager
     def restarted_frozen(self):
@@ -175,6 +190,21 @@ class CPhysics:
             yield self
         finally:
             self._freeze_restarted = False
+
+    @contextlib.contextmanager
+    def identical_shared(self):
+        """Within it, envs whose inputs to a control step are bitwise the same (state, commands, push, motor
+        strength and model parameters) are simulated once: the first of them runs in C, the others get its
+        outputs. Each env is its own simulation in C and depends on nothing else, so every output keeps its
+        bits; the saving is the repeated work, e.g. the DR-off push trials that walk the same nominal
+        trajectory until their pushes come (the env computes the same bits for the same inputs in any
+        position of the batch). With distinct inputs it only costs the comparison, ≈ 1 ms a step at
+        1000 envs."""
+        self._share_identical = True
+        try:
+            yield self
+        finally:
+            self._share_identical = False
 
     def _batch(self, n: int):
         from mujoco import batch
@@ -228,6 +258,10 @@ class CPhysics:
             behind = v["time"] < v["time"].max()
             if behind.any():
                 ids = np.flatnonzero(~behind)
+        copies = None
+        if self._share_identical:
+            inputs = (time, qpos, qvel, warm, q_t, kp, kd, push, ms, mass, friction, gravity)
+            ids, copies = _first_of_identical(np.arange(n) if ids is None else ids, [flat(np.asarray(x)) for x in inputs])
         for k in range(q_t.shape[1]):
             tau = kp[:, k] * (q_t[:, k] - v["qpos"][:, 7:]) - kd[:, k] * v["qvel"][:, 6:]
             v["ctrl"][:, :12] = np.clip(tau * ms, -self._lim, self._lim)
@@ -239,6 +273,9 @@ class CPhysics:
         if self._keep is not None:
             g = 5 + _DERIVED.index("geom_xpos")
             out[g] = self._geom_xpos(v["xpos"], v["xmat"], out[g])
+        if copies is not None:  # each repeat takes the outputs of the first env with its inputs
+            for x in out:
+                x[copies[0]] = x[copies[1]]
         out[1][bad] = np.nan
         return tuple(f32(x) for x in out)
 

@@ -303,8 +303,13 @@ def push_trials(mode: str, params, n_trials: int = 2000, domain_rand: bool = Tru
     force, angle, success = [], [], []
     done_trials = 0
     # MuJoCo C skips a trial's steps after its fall (the outcome is latched, cphysics.restarted_frozen)
+    # and, with DR off, simulates the trials still walking the nominal trajectory (no push yet) once
     c = env.env.c_physics
-    with c.restarted_frozen() if c is not None else contextlib.nullcontext():
+    with contextlib.ExitStack() as cm:
+        if c is not None:
+            cm.enter_context(c.restarted_frozen())
+            if not domain_rand:
+                cm.enter_context(c.identical_shared())
         # chunks of ``batch`` trials with their own reset seed, as before: a trial's position in its chunk
         # is part of its (bitwise) result on XLA:CPU, so the chunking is kept exactly
         while done_trials < n_trials:
