@@ -24,6 +24,28 @@ def test_every_committed_policy_loads():
         assert params["std"].shape == (meta["action_size"],)
 
 
+def test_loading_a_policy_draws_no_random_network(monkeypatch):
+    """load_policy takes the network's shapes and dtypes from its definition without initializing one (each
+    draw would be compiled and run in every process that loads a policy); the values are the file's."""
+    import jax
+
+    uniform, drawn = jax.random.uniform, []
+
+    def spy(key, *a, **k):  # a traced key (jax.eval_shape) computes nothing; a concrete one runs the draw
+        drawn.append(not isinstance(key, jax.core.Tracer))
+        return uniform(key, *a, **k)
+
+    d = COMMITTED[0]
+    want = checkpoint.read_npz(d / "params.npz")
+    monkeypatch.setattr(jax.random, "uniform", spy)
+    params = checkpoint.load_policy(d)[0]
+    assert drawn and not any(drawn)
+    got = {jax.tree_util.keystr(p): np.asarray(x) for p, x in jax.tree_util.tree_flatten_with_path(params)[0]}
+    assert got.keys() == want.keys()
+    for k, a in want.items():
+        assert got[k].dtype == np.float32 and np.array_equal(got[k], a.astype(np.float32)), k
+
+
 @pytest.mark.parametrize("name", ["PLS", "P20", "PLS_blind"])
 def test_rewritten_folder_is_byte_identical(tmp_path, name):
     """Configs written by this code are the committed files byte for byte, but for the fields added since

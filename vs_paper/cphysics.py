@@ -31,7 +31,8 @@ What a control step hands back: the state (``time``, ``qpos``, ``qvel``, ``qacc_
 those of the state before the last substep's integration. Other ``Data`` fields keep their input
 values. Per-env model fields are those that ``randomization.apply_model_params`` changes
 (:data:`DR_FIELDS`; the test suite checks that it changes no others). Inside
-:meth:`CPhysics.restarted_frozen` (the push trials) a trial that the env restarted after its fall is not simulated.
+:meth:`CPhysics.restarted_frozen` (the push trials) a trial that the env restarted after its fall is not simulated;
+inside :meth:`CPhysics.identical_shared` (the DR-off push trials) envs with bitwise-identical inputs are simulated once.
 """
 from __future__ import annotations
 
