@@ -37,35 +37,6 @@ def test_bad_modes_and_push_are_refused_before_any_work():
         pipeline.record_push(before=4.0, push_time=3.0)
 
 
-def test_the_push_step_checks_its_recording_before_any_job_and_says_when_gl_is_missing(tmp_path, capsys, monkeypatch):
-    """pipeline.push(recording=...) renders the clip as a job beside the trials: bad recording arguments stop
-    it before any trial runs, and without an offscreen GL context it says so and runs the trials alone."""
-    ran = []
-
-    class Started(Exception):
-        pass
-
-    def jobs(calls, *a, **k):  # the pool's calls, stopped before any runs
-        ran.append([c[0].__name__ for c in calls])
-        raise Started
-
-    monkeypatch.setattr(pipeline, "_run_jobs", jobs)
-    with pytest.raises(ValueError, match="force"):
-        pipeline.push(modes=("PLS",), recording={"force": -1.0})
-    with pytest.raises(ValueError, match="before"):
-        pipeline.push(modes=("PLS",), recording={"before": 4.0, "push_time": 3.0})
-    assert ran == []
-    monkeypatch.setattr(pipeline, "_gl_problem", lambda: "no display")
-    with pytest.raises(Started):
-        pipeline.push(modes=("PLS",), recording={}, trace_modes=("PLS",))
-    assert "No push recording: no display." in capsys.readouterr().out
-    assert ran[-1][0] == "_push_job" and "_record_job" not in ran[-1] and ran[-1].count("_trace_job") == 1
-    monkeypatch.setattr(pipeline, "_gl_problem", lambda: None)
-    with pytest.raises(Started):
-        pipeline.push(modes=("PLS",), recording={}, trace_modes=("PLS",))
-    assert ran[-1][0] == "_record_job"  # the longest single job first
-
-
 def test_a_grouping_of_ones_own_is_a_mode_where_its_policy_folder_is(tmp_path, capsys, monkeypatch):
     """A mode only a policy's meta.json defines (not registered here) passes the check where its folder
     exists under the policy root; the recording step then goes on to look for its policies (none here)."""

@@ -140,17 +140,9 @@ def _push_job(policy_dir, n_trials, dr, batch):
                                 base_config=env_cfg, batch=batch)
 
 
-def _trace_job(policy_dirs):
-    """The stiffness traces of ``policy_dirs``, in one process: one compilation of the trace's program."""
-    out = []
-    for d in policy_dirs:
-        params, env_cfg, _, meta = load_policy(d)
-        out.append(evaluate.stiffness_trace(read_settings(d), params, base_config=env_cfg))
-    return out
-
-
-def _record_job(policy_root, out_dir, modes, recording):
-    return record_push(policy_root, out_dir, modes, **recording)
+def _trace_job(policy_dir):
+    params, env_cfg, _, meta = load_policy(policy_dir)
+    return evaluate.stiffness_trace(read_settings(policy_dir), params, base_config=env_cfg)
 
 
 def train_policy(mode: str, env_config, train_config, out=None, resume: bool = True,
@@ -279,45 +271,30 @@ def cot_from_tracking(out_dir=outputs.FIGURES):
 
 
 def push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.MODES, n_trials=2000, batch=1000,
-         trace_modes=paper.STIFFNESS_TRACE_MODES, workers=None, recording: dict | None = None):
+         trace_modes=paper.STIFFNESS_TRACE_MODES, workers=None):
     """Push tables (narrow DR and DR off), the SVM boundary figure and the stiffness-over-time figure.
 
     ``workers``: processes for the trials and traces (default :func:`default_workers`); the results
-    are those of one process. ``recording``: keyword arguments of :func:`record_push` (``{}``: its
-    defaults), to render ``push_clips.gif`` as the first job beside the trials (else none is rendered);
-    its arguments are checked, and the offscreen GL context looked for, before any job starts."""
+    are those of one process."""
     out_dir = Path(out_dir)
     tables = out_dir / "tables"
     found = _policies(policy_root, modes)
     if not found:
         return None
-    # longest first, for the load balance at the end (a narrow-DR job is about twice a DR-off one's work).
-    # Each process compiles every program it runs (one with the C engine's host callback is never in JAX's
-    # persistent cache), whatever the order
-    labels = [(dr, mode, int(d.name.removeprefix("seed"))) for dr in (True, False) for mode, dirs in found.items()
-              for d in dirs]
-    jobs = [(_push_job, d, n_trials, dr, batch) for dr in (True, False) for dirs in found.values() for d in dirs]
+    # narrow-DR and DR-off jobs alternate, so the two first jobs of two processes compile different
+    # programs and each later process finds the other's in JAX's persistent compilation cache (every
+    # mode shares one program per protocol); the short traces come last, for the load balance
+    labels = [(dr, mode, int(d.name.removeprefix("seed"))) for mode, dirs in found.items() for d in dirs
+              for dr in (True, False)]
+    jobs = [(_push_job, d, n_trials, dr, batch) for dirs in found.values() for d in dirs for dr in (True, False)]
     traced = [mode for mode in trace_modes if mode in found]
-    record = []
-    if recording is not None:
-        _check_recording(policy_root, modes, **recording)
-        problem = _gl_problem()
-        if problem:
-            print(f"No push recording: {problem}.")
-        else:  # the longest single job (its rendering on the CPU), so it goes first
-            record = [(_record_job, policy_root, out_dir, modes, recording)]
-    # the narrow-DR jobs, the traces (one job: one compilation), then the DR-off jobs
-    n_dr = len(jobs) // 2
-    calls = record + jobs[:n_dr] + ([(_trace_job, [found[m][0] for m in traced])] if traced else []) + jobs[n_dr:]
-    done = _run_jobs(calls, workers, "push trials and traces", unit="trials",
-                     weights=[0] * len(record) + [n_trials] * n_dr + [0] * bool(traced) + [n_trials] * (len(jobs) - n_dr))
-    done = done[len(record):]
-    traces = dict(zip(traced, done[n_dr] if traced else []))
-    done = done[:n_dr] + done[n_dr + bool(traced):]
+    done = _run_jobs(jobs + [(_trace_job, found[m][0]) for m in traced], workers, "push trials and traces",
+                     weights=[n_trials] * len(jobs) + [0] * len(traced), unit="trials")
     trials, seeds = {True: {}, False: {}}, {True: {}, False: {}}
     for (dr, mode, seed), t in zip(labels, done):
         trials[dr].setdefault(mode, []).append(t)
         seeds[dr].setdefault(mode, []).append(seed)
+    traces = dict(zip(traced, done[len(jobs):]))
     n_seeds = {m: len(v) for m, v in trials[True].items()}
     for dr, name in ((True, "push_success"), (False, "push_success_nodr")):
         note = provenance(n_seeds, f"{n_trials} per mode and seed",
@@ -417,26 +394,6 @@ def render_video(deploy_dir, path, scenario: str = "rough", seconds: float = 4.0
     return path
 
 
-def _check_recording(policy_root, modes, force: float = 200.0, angle_deg: float = 225.0, push_time: float = 3.0,
-                     before: float = 2.0, after: float = 3.0, speed: float = 0.3, every: int = 2) -> tuple[str, ...]:
-    """:func:`record_push`'s arguments checked (before minutes of simulation); returns its modes as a tuple."""
-    from vs_paper import recordings
-
-    modes = recordings.check_modes(modes, policy_root)
-    if not (np.isfinite(force) and force > 0 and np.isfinite(angle_deg)):
-        raise ValueError(f"force={force!r} N, angle_deg={angle_deg!r}: want a finite force > 0 and a finite angle")
-    if not (0 <= before <= push_time and after > 0 and speed >= 0):
-        raise ValueError(f"before={before}, push_time={push_time}, after={after} s, speed={speed} m/s: "
-                         "want 0 <= before <= push_time, after > 0, speed >= 0")
-    return modes
-
-
-def _gl_problem() -> str | None:
-    from vs_paper import recordings
-
-    return recordings.gl_problem()
-
-
 def record_push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.MODES, force: float = 200.0,
                angle_deg: float = 225.0, push_time: float = 3.0, before: float = 2.0, after: float = 3.0,
                speed: float = 0.3, every: int = 2) -> Path | None:
@@ -449,8 +406,13 @@ def record_push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=
     """
     from vs_paper import recordings
 
-    modes = _check_recording(policy_root, modes, force, angle_deg, push_time, before, after, speed)
-    problem = _gl_problem()
+    modes = recordings.check_modes(modes, policy_root)
+    if not (np.isfinite(force) and force > 0 and np.isfinite(angle_deg)):  # before minutes of simulation
+        raise ValueError(f"force={force!r} N, angle_deg={angle_deg!r}: want a finite force > 0 and a finite angle")
+    if not (0 <= before <= push_time and after > 0 and speed >= 0):
+        raise ValueError(f"before={before}, push_time={push_time}, after={after} s, speed={speed} m/s: "
+                         "want 0 <= before <= push_time, after > 0, speed >= 0")
+    problem = recordings.gl_problem()
     if problem:
         print(f"No push recording: {problem}.")
         return None
