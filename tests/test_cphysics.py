@@ -164,7 +164,9 @@ def test_c_engine_simulates_identical_envs_once_and_keeps_every_bit(trained, mon
     step = batch.Batch.step
     monkeypatch.setattr(batch.Batch, "step", lambda b, ids=None: (stepped.append(b.nsim if ids is None else len(ids)),
                                                                  step(b, ids))[1])
-    run = lambda: jax.block_until_ready(finish(states))  # noqa: E731 - the callbacks have run when it returns
+    def run():  # the callbacks have all run when it returns
+        return jax.block_until_ready(finish(states))
+
     plain = run()
     n_plain, stepped[:] = sum(stepped), []
     with c.identical_shared():
