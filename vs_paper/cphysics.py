@@ -261,8 +261,8 @@ class CPhysics:
                 ids = np.flatnonzero(~behind)
         copies = None
         if self._share_identical:
-            inputs = (time, qpos, qvel, warm, q_t, kp, kd, push, ms, mass, friction, gravity)
-            ids, copies = _first_of_identical(np.arange(n) if ids is None else ids, [flat(np.asarray(x)) for x in inputs])
+            inputs = (flat(time), qpos, qvel, warm, q_t, kp, kd, push, ms, flat(mass), friction, flat(gravity))
+            ids, copies = _first_of_identical(np.arange(n) if ids is None else ids, [np.asarray(x) for x in inputs])
         for k in range(q_t.shape[1]):
             tau = kp[:, k] * (q_t[:, k] - v["qpos"][:, 7:]) - kd[:, k] * v["qvel"][:, 6:]
             v["ctrl"][:, :12] = np.clip(tau * ms, -self._lim, self._lim)
