@@ -129,12 +129,12 @@ def _ratio(a: float, b: float) -> str:
 
 
 def markdown(rows: list[dict]) -> str:
-    k = rows[0].get("lever", "skip") if rows else "skip"
+    k = rows[0]["lever"] if rows else "skip"
     head = (f"| policy | DR | trials | fell | CPU-s simulate | CPU-s {k} | {k} / simulate | MuJoCo C simulate | "
             f"MuJoCo C {k} | C {k} / simulate | outcomes the same | as committed |\n|" + "---|" * 12)
     lines = [head]
     for r in rows:
-        (ts, cs), (tk, ck) = r["cpu"]["simulate"], r["cpu"][r.get("lever", "skip")]
+        (ts, cs), (tk, ck) = r["cpu"]["simulate"], r["cpu"][r["lever"]]
         committed = {None: "not its trials", True: "yes", False: "**no**"}[r["committed"]]
         lines.append(f"| {r['policy']} | {'narrow' if r['dr'] else 'off'} | {r['trials']} | {r['failed']} | "
                      f"{ts:.1f} | {tk:.1f} | {_ratio(tk, ts)} | {cs:.1f} | {ck:.1f} | {_ratio(ck, cs)} | "
