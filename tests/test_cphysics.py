@@ -299,3 +299,23 @@ def test_c_skip_fallen_benchmark_times_both_arms_and_checks_the_outcomes(capsys)
         bench.main(["data/policies/PLS"])
     with pytest.raises(SystemExit):
         bench.main([POLICY, "--lever", "cap"])
+
+
+DIGEST = "from vs_paper import cphysics, go2; print(cphysics.model_digest(cphysics.c_model(go2.load_model())))"
+
+
+def test_an_engine_is_called_by_its_models_name_in_every_process():
+    """The jitted programs call the engine by a name made of its model's bytes (vs_paper.host_call), so that
+    they are the same programs, and cached as such, in every process: envs share one engine per model,
+    a second live engine of a model takes another name, another model (or the idle geoms kept) another."""
+    m = go2.load_model()
+    a = cphysics.CPhysics.shared(m)
+    assert cphysics.CPhysics.shared(go2.load_model()) is a and a.host_name == f"vs_paper_cphysics_{a.digest}"
+    b = cphysics.CPhysics(m)
+    assert b.digest == a.digest and b.host_name != a.host_name
+    assert cphysics.CPhysics(m, drop_idle_geoms=False).digest != a.digest
+    assert cphysics.CPhysics(go2.load_model(contacts="all")).digest != a.digest
+    res = subprocess.run([sys.executable, "-c", DIGEST], cwd=ROOT, capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.split()[-1] == a.digest

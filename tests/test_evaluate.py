@@ -145,7 +145,7 @@ def test_one_program_serves_every_policy_and_mode(standing):
 
     blind = evaluate._env_for(PolicySettings("PLS", blind=True), None)
     assert float(blind.task.blind) == 1.0 and blind.env is evaluate._env_for("PLS", None).env
-    assert len(evaluate._RUNS) == n_fns and fn._cache_size() == 1  # no new env, no recompilation
+    assert len(evaluate._RUNS) == n_fns and fn.n_programs() == 1  # no new env, no recompilation
     with pytest.raises(ValueError, match="wrong mode"):
         evaluate.stiffness_trace("IJS", standing, seconds=0.2, push_step=5)
 

@@ -2,15 +2,17 @@
 
 :class:`CPhysics` is what a :class:`~vs_paper.env.Go2Env` made with ``physics="c"`` runs for its physics
 substeps (``go2.N_SUBSTEPS`` steps under the PD law, ``mjx.step`` in the MJX env): the whole batch in MuJoCo C
-(``mujoco.batch.Batch``, one simulation per env), called from inside the jitted program through
-``jax.pure_callback``. Everything else — policy, action delay, pushes, randomization draws, terminations,
-observations, auto-reset — stays the env's own JAX code, so an episode draws the same pushes, delays and model
-parameters as with MJX. What differs is the engine: MuJoCo C in float64 (its state handed back to the env in
-float32 after each control step) instead of MJX in float32, with the mass matrix dense (the MJCF's sparse
-layout is the same physics to rounding, and slower in C), constraint islands off (MJX has none) and C's own
-reset of an unstable state off (a NaN reaches the env, which treats it as a physics NaN; a NaN state is not
-handed to C at all). Subtree masses follow the randomized body masses, as MJX computes them. The PD law runs
-at every substep in numpy, float64: τ = clip(ms·(Kp(q* − q) − Kd q̇), ±τ_max) as ``control.pd_torque``.
+(``mujoco.batch.Batch``, one simulation per env), called from inside the jitted program as a named host call
+(:mod:`vs_paper.host_call`: ``jax.pure_callback``'s semantics, and the program can be cached across processes;
+the name is the model's digest, and envs of one model share one engine, :meth:`CPhysics.shared`). Everything
+else — policy, action delay, pushes, randomization draws, terminations, observations, auto-reset — stays the
+env's own JAX code, so an episode draws the same pushes, delays and model parameters as with MJX. What differs
+is the engine: MuJoCo C in float64 (its state handed back to the env in float32 after each control step) instead
+of MJX in float32, with the mass matrix dense (the MJCF's sparse layout is the same physics to rounding, and
+slower in C), constraint islands off (MJX has none) and C's own reset of an unstable state off (a NaN reaches
+the env, which treats it as a physics NaN; a NaN state is not handed to C at all). Subtree masses follow the
+randomized body masses, as MJX computes them. The PD law runs at every substep in numpy, float64: τ =
+clip(ms·(Kp(q* − q) − Kd q̇), ±τ_max) as ``control.pd_torque``.
 
 Trajectories agree at first and drift apart chaotically; what a protocol measures agrees within its
 statistics (``tests/test_cphysics.py``; ``scripts/engine_check.py`` for the committed policies). On a
@@ -38,17 +40,46 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import hashlib
+import weakref
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from vs_paper import go2
+from vs_paper import go2, host_call
 
 #: the mjx.Model fields that domain randomization sets per env (randomization.apply_model_params)
 DR_FIELDS = ("body_mass", "geom_friction", "opt.gravity")
 #: the Data fields a control step hands back (derived ones as after mjx.step)
 _DERIVED = ("xpos", "geom_xpos", "site_xpos", "subtree_com", "cvel")
+#: host-call name -> the engine that answers it (weak: a name is free again once its engine is gone)
+_OWNERS: dict = {}
+#: model digest -> the engine :meth:`CPhysics.shared` hands out for it
+_SHARED: dict = {}
+
+
+def model_digest(m, drop_idle_geoms: bool = True) -> str:
+    """sha256 (16 hex digits) of a compiled model's MJB bytes and ``drop_idle_geoms``: what a control step
+    of :class:`CPhysics` depends on besides its inputs."""
+    import mujoco
+
+    buf = np.zeros(mujoco.mj_sizeModel(m), np.uint8)
+    mujoco.mj_saveModel(m, None, buf)
+    return hashlib.sha256(buf.tobytes() + bytes([drop_idle_geoms])).hexdigest()[:16]
+
+
+def _free_name(digest: str) -> str:
+    """The host-call name of an engine of this model: ``vs_paper_cphysics_<digest>``, the same in every
+    process (so its programs are the same programs, and cached as such), or with a suffix where another
+    live engine of the same model holds it."""
+    base, k = f"vs_paper_cphysics_{digest}", 0
+    while True:
+        name = base if k == 0 else f"{base}_{k}"
+        owner = _OWNERS.get(name)
+        if owner is None or owner() is None:
+            return name
+        k += 1
 
 
 def c_model(mj_model):
@@ -174,6 +205,22 @@ class CPhysics:
         self._holders = [np.flatnonzero(col) for col in self._subtree.T]
         self._freeze_restarted = False  # see restarted_frozen
         self._share_identical = False  # see identical_shared
+        #: the name the jitted programs call this engine by (module doc of :mod:`vs_paper.host_call`)
+        self.digest = model_digest(self.model, drop_idle_geoms)
+        self.host_name = _free_name(self.digest)
+        me = weakref.ref(self)
+        _OWNERS[self.host_name] = me
+        host_call.register(self.host_name, lambda *a: me()._host(*a))  # looked up per call (and patchable)
+
+    @classmethod
+    def shared(cls, mj_model, drop_idle_geoms: bool = True) -> "CPhysics":
+        """The process's one engine for this model (made on first use): every env of the same model steps
+        through it, so their programs call it by the model's own name in any process and job order."""
+        key = model_digest(c_model(mj_model), drop_idle_geoms)
+        c = _SHARED.get(key)
+        if c is None:
+            c = _SHARED[key] = cls(mj_model, drop_idle_geoms)
+        return c
 
     @contextlib.contextmanager
     def restarted_frozen(self):
@@ -300,8 +347,8 @@ class CPhysics:
         cmds = [jnp.where(use_old, o, n) for o, n in zip(old_cmd, new_cmd)]  # each [substeps, k]
         names = ("time", "qpos", "qvel", "qacc_warmstart", "ctrl") + _DERIVED
         shapes = tuple(jax.ShapeDtypeStruct(getattr(data, k).shape, jnp.float32) for k in names)
-        out = jax.pure_callback(
-            self._host, shapes, data.time, data.qpos, data.qvel, data.qacc_warmstart, *cmds,
+        out = host_call.call(
+            self.host_name, shapes, data.time, data.qpos, data.qvel, data.qacc_warmstart, *cmds,
             jnp.asarray(motor_strength, jnp.float32), sys.body_mass, sys.geom_friction[..., 0], sys.opt.gravity,
             vmap_method="expand_dims")
         return data.replace(**dict(zip(names, out)))

@@ -167,7 +167,7 @@ class Go2Env:
         if physics == "c":
             from vs_paper.cphysics import CPhysics
 
-            self.c_physics = CPhysics(m)
+            self.c_physics = CPhysics.shared(m)
         self._trunk = int(go2.ids(m, "body", [go2.TRUNK_BODY])[0])
         self._hips = jnp.asarray(go2.ids(m, "body", go2.HIP_BODIES))
         self._foot_bodies = jnp.asarray(go2.ids(m, "body", go2.FOOT_BODIES))

@@ -34,7 +34,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from vs_paper import go2, paper, policy_settings, ppo, randomization, stiffness
+from vs_paper import go2, paper, policy_settings, ppo, randomization, shared_jit, stiffness
 from vs_paper.env import EnvConfig, Go2Env, Task, eval_config, make_env
 
 GRAVITY = 9.81
@@ -96,7 +96,7 @@ class ProtocolEnv:
 
 @functools.lru_cache(maxsize=_CACHE_SIZE)
 def _reset_fn(env):
-    return jax.jit(jax.vmap(env.reset, in_axes=(0, None)))
+    return shared_jit.jit(jax.vmap(env.reset, in_axes=(0, None)))
 
 
 def _env_for(mode, base: EnvConfig | None, engine: str | None = None, **changes) -> ProtocolEnv:
@@ -144,7 +144,7 @@ def _compiled(env, steps: int, record: tuple):
     key = (id(env), int(steps), tuple(record))
     fn = _RUNS.get(key)
     if fn is None:
-        fn = _RUNS[key] = jax.jit(lambda params, states, task: _lean_rollout(env, params, states, steps, record, task))
+        fn = _RUNS[key] = shared_jit.jit(lambda params, states, task: _lean_rollout(env, params, states, steps, record, task))
     return fn
 
 
