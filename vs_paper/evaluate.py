@@ -294,12 +294,7 @@ def push_trials(mode: str, params, n_trials: int = 2000, domain_rand: bool = Tru
     push = dataclasses.replace(randomization.PUSH_TEST, force=tuple(force_range))
     env = _env_for(mode, base_config, engine, domain_rand=dr, push=push, command=(0.3, 0.0, 0.0))
     steps = int(round(5.0 / env.dt))
-    if domain_rand:
-        run = env.run(steps, ())  # one program per (config, chunk shape), reused by every mode and policy
-        fell = lambda states: np.asarray(run(params, states)[0][3])  # noqa: E731 - one of two bodies of one name
-    else:
-        finish = _walk_then_push(env, params, steps)
-        fell = lambda states: np.asarray(finish(states)[3])  # noqa: E731 - one of two bodies of one name
+    finish = _from_reset(env, params, steps) if domain_rand else _walk_then_push(env, params, steps)
     force, angle, success = [], [], []
     done_trials = 0
     # MuJoCo C skips a trial's steps after its fall (the outcome is latched, cphysics.restarted_frozen)
@@ -317,9 +312,21 @@ def push_trials(mode: str, params, n_trials: int = 2000, domain_rand: bool = Tru
             states = _reset(env, n, seed * 100_003 + done_trials)
             force.append(np.asarray(states.info["push_mag"]))
             angle.append(np.asarray(states.info["push_angle"]))
-            success.append(~fell(states))
+            success.append(~np.asarray(finish(states)[3]))
             done_trials += n
     return {"force": np.concatenate(force), "angle": np.concatenate(angle), "success": np.concatenate(success)}
+
+
+def _from_reset(env, params, steps: int):
+    """``finish(states)`` as :func:`_walk_then_push` gives it, for trials simulated from their reset
+    ``states`` ``[B]``: the final carry of :func:`_lean_rollout` after ``steps`` (one program per config and
+    chunk shape, reused by every mode and policy)."""
+    run = env.run(steps, ())
+
+    def finish(states):
+        return run(params, states)[0]
+
+    return finish
 
 
 @functools.partial(jax.jit, static_argnums=1)
