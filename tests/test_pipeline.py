@@ -1,9 +1,10 @@
 """pipeline helpers: evaluation jobs spread over processes."""
 import os
 
+import numpy as np
 import pytest
 
-from vs_paper import pipeline
+from vs_paper import evaluate, pipeline
 
 
 def test_pipeline_jobs_run_in_other_processes_in_order():
@@ -13,6 +14,44 @@ def test_pipeline_jobs_run_in_other_processes_in_order():
     assert serial[0] == spread[0] == 1024 and serial[2] == spread[2] == 9  # results in call order
     assert serial[1] == os.getpid() and spread[1] != os.getpid()  # workers: spawned processes
     assert pipeline._run_jobs([], workers=2) == []
+
+
+def test_on_done_sees_each_result_in_the_calling_process_as_it_finishes():
+    seen = []
+    calls = [(pow, 2, 3), (os.getpid,), (pow, 3, 2)]
+    for workers in (1, 2):
+        seen.clear()
+        out = pipeline._run_jobs(calls, workers=workers, on_done=lambda i, r: seen.append((i, r, os.getpid())))
+        assert sorted(seen)[0][:2] == (0, 8) and sorted(seen)[2][:2] == (2, 9) and len(seen) == 3
+        assert {p for *_, p in seen} == {os.getpid()} and dict((i, r) for i, r, _ in seen) == dict(enumerate(out))
+    with pytest.raises(ZeroDivisionError):  # an on_done that fails stops the step
+        pipeline._run_jobs(calls, workers=2, on_done=lambda i, r: 1 / 0)
+
+
+def _trials(seed, n=300):
+    rng = np.random.default_rng(seed)
+    force, angle = rng.uniform(50, 300, n), rng.uniform(0, 2 * np.pi, n)
+    return {"force": force, "angle": angle, "success": force + 40 * np.cos(angle) < 220}
+
+
+def test_push_boundaries_are_fitted_as_each_modes_narrow_dr_jobs_come_in():
+    """The push step fits a mode's boundary when its last narrow-DR job is in (beside the other jobs): the
+    same boundary, bit for bit, as fitted after all jobs on the trials pooled in seed order."""
+    labels = [(dr, mode, seed) for mode in ("A", "B") for seed in (0, 1) for dr in (True, False)] + [("trace",)]
+    results = [_trials(i) for i in range(len(labels))]
+    fitted = {}
+    on_done = pipeline._boundary_fitter(labels[:-1], fitted)
+    for i in (4, 0, 3, 1, 8, 6):  # B seed 0 narrow, A seed 0 narrow, A seed 1 off, ..., the trace, B seed 1
+        on_done(i, results[i])
+        if i == 1:
+            assert not fitted  # A's second narrow-DR job (index 2) not in yet
+    on_done(2, results[2])
+    assert list(fitted) == ["B", "A"]  # in the order they completed; push() writes them in mode order
+    for mode, (a, b) in (("A", (0, 2)), ("B", (4, 6))):
+        th, r = evaluate.push_boundary(pipeline._pooled([results[a], results[b]]))
+        np.testing.assert_array_equal(fitted[mode][0], th)
+        np.testing.assert_array_equal(fitted[mode][1], r)
+        assert np.isfinite(r).any()
 
 
 def test_vs_paper_workers_sets_the_evaluation_processes(monkeypatch):

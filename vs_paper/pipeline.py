@@ -78,14 +78,15 @@ def default_workers() -> int:
 
 
 def _run_jobs(calls: list, workers: int | None = None, desc: str = "", weights: list | None = None,
-              unit: str = "jobs") -> list:
+              unit: str = "jobs", on_done=None) -> list:
     """``[fn(*args) for fn, *args in calls]``, on ``workers`` fresh (spawned) processes when more than one.
 
     Each ``fn`` must be importable (a module-level function) and its result picklable. A call's result
     does not depend on the process that runs it (the same program on the same inputs), so the order of
     ``calls`` only matters for load balance: put the longest first. A progress bar (stderr) counts the
     calls as they finish (``unit``: what one call is, plural), or ``weights`` of them in ``unit`` (e.g.
-    each push job's trials), with the elapsed and remaining time.
+    each push job's trials), with the elapsed and remaining time. ``on_done(i, result)``, if given, runs in
+    this process as call ``i`` finishes (in the order they finish), while the workers go on.
     """
     workers = default_workers() if workers is None else int(workers)
     workers = min(workers, len(calls))
@@ -93,17 +94,19 @@ def _run_jobs(calls: list, workers: int | None = None, desc: str = "", weights: 
     bar = tqdm(total=sum(weights), desc=desc if workers <= 1 else f"{desc} ({workers} processes)", unit=unit,
                file=sys.stderr, mininterval=1.0, bar_format=_BAR)
 
-    def done(i, k):
+    def done(i, k, result):
         if weights != [1] * len(calls):
             bar.set_postfix_str(f"{k}/{len(calls)} jobs", refresh=False)
         bar.update(weights[i])
+        if on_done is not None:
+            on_done(i, result)
 
     try:
         if workers <= 1:
             out = []
             for i, (fn, *args) in enumerate(calls):
                 out.append(fn(*args))
-                done(i, i + 1)
+                done(i, i + 1, out[-1])
             return out
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -114,8 +117,8 @@ def _run_jobs(calls: list, workers: int | None = None, desc: str = "", weights: 
             index = {f: i for i, f in enumerate(futures)}
             try:
                 for k, f in enumerate(as_completed(futures), start=1):
-                    f.result()  # a failed job stops the step now, not after the others
-                    done(index[f], k)
+                    # a failed job (or on_done) stops the step now, not after the others
+                    done(index[f], k, f.result())
             except BaseException:
                 ex.shutdown(wait=False, cancel_futures=True)
                 raise
@@ -270,6 +273,32 @@ def cot_from_tracking(out_dir=outputs.FIGURES):
     return ct
 
 
+def _pooled(results: list) -> dict:
+    """One mode's narrow-DR trials of all its seeds, in seed (job) order, as the boundary is fitted to them."""
+    return {k: np.concatenate([t[k] for t in results]) for k in ("force", "angle", "success")}
+
+
+def _boundary_fitter(labels: list, fitted: dict):
+    """``on_done`` of the push step's jobs: a mode's push boundary is fitted (into ``fitted``) as soon as the
+    last of its narrow-DR jobs is in, in this process while the workers run the other jobs, instead of all
+    six after the last job (≈ 20 s on one core, the other idle). ``labels``: ``(dr, mode, seed)`` per job."""
+    wanted = {}
+    for i, (dr, mode, _) in enumerate(labels):
+        if dr:
+            wanted.setdefault(mode, []).append(i)
+    got = {}
+
+    def on_done(i, result):
+        if i >= len(labels) or not labels[i][0]:
+            return
+        got[i] = result
+        mode = labels[i][1]
+        if all(j in got for j in wanted[mode]):
+            fitted[mode] = evaluate.push_boundary(_pooled([got.pop(j) for j in wanted[mode]]))
+
+    return on_done
+
+
 def push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.MODES, n_trials=2000, batch=1000,
          trace_modes=paper.STIFFNESS_TRACE_MODES, workers=None):
     """Push tables (narrow DR and DR off), the SVM boundary figure and the stiffness-over-time figure.
@@ -288,8 +317,10 @@ def push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.M
               for dr in (True, False)]
     jobs = [(_push_job, d, n_trials, dr, batch) for dirs in found.values() for d in dirs for dr in (True, False)]
     traced = [mode for mode in trace_modes if mode in found]
+    fitted = {}
     done = _run_jobs(jobs + [(_trace_job, found[m][0]) for m in traced], workers, "push trials and traces",
-                     weights=[n_trials] * len(jobs) + [0] * len(traced), unit="trials")
+                     weights=[n_trials] * len(jobs) + [0] * len(traced), unit="trials",
+                     on_done=_boundary_fitter(labels, fitted))
     trials, seeds = {True: {}, False: {}}, {True: {}, False: {}}
     for (dr, mode, seed), t in zip(labels, done):
         trials[dr].setdefault(mode, []).append(t)
@@ -304,9 +335,8 @@ def push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.M
         raw = pd.concat([pd.DataFrame({"mode": m, "seed": s, **t}) for m, ts in trials[dr].items()
                          for s, t in zip(seeds[dr][m], ts)])
         write_table(raw, name + "_trials", note, tables)
-    pooled = {m: {k: np.concatenate([t[k] for t in ts]) for k in ("force", "angle", "success")}
-              for m, ts in trials[True].items()}
-    bounds = {m: evaluate.push_boundary(t) for m, t in pooled.items()}
+    pooled = {m: _pooled(ts) for m, ts in trials[True].items()}
+    bounds = {m: fitted[m] if m in fitted else evaluate.push_boundary(t) for m, t in pooled.items()}
     note = provenance(n_seeds, f"{n_trials} per mode and seed", "narrow DR; RBF-SVM C=0.4 gamma=0.1, 90 % contour")
     bdf = pd.DataFrame([{"mode": m, "angle_rad": a, "force_n": r} for m, (th, rr) in bounds.items()
                         for a, r in zip(th, rr)])
