@@ -30,7 +30,8 @@ LOCKS = "vs_paper_locks"  # the lock files' folder inside the compilation cache'
 def _signature(args) -> tuple:
     """What a compiled program is specific to: the arguments' tree, shapes, dtypes and weak types."""
     leaves, tree = jax.tree.flatten(args)
-    return tree, tuple((np.shape(x), np.result_type(x), bool(getattr(x, "weak_type", False))) for x in leaves)
+    return tree, tuple((np.shape(x), x.dtype if hasattr(x, "dtype") else np.result_type(x),
+                        bool(getattr(x, "weak_type", False))) for x in leaves)
 
 
 @contextlib.contextmanager
