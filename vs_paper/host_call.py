@@ -35,7 +35,8 @@ _DTYPES = {1: np.bool_, 2: np.int8, 3: np.int16, 4: np.int32, 5: np.int64, 6: np
 _METADATA_EXTENSION = 1  # XLA_FFI_Extension_Metadata
 _EXECUTE = 3  # XLA_FFI_ExecutionStage_EXECUTE
 _INTERNAL = 13  # XLA_FFI_Error_Code_INTERNAL
-#: the FFI version this handler speaks: the structs below are unchanged since 0.1
+#: the FFI version the handler reports to XLA's metadata query; jaxlib 0.10.2 (which ships the 0.3 header)
+#: accepts it, and the handler reads only the call frame's fields up to its attributes
 _API_VERSION = (0, 1)
 
 
