@@ -336,7 +336,7 @@ def push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.M
                          for s, t in zip(seeds[dr][m], ts)])
         write_table(raw, name + "_trials", note, tables)
     pooled = {m: _pooled(ts) for m, ts in trials[True].items()}
-    bounds = {m: fitted[m] if m in fitted else evaluate.push_boundary(t) for m, t in pooled.items()}
+    bounds = {m: fitted[m] for m in pooled}  # in mode order, as fitted while the jobs ran
     note = provenance(n_seeds, f"{n_trials} per mode and seed", "narrow DR; RBF-SVM C=0.4 gamma=0.1, 90 % contour")
     bdf = pd.DataFrame([{"mode": m, "angle_rad": a, "force_n": r} for m, (th, rr) in bounds.items()
                         for a, r in zip(th, rr)])

@@ -60,9 +60,6 @@ class jit:
         self._jitted = jax.jit(fn)
         self._programs: dict = {}
 
-    def lower(self, *args):
-        return self._jitted.lower(*args)
-
     def n_programs(self) -> int:
         """How many programs (argument signatures) this function has compiled in this process."""
         return len(self._programs)
