@@ -270,6 +270,51 @@ def test_c_engine_without_its_idle_geoms_hands_back_the_full_models_bits():
     assert np.ptp(np.asarray(state[1])[:, 2]) > 0  # the envs went different ways (their DR draws)
 
 
+def test_c_engine_steps_without_mujocos_timers_and_keeps_every_bit(monkeypatch):
+    """A control step runs with MuJoCo's time callback off (``timers_off``: nested uses share the switch, the
+    callback is back after the last), and hands back the bits of a step with the callback on."""
+    import contextlib
+
+    import mujoco
+    from mujoco import batch
+
+    ptr = cphysics._TIME_CALLBACK.pointer()
+    assert ptr is not None and ptr.value  # the Python bindings install one
+    before = ptr.value
+    with cphysics.timers_off():
+        with cphysics.timers_off():
+            assert ptr.value is None
+        assert ptr.value is None
+        m = cphysics.c_model(go2.load_model())
+        d = mujoco.MjData(m)
+        mujoco.mj_step(m, d)
+        assert d.timer[mujoco.mjtTimer.mjTIMER_STEP].number == 1 and d.timer[mujoco.mjtTimer.mjTIMER_STEP].duration == 0
+    assert ptr.value == before
+    mujoco.mj_step(m, d)
+    assert d.timer[mujoco.mjtTimer.mjTIMER_STEP].duration > 0  # the callback's clock again
+
+    engine = cphysics.CPhysics(go2.load_model())
+    n, m = 6, engine.model
+    rng = np.random.default_rng(1)
+    def f32(x):
+        return np.asarray(x, np.float32)
+
+    seen = []
+    step = batch.Batch.step
+    monkeypatch.setattr(batch.Batch, "step", lambda b, ids=None: (seen.append(ptr.value), step(b, ids))[1])
+    state = [f32(np.zeros(n)), f32(np.tile(m.key_qpos[0], (n, 1))), f32(np.zeros((n, m.nv))), f32(np.zeros((n, m.nv)))]
+    dr = [f32(np.tile(m.body_mass, (n, 1))), f32(np.full((n, m.ngeom), 0.8)), f32(np.tile(m.opt.gravity, (n, 1)))]
+    cmd = [f32(m.key_qpos[0][7:] + rng.normal(0, 0.3, (n, 4, 12))), f32(np.full((n, 4, 12), 30.0)),
+           f32(np.full((n, 4, 12), 0.8)), f32(rng.normal(0, 50, (n, 4, 2))), f32(np.ones(n))]
+    off = engine._host(*state, *cmd, *dr)
+    assert seen == [None] * 4 and ptr.value == before
+    monkeypatch.setattr(cphysics, "timers_off", contextlib.nullcontext)
+    on = engine._host(*state, *cmd, *dr)
+    assert seen[4:] == [before] * 4
+    for x, y in zip(off, on):
+        assert np.array_equal(x.view(np.uint32), y.view(np.uint32))
+
+
 def test_c_midphase_benchmark_prints_both_models_and_checks_the_bits(capsys):
     bench = load_module(ROOT / "benchmarks" / "c_midphase.py")
     assert bench.main(["--steps", "20", "--reps", "2"]) == 0

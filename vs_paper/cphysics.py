@@ -40,7 +40,10 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import ctypes
 import hashlib
+import os
+import threading
 import weakref
 
 import jax
@@ -57,6 +60,57 @@ _DERIVED = ("xpos", "geom_xpos", "site_xpos", "subtree_com", "cvel")
 _OWNERS: dict = {}
 #: model digest -> the engine :meth:`CPhysics.shared` hands out for it
 _SHARED: dict = {}
+
+
+class _TimeCallback:
+    """libmujoco's ``mjcb_time`` global, switched off while any :func:`timers_off` is inside."""
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.users = 0  # timers_off blocks in progress (any thread)
+        self.saved = None  # the callback they set aside
+        self._ptr = False  # ctypes.c_void_p of the global; None: the library was not found
+
+    def pointer(self):
+        if self._ptr is False:
+            import mujoco
+
+            try:
+                lib = ctypes.CDLL(os.path.join(os.path.dirname(mujoco.__file__), f"libmujoco.so.{mujoco.__version__}"))
+                self._ptr = ctypes.c_void_p.in_dll(lib, "mjcb_time")
+            except (OSError, ValueError):  # another platform's or build's library name: the timers stay on
+                self._ptr = None
+        return self._ptr
+
+
+_TIME_CALLBACK = _TimeCallback()
+
+
+@contextlib.contextmanager
+def timers_off():
+    """MuJoCo C without its profiling timers (``mjData.timer``) while inside, in this process.
+
+    MuJoCo times each stage of a step through the ``mjcb_time`` callback, and the Python bindings install
+    one (a clock read, with a check for a Python callback) that a step calls 32 times: 8 % of the C
+    engine's step, measured at 1000 envs. The timers' values go to ``mjData.timer`` only, which nothing
+    here reads; every other field keeps its bits (``tests/test_cphysics.py``). Nested and concurrent uses
+    share one switch: the callback comes back when the last of them ends."""
+    cb = _TIME_CALLBACK
+    ptr = cb.pointer()
+    if ptr is None:
+        yield
+        return
+    with cb.lock:
+        if cb.users == 0:
+            cb.saved, ptr.value = ptr.value, None
+        cb.users += 1
+    try:
+        yield
+    finally:
+        with cb.lock:
+            cb.users -= 1
+            if cb.users == 0:
+                ptr.value = cb.saved
 
 
 def model_digest(m, drop_idle_geoms: bool = True) -> str:
@@ -310,11 +364,12 @@ class CPhysics:
         if self._share_identical:
             inputs = (flat(time), qpos, qvel, warm, q_t, kp, kd, push, ms, flat(mass), friction, flat(gravity))
             ids, copies = _first_of_identical(np.arange(n) if ids is None else ids, [np.asarray(x) for x in inputs])
-        for k in range(q_t.shape[1]):
-            tau = kp[:, k] * (q_t[:, k] - v["qpos"][:, 7:]) - kd[:, k] * v["qvel"][:, 6:]
-            v["ctrl"][:, :12] = np.clip(tau * ms, -self._lim, self._lim)
-            v["ctrl"][:, 12:] = push[:, k]
-            b.step(ids)
+        with timers_off():
+            for k in range(q_t.shape[1]):
+                tau = kp[:, k] * (q_t[:, k] - v["qpos"][:, 7:]) - kd[:, k] * v["qvel"][:, 6:]
+                v["ctrl"][:, :12] = np.clip(tau * ms, -self._lim, self._lim)
+                v["ctrl"][:, 12:] = push[:, k]
+                b.step(ids)
         def f32(x):
             return np.asarray(x, np.float32).reshape(lead + x.shape[1:])
         out = [np.array(v[k]) for k in ("time", "qpos", "qvel", "qacc_warmstart", "ctrl") + _DERIVED]
