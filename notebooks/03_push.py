@@ -33,16 +33,14 @@ from vs_paper.notebook_params import notebook_params
 
 p = notebook_params("03_push", smoke, policy_root=policy_root, modes=modes, n_trials=n_trials, batch=batch,
                     figures_dir=figures_dir, recording=recording)
-out = pipeline.push(p.policy_root, p.figures_dir, p.modes, n_trials=p.n_trials, batch=p.batch)
+# the recording (smoke: the same code path on a 0.4 s one) renders beside the trials
+out = pipeline.push(p.policy_root, p.figures_dir, p.modes, n_trials=p.n_trials, batch=p.batch,
+                    recording=p.recording_times if p.recording else None)
 
 # %%
 import pandas as pd
 
 pd.read_csv(p.figures_dir / "tables" / "push_success.csv") if out else None
-
-# %%
-if p.recording:  # smoke: the same code path on a 0.4 s recording
-    pipeline.record_push(p.policy_root, p.figures_dir, p.modes, **p.recording_times)
 
 # %%
 pipeline.show_figures(p.figures_dir, "push_boundary_polar", "stiffness_push");

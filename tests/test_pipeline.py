@@ -28,6 +28,24 @@ def test_on_done_sees_each_result_in_the_calling_process_as_it_finishes():
         pipeline._run_jobs(calls, workers=2, on_done=lambda i, r: 1 / 0)
 
 
+def test_the_workers_serve_this_processs_next_step_until_one_fails_or_the_environment_changes(monkeypatch):
+    """The tracking and slow-command steps of notebook 02 run on the same two workers; a failed step stops
+    them, and a changed environment (which a spawned process inherits) starts new ones."""
+    calls = [(os.getpid,)] * 6
+    first = set(pipeline._run_jobs(calls, workers=2))
+    assert set(pipeline._run_jobs(calls, workers=2)) == first and len(first) <= 2 and os.getpid() not in first
+    with pytest.raises(ZeroDivisionError):
+        pipeline._run_jobs([(divmod, 1, 0), (os.getpid,)], workers=2)
+    second = set(pipeline._run_jobs(calls, workers=2))
+    assert not second & first
+    monkeypatch.setenv("VS_PAPER_TEST_POOL", "1")
+    third = set(pipeline._run_jobs(calls, workers=2))
+    assert not third & second
+    assert pipeline._run_jobs([(os.getenv, "VS_PAPER_TEST_POOL")] * 2, workers=2) == ["1", "1"]
+    pipeline._close_pool()
+    assert not pipeline._POOL
+
+
 def _trials(seed, n=300):
     rng = np.random.default_rng(seed)
     force, angle = rng.uniform(50, 300, n), rng.uniform(0, 2 * np.pi, n)

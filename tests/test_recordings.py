@@ -1,12 +1,16 @@
 """Push recordings: argument checks, frame counts and shapes, the GIF writer, and the rollout they replay."""
 import math
+import os
+from pathlib import Path
 
 import jax
 import numpy as np
 import pytest
 from PIL import Image
 
-from vs_paper import evaluate, go2, pipeline, ppo, recordings
+from vs_paper import evaluate, go2, pipeline, ppo, protocol_jobs, recordings
+
+POLICIES = Path(__file__).resolve().parent.parent / "data" / "policies"
 
 GL = recordings.gl_problem()
 needs_gl = pytest.mark.skipif(GL is not None, reason=f"no offscreen GL context here: {GL}")
@@ -110,6 +114,20 @@ def test_push_recording_frame_count_and_timing(tmp_path):
     assert durations == [40, 40 * recordings.PUSH_SLOWDOWN, 40, 40]
     with pytest.raises(ValueError, match="every"):
         recordings.push_recording(rolls, tmp_path / "d.gif", 0.1, "test", every=0)
+
+
+@needs_gl
+def test_the_recording_rendered_beside_the_trials_has_the_bytes_of_one_rendered_here(tmp_path):
+    """The push step renders its recording in a worker beside the trials, on one llvmpipe thread
+    (push_recording_beside): the GIF has the bytes of the one rendered in this process."""
+    args = pipeline._push_recording_args(POLICIES, tmp_path / "here", ("PLS", "IJS"), push_time=0.2, before=0.2,
+                                         after=0.2)
+    assert list(args[0]) == ["PLS", "IJS"] and args[1] == tmp_path / "here" / "push_clips.gif"
+    here = protocol_jobs.push_recording(*args)
+    there, pid = pipeline._run_jobs([(protocol_jobs.push_recording_beside, args[0], tmp_path / "there.gif", *args[2:]),
+                                     (os.getpid,)], workers=2)
+    assert pid != os.getpid() and "LP_NUM_THREADS" not in os.environ
+    assert there.read_bytes() == here.read_bytes() and Image.open(here).n_frames == 10
 
 
 def test_push_rollout_records_the_push_and_holds_the_fall():

@@ -19,10 +19,9 @@ import pandas as pd
 # make paper shows the notebooks' stderr on the console as it comes (scripts/run_notebook.py)
 from tqdm.std import tqdm
 
-from vs_paper import evaluate, go2, outputs, paper, plots, policies, stiffness
+from vs_paper import evaluate, go2, outputs, paper, plots, policies, protocol_jobs, stiffness
 from vs_paper.provenance import provenance
 from vs_paper.tables import push_success_table, round_speeds, speed_table, write_table
-from vs_paper.checkpoint import load_policy, read_settings
 
 #: progress line of a step: what is done of how many, elapsed and remaining time (no bar: it reads the same
 #: in a log file as on a terminal)
@@ -77,16 +76,45 @@ def default_workers() -> int:
     return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
 
 
+#: the worker processes of this process's last evaluation step, kept for its next one (the tracking and
+#: slow-command steps of notebook 02: one start and import less per worker); key: what a worker inherits
+_POOL: dict = {}
+
+
+def _pool(workers: int):
+    """A process pool of ``workers`` spawned processes: the one the last step used where it has as many
+    workers and this process's environment and ``sys.path`` are as they were when it started them (what a
+    spawned process inherits)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    key = (workers, tuple(sorted(os.environ.items())), tuple(sys.path))
+    if key not in _POOL:
+        _close_pool()
+        # spawn, not fork: a forked child of a process that has started XLA's threads can deadlock
+        _POOL[key] = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+    return _POOL[key]
+
+
+def _close_pool() -> None:
+    """Stop the kept workers (jobs not started are cancelled, running ones end first)."""
+    for ex in _POOL.values():
+        ex.shutdown(wait=True, cancel_futures=True)
+    _POOL.clear()
+
+
 def _run_jobs(calls: list, workers: int | None = None, desc: str = "", weights: list | None = None,
               unit: str = "jobs", on_done=None) -> list:
-    """``[fn(*args) for fn, *args in calls]``, on ``workers`` fresh (spawned) processes when more than one.
+    """``[fn(*args) for fn, *args in calls]``, on ``workers`` spawned processes when more than one.
 
-    Each ``fn`` must be importable (a module-level function) and its result picklable. A call's result
-    does not depend on the process that runs it (the same program on the same inputs), so the order of
-    ``calls`` only matters for load balance: put the longest first. A progress bar (stderr) counts the
-    calls as they finish (``unit``: what one call is, plural), or ``weights`` of them in ``unit`` (e.g.
-    each push job's trials), with the elapsed and remaining time. ``on_done(i, result)``, if given, runs in
-    this process as call ``i`` finishes (in the order they finish), while the workers go on.
+    Each ``fn`` must be importable (a module-level function, e.g. of :mod:`vs_paper.protocol_jobs`) and its
+    result picklable. A call's result does not depend on the process that runs it (the same program on the
+    same inputs), so the order of ``calls`` only matters for load balance: put the longest first. The
+    processes stay for this process's next call (:func:`_pool`); a failed call stops them. A progress
+    bar (stderr) counts the calls as they finish (``unit``: what one call is, plural), or ``weights`` of
+    them in ``unit`` (e.g. each push job's trials), with the elapsed and remaining time. ``on_done(i,
+    result)``, if given, runs in this process as call ``i`` finishes (in the order they finish), while the
+    workers go on.
     """
     workers = default_workers() if workers is None else int(workers)
     workers = min(workers, len(calls))
@@ -108,44 +136,20 @@ def _run_jobs(calls: list, workers: int | None = None, desc: str = "", weights: 
                 out.append(fn(*args))
                 done(i, i + 1, out[-1])
             return out
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures import as_completed
 
-        # spawn, not fork: a forked child of a process that has started XLA's threads can deadlock
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as ex:
-            futures = [ex.submit(*call) for call in calls]
-            index = {f: i for i, f in enumerate(futures)}
-            try:
-                for k, f in enumerate(as_completed(futures), start=1):
-                    # a failed job (or on_done) stops the step now, not after the others
-                    done(index[f], k, f.result())
-            except BaseException:
-                ex.shutdown(wait=False, cancel_futures=True)
-                raise
-            return [f.result() for f in futures]
+        futures = [_pool(workers).submit(*call) for call in calls]
+        index = {f: i for i, f in enumerate(futures)}
+        try:
+            for k, f in enumerate(as_completed(futures), start=1):
+                # a failed job (or on_done) stops the step now, not after the others
+                done(index[f], k, f.result())
+        except BaseException:
+            _close_pool()
+            raise
+        return [f.result() for f in futures]
     finally:
         bar.close()
-
-
-def _tracking_job(policy_dir, seconds):
-    params, env_cfg, _, meta = load_policy(policy_dir)
-    return meta["seed"], evaluate.tracking(read_settings(policy_dir), params, paper.SPEEDS, seconds=seconds, base_config=env_cfg)
-
-
-def _slow_job(policy_dir, segment_s):
-    params, env_cfg, _, meta = load_policy(policy_dir)
-    return evaluate.slow_commands(read_settings(policy_dir), params, base_config=env_cfg, segment_s=segment_s)
-
-
-def _push_job(policy_dir, n_trials, dr, batch):
-    params, env_cfg, _, meta = load_policy(policy_dir)
-    return evaluate.push_trials(read_settings(policy_dir), params, n_trials, domain_rand=dr, seed=meta["seed"],
-                                base_config=env_cfg, batch=batch)
-
-
-def _trace_job(policy_dir):
-    params, env_cfg, _, meta = load_policy(policy_dir)
-    return evaluate.stiffness_trace(read_settings(policy_dir), params, base_config=env_cfg)
 
 
 def train_policy(mode: str, env_config, train_config, out=None, resume: bool = True,
@@ -199,7 +203,7 @@ def tracking_and_cot(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, m
     found = _policies(policy_root, modes)
     raw, headings = [], []
     labels = [mode for mode, dirs in found.items() for _ in dirs]
-    jobs = [(_tracking_job, d, seconds) for dirs in found.values() for d in dirs]
+    jobs = [(protocol_jobs.tracking, d, seconds) for dirs in found.values() for d in dirs]
     for mode, (seed, rows) in zip(labels, _run_jobs(jobs, workers, "tracking", unit="policies")):
         for r in rows:
             # per-heading values, where evaluate.tracking returns them, carry the claims' statistics
@@ -239,7 +243,8 @@ def slow_commands(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, mode
     labels = [(mode, d) for mode, dirs in found.items() for d in dirs]
     if not labels:
         return None
-    done = _run_jobs([(_slow_job, d, segment_s) for _, d in labels], workers, "slow commands", unit="policies")
+    done = _run_jobs([(protocol_jobs.slow_commands, d, segment_s) for _, d in labels], workers, "slow commands",
+                     unit="policies")
     runs, per_policy = [], []
     for (mode, d), rows in zip(labels, done):
         seed = int(d.name.removeprefix("seed"))
@@ -300,27 +305,37 @@ def _boundary_fitter(labels: list, fitted: dict):
 
 
 def push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.MODES, n_trials=2000, batch=1000,
-         trace_modes=paper.STIFFNESS_TRACE_MODES, workers=None):
+         trace_modes=paper.STIFFNESS_TRACE_MODES, workers=None, recording: dict | None = None):
     """Push tables (narrow DR and DR off), the SVM boundary figure and the stiffness-over-time figure.
 
     ``workers``: processes for the trials and traces (default :func:`default_workers`); the results
-    are those of one process."""
+    are those of one process. ``recording``: :func:`record_push`'s keyword arguments (``{}`` for its
+    defaults) to render the push recording too, as the first job: beside the trials on two or more
+    workers, so that no core waits for it after them; None: no recording."""
     out_dir = Path(out_dir)
     tables = out_dir / "tables"
+    workers = default_workers() if workers is None else int(workers)
     found = _policies(policy_root, modes)
     if not found:
         return None
-    # narrow-DR and DR-off jobs alternate, so the two first jobs of two processes compile different
-    # programs and each later process finds the other's in JAX's persistent compilation cache (every
-    # mode shares one program per protocol); the short traces come last, for the load balance
+    rec = None if recording is None else _push_recording_args(policy_root, out_dir, modes, **recording, found=found)
+    # narrow-DR and DR-off jobs alternate, so that the first jobs of two processes need different programs
+    # (each is compiled by one process, the others load it: vs_paper.shared_jit); the short traces come
+    # last, for the load balance
     labels = [(dr, mode, int(d.name.removeprefix("seed"))) for mode, dirs in found.items() for d in dirs
               for dr in (True, False)]
-    jobs = [(_push_job, d, n_trials, dr, batch) for dirs in found.values() for d in dirs for dr in (True, False)]
+    jobs = [(protocol_jobs.push_trials, d, n_trials, dr, batch) for dirs in found.values() for d in dirs
+            for dr in (True, False)]
     traced = [mode for mode in trace_modes if mode in found]
+    first = [] if rec is None else [(protocol_jobs.push_recording_beside if workers > 1 else protocol_jobs.push_recording,
+                                     *rec)]
     fitted = {}
-    done = _run_jobs(jobs + [(_trace_job, found[m][0]) for m in traced], workers, "push trials and traces",
-                     weights=[n_trials] * len(jobs) + [0] * len(traced), unit="trials",
-                     on_done=_boundary_fitter(labels, fitted))
+    fit = _boundary_fitter(labels, fitted)
+    done = _run_jobs(first + jobs + [(protocol_jobs.stiffness_trace, found[m][0]) for m in traced], workers,
+                     "push trials and traces" + (" and the recording" if first else ""),
+                     weights=[0] * len(first) + [n_trials] * len(jobs) + [0] * len(traced), unit="trials",
+                     on_done=lambda i, result: fit(i - len(first), result) if i >= len(first) else None)
+    done = done[len(first):]
     trials, seeds = {True: {}, False: {}}, {True: {}, False: {}}
     for (dr, mode, seed), t in zip(labels, done):
         trials[dr].setdefault(mode, []).append(t)
@@ -433,7 +448,25 @@ def record_push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=
     for 0.1 s at ``push_time`` [s], walking at ``speed`` [m/s], DR off, in the MJX evaluation env; the recording runs from
     ``before`` s before the push to ``after`` s after it, one frame per ``every`` control steps. Returns
     the path, or None (with the reason printed) when no policy or no offscreen GL context exists.
+    :func:`push` renders it beside its trials instead, given these arguments as ``recording``.
     """
+    args = _push_recording_args(policy_root, out_dir, modes, force, angle_deg, push_time, before, after, speed, every)
+    if args is None:
+        return None
+    bar = tqdm(total=len(args[0]), desc="push recording", unit="modes", file=sys.stderr, bar_format=_BAR)
+    try:
+        return protocol_jobs.push_recording(*args, progress=lambda mode: bar.update())
+    finally:
+        bar.close()
+
+
+def _push_recording_args(policy_root, out_dir, modes, force: float = 200.0, angle_deg: float = 225.0,
+                         push_time: float = 3.0, before: float = 2.0, after: float = 3.0, speed: float = 0.3,
+                         every: int = 2, found: dict | None = None) -> tuple | None:
+    """:func:`record_push`'s arguments checked, as :func:`vs_paper.protocol_jobs.push_recording` takes them
+    (the seed-0 policy folder of each mode found, the GIF's path, the rest as given), or None (the reason
+    printed) where no offscreen GL context or no policy exists. ``found``: the policies of ``modes`` where
+    the caller has looked for them already."""
     from vs_paper import recordings
 
     modes = recordings.check_modes(modes, policy_root)
@@ -446,16 +479,8 @@ def record_push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=
     if problem:
         print(f"No push recording: {problem}.")
         return None
-    found = _policies(policy_root, modes)
+    found = _policies(policy_root, modes) if found is None else found
     if not found:
         return None
-    dt = go2.CTRL_DT  # [s] per control step: the push step and frame times count these
-    rollouts = {}
-    for mode, dirs in tqdm(list(found.items()), desc="push recording", unit="modes", file=sys.stderr, bar_format=_BAR):
-        params, env_cfg, _, meta = load_policy(dirs[0])
-        rollouts[mode] = evaluate.push_rollout(read_settings(dirs[0]), params, force, angle_deg, int(round(push_time / dt)),
-                                               push_time + after, speed, base_config=env_cfg)
-    caption = (f"{force:g} N for 0.1 s toward {angle_deg:g} deg at t = {push_time:g} s, {speed:g} m/s, "
-               "MJX eval env, DR off")
-    return recordings.push_recording(rollouts, Path(out_dir) / "push_clips.gif", push_time, caption,
-                           start_time=push_time - before, every=every, dt=dt, azimuth=angle_deg + 90.0)
+    return ({mode: dirs[0] for mode, dirs in found.items()}, Path(out_dir) / "push_clips.gif", force, angle_deg,
+            push_time, before, after, speed, every)
