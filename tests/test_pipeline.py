@@ -4,16 +4,16 @@ import os
 import numpy as np
 import pytest
 
-from vs_paper import evaluate, pipeline
+from vs_paper import evaluate, pipeline, worker_pool
 
 
 def test_pipeline_jobs_run_in_other_processes_in_order():
     calls = [(pow, 2, 10), (os.getpid,), (pow, 3, 2)]
-    serial = pipeline._run_jobs(calls, workers=1)
-    spread = pipeline._run_jobs(calls, workers=2)
+    serial = worker_pool.run_jobs(calls, workers=1)
+    spread = worker_pool.run_jobs(calls, workers=2)
     assert serial[0] == spread[0] == 1024 and serial[2] == spread[2] == 9  # results in call order
     assert serial[1] == os.getpid() and spread[1] != os.getpid()  # workers: spawned processes
-    assert pipeline._run_jobs([], workers=2) == []
+    assert worker_pool.run_jobs([], workers=2) == []
 
 
 def test_on_done_sees_each_result_in_the_calling_process_as_it_finishes():
@@ -21,29 +21,45 @@ def test_on_done_sees_each_result_in_the_calling_process_as_it_finishes():
     calls = [(pow, 2, 3), (os.getpid,), (pow, 3, 2)]
     for workers in (1, 2):
         seen.clear()
-        out = pipeline._run_jobs(calls, workers=workers, on_done=lambda i, r: seen.append((i, r, os.getpid())))
+        out = worker_pool.run_jobs(calls, workers=workers, on_done=lambda i, r: seen.append((i, r, os.getpid())))
         assert sorted(seen)[0][:2] == (0, 8) and sorted(seen)[2][:2] == (2, 9) and len(seen) == 3
         assert {p for *_, p in seen} == {os.getpid()} and dict((i, r) for i, r, _ in seen) == dict(enumerate(out))
     with pytest.raises(ZeroDivisionError):  # an on_done that fails stops the step
-        pipeline._run_jobs(calls, workers=2, on_done=lambda i, r: 1 / 0)
+        worker_pool.run_jobs(calls, workers=2, on_done=lambda i, r: 1 / 0)
 
 
 def test_the_workers_serve_this_processs_next_step_until_one_fails_or_the_environment_changes(monkeypatch):
     """The tracking and slow-command steps of notebook 02 run on the same two workers; a failed step stops
     them, and a changed environment (which a spawned process inherits) starts new ones."""
     calls = [(os.getpid,)] * 6
-    first = set(pipeline._run_jobs(calls, workers=2))
-    assert set(pipeline._run_jobs(calls, workers=2)) == first and len(first) <= 2 and os.getpid() not in first
+    first = set(worker_pool.run_jobs(calls, workers=2))
+    assert set(worker_pool.run_jobs(calls, workers=2)) == first and len(first) <= 2 and os.getpid() not in first
     with pytest.raises(ZeroDivisionError):
-        pipeline._run_jobs([(divmod, 1, 0), (os.getpid,)], workers=2)
-    second = set(pipeline._run_jobs(calls, workers=2))
+        worker_pool.run_jobs([(divmod, 1, 0), (os.getpid,)], workers=2)
+    second = set(worker_pool.run_jobs(calls, workers=2))
     assert not second & first
     monkeypatch.setenv("VS_PAPER_TEST_POOL", "1")
-    third = set(pipeline._run_jobs(calls, workers=2))
+    third = set(worker_pool.run_jobs(calls, workers=2))
     assert not third & second
-    assert pipeline._run_jobs([(os.getenv, "VS_PAPER_TEST_POOL")] * 2, workers=2) == ["1", "1"]
-    pipeline._close_pool()
-    assert not pipeline._POOL
+    assert worker_pool.run_jobs([(os.getenv, "VS_PAPER_TEST_POOL")] * 2, workers=2) == ["1", "1"]
+    worker_pool.close()
+    assert not worker_pool._POOL
+
+
+def test_the_workers_have_a_group_of_their_own_and_a_failed_step_stops_them_at_once():
+    """A kernel's shutdown signals its process group (a kept worker there died with a traceback): the workers
+    are outside it. A step that fails while another job runs stops that job's worker too, at once."""
+    import time
+
+    pids = set(worker_pool.run_jobs([(os.getpid,)] * 4, workers=2))
+    assert all(os.getpgid(p) == p != os.getpgrp() for p in pids)
+    t = time.monotonic()
+    with pytest.raises(ZeroDivisionError):
+        worker_pool.run_jobs([(time.sleep, 60), (divmod, 1, 0)], workers=2)
+    assert time.monotonic() - t < 20 and not worker_pool._POOL
+    for p in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(p, 0)
 
 
 def _trials(seed, n=300):
@@ -74,14 +90,14 @@ def test_push_boundaries_are_fitted_as_each_modes_narrow_dr_jobs_come_in():
 
 def test_vs_paper_workers_sets_the_evaluation_processes(monkeypatch):
     monkeypatch.delenv("VS_PAPER_WORKERS", raising=False)
-    assert pipeline.default_workers() == len(os.sched_getaffinity(0))  # the CPU backend: every usable core
+    assert worker_pool.default_workers() == len(os.sched_getaffinity(0))  # the CPU backend: every usable core
     monkeypatch.setenv("VS_PAPER_WORKERS", "1")
-    assert pipeline.default_workers() == 1
-    assert pipeline._run_jobs([(os.getpid,), (os.getpid,)]) == [os.getpid()] * 2  # in this process
+    assert worker_pool.default_workers() == 1
+    assert worker_pool.run_jobs([(os.getpid,), (os.getpid,)]) == [os.getpid()] * 2  # in this process
     for bad in ("0", "two", "-1"):
         monkeypatch.setenv("VS_PAPER_WORKERS", bad)
         with pytest.raises(ValueError, match=f"VS_PAPER_WORKERS={bad!r}: an integer >= 1"):
-            pipeline.default_workers()
+            worker_pool.default_workers()
 
 
 def test_show_figures_returns_the_pngs_it_shows_and_names_the_missing(tmp_path, capsys):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from vs_paper import evaluate, go2, pipeline, ppo, protocol_jobs, recordings
+from vs_paper import evaluate, go2, pipeline, ppo, protocol_jobs, recordings, worker_pool
 
 POLICIES = Path(__file__).resolve().parent.parent / "data" / "policies"
 
@@ -124,7 +124,7 @@ def test_the_recording_rendered_beside_the_trials_has_the_bytes_of_one_rendered_
                                          after=0.2)
     assert list(args[0]) == ["PLS", "IJS"] and args[1] == tmp_path / "here" / "push_clips.gif"
     here = protocol_jobs.push_recording(*args)
-    there, pid = pipeline._run_jobs([(protocol_jobs.push_recording_beside, args[0], tmp_path / "there.gif", *args[2:]),
+    there, pid = worker_pool.run_jobs([(protocol_jobs.push_recording_beside, args[0], tmp_path / "there.gif", *args[2:]),
                                      (os.getpid,)], workers=2)
     assert pid != os.getpid() and "LP_NUM_THREADS" not in os.environ
     assert there.read_bytes() == here.read_bytes() and Image.open(here).n_frames == 10

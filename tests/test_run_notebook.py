@@ -13,10 +13,10 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_jobs_report_done_over_total_on_stderr(capsys):
-    from vs_paper import pipeline
+    from vs_paper import worker_pool
 
     calls = [(pow, 2, k) for k in range(3)] + [(abs, -1)]
-    assert pipeline._run_jobs(calls, workers=1, desc="push trials", weights=[16, 16, 16, 0], unit="trials") == \
+    assert worker_pool.run_jobs(calls, workers=1, desc="push trials", weights=[16, 16, 16, 0], unit="trials") == \
         [1, 2, 4, 1]
     err = capsys.readouterr().err
     assert "push trials: 100% 48/48 trials [00:00 elapsed, 00:00 to go, 4/4 jobs]" in err

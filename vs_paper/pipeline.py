@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import sys
 import tempfile
 from pathlib import Path
@@ -19,14 +18,9 @@ import pandas as pd
 # make paper shows the notebooks' stderr on the console as it comes (scripts/run_notebook.py)
 from tqdm.std import tqdm
 
-from vs_paper import evaluate, go2, outputs, paper, plots, policies, protocol_jobs, stiffness
+from vs_paper import evaluate, go2, outputs, paper, plots, policies, protocol_jobs, stiffness, worker_pool
 from vs_paper.provenance import provenance
 from vs_paper.tables import push_success_table, round_speeds, speed_table, write_table
-
-#: progress line of a step: what is done of how many, elapsed and remaining time (no bar: it reads the same
-#: in a log file as on a terminal)
-_BAR = "{desc}: {percentage:3.0f}% {n_fmt}/{total_fmt} {unit} [{elapsed} elapsed, {remaining} to go{postfix}]"
-
 
 def show_figures(figures_dir, *names: str) -> list[Path]:
     """Display ``figures_dir/<name>.png`` inline (in a notebook; outside IPython nothing is drawn), so the
@@ -54,102 +48,6 @@ def _policies(policy_root, modes):
     if msg:
         print(msg)
     return found
-
-
-def default_workers() -> int:
-    """Processes for the evaluation steps: the usable CPU cores on the CPU backend, else 1 (one GPU).
-
-    One XLA:CPU process runs an MJX rollout on about one core (measured on 2 cores: 1.0 core, and two
-    processes side by side ≈ 1.85× the trials per second), so the push and tracking steps spread their
-    independent jobs over processes. ``$VS_PAPER_WORKERS`` (an integer >= 1) sets the number instead,
-    e.g. 1 where other processes fill the cores already (the smoke pipeline in ``make test``).
-    """
-    given = os.environ.get("VS_PAPER_WORKERS", "").strip()
-    if given:
-        if not given.isdigit() or int(given) < 1:
-            raise ValueError(f"VS_PAPER_WORKERS={given!r}: an integer >= 1 (processes for the evaluation steps)")
-        return int(given)
-    import jax
-
-    if jax.default_backend() != "cpu":
-        return 1
-    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
-
-
-#: the worker processes of this process's last evaluation step, kept for its next one (the tracking and
-#: slow-command steps of notebook 02: one start and import less per worker); key: what a worker inherits
-_POOL: dict = {}
-
-
-def _pool(workers: int):
-    """A process pool of ``workers`` spawned processes: the one the last step used where it has as many
-    workers and this process's environment and ``sys.path`` are as they were when it started them (what a
-    spawned process inherits)."""
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    key = (workers, tuple(sorted(os.environ.items())), tuple(sys.path))
-    if key not in _POOL:
-        _close_pool()
-        # spawn, not fork: a forked child of a process that has started XLA's threads can deadlock
-        _POOL[key] = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
-    return _POOL[key]
-
-
-def _close_pool() -> None:
-    """Stop the kept workers (jobs not started are cancelled, running ones end first)."""
-    for ex in _POOL.values():
-        ex.shutdown(wait=True, cancel_futures=True)
-    _POOL.clear()
-
-
-def _run_jobs(calls: list, workers: int | None = None, desc: str = "", weights: list | None = None,
-              unit: str = "jobs", on_done=None) -> list:
-    """``[fn(*args) for fn, *args in calls]``, on ``workers`` spawned processes when more than one.
-
-    Each ``fn`` must be importable (a module-level function, e.g. of :mod:`vs_paper.protocol_jobs`) and its
-    result picklable. A call's result does not depend on the process that runs it (the same program on the
-    same inputs), so the order of ``calls`` only matters for load balance: put the longest first. The
-    processes stay for this process's next call (:func:`_pool`); a failed call stops them. A progress
-    bar (stderr) counts the calls as they finish (``unit``: what one call is, plural), or ``weights`` of
-    them in ``unit`` (e.g. each push job's trials), with the elapsed and remaining time. ``on_done(i,
-    result)``, if given, runs in this process as call ``i`` finishes (in the order they finish), while the
-    workers go on.
-    """
-    workers = default_workers() if workers is None else int(workers)
-    workers = min(workers, len(calls))
-    weights = [1] * len(calls) if weights is None else list(weights)
-    bar = tqdm(total=sum(weights), desc=desc if workers <= 1 else f"{desc} ({workers} processes)", unit=unit,
-               file=sys.stderr, mininterval=1.0, bar_format=_BAR)
-
-    def done(i, k, result):
-        if weights != [1] * len(calls):
-            bar.set_postfix_str(f"{k}/{len(calls)} jobs", refresh=False)
-        bar.update(weights[i])
-        if on_done is not None:
-            on_done(i, result)
-
-    try:
-        if workers <= 1:
-            out = []
-            for i, (fn, *args) in enumerate(calls):
-                out.append(fn(*args))
-                done(i, i + 1, out[-1])
-            return out
-        from concurrent.futures import as_completed
-
-        futures = [_pool(workers).submit(*call) for call in calls]
-        index = {f: i for i, f in enumerate(futures)}
-        try:
-            for k, f in enumerate(as_completed(futures), start=1):
-                # a failed job (or on_done) stops the step now, not after the others
-                done(index[f], k, f.result())
-        except BaseException:
-            _close_pool()
-            raise
-        return [f.result() for f in futures]
-    finally:
-        bar.close()
 
 
 def train_policy(mode: str, env_config, train_config, out=None, resume: bool = True,
@@ -198,13 +96,13 @@ def tracking_and_cot(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, m
                      workers=None):
     """Heading test for every policy → tables tracking.csv, cot.csv (+ raw) and the tracking figure.
 
-    ``workers``: processes for the policies' runs (default :func:`default_workers`)."""
+    ``workers``: processes for the policies' runs (default :func:`vs_paper.worker_pool.default_workers`)."""
     out_dir = Path(out_dir)
     found = _policies(policy_root, modes)
     raw, headings = [], []
     labels = [mode for mode, dirs in found.items() for _ in dirs]
     jobs = [(protocol_jobs.tracking, d, seconds) for dirs in found.values() for d in dirs]
-    for mode, (seed, rows) in zip(labels, _run_jobs(jobs, workers, "tracking", unit="policies")):
+    for mode, (seed, rows) in zip(labels, worker_pool.run_jobs(jobs, workers, "tracking", unit="policies")):
         for r in rows:
             # per-heading values, where evaluate.tracking returns them, carry the claims' statistics
             per_h = {k: r.pop(k) for k in ("heading_tracking_error", "heading_cot") if k in r}
@@ -243,7 +141,7 @@ def slow_commands(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, mode
     labels = [(mode, d) for mode, dirs in found.items() for d in dirs]
     if not labels:
         return None
-    done = _run_jobs([(protocol_jobs.slow_commands, d, segment_s) for _, d in labels], workers, "slow commands",
+    done = worker_pool.run_jobs([(protocol_jobs.slow_commands, d, segment_s) for _, d in labels], workers, "slow commands",
                      unit="policies")
     runs, per_policy = [], []
     for (mode, d), rows in zip(labels, done):
@@ -308,13 +206,13 @@ def push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.M
          trace_modes=paper.STIFFNESS_TRACE_MODES, workers=None, recording: dict | None = None):
     """Push tables (narrow DR and DR off), the SVM boundary figure and the stiffness-over-time figure.
 
-    ``workers``: processes for the trials and traces (default :func:`default_workers`); the results
+    ``workers``: processes for the trials and traces (default :func:`vs_paper.worker_pool.default_workers`); the results
     are those of one process. ``recording``: :func:`record_push`'s keyword arguments (``{}`` for its
     defaults) to render the push recording too, as the first job: beside the trials on two or more
     workers, so that no core waits for it after them; None: no recording."""
     out_dir = Path(out_dir)
     tables = out_dir / "tables"
-    workers = default_workers() if workers is None else int(workers)
+    workers = worker_pool.default_workers() if workers is None else int(workers)
     found = _policies(policy_root, modes)
     if not found:
         return None
@@ -331,7 +229,7 @@ def push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.M
                                      *rec)]
     fitted = {}
     fit = _boundary_fitter(labels, fitted)
-    done = _run_jobs(first + jobs + [(protocol_jobs.stiffness_trace, found[m][0]) for m in traced], workers,
+    done = worker_pool.run_jobs(first + jobs + [(protocol_jobs.stiffness_trace, found[m][0]) for m in traced], workers,
                      "push trials and traces" + (" and the recording" if first else ""),
                      weights=[0] * len(first) + [n_trials] * len(jobs) + [0] * len(traced), unit="trials",
                      on_done=lambda i, result: fit(i - len(first), result) if i >= len(first) else None)
@@ -385,7 +283,7 @@ def sim2real(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, export_ro
     rows, pay, blind = [], [], []
     with tempfile.TemporaryDirectory() as scratch:
         jobs = [(mode, d.name == "seed0", d) for mode, dirs in found.items() for d in dirs]
-        for mode, first, d in tqdm(jobs, desc="export + sim2sim", unit="policies", file=sys.stderr, bar_format=_BAR):
+        for mode, first, d in tqdm(jobs, desc="export + sim2sim", unit="policies", file=sys.stderr, bar_format=worker_pool.BAR):
             seed = int(d.name.removeprefix("seed"))
             dest = export_root / mode if first else Path(scratch) / mode / d.name
             deployed = export.export_policy(d, dest)
@@ -453,7 +351,7 @@ def record_push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=
     args = _push_recording_args(policy_root, out_dir, modes, force, angle_deg, push_time, before, after, speed, every)
     if args is None:
         return None
-    bar = tqdm(total=len(args[0]), desc="push recording", unit="modes", file=sys.stderr, bar_format=_BAR)
+    bar = tqdm(total=len(args[0]), desc="push recording", unit="modes", file=sys.stderr, bar_format=worker_pool.BAR)
     try:
         return protocol_jobs.push_recording(*args, progress=lambda mode: bar.update())
     finally:

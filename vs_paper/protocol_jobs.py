@@ -1,5 +1,5 @@
 """The evaluation steps' jobs: one policy through one protocol, or the push recording, as
-:func:`vs_paper.pipeline._run_jobs` hands them to its worker processes (or runs them in its own process).
+:func:`vs_paper.worker_pool.run_jobs` hands them to its worker processes (or runs them in its own process).
 
 A worker imports this module to find a job, and with it the evaluation (JAX, MJX, MuJoCo) but not the
 tables and figures (pandas, matplotlib: ≈ 2 CPU-s more for every worker of a run). Every job takes and

@@ -207,9 +207,11 @@ def save_gif(frames: np.ndarray, path, durations_ms: Sequence[int], colors: int 
         imgs.append(im)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    part = path.with_name(path.name + ".part")  # whole or not at all: a stopped job leaves no half GIF
     # optimize=False: Pillow's palette optimisation would renumber the colours and break the transparent index
-    imgs[0].save(path, save_all=True, append_images=imgs[1:], duration=[int(d) for d in durations_ms],
+    imgs[0].save(part, format="GIF", save_all=True, append_images=imgs[1:], duration=[int(d) for d in durations_ms],
                  loop=0, optimize=False, disposal=1, transparency=clear)
+    part.replace(path)
     return path
 
 

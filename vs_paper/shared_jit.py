@@ -1,6 +1,6 @@
 """``jax.jit`` whose compilations are shared by the processes of one run instead of repeated in each.
 
-The evaluation's worker processes (``pipeline._run_jobs``) start together and need the same programs:
+The evaluation's worker processes (``worker_pool.run_jobs``) start together and need the same programs:
 each would compile the same rollout at the same moment, ≈ 12 CPU-s a program, before JAX's persistent
 cache (``JAX_COMPILATION_CACHE_DIR``) holds it for anyone. :func:`jit` compiles a program ahead of its
 first call under a lock file of its own in that cache's folder: the first process compiles and writes
