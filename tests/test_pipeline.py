@@ -1,10 +1,13 @@
 """pipeline helpers: evaluation jobs spread over processes."""
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from vs_paper import evaluate, pipeline, worker_pool
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_pipeline_jobs_run_in_other_processes_in_order():
@@ -60,6 +63,32 @@ def test_the_workers_have_a_group_of_their_own_and_a_failed_step_stops_them_at_o
     for p in pids:
         with pytest.raises(ProcessLookupError):
             os.kill(p, 0)
+
+
+def test_kept_workers_end_when_their_process_is_killed(tmp_path):
+    """A kernel killed at its shutdown runs no exit handler: its kept workers must end by themselves."""
+    import subprocess
+    import sys
+    import time
+
+    code = ("import os, sys; from vs_paper import worker_pool; "
+            "print(*set(worker_pool.run_jobs([(os.getpid,)] * 4, workers=2)), flush=True); os._exit(0)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)}).stdout.split()
+    pids = [int(p) for p in out]
+    assert pids
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and any(_alive(p) for p in pids):
+        time.sleep(0.2)
+    assert not any(_alive(p) for p in pids)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
 
 
 def _trials(seed, n=300):

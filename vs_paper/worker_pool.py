@@ -8,7 +8,7 @@ left): kept workers in the kernel's group died there with a traceback each, and 
 waiting for them to be reaped, was itself terminated before its exit handlers ran. Outside the group
 they are stopped by this process: at its exit (:func:`close`, as a step's end stopped them before they
 were kept), or at once when a step fails or is interrupted (the workers terminated, the step raises).
-Where this process dies, a worker ends when it finds its job queue closed.
+Where this process dies, its workers end too.
 """
 from __future__ import annotations
 
@@ -46,9 +46,24 @@ def default_workers() -> int:
     return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
 
 
-def _own_group() -> None:
-    """A worker's start: a process group of its own (the module doc says why)."""
+def _start() -> None:
+    """A worker's start: a process group of its own (the module doc says why), and a thread that ends the
+    worker when this process is gone however it went (killed, or shut down before its exit handlers:
+    a kept worker otherwise waits for its next job for ever, since it holds its job queue's both ends)."""
+    import multiprocessing
+    import threading
+
     os.setpgrp()
+    parent = multiprocessing.parent_process()
+    if parent is not None:
+        threading.Thread(target=_end_with, args=(parent.sentinel,), daemon=True).start()
+
+
+def _end_with(sentinel) -> None:
+    from multiprocessing.connection import wait
+
+    wait([sentinel])
+    os._exit(0)
 
 
 def pool(workers: int):
@@ -62,7 +77,7 @@ def pool(workers: int):
     if key not in _POOL:
         close()
         _POOL[key] = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                                         initializer=_own_group)
+                                         initializer=_start)
     return _POOL[key]
 
 
