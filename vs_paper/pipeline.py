@@ -141,8 +141,8 @@ def slow_commands(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, mode
     labels = [(mode, d) for mode, dirs in found.items() for d in dirs]
     if not labels:
         return None
-    done = worker_pool.run_jobs([(protocol_jobs.slow_commands, d, segment_s) for _, d in labels], workers, "slow commands",
-                     unit="policies")
+    done = worker_pool.run_jobs([(protocol_jobs.slow_commands, d, segment_s) for _, d in labels], workers,
+                                "slow commands", unit="policies")
     runs, per_policy = [], []
     for (mode, d), rows in zip(labels, done):
         seed = int(d.name.removeprefix("seed"))
@@ -206,8 +206,8 @@ def push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.M
          trace_modes=paper.STIFFNESS_TRACE_MODES, workers=None, recording: dict | None = None):
     """Push tables (narrow DR and DR off), the SVM boundary figure and the stiffness-over-time figure.
 
-    ``workers``: processes for the trials and traces (default :func:`vs_paper.worker_pool.default_workers`); the results
-    are those of one process. ``recording``: :func:`record_push`'s keyword arguments (``{}`` for its
+    ``workers``: processes for the trials and traces (default :func:`vs_paper.worker_pool.default_workers`);
+    the results are those of one process. ``recording``: :func:`record_push`'s keyword arguments (``{}`` for its
     defaults) to render the push recording too, as the first job: beside the trials on two or more
     workers, so that no core waits for it after them; None: no recording."""
     out_dir = Path(out_dir)
@@ -230,9 +230,9 @@ def push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.M
     fitted = {}
     fit = _boundary_fitter(labels, fitted)
     done = worker_pool.run_jobs(first + jobs + [(protocol_jobs.stiffness_trace, found[m][0]) for m in traced], workers,
-                     "push trials and traces" + (" and the recording" if first else ""),
-                     weights=[0] * len(first) + [n_trials] * len(jobs) + [0] * len(traced), unit="trials",
-                     on_done=lambda i, result: fit(i - len(first), result) if i >= len(first) else None)
+                                "push trials and traces" + (" and the recording" if first else ""),
+                                weights=[0] * len(first) + [n_trials] * len(jobs) + [0] * len(traced), unit="trials",
+                                on_done=lambda i, result: fit(i - len(first), result) if i >= len(first) else None)
     done = done[len(first):]
     trials, seeds = {True: {}, False: {}}, {True: {}, False: {}}
     for (dr, mode, seed), t in zip(labels, done):
