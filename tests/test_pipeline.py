@@ -31,7 +31,7 @@ def test_on_done_sees_each_result_in_the_calling_process_as_it_finishes():
         worker_pool.run_jobs(calls, workers=2, on_done=lambda i, r: 1 / 0)
 
 
-def test_the_workers_serve_this_processs_next_step_until_one_fails_or_the_environment_changes(monkeypatch):
+def test_the_workers_serve_the_next_step_until_one_fails_or_the_environment_changes(monkeypatch):
     """The tracking and slow-command steps of notebook 02 run on the same two workers; a failed step stops
     them, and a changed environment (which a spawned process inherits) starts new ones."""
     calls = [(os.getpid,)] * 6

@@ -4,11 +4,10 @@ next of a process (the tracking and slow-command steps of notebook 02 share two)
 A worker is a spawned process (not forked: a forked child of a process that has started XLA's threads can
 deadlock) in a process group of its own. A notebook's kernel is shut down with signals to its process
 group (its manager's SIGINT, then ipykernel's SIGTERM to every child in the group, retried until none is
-left): kept workers in the kernel's group died there with a traceback each, and the kernel, still
-waiting for them to be reaped, was itself terminated before its exit handlers ran. Outside the group
-they are stopped by this process: at its exit (:func:`close`, as a step's end stopped them before they
-were kept), or at once when a step fails or is interrupted (the workers terminated, the step raises).
-Where this process dies, its workers end too.
+left): a kept worker in that group would die there with a traceback, and the kernel, waiting for it to
+be reaped, would be terminated before its exit handlers run. Outside the group the workers are stopped
+by this process: at its exit (:func:`close`), or at once when a step fails or is interrupted (the workers
+terminated, the step raises). Where this process dies, its workers end too.
 """
 from __future__ import annotations
 
@@ -132,7 +131,8 @@ def run_jobs(calls: list, workers: int | None = None, desc: str = "", weights: l
             return out
         from concurrent.futures import as_completed
 
-        futures = [pool(workers).submit(*call) for call in calls]
+        ex = pool(workers)
+        futures = [ex.submit(*call) for call in calls]
         index = {f: i for i, f in enumerate(futures)}
         try:
             for k, f in enumerate(as_completed(futures), start=1):
