@@ -36,7 +36,13 @@ def test_the_workers_serve_the_next_step_until_one_fails_or_the_environment_chan
     them, and a changed environment (which a spawned process inherits) starts new ones."""
     calls = [(os.getpid,)] * 6
     first = set(worker_pool.run_jobs(calls, workers=2))
-    assert set(worker_pool.run_jobs(calls, workers=2)) == first and len(first) <= 2 and os.getpid() not in first
+    kept = list(worker_pool._POOL.values())
+    again = set(worker_pool.run_jobs(calls, workers=2))
+    # either worker may serve all six calls of a step (the other still starting): the same pool, and no
+    # third process over both steps
+    assert list(worker_pool._POOL.values()) == kept and len(kept) == 1
+    assert len(first | again) <= 2 and os.getpid() not in first | again
+    first |= again
     with pytest.raises(ZeroDivisionError):
         worker_pool.run_jobs([(divmod, 1, 0), (os.getpid,)], workers=2)
     second = set(worker_pool.run_jobs(calls, workers=2))
