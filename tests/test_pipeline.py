@@ -90,11 +90,13 @@ def test_kept_workers_end_when_their_process_is_killed(tmp_path):
 
 
 def _alive(pid: int) -> bool:
+    """Running (a zombie counts as ended: an orphan is reaped by whatever process 1 is, which in a
+    container may never reap it)."""
     try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
         return False
-    return True
+    return state not in ("Z", "X")
 
 
 def _trials(seed, n=300):
