@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vs_paper import evaluate, pipeline, worker_pool
+from vs_paper import evaluate, pipeline, protocol_jobs, worker_pool
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -123,6 +123,32 @@ def test_push_boundaries_are_fitted_as_each_modes_narrow_dr_jobs_come_in():
         np.testing.assert_array_equal(fitted[mode][0], th)
         np.testing.assert_array_equal(fitted[mode][1], r)
         assert np.isfinite(r).any()
+
+
+def test_a_failed_recording_comes_back_from_its_worker_and_fails_the_push_step_after_its_tables(tmp_path, monkeypatch):
+    """The recording runs among the push trials: its failure is handed back (with its traceback), the jobs
+    beside it go on, and the push step writes its tables and figures before it raises."""
+    failed, eight = worker_pool.run_jobs([(protocol_jobs.failure_kept, divmod, 1, 0), (pow, 2, 3)], workers=2)
+    assert isinstance(failed, ZeroDivisionError) and "ZeroDivisionError" in failed.job_traceback and eight == 8
+
+    def jobs(calls, workers, desc, weights, unit, on_done):  # the trials made up; the recording's job as it is
+        out = [fn(*args) if fn is protocol_jobs.failure_kept else _trials(i) for i, (fn, *args) in enumerate(calls)]
+        for i, r in enumerate(out):
+            on_done(i, r)
+        return out
+
+    def broken(*args):
+        raise OSError("no GL context")
+
+    monkeypatch.setattr(pipeline.worker_pool, "run_jobs", jobs)
+    monkeypatch.setattr(pipeline, "_push_recording_args", lambda *a, **k: (broken, tmp_path / "push_clips.gif"))
+    monkeypatch.setattr(protocol_jobs, "push_recording_beside", lambda fn, *a: fn(*a))
+    with pytest.raises(RuntimeError, match=r"push_clips.gif failed; the push tables .* OSError\('no GL context'\)"):
+        pipeline.push(ROOT / "data" / "policies", tmp_path, modes=("PLS",), trace_modes=(), workers=2,
+                      recording={})
+    for name in ("push_success", "push_success_nodr", "push_success_trials", "push_boundary"):
+        assert (tmp_path / "tables" / f"{name}.csv").stat().st_size > 0
+    assert not (tmp_path / "push_clips.gif").exists()
 
 
 def test_vs_paper_workers_sets_the_evaluation_processes(monkeypatch):

@@ -181,10 +181,11 @@ def _pooled(results: list) -> dict:
     return {k: np.concatenate([t[k] for t in results]) for k in ("force", "angle", "success")}
 
 
-def _boundary_fitter(labels: list, fitted: dict):
+def _boundary_fitter(labels: list, fitted: dict, first: int = 0):
     """``on_done`` of the push step's jobs: a mode's push boundary is fitted (into ``fitted``) as soon as the
     last of its narrow-DR jobs is in, in this process while the workers run the other jobs, instead of all
-    six after the last job (≈ 20 s on one core, the other idle). ``labels``: ``(dr, mode, seed)`` per job."""
+    six after the last job (≈ 20 s on one core, the other idle). ``labels``: ``(dr, mode, seed)`` per trial
+    job; the trial jobs are jobs ``first, first + 1, ...`` of the step (the others are not trials)."""
     wanted = {}
     for i, (dr, mode, _) in enumerate(labels):
         if dr:
@@ -192,7 +193,8 @@ def _boundary_fitter(labels: list, fitted: dict):
     got = {}
 
     def on_done(i, result):
-        if i >= len(labels) or not labels[i][0]:
+        i -= first
+        if not 0 <= i < len(labels) or not labels[i][0]:
             return
         got[i] = result
         mode = labels[i][1]
@@ -225,15 +227,15 @@ def push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.M
     jobs = [(protocol_jobs.push_trials, d, n_trials, dr, batch) for dirs in found.values() for d in dirs
             for dr in (True, False)]
     traced = [mode for mode in trace_modes if mode in found]
-    first = [] if rec is None else [(protocol_jobs.push_recording_beside if workers > 1 else protocol_jobs.push_recording,
-                                     *rec)]
+    # a recording that fails (e.g. its renderer) comes back as its exception, raised once the trials are written
+    first = [] if rec is None else [(protocol_jobs.failure_kept, protocol_jobs.push_recording_beside if workers > 1
+                                     else protocol_jobs.push_recording, *rec)]
     fitted = {}
-    fit = _boundary_fitter(labels, fitted)
     done = worker_pool.run_jobs(first + jobs + [(protocol_jobs.stiffness_trace, found[m][0]) for m in traced], workers,
                                 "push trials and traces" + (" and the recording" if first else ""),
                                 weights=[0] * len(first) + [n_trials] * len(jobs) + [0] * len(traced), unit="trials",
-                                on_done=lambda i, result: fit(i - len(first), result) if i >= len(first) else None)
-    done = done[len(first):]
+                                on_done=_boundary_fitter(labels, fitted, first=len(first)))
+    recorded, done = done[:len(first)], done[len(first):]
     trials, seeds = {True: {}, False: {}}, {True: {}, False: {}}
     for (dr, mode, seed), t in zip(labels, done):
         trials[dr].setdefault(mode, []).append(t)
@@ -261,6 +263,10 @@ def push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.M
                             for m, tr in traces.items() for i, t in enumerate(tr["t"])])
         note = write_table(tdf, "stiffness_push", note, tables)
         plots.stiffness_push(traces, out_dir / "stiffness_push", note=note)
+    for failed in recorded:
+        if isinstance(failed, BaseException):
+            raise RuntimeError(f"the push recording {rec[1]} failed; the push tables and figures are written "
+                               f"(their trials are kept): {failed!r}\n{getattr(failed, 'job_traceback', '')}") from failed
     return trials, traces
 
 
