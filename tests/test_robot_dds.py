@@ -210,7 +210,10 @@ def test_robot_sim_drops_a_lowcmd_with_a_flipped_byte_or_the_sdks_header_and_a_d
     from cyclonedds.topic import Topic
 
     sim_out = tmp_path / "sim.txt"
-    sim = spawn("vs_paper.robot_sim", ["--start", "standing", "--log", str(tmp_path / "sim.npz")], sim_out, 60)
+    # lying, as a Go2 waits for its controller. Standing with its motors off it falls, a hip abducted past its
+    # limit from 0.26 to 0.35 s after the start: a dry run reading it then stops before its plan, as it must
+    # (seen once, with the controller's imports from cached bytecode)
+    sim = spawn("vs_paper.robot_sim", ["--log", str(tmp_path / "sim.npz")], sim_out, 60)
     try:
         wait_for(sim_out, "waiting for LowCmd", sim)
         dry = subprocess.run([sys.executable, "-m", "vs_paper.robot", "--net", "lo", "--dry-run", str(BLIND)],
@@ -467,7 +470,7 @@ def test_twenty_dry_runs_under_a_cpu_burner_all_exit_cleanly(tmp_path):
     destroyed at exit while a LowState callback ran) came from the SDK binding, which the controller no
     longer loads. 20 dry runs, four at a time, with every core kept busy by a spinning process."""
     sim_out = tmp_path / "sim.txt"
-    sim = spawn("vs_paper.robot_sim", ["--start", "standing"], sim_out, 60)
+    sim = spawn("vs_paper.robot_sim", [], sim_out, 60)  # lying: standing with its motors off, it falls (above)
     burners = []
     results = []
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
