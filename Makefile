@@ -19,7 +19,7 @@ endif
 # Python caches the bytecode of what it imports (the venv is installed --no-compile, below), also where the
 # environment says not to (PYTHONDONTWRITEBYTECODE=1 on the 2-core VM): without the cache every process
 # compiled jax, MJX, SciPy and pandas from source again, `import vs_paper.pipeline` 9-11 CPU-s against 4.3,
-# in each of make paper's ≈ 25 processes and make test's hundreds
+# in each of make paper's ≈ 25 Python processes and of make test's
 unexport PYTHONDONTWRITEBYTECODE
 export JAX_COMPILATION_CACHE_DIR := $(CURDIR)/.cache/jax
 export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS := 1
