@@ -128,11 +128,11 @@ def test_push_boundaries_are_fitted_as_each_modes_narrow_dr_jobs_come_in():
 def test_a_failed_recording_comes_back_from_its_worker_and_fails_the_push_step_after_its_tables(tmp_path, monkeypatch):
     """The recording runs among the push trials: its failure is handed back (with its traceback), the jobs
     beside it go on, and the push step writes its tables and figures before it raises."""
-    failed, eight = worker_pool.run_jobs([(protocol_jobs.failure_kept, divmod, 1, 0), (pow, 2, 3)], workers=2)
+    failed, eight = worker_pool.run_jobs([(worker_pool.failure_kept, divmod, 1, 0), (pow, 2, 3)], workers=2)
     assert isinstance(failed, ZeroDivisionError) and "ZeroDivisionError" in failed.job_traceback and eight == 8
 
     def jobs(calls, workers, desc, weights, unit, on_done):  # the trials made up; the recording's job as it is
-        out = [fn(*args) if fn is protocol_jobs.failure_kept else _trials(i) for i, (fn, *args) in enumerate(calls)]
+        out = [fn(*args) if fn is worker_pool.failure_kept else _trials(i) for i, (fn, *args) in enumerate(calls)]
         for i, r in enumerate(out):
             on_done(i, r)
         return out

@@ -228,7 +228,7 @@ def push(policy_root=outputs.POLICY_ROOT, out_dir=outputs.FIGURES, modes=paper.M
             for dr in (True, False)]
     traced = [mode for mode in trace_modes if mode in found]
     # a recording that fails (e.g. its renderer) comes back as its exception, raised once the trials are written
-    first = [] if rec is None else [(protocol_jobs.failure_kept, protocol_jobs.push_recording_beside if workers > 1
+    first = [] if rec is None else [(worker_pool.failure_kept, protocol_jobs.push_recording_beside if workers > 1
                                      else protocol_jobs.push_recording, *rec)]
     fitted = {}
     done = worker_pool.run_jobs(first + jobs + [(protocol_jobs.stiffness_trace, found[m][0]) for m in traced], workers,

@@ -61,18 +61,6 @@ def push_recording(policy_dirs: dict, path, force: float, angle_deg: float, push
                                      every=every, dt=dt, azimuth=angle_deg + 90.0)
 
 
-def failure_kept(fn, *args):
-    """``fn(*args)``, or the exception it raised, returned with its traceback as text (``job_traceback``; a
-    traceback does not pickle): for a job whose failure must not stop the jobs beside it."""
-    try:
-        return fn(*args)
-    except Exception as e:  # noqa: BLE001 - handed back to the caller, which raises it
-        import traceback
-
-        e.job_traceback = traceback.format_exc()
-        return e
-
-
 def push_recording_beside(*args) -> Path:
     """:func:`push_recording` in a worker while the other workers run trials: Mesa's software renderer
     (llvmpipe) on one thread (``LP_NUM_THREADS``, unless set), so it does not take the trials' core. The

@@ -95,6 +95,19 @@ def close(now: bool = False) -> None:
 atexit.register(close)
 
 
+def failure_kept(fn, *args):
+    """``fn(*args)``, or the exception it raised, returned with its traceback as text (``job_traceback``; a
+    traceback does not pickle): for a call of :func:`run_jobs` whose failure must not stop the calls beside
+    it (a failed call otherwise stops its step)."""
+    try:
+        return fn(*args)
+    except Exception as e:  # noqa: BLE001 - handed back to the caller, which raises it
+        import traceback
+
+        e.job_traceback = traceback.format_exc()
+        return e
+
+
 def run_jobs(calls: list, workers: int | None = None, desc: str = "", weights: list | None = None,
              unit: str = "jobs", on_done=None) -> list:
     """``[fn(*args) for fn, *args in calls]``, on ``workers`` (default :func:`default_workers`) spawned
